@@ -1,0 +1,49 @@
+"""myodyn: neuro-musculoskeletal modeling (Hill-type muscles, muscle paths, skeletal dynamics).
+
+>>> import myodyn
+>>> model = myodyn.load("elbow")
+>>> model.muscle_names
+['flexor', 'extensor']
+>>> result = myodyn.simulate(model, {"flexor": myodyn.Step(0.1, 0.01, 0.8)}, t_end=0.2,
+...                          initial={"elbow_flexion": 0.52})
+>>> bool(result["elbow_flexion"][-1] > 0.52)
+True
+"""
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from .errors import InputError, ModelError, MyodynError, SolverError
+from .inputs import Constant, PiecewiseLinear, PulseTrain, Ramp, Sine, Step
+from .model import Model
+from .results import Result, SolverReport
+from .simulate import RK4, Adaptive, initial_state, simulate
+
+__version__ = "0.1.0"
+
+
+def builtin_models() -> list[str]:
+    """Names of the models shipped with myodyn."""
+    return sorted(p.name[:-5] for p in resources.files("myodyn.models").iterdir() if p.name.endswith(".yaml"))
+
+
+def load(name_or_path) -> Model:
+    """A built-in model by name (``"elbow"``) or a model file (``.yaml``/``.yml``)."""
+    from .io.model_file import load_model_file
+
+    text = str(name_or_path)
+    if text in builtin_models():
+        with resources.as_file(resources.files("myodyn.models") / f"{text}.yaml") as p:
+            return load_model_file(p)
+    path = Path(text)
+    if not path.exists():
+        raise ModelError(f"{text}: no such model file, and not a built-in model ({', '.join(builtin_models())})")
+    if path.suffix.lower() in (".yaml", ".yml"):
+        return load_model_file(path)
+    raise ModelError(f"{text}: unknown model file type '{path.suffix}'; myodyn reads .yaml model files")
+
+
+__all__ = ["load", "builtin_models", "simulate", "initial_state", "Adaptive", "RK4", "Model", "Result",
+           "SolverReport", "Constant", "Step", "Ramp", "PulseTrain", "Sine", "PiecewiseLinear",
+           "MyodynError", "ModelError", "InputError", "SolverError"]

@@ -1,0 +1,149 @@
+"""Command line: ``myodyn simulate | demo | equations | models``.
+
+    myodyn simulate MODEL --excitations EXC.csv --t-end T [--init elbow_flexion=30deg]...
+                    [--dt 0.001] [--rtol R] [--atol A] [--integrator bdf|adams|rk4] [--step H]
+                    [--out OUT.csv|OUT.sto] [--plot OUT.png]
+    myodyn demo [--out-dir DIR]
+    myodyn equations MODEL [--latex]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+from pathlib import Path
+
+from .errors import InputError, MyodynError
+
+
+def _parse_init(items, model):
+    """``NAME=VALUE`` with VALUE in SI or ``30deg`` (angles and angular speeds, ``deg/s``)."""
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise InputError(f"--init {item!r}: expected NAME=VALUE, e.g. elbow_flexion=30deg")
+        name, value = item.split("=", 1)
+        m = re.fullmatch(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg|deg/s|rad|rad/s)?\s*", value)
+        if not m:
+            raise InputError(f"--init {item!r}: value must be a number, optionally with deg, deg/s, rad or rad/s")
+        v = float(m.group(1))
+        if m.group(2) in ("deg", "deg/s"):
+            v = math.radians(v)
+        model.states.index(name.strip(), "state for --init")
+        out[name.strip()] = v
+    return out
+
+
+def _cmd_simulate(a):
+    import myodyn
+    from .io.excitations import read_excitations
+
+    model = myodyn.load(a.model)
+    exc = read_excitations(a.excitations, model) if a.excitations else None
+    initial = _parse_init(a.init, model)
+    if a.integrator == "rk4":
+        integrator = myodyn.RK4(step=a.step)
+    else:
+        integrator = myodyn.Adaptive(rtol=a.rtol, atol=a.atol, method=a.integrator)
+    result = myodyn.simulate(model, exc, t_end=a.t_end, initial=initial, output_dt=a.dt, integrator=integrator)
+    out = Path(a.out) if a.out else Path(f"{model.name}_simulation.csv")
+    result.write(out)
+    print(f"{model.name}: simulated {a.t_end:g} s; {result.report}")
+    if result.report.message:
+        pass
+    print(f"wrote {out} ({len(result.time)} rows, {len(result.names) + 1} columns)")
+    if a.plot:
+        result.plot(a.plot)
+        print(f"wrote {a.plot}")
+    return 0 if result.success else 1
+
+
+def _cmd_demo(a):
+    import numpy as np
+
+    import myodyn
+    from .io.excitations import read_excitations
+
+    out = Path(a.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    model = myodyn.load("elbow")
+    t = np.round(np.arange(0, 1.5001, 0.01), 10)
+    flexor = myodyn.PulseTrain(start=0.2, width=0.3, period=1.0, amplitude=0.39, baseline=0.01)(t)
+    extensor = myodyn.PulseTrain(start=0.9, width=0.2, period=1.0, amplitude=0.29, baseline=0.01)(t)
+    exc_path = out / "excitations.csv"
+    with open(exc_path, "w") as f:
+        f.write("time,flexor,extensor\n")
+        for row in zip(t, flexor, extensor):
+            f.write(",".join(f"{v:.6g}" for v in row) + "\n")
+    result = myodyn.simulate(model, read_excitations(exc_path, model), t_end=1.5,
+                             initial={"elbow_flexion": math.radians(30.0)}, output_dt=0.001)
+    csv_path, png_path = out / "elbow_demo.csv", out / "elbow_demo.png"
+    result.write(csv_path)
+    result.plot(png_path, title="elbow: flexor burst 0.2-0.5 s, extensor burst 0.9-1.1 s")
+    q = np.degrees(result["elbow_flexion"])
+    print(f"elbow demo: flexor burst 0.2-0.5 s, extensor burst 0.9-1.1 s, start at 30 deg")
+    print(f"  elbow flexion: min {q.min():.1f} deg, max {q.max():.1f} deg (at {result.time[q.argmax()]:.3f} s), "
+          f"final {q[-1]:.1f} deg")
+    print(f"  peak flexor tendon force {result['flexor|tendon_force'].max():.0f} N")
+    print(f"  {result.report}")
+    print(f"wrote {exc_path}, {csv_path}, {png_path} in folder {out.resolve()}")
+    print(f"same run from the command line: myodyn simulate elbow --excitations {exc_path} --t-end 1.5 "
+          f"--init elbow_flexion=30deg --out {csv_path} --plot {png_path}")
+    return 0
+
+
+def _cmd_equations(a):
+    import myodyn
+    print(myodyn.load(a.model).equations(latex=a.latex))
+    return 0
+
+
+def _cmd_models(a):
+    import myodyn
+    for name in myodyn.builtin_models():
+        print(f"{name}: {myodyn.load(name)!r}")
+    return 0
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="myodyn", description="Neuro-musculoskeletal modeling and simulation.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("simulate", help="forward dynamics: excitations in, motion out")
+    s.add_argument("model", help="built-in model name (e.g. elbow) or model file (.yaml)")
+    s.add_argument("--excitations", help="CSV (time + one column per muscle) or .sto; muscles not given get 0")
+    s.add_argument("--t-end", type=float, required=True, help="end time, s")
+    s.add_argument("--init", action="append", default=[], metavar="NAME=VALUE",
+                   help="initial value, e.g. elbow_flexion=30deg (repeatable)")
+    s.add_argument("--dt", type=float, default=0.001, help="output interval, s (default 0.001)")
+    s.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance (adaptive integrators)")
+    s.add_argument("--atol", type=float, default=1e-8, help="absolute tolerance (adaptive integrators)")
+    s.add_argument("--integrator", choices=["bdf", "adams", "rk4"], default="bdf",
+                   help="CVODES BDF (stiff, default), CVODES Adams, or fixed-step RK4")
+    s.add_argument("--step", type=float, default=1e-4, help="RK4 step, s (default 1e-4)")
+    s.add_argument("--out", help="output table, .csv or .sto (default MODEL_simulation.csv)")
+    s.add_argument("--plot", help="figure file, e.g. out.png")
+    s.set_defaults(func=_cmd_simulate)
+    d = sub.add_parser("demo", help="the elbow through a flexor burst: CSV and figure")
+    d.add_argument("--out-dir", default="myodyn-demo", help="folder for the outputs (default ./myodyn-demo)")
+    d.set_defaults(func=_cmd_demo)
+    e = sub.add_parser("equations", help="print the model's state equations")
+    e.add_argument("model")
+    e.add_argument("--latex", action="store_true", help="LaTeX instead of plain text")
+    e.set_defaults(func=_cmd_equations)
+    m = sub.add_parser("models", help="list the built-in models")
+    m.set_defaults(func=_cmd_models)
+    return ap
+
+
+def main(argv=None):
+    a = build_parser().parse_args(argv)
+    try:
+        return a.func(a)
+    except MyodynError as e:
+        print(f"myodyn: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""The model's state equations (course eq. 8-9), written out for the model in hand."""
+from __future__ import annotations
+
+import math
+
+
+def _short(name):
+    return name.replace("/jointset/", "").replace("/forceset/", "")
+
+
+def describe(model, latex: bool = False) -> str:
+    sk = model.skeleton
+    k = 1 if latex else 0
+    lines = []
+    states = [_short(n) for n in model.states.names]
+    inputs = [_short(n) for n in model.inputs.names]
+    if latex:
+        lines.append(r"\begin{aligned}")
+        lines.append(r"x &= [%s]^T \\" % ", ".join(r"\mathrm{%s}" % s.replace("_", r"\_") for s in states))
+        lines.append(r"u &= [%s]^T \\" % ", ".join(r"\mathrm{%s}" % s.replace("_", r"\_") for s in inputs))
+    else:
+        lines.append(f"Model {model.name} ({model.source}): x' = f(t, x, u, p)")
+        lines.append(f"  states  x = [{', '.join(states)}]")
+        lines.append(f"  inputs  u = [{', '.join(inputs)}]")
+        lines.append("")
+    c = sk.coordinates[0].name
+    for m in model.muscles:
+        pts = " -> ".join(f"{p.body}({', '.join(f'{v:g}' for v in p.location[:2])})" for p in m.path.points)
+        act = m.activation.equation(m.name)[k] if m.activation.states else None
+        mt = m.formulation.equation(m.name)[k]
+        if latex:
+            lines.append(r"&\text{%s: } l_{MT}(q) = \textstyle\sum |P_{i+1}(q) - P_i(q)|,\ r(q) = -\partial l_{MT}/\partial q \\"
+                         % m.name)
+            if act:
+                lines.append(act + r" \\")
+            lines.append(mt + r" \\")
+        else:
+            lines.append(f"Muscle {m.name}: F_M0 = {m.max_isometric_force:g} N, l_M_opt = {m.optimal_fiber_length:g} m, "
+                         f"l_T_slack = {m.tendon_slack_length:g} m, v_M_max = {m.max_contraction_velocity:g} l_M_opt/s, "
+                         f"alpha_0 = {math.degrees(m.pennation_angle_at_optimal):g} deg; curves {m.curves.name}")
+            lines.append(f"  path  l_MT({c}) = sum |P_i+1 - P_i| over {pts};  v_MT = (dl_MT/d{c}) {c}';  "
+                         f"r({c}) = -dl_MT/d{c};  M = r F")
+            if act:
+                lines.append("  " + act)
+            lines.append("  " + mt)
+            lines.append("")
+    for f in model.passive_forces:
+        lines.append((f.equation()[k] + r" \\") if latex else f"Passive {f.name} on {f.coordinate}: {f.equation()[0]}")
+    if latex:
+        lines.append(r"\dot\theta &= \omega \\")
+        lines.append(sk.equation()[1])
+        lines.append(r"\end{aligned}")
+    else:
+        lines.append("")
+        lines.append(f"Skeleton: d{c}/dt = {c}'")
+        lines.append("  " + sk.equation()[0])
+    return "\n".join(lines)

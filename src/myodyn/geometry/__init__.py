@@ -1,0 +1,3 @@
+from .path import Path, PathPoint
+
+__all__ = ["Path", "PathPoint"]

@@ -1,0 +1,235 @@
+"""Input signals (excitations, external moments) as functions of time.
+
+Every signal is a sequence of segments; on the segment that starts at t_s,
+
+    u(t) = c0 + c1 (t - t_s) + A sin(w (t - t_s) + phi)          (one formula, :func:`segment_value`)
+
+This covers steps, ramps, pulse trains, piecewise-linear samples and sines exactly, and the
+integrators evaluate it inside compiled code: CVODES restarts at every breakpoint, so
+kinks and jumps are resolved, and nothing calls back into Python during integration.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError
+
+N_COEF = 5  # c0, c1, A, w, phi
+
+
+def segment_value(coef, dt):
+    """u = c0 + c1 dt + A sin(w dt + phi). ``coef``: (..., 5) or a sequence of 5 (numbers or symbols)."""
+    c0, c1, A, w, phi = (coef[..., i] for i in range(N_COEF)) if isinstance(coef, np.ndarray) else coef
+    import casadi as ca
+    sin = ca.sin if isinstance(dt, (ca.SX, ca.MX)) or isinstance(c0, (ca.SX, ca.MX)) else np.sin
+    return c0 + c1 * dt + A * sin(w * dt + phi)
+
+
+class Signal:
+    """Base class: subclasses return ``segments()``, a list of (t_start, (c0, c1, A, w, phi)),
+    t_start increasing, the first at -inf (the value before any event)."""
+
+    def segments(self) -> list:
+        raise NotImplementedError
+
+    def __call__(self, t):
+        """Evaluate at times t (s), numpy."""
+        t = np.asarray(t, dtype=float)
+        segs = self.segments()
+        starts = np.array([s for s, _ in segs])
+        coef = np.array([c for _, c in segs], dtype=float)
+        k = np.searchsorted(starts, t, side="right") - 1
+        dt = np.where(np.isfinite(starts[k]), t - starts[k], 0.0)
+        return segment_value(coef[k], dt)
+
+    def range_on(self, t0, t1):
+        """(min, max) of the signal on [t0, t1], exact for these segment shapes."""
+        lo, hi = math.inf, -math.inf
+        segs = self.segments()
+        for i, (s, c) in enumerate(segs):
+            e = segs[i + 1][0] if i + 1 < len(segs) else math.inf
+            a, b = max(s, t0), min(e, t1)
+            if a > b or (a == b and e == a and i + 1 < len(segs)):
+                continue
+            c0, c1, A, w, phi = c
+            ref = 0.0 if not math.isfinite(s) else s
+            ends = [c0 + c1 * (a - ref), c0 + c1 * (b - ref)]
+            if A != 0.0:
+                ends = [c0 - abs(A), c0 + abs(A)] if c1 == 0.0 else ends + [x + sgn * abs(A) for x in ends for sgn in (-1, 1)]
+            lo, hi = min(lo, *ends), max(hi, *ends)
+        return lo, hi
+
+
+def _lin(value, slope=0.0):
+    return (float(value), float(slope), 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Constant(Signal):
+    value: float
+
+    def segments(self):
+        return [(-math.inf, _lin(self.value))]
+
+
+@dataclass(frozen=True)
+class Step(Signal):
+    """``before`` until ``time`` (s), then ``after``."""
+
+    time: float
+    before: float = 0.0
+    after: float = 1.0
+
+    def segments(self):
+        return [(-math.inf, _lin(self.before)), (float(self.time), _lin(self.after))]
+
+
+@dataclass(frozen=True)
+class Ramp(Signal):
+    """``before`` until ``start``, linear to ``after`` at ``end`` (s), then held."""
+
+    start: float
+    end: float
+    before: float = 0.0
+    after: float = 1.0
+
+    def __post_init__(self):
+        if not self.end > self.start:
+            raise InputError(f"ramp: end ({self.end} s) must be after start ({self.start} s)")
+
+    def segments(self):
+        slope = (self.after - self.before) / (self.end - self.start)
+        return [(-math.inf, _lin(self.before)), (float(self.start), _lin(self.before, slope)),
+                (float(self.end), _lin(self.after))]
+
+
+@dataclass(frozen=True)
+class PulseTrain(Signal):
+    """Rectangular pulses of ``amplitude`` over ``baseline``: each ``width`` s long, one every
+    ``period`` s from ``start``, ``count`` of them (a single burst is ``count=1``)."""
+
+    start: float
+    width: float
+    period: float
+    count: int = 1
+    amplitude: float = 1.0
+    baseline: float = 0.0
+
+    def __post_init__(self):
+        if not 0 < self.width <= self.period:
+            raise InputError(f"pulse train: need 0 < width <= period, got width {self.width} s, period {self.period} s")
+        if int(self.count) < 1:
+            raise InputError(f"pulse train: count must be >= 1, got {self.count}")
+
+    def segments(self):
+        segs = [(-math.inf, _lin(self.baseline))]
+        for k in range(int(self.count)):
+            t = self.start + k * self.period
+            segs += [(float(t), _lin(self.baseline + self.amplitude))]
+            if not (self.width == self.period and k + 1 < self.count):
+                segs += [(float(t + self.width), _lin(self.baseline))]
+        return segs
+
+
+@dataclass(frozen=True)
+class Sine(Signal):
+    """offset + amplitude sin(2 pi frequency t + phase), frequency in Hz, phase in rad."""
+
+    offset: float
+    amplitude: float
+    frequency: float
+    phase: float = 0.0
+
+    def segments(self):
+        w = 2.0 * math.pi * self.frequency
+        return [(-math.inf, (float(self.offset), 0.0, float(self.amplitude), w, float(self.phase)))]
+
+    def __call__(self, t):
+        return self.offset + self.amplitude * np.sin(2 * math.pi * self.frequency * np.asarray(t, float) + self.phase)
+
+
+@dataclass(frozen=True)
+class PiecewiseLinear(Signal):
+    """Linear interpolation between samples (times strictly increasing, s), held constant past the ends."""
+
+    times: tuple
+    values: tuple
+    source: str = "piecewise-linear signal"
+
+    def __post_init__(self):
+        t = np.asarray(self.times, dtype=float).ravel()
+        v = np.asarray(self.values, dtype=float).ravel()
+        if t.size != v.size or t.size == 0:
+            raise InputError(f"{self.source}: need as many values as times (>= 1), got {t.size} times, {v.size} values")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+            raise InputError(f"{self.source}: times and values must be finite numbers")
+        bad = np.nonzero(np.diff(t) <= 0)[0]
+        if bad.size:
+            i = int(bad[0])
+            raise InputError(f"{self.source}: time must increase strictly; sample {i + 1} (t = {t[i + 1]:g} s) "
+                             f"does not come after sample {i} (t = {t[i]:g} s)")
+        object.__setattr__(self, "times", tuple(t))
+        object.__setattr__(self, "values", tuple(v))
+
+    def segments(self):
+        t, v = self.times, self.values
+        segs = [(-math.inf, _lin(v[0]))]
+        for i in range(len(t) - 1):
+            segs.append((t[i], _lin(v[i], (v[i + 1] - v[i]) / (t[i + 1] - t[i]))))
+        segs.append((t[-1], _lin(v[-1])))
+        return segs
+
+    def __call__(self, t):
+        return np.interp(np.asarray(t, dtype=float), self.times, self.values)
+
+
+def as_signal(value, name="input") -> Signal:
+    """A number becomes a :class:`Constant`; a Signal stays; a callable is rejected with advice."""
+    if isinstance(value, Signal):
+        return value
+    if isinstance(value, (int, float, np.floating, np.integer)):
+        return Constant(float(value))
+    raise InputError(f"{name}: expected a number or a myodyn signal (Constant, Step, Ramp, PulseTrain, Sine, "
+                     f"PiecewiseLinear), got {type(value).__name__}")
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """All inputs over [0, t_end] as intervals with constant segment coefficients.
+
+    ``breaks`` (n_int,) s: start of each interval; ``coef`` (n_int, n_u, 5).
+    """
+
+    breaks: np.ndarray
+    coef: np.ndarray
+
+    @staticmethod
+    def build(signals: list, t_end: float) -> "Schedule":
+        starts = {0.0}
+        for s in signals:
+            starts.update(t for t, _ in s.segments() if 0.0 < t < t_end)
+        breaks = np.array(sorted(starts))
+        coef = np.zeros((breaks.size, len(signals), N_COEF))
+        for i, s in enumerate(signals):
+            segs = s.segments()
+            seg_starts = np.array([t for t, _ in segs])
+            for j, tb in enumerate(breaks):
+                k = int(np.searchsorted(seg_starts, tb, side="right") - 1)
+                ts, (c0, c1, A, w, phi) = segs[k]
+                shift = tb - ts if math.isfinite(ts) else tb
+                if not math.isfinite(ts):  # the first segment is referenced to t = 0
+                    shift = tb
+                coef[j, i] = (c0 + c1 * shift, c1, A, w, phi + w * shift)
+        return Schedule(breaks, coef)
+
+    def interval_of(self, t) -> np.ndarray:
+        return np.clip(np.searchsorted(self.breaks, np.asarray(t, float), side="right") - 1, 0, None)
+
+    def __call__(self, t) -> np.ndarray:
+        """Values (n_u, n_t) at times t."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        k = self.interval_of(t)
+        return segment_value(self.coef[k], (t - self.breaks[k])[:, None]).T

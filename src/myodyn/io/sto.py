@@ -1,0 +1,61 @@
+"""OpenSim Storage (.sto/.mot) tables: a header ending in ``endheader``, then a tab-separated table.
+
+Header keys used: ``version=1``, ``nRows``, ``nColumns``, ``inDegrees=yes|no``. Rotational
+columns of a table in degrees are converted to radians on reading only when asked (the
+caller knows which columns are angles).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+
+def write_sto(path, time, names, values, name="myodyn", in_degrees=False):
+    """Write a table in OpenSim's STO format (version 1), values as given."""
+    path = Path(path)
+    values = np.asarray(values, dtype=float)
+    with open(path, "w") as f:
+        f.write(f"{name}\nversion=1\nnRows={len(time)}\nnColumns={len(names) + 1}\n"
+                f"inDegrees={'yes' if in_degrees else 'no'}\nendheader\n")
+        f.write("time\t" + "\t".join(names) + "\n")
+        for t, row in zip(time, values):
+            f.write(f"{t:.10g}\t" + "\t".join(f"{v:.10g}" for v in row) + "\n")
+    return path
+
+
+def read_sto(path):
+    """Read a .sto/.mot file: returns (header dict, column names, data (n_rows, n_columns))."""
+    path = Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as e:
+        raise InputError(f"{path}: cannot read ({e.strerror})") from None
+    header = {}
+    for i, line in enumerate(lines):
+        if line.strip().lower() == "endheader":
+            start = i + 1
+            break
+        if "=" in line:
+            k, v = line.split("=", 1)
+            header[k.strip()] = v.strip()
+    else:
+        raise InputError(f"{path}: no 'endheader' line; not an OpenSim .sto/.mot file")
+    if start >= len(lines):
+        raise InputError(f"{path}: no column labels after 'endheader'")
+    names = lines[start].split("\t") if "\t" in lines[start] else lines[start].split()
+    rows = []
+    for n, line in enumerate(lines[start + 1:], start=start + 2):
+        if not line.strip():
+            continue
+        parts = line.split("\t") if "\t" in line else line.split()
+        try:
+            row = [float(x) for x in parts]
+        except ValueError:
+            raise InputError(f"{path}: line {n}: not a row of numbers: {line[:60]!r}") from None
+        if len(row) != len(names):
+            raise InputError(f"{path}: line {n}: {len(row)} values for {len(names)} columns")
+        rows.append(row)
+    return header, [s.strip() for s in names], np.array(rows, dtype=float).reshape(-1, len(names))

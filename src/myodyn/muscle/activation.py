@@ -1,0 +1,122 @@
+"""Activation dynamics da/dt = f(a, u): neural excitation u in [0, 1] to muscle activation a.
+
+Each model is a small frozen dataclass that declares its state and parameters; the
+equations are pure functions below, usable on floats, arrays and CasADi symbols.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .. import _ops as op
+from ..errors import ModelError
+
+
+def first_order_activation_rate(a, u, activation_time_constant, deactivation_time_constant, minimum_activation):
+    """Thelen (2003) / Winters (1995) first-order activation, as OpenSim's Thelen2003Muscle.
+
+    The activation is first limited to [a_min, 1] (the state itself is not); then
+    tau = tau_act (0.5 + 1.5 a) if u > a, else tau_deact / (0.5 + 1.5 a);  da/dt = (u - a) / tau.
+    As in OpenSim (MuscleFirstOrderActivationDynamicModel) the excitation is used as given, so
+    under u < a_min the state keeps falling below a_min while the muscle uses a_min.
+    Time constants in s; returns 1/s.
+    """
+    a_c = op.fmin(op.fmax(a, minimum_activation), 1.0)
+    tau = op.where(u > a_c,
+                   activation_time_constant * (0.5 + 1.5 * a_c),
+                   deactivation_time_constant / (0.5 + 1.5 * a_c))
+    return (u - a_c) / tau
+
+
+def smooth_activation_rate(a, u, activation_time_constant, deactivation_time_constant, smoothing):
+    """De Groote et al. (2016) eq. 1-2: the two time constants blended by a tanh switch.
+
+    f = 0.5 tanh(b (u - a));
+    da/dt = [ (f + 0.5) / (tau_act (0.5 + 1.5 a)) + (0.5 + 1.5 a)(0.5 - f) / tau_deact ] (u - a).
+    b (``smoothing``) sets how sharp the switch is.
+    """
+    f = 0.5 * op.tanh(smoothing * (u - a))
+    c = 0.5 + 1.5 * a
+    return ((f + 0.5) / (activation_time_constant * c) + c * (0.5 - f) / deactivation_time_constant) * (u - a)
+
+
+def _check_positive(owner, **values):
+    for field, value in values.items():
+        if isinstance(value, (int, float)) and not value > 0:
+            raise ModelError(f"{owner}: {field} must be > 0, got {value}")
+
+
+@dataclass(frozen=True)
+class FirstOrderActivation:
+    """Thelen 2003 / Winters 1995 activation (OpenSim Thelen2003Muscle and Millard2012's model).
+
+    Defaults are the course elbow's (0.015 / 0.060 s); OpenSim's Thelen2003Muscle defaults to
+    0.015 / 0.050 s and Millard2012 to 0.010 / 0.040 s (importers set them).
+    """
+
+    activation_time_constant: float = 0.015   # s
+    deactivation_time_constant: float = 0.060  # s
+    minimum_activation: float = 0.01
+
+    kind = "first_order"
+    states = ("activation",)
+    parameters = ("activation_time_constant", "deactivation_time_constant")
+
+    def __post_init__(self):
+        _check_positive("first_order activation", activation_time_constant=self.activation_time_constant,
+                        deactivation_time_constant=self.deactivation_time_constant)
+        if not 0.0 <= self.minimum_activation < 1.0:
+            raise ModelError(f"first_order activation: minimum_activation must be in [0, 1), got {self.minimum_activation}")
+
+    def rate(self, a, u):
+        return first_order_activation_rate(a, u, self.activation_time_constant,
+                                           self.deactivation_time_constant, self.minimum_activation)
+
+    def effective(self, a):
+        """The activation the muscle uses (OpenSim limits it to [a_min, 1])."""
+        return op.fmin(op.fmax(a, self.minimum_activation), 1.0)
+
+    def equation(self, name: str) -> tuple[str, str]:
+        text = (f"d a_{name}/dt = (u - a)/tau,  tau = {self.activation_time_constant:g} (0.5 + 1.5 a) if u > a "
+                f"else {self.deactivation_time_constant:g}/(0.5 + 1.5 a);  a limited to [{self.minimum_activation:g}, 1]")
+        latex = (r"\dot a_{%s} = \frac{u_{%s} - a_{%s}}{\tau},\quad \tau = \begin{cases} %g\,(0.5 + 1.5 a) & u > a \\ "
+                 r"%g / (0.5 + 1.5 a) & u \le a \end{cases}" % (name, name, name, self.activation_time_constant,
+                                                             self.deactivation_time_constant))
+        return text, latex
+
+
+@dataclass(frozen=True)
+class SmoothActivation:
+    """De Groote 2016 activation with a tanh blend (OpenSim DeGrooteFregly2016Muscle)."""
+
+    activation_time_constant: float = 0.015   # s
+    deactivation_time_constant: float = 0.060  # s
+    smoothing: float = 0.1                     # b, dimensionless (paper and OpenSim default; 10 is sharper)
+    minimum_activation: float = 0.0
+
+    kind = "smooth"
+    states = ("activation",)
+    parameters = ("activation_time_constant", "deactivation_time_constant")
+
+    def __post_init__(self):
+        _check_positive("smooth activation", activation_time_constant=self.activation_time_constant,
+                        deactivation_time_constant=self.deactivation_time_constant, smoothing=self.smoothing)
+        if not 0.0 <= self.minimum_activation < 1.0:
+            raise ModelError(f"smooth activation: minimum_activation must be in [0, 1), got {self.minimum_activation}")
+
+    def rate(self, a, u):
+        return smooth_activation_rate(a, u, self.activation_time_constant, self.deactivation_time_constant,
+                                      self.smoothing)
+
+    def effective(self, a):
+        return op.fmin(op.fmax(a, self.minimum_activation), 1.0) if self.minimum_activation > 0 else a
+
+    def equation(self, name: str) -> tuple[str, str]:
+        text = (f"d a_{name}/dt = [(f + 0.5)/({self.activation_time_constant:g} (0.5 + 1.5 a)) + "
+                f"(0.5 + 1.5 a)(0.5 - f)/{self.deactivation_time_constant:g}] (u - a),  f = 0.5 tanh({self.smoothing:g} (u - a))")
+        latex = (r"\dot a_{%s} = \left[\frac{f + 0.5}{%g\,(0.5 + 1.5a)} + \frac{(0.5 + 1.5a)(0.5 - f)}{%g}\right](u - a),"
+                 r"\ f = 0.5\tanh(%g\,(u - a))" % (name, self.activation_time_constant,
+                                                  self.deactivation_time_constant, self.smoothing))
+        return text, latex
+
+
+ACTIVATION_MODELS = {"first_order": FirstOrderActivation, "smooth": SmoothActivation}

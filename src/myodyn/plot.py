@@ -1,0 +1,44 @@
+"""Figures of results: joint angles, activations and excitations, tendon forces, moment arms."""
+from __future__ import annotations
+
+import math
+
+
+def plot_result(result, path=None, title=None):
+    import matplotlib
+    if path is not None:
+        matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    model = result.model
+    t = result.time
+    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True, constrained_layout=True)
+    ax = axes[0]
+    for c in model.coordinate_names:
+        ax.plot(t, [math.degrees(v) for v in result[c]], label=c)
+    ax.set_ylabel("angle (deg)")
+    ax.legend(loc="best")
+    ax = axes[1]
+    for m in model.muscles:
+        line, = ax.plot(t, result[f"/forceset/{m.name}|activation"], label=f"{m.name} activation")
+        ax.plot(t, result[f"/forceset/{m.name}"], "--", color=line.get_color(), alpha=0.6, label=f"{m.name} excitation")
+    ax.set_ylabel("activation, excitation")
+    ax.set_ylim(-0.05, 1.05)
+    ax.legend(loc="best", fontsize="small")
+    ax = axes[2]
+    for m in model.muscles:
+        ax.plot(t, result[f"/forceset/{m.name}|tendon_force"], label=m.name)
+    ax.set_ylabel("tendon force (N)")
+    ax.legend(loc="best")
+    ax = axes[3]
+    for m in model.muscles:
+        for c in model.coordinate_names:
+            ax.plot(t, 100 * result[f"/forceset/{m.name}|moment_arm_{c}"], label=f"{m.name} about {c}")
+    ax.set_ylabel("moment arm (cm)")
+    ax.set_xlabel("time (s)")
+    ax.legend(loc="best")
+    fig.suptitle(title or f"{model.name}: forward simulation ({result.report.method})")
+    if path is not None:
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+    return fig

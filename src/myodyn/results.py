@@ -1,0 +1,94 @@
+"""Result: named time series with an honest solver report, ``to_dataframe``, ``write`` and ``plot``."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+
+@dataclass(frozen=True)
+class SolverReport:
+    """What the solver did: ``success``, ``message``, ``method``, ``wall_time`` (s), ``stats``."""
+
+    success: bool
+    message: str
+    method: str
+    wall_time: float
+    stats: dict = field(default_factory=dict)
+
+    def __str__(self):
+        status = "ok" if self.success else "FAILED"
+        return f"{self.method}: {status}, {self.message} ({self.wall_time * 1e3:.1f} ms)"
+
+
+class Result:
+    """Time series on a grid. ``time`` (n_t,) s; ``values`` (n_t, n_columns); columns by name.
+
+    ``result["elbow_flexion"]`` accepts full names (``/jointset/elbow/elbow_flexion/value``)
+    and short ones: a coordinate, ``flexor/activation``, ``flexor|tendon_force``.
+    """
+
+    def __init__(self, time, names, values, report, model=None, source=None):
+        self.time = np.asarray(time, dtype=float)
+        self.names = list(names)
+        self.values = np.asarray(values, dtype=float)
+        self.report = report
+        self.model = model
+        self.source = source
+        self._index = {n: i for i, n in enumerate(self.names)}
+        self._aliases = {}
+        if model is not None:
+            self._aliases.update(model.states.aliases)
+            self._aliases.update(model.inputs.aliases)
+        for n in self.names:
+            if n.startswith("/forceset/"):
+                self._aliases.setdefault(n[len("/forceset/"):], n)
+        if self.values.shape != (self.time.size, len(self.names)):
+            raise ValueError(f"values must be (n_t, n_columns) = ({self.time.size}, {len(self.names)}), "
+                             f"got {self.values.shape}")
+
+    @property
+    def success(self) -> bool:
+        return self.report.success
+
+    def __contains__(self, key):
+        return key in self._index or key in self._aliases or key == "time"
+
+    def __getitem__(self, key) -> np.ndarray:
+        if key == "time":
+            return self.time
+        name = key if key in self._index else self._aliases.get(key)
+        if name is None or name not in self._index:
+            raise KeyError(f"no column '{key}'; columns are {', '.join(self.names)}")
+        return self.values[:, self._index[name]]
+
+    def to_dataframe(self):
+        import pandas as pd
+        df = pd.DataFrame(self.values, columns=self.names)
+        df.insert(0, "time", self.time)
+        return df
+
+    def write(self, path) -> Path:
+        """Write ``.csv`` (comma separated, header row) or ``.sto`` (OpenSim's format, radians)."""
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix == ".csv":
+            self.to_dataframe().to_csv(path, index=False, float_format="%.10g")
+        elif suffix in (".sto", ".mot"):
+            from .io.sto import write_sto
+            write_sto(path, self.time, self.names, self.values, name=getattr(self.model, "name", "myodyn"))
+        else:
+            raise InputError(f"{path}: unknown output format '{suffix}'; use .csv or .sto")
+        return path
+
+    def plot(self, path=None, title=None):
+        """Angle, activations, tendon forces and moment arms; saved to ``path`` if given."""
+        from .plot import plot_result
+        return plot_result(self, path=path, title=title)
+
+    def __repr__(self):
+        return (f"Result({self.time.size} samples on [{self.time[0]:g}, {self.time[-1]:g}] s, "
+                f"{len(self.names)} columns; {self.report})")

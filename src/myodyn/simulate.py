@@ -1,0 +1,301 @@
+"""Forward dynamics: excitations in, motion out.
+
+Integration runs inside compiled CasADi code: CVODES (adaptive BDF or Adams, error-controlled
+by ``rtol``/``atol``, stiff-capable) or a fixed-step classical Runge-Kutta (RK4, the course's
+method) unrolled with ``mapaccum``. Inputs enter as piecewise segment coefficients
+(:mod:`myodyn.inputs`), so no Python runs per step.
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .errors import InputError, ModelError, SolverError
+from .inputs import N_COEF, Schedule, as_signal, segment_value
+from .results import Result, SolverReport
+
+
+@dataclass(frozen=True)
+class Adaptive:
+    """CVODES with error control. ``method``: "bdf" (stiff, default) or "adams"."""
+
+    rtol: float = 1e-6
+    atol: float = 1e-8
+    method: str = "bdf"
+    max_steps: int = 100_000
+
+    def __post_init__(self):
+        if not (0 < self.rtol < 1 and self.atol > 0):
+            raise InputError(f"adaptive integrator: need 0 < rtol < 1 and atol > 0, got rtol={self.rtol}, atol={self.atol}")
+        if self.method not in ("bdf", "adams"):
+            raise InputError(f"adaptive integrator: method must be 'bdf' or 'adams', got {self.method!r}")
+
+    @property
+    def name(self):
+        return f"cvodes-{self.method}"
+
+
+@dataclass(frozen=True)
+class RK4:
+    """Classical fourth-order Runge-Kutta with a fixed ``step`` (s)."""
+
+    step: float = 1e-4
+
+    def __post_init__(self):
+        if not self.step > 0:
+            raise InputError(f"RK4: step must be > 0 s, got {self.step}")
+
+    @property
+    def name(self):
+        return "rk4"
+
+
+# ------------------------------------------------------------------------------------------------
+def _input_signals(model, excitations, external, source=None):
+    """One signal per model input, in ``model.inputs`` order; names checked."""
+    excitations = {} if excitations is None else excitations
+    if not isinstance(excitations, dict):
+        raise InputError("excitations: expected a dict {muscle: signal or number}, a CSV/.sto path "
+                         f"(see myodyn.io.read_excitations), got {type(excitations).__name__}")
+    signals, missing = [], []
+    given = {}
+    for key, value in excitations.items():
+        name = key[len("/forceset/"):] if str(key).startswith("/forceset/") else str(key)
+        if name not in model.muscle_names:
+            raise InputError(f"{source or 'excitations'}: unknown muscle '{key}'; the model's muscles are "
+                             f"{', '.join(model.muscle_names)}")
+        given[name] = value
+    for m in model.muscle_names:
+        if m in given:
+            signals.append(as_signal(given[m], f"excitation of {m}"))
+        else:
+            signals.append(as_signal(0.0))
+            missing.append(m)
+    ext = {} if external is None else dict(external)
+    for key in ext:
+        if key not in model.coordinate_names:
+            raise InputError(f"external moments: unknown coordinate '{key}'; known: {', '.join(model.coordinate_names)}")
+    for c in model.coordinate_names:
+        signals.append(as_signal(ext.get(c, 0.0), f"external moment on {c}"))
+    return signals, missing
+
+
+def _check_excitation_bounds(model, signals, t_end):
+    for name, s in zip(model.muscle_names, signals):
+        lo, hi = s.range_on(0.0, t_end)
+        if lo < -1e-12 or hi > 1.0 + 1e-12:
+            raise InputError(f"excitation of {name} must stay in [0, 1]; it reaches [{lo:.4g}, {hi:.4g}] on "
+                             f"[0, {t_end:g}] s")
+
+
+def _output_times(t_end, output_dt):
+    n = int(round(t_end / output_dt))
+    if abs(n * output_dt - t_end) > 1e-9 * max(1.0, t_end):
+        times = np.append(np.arange(n + 1) * output_dt, t_end)
+        times = times[times <= t_end + 1e-12]
+        return np.unique(times)
+    return np.linspace(0.0, t_end, n + 1)
+
+
+def initial_state(model, initial=None, excitation0=None, parameters=None):
+    """x0 (n_x,): coordinates at their defaults unless given, speeds 0, activation = excitation(0),
+    muscle states from static equilibrium (as OpenSim's ``equilibrateMuscles``) unless given.
+
+    ``initial``: {name: value}, names a state path or a short form (``elbow_flexion``,
+    ``elbow_flexion/speed``, ``flexor/activation``), values SI (rad, rad/s, m).
+    """
+    sys = model.system
+    p = model.parameter_vector(parameters) if not isinstance(parameters, np.ndarray) else parameters
+    x0 = np.zeros(sys.n_x)
+    nq = sys.n_q
+    for j, c in enumerate(model.skeleton.coordinates):
+        x0[j] = c.default_value
+    given = set()
+    for key, value in (initial or {}).items():
+        i = model.states.index(key, "state")
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise InputError(f"initial value of {key}: expected a number (SI units), got {value!r}") from None
+        if not math.isfinite(v):
+            raise InputError(f"initial value of {key}: must be finite, got {v}")
+        x0[i] = v
+        given.add(i)
+    u0 = np.zeros(len(model.muscles)) if excitation0 is None else np.asarray(excitation0, dtype=float)
+    i = 2 * nq
+    q, qd = x0[:nq], x0[nq:2 * nq]
+    for k, m in enumerate(model.muscles):
+        n_act = len(m.activation.states)
+        if n_act and i not in given:
+            x0[i] = u0[k]
+        a = float(m.activation.effective(x0[i])) if n_act else float(u0[k])
+        j = i + n_act
+        if m.formulation.states and j not in given:
+            x0[j:j + len(m.formulation.states)] = _equilibrium(model, m, a, q, qd, p)
+        i += len(m.states)
+    return x0
+
+
+def _equilibrium(model, m, a, q, qd, p):
+    """Muscle states at static equilibrium: solve tendon force = fiber force along the tendon."""
+    from scipy.optimize import brentq
+
+    from .muscle.musculotendon import MIN_PROJECTION
+    f = model.system.muscle_functions[m.name]
+    l_MT = float(f.length(q, p))
+    v_MT = float(f.speed(q, qd, p))
+    lo, hi = MIN_PROJECTION * m.optimal_fiber_length, l_MT
+    pose = ", ".join(f"{c}={math.degrees(v):.1f} deg" for c, v in zip(model.coordinate_names, q))
+    where = f"{model.source}: muscle {m.name} at {pose} (l_MT = {l_MT:.4f} m, activation {a:.3g})"
+    if not hi > lo:
+        raise ModelError(f"{where}: no muscle equilibrium, the musculotendon is shorter than the minimum fiber length")
+    grid = np.linspace(lo, hi, 401)
+    r = np.array(f.residual.map(grid.size)(grid, a, l_MT, v_MT, p)).ravel()
+    sign = np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) <= 0)[0]
+    if not np.all(np.isfinite(r)) or sign.size == 0:
+        raise ModelError(f"{where}: no muscle equilibrium exists (tendon force never balances fiber force; "
+                         f"tendon_slack_length {m.tendon_slack_length} m, optimal_fiber_length "
+                         f"{m.optimal_fiber_length} m). Choose another pose or muscle parameters.")
+    k = int(sign[-1])  # the longest-tendon root: the fiber on its physiological branch
+    res = lambda x: float(f.residual(x, a, l_MT, v_MT, p))
+    x_eq = brentq(res, grid[k], grid[k + 1], xtol=1e-14, rtol=1e-14) if r[k] * r[k + 1] < 0 else grid[k + (r[k] != 0)]
+    return np.array(f.state_from_projection(x_eq, l_MT, p)).ravel()
+
+
+# ------------------------------------------------------------------------------------------------
+def _input_function(sys):
+    """u(t) from segment coefficients: coef (n_u*5 + 1,) = [c per input..., t_start]."""
+    t = ca.SX.sym("t")
+    c = ca.SX.sym("c", sys.n_u * N_COEF + 1)
+    u = ca.vertcat(*[segment_value([c[i * N_COEF + k] for k in range(N_COEF)], t - c[-1]) for i in range(sys.n_u)])
+    return t, c, u
+
+
+def _cache(sys):
+    if not hasattr(sys, "_integrators"):
+        sys._integrators = OrderedDict()
+    return sys._integrators
+
+
+def _remember(cache, key, value, size=16):
+    cache[key] = value
+    while len(cache) > size:
+        cache.popitem(last=False)
+    return value
+
+
+def _adaptive(sys, strategy, grid, schedule, x0, p):
+    key = ("cvodes", strategy, grid.size, float(grid[0]), float(grid[-1]), hash(grid.tobytes()))
+    cache = _cache(sys)
+    F = cache.get(key)
+    if F is None:
+        t, c, u = _input_function(sys)
+        x = ca.SX.sym("x", sys.n_x)
+        p_s = ca.SX.sym("p", sys.n_p)
+        ode = sys.rhs(t, x, u, p_s)
+        dae = {"t": t, "x": x, "u": c, "p": p_s, "ode": ode}
+        opts = {"reltol": strategy.rtol, "abstol": strategy.atol, "linear_multistep_method": strategy.method,
+                "max_num_steps": strategy.max_steps, "print_stats": False}
+        F = _remember(cache, key, ca.integrator("forward", "cvodes", dae, float(grid[0]), grid[1:], opts))
+    k = schedule.interval_of(grid[:-1])
+    coef = np.hstack([schedule.coef[k].reshape(k.size, -1), schedule.breaks[k][:, None]]).T
+    try:
+        out = F(x0=x0, p=p, u=coef)
+    except RuntimeError as e:
+        raise SolverError(f"CVODES failed: {str(e).splitlines()[-1]}") from None
+    X = np.hstack([x0[:, None], np.array(out["xf"])])
+    return X, F.stats()
+
+
+def _rk4(sys, strategy, t_end, schedule, x0, p):
+    n = int(round(t_end / strategy.step))
+    if n < 1 or abs(n * strategy.step - t_end) > 1e-9 * max(1.0, t_end):
+        raise InputError(f"RK4: t_end ({t_end} s) must be a whole number of steps ({strategy.step} s)")
+    key = ("rk4", n)
+    cache = _cache(sys)
+    F = cache.get(key)
+    if F is None:
+        x = ca.SX.sym("x", sys.n_x)
+        h = ca.SX.sym("h")
+        t0 = ca.SX.sym("t0")
+        u1, u2, u3 = (ca.SX.sym(f"u{i}", sys.n_u) for i in range(3))
+        p_s = ca.SX.sym("p", sys.n_p)
+        k1 = sys.rhs(t0, x, u1, p_s)
+        k2 = sys.rhs(t0 + h / 2, x + h / 2 * k1, u2, p_s)
+        k3 = sys.rhs(t0 + h / 2, x + h / 2 * k2, u2, p_s)
+        k4 = sys.rhs(t0 + h, x + h * k3, u3, p_s)
+        step = ca.Function("rk4_step", [x, ca.vertcat(t0, u1, u2, u3), h, p_s],
+                           [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+        F = _remember(cache, key, step.mapaccum("rk4", n, [0], [0]))
+    h = strategy.step
+    ts = np.arange(n) * h
+    U = np.vstack([ts[None, :], schedule(ts), schedule(ts + h / 2), schedule(ts + h)])
+    X = np.array(F(x0, U, h, p))
+    return np.hstack([x0[:, None], X]), {"steps": n}
+
+
+def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, *, integrator=None,
+             rtol=None, atol=None, external=None, parameters=None) -> Result:
+    """Integrate the model from an initial state under excitations.
+
+    ``excitations``: {muscle name or /forceset/NAME: number or signal} (missing muscles get 0),
+    or the result of :func:`myodyn.io.read_excitations`. ``initial``: see :func:`initial_state`.
+    ``integrator``: :class:`Adaptive` (default; ``rtol``/``atol`` shortcuts) or :class:`RK4`.
+    ``external``: {coordinate: signal} external moments, N m. ``parameters``: {name: value}
+    overrides of the parameter vector (no recompilation). Returns a :class:`Result` sampled
+    every ``output_dt`` s on [0, t_end].
+    """
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+        raise InputError(f"t_end must be a positive number of seconds, got {t_end!r}")
+    if not (isinstance(output_dt, (int, float)) and 0 < output_dt <= t_end):
+        raise InputError(f"output_dt must be in (0, t_end = {t_end}] s, got {output_dt!r}")
+    if integrator is None:
+        integrator = Adaptive(rtol=rtol or 1e-6, atol=atol or 1e-8)
+    elif rtol is not None or atol is not None:
+        raise InputError("give rtol/atol either in the integrator object or as arguments, not both")
+    sys = model.system
+    source = getattr(excitations, "source", None)
+    if isinstance(excitations, (str, bytes)) or hasattr(excitations, "__fspath__"):
+        from .io.excitations import read_excitations
+        excitations = read_excitations(excitations, model)
+        source = excitations.source
+    signals, missing = _input_signals(model, getattr(excitations, "signals", excitations), external, source)
+    _check_excitation_bounds(model, signals, t_end)
+    schedule = Schedule.build(signals, t_end)
+    p = model.parameter_vector(parameters)
+    u0 = schedule(0.0)[: model.n_excitations, 0]
+    x0 = initial_state(model, initial, u0, p)
+    times = _output_times(t_end, output_dt)
+
+    wall0 = _time.perf_counter()
+    if isinstance(integrator, Adaptive):
+        grid = np.unique(np.concatenate([times, schedule.breaks]))
+        X, stats = _adaptive(sys, integrator, grid, schedule, x0, p)
+        X = X[:, np.searchsorted(grid, times)]
+    elif isinstance(integrator, RK4):
+        X, stats = _rk4(sys, integrator, t_end, schedule, x0, p)
+        idx = np.round(times / integrator.step).astype(int)
+        if np.any(np.abs(idx * integrator.step - times) > 1e-9):
+            raise InputError(f"RK4: output_dt ({output_dt} s) must be a multiple of the step ({integrator.step} s)")
+        X = X[:, idx]
+    else:
+        raise InputError(f"integrator must be myodyn.Adaptive(...) or myodyn.RK4(...), got {integrator!r}")
+    wall = _time.perf_counter() - wall0
+
+    U = schedule(times)
+    Y = np.array(sys.outputs.map(times.size)(times, X, U, p))
+    ok = bool(np.all(np.isfinite(X)))
+    messages = [f"no excitation given for {', '.join(missing)}: held at 0"] if missing else []
+    if not ok:
+        messages.append("non-finite values in the solution")
+    report = SolverReport(success=ok, method=integrator.name, wall_time=wall,
+                          message="; ".join(messages) or "integrated to t_end",
+                          stats={k: v for k, v in dict(stats).items() if isinstance(v, (int, float, bool, str))})
+    names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
+    data = np.vstack([X, U, Y]).T
+    return Result(times, names, data, report, model=model, source=source)

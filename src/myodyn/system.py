@@ -1,0 +1,145 @@
+"""Compile a Model into one first-order system x' = f(t, x, u, p) with named outputs.
+
+Layout of the flat vectors (see ``Model.states``, ``Model.inputs``, ``Model.parameters``):
+
+* x (n_x,): q (n_q) rad, q' (n_q) rad/s, then per muscle its states (activation first);
+* u (n_u,): excitations (n_muscles, 0..1), then external moments per coordinate (N m);
+* p (n_p,): muscle parameters (SI), so what-ifs need no recompilation.
+
+Built once with CasADi SX from the physics functions; ``rhs``, ``jacobian`` and
+``outputs`` are compiled ``casadi.Function``s that solvers call (or embed) directly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+#: Per-muscle outputs, as ``/forceset/NAME|KEY`` (units in the comment)
+MUSCLE_OUTPUTS = (
+    "tendon_force",                # N
+    "fiber_length",                # m
+    "normalized_fiber_length",     # -
+    "fiber_velocity",              # m/s
+    "normalized_fiber_velocity",   # -
+    "pennation_angle",             # rad
+    "tendon_length",               # m
+    "length",                      # musculotendon length, m
+    "lengthening_speed",           # m/s
+    "active_force_length_multiplier",
+    "passive_force_multiplier",
+    "force_velocity_multiplier",
+    "activation",                  # the activation the muscle uses
+)
+COORDINATE_OUTPUTS = ("muscle_moment", "passive_moment", "gravity_moment", "external_moment", "acceleration")
+
+
+@dataclass
+class MuscleFunctions:
+    """Per-muscle compiled helpers for initialisation (static equilibrium)."""
+
+    length: ca.Function             # (q, p) -> l_MT
+    speed: ca.Function              # (q, qd, p) -> v_MT
+    residual: ca.Function           # (x_proj, a, l_MT, v_MT, p) -> normalised force imbalance
+    state_from_projection: ca.Function  # (x_proj, l_MT, p) -> muscle states after activation
+
+
+class System:
+    """The compiled system of a :class:`myodyn.model.Model`."""
+
+    def __init__(self, model):
+        from .muscle.musculotendon import equilibrium_residual
+
+        self.model = model
+        sk = model.skeleton
+        nq = len(sk.coordinates)
+        self.n_q = nq
+        self.n_x, self.n_u, self.n_p = len(model.states), len(model.inputs), len(model.parameters)
+
+        t = ca.SX.sym("t")
+        x = ca.SX.sym("x", self.n_x)
+        u = ca.SX.sym("u", self.n_u)
+        p = ca.SX.sym("p", self.n_p)
+        q, qd = x[:nq], x[nq:2 * nq]
+        q_list = [q[i] for i in range(nq)]
+
+        outputs, names = [], []
+        tau_muscle = [0.0] * nq
+        xdot_muscles = []
+        self.muscle_functions = {}
+        i_x, i_p = 2 * nq, 0
+        for k, m0 in enumerate(model.muscles):
+            keys = m0.parameters + tuple(getattr(m0.activation, "parameters", ()))
+            m = m0.with_values(**{key: p[i_p + j] for j, key in enumerate(keys)})
+            i_p += len(keys)
+            s = [x[i_x + j] for j in range(len(m.states))]
+            i_x += len(m.states)
+
+            l_MT = m.path.length(sk, q_list)
+            dl_dq = ca.jacobian(l_MT, q)
+            v_MT = ca.mtimes(dl_dq, qd)
+            a, info, ds = m.compute(u[k], s, l_MT, v_MT)
+            xdot_muscles += list(ds)
+            F = info.tendon_force
+            moment_arms = [-dl_dq[j] for j in range(nq)]
+            for j in range(nq):
+                tau_muscle[j] = tau_muscle[j] + moment_arms[j] * F
+
+            values = dict(tendon_force=F, fiber_length=info.fiber_length,
+                          normalized_fiber_length=info.normalized_fiber_length,
+                          fiber_velocity=info.fiber_velocity, normalized_fiber_velocity=info.normalized_fiber_velocity,
+                          pennation_angle=ca.acos(ca.fmin(info.cos_pennation, 1.0)), tendon_length=info.tendon_length,
+                          length=l_MT, lengthening_speed=v_MT,
+                          active_force_length_multiplier=info.active_force_length,
+                          passive_force_multiplier=info.passive_force_length,
+                          force_velocity_multiplier=info.force_velocity, activation=a)
+            for key in MUSCLE_OUTPUTS:
+                outputs.append(values[key])
+                names.append(f"/forceset/{m.name}|{key}")
+            for c, r in zip(model.coordinate_names, moment_arms):
+                outputs.append(r)
+                names.append(f"/forceset/{m.name}|moment_arm_{c}")
+
+            # initialisation helpers
+            xp, a_s, l_s, v_s = ca.SX.sym("x_proj"), ca.SX.sym("a"), ca.SX.sym("l_MT"), ca.SX.sym("v_MT")
+            has_state = bool(m.formulation.states)
+            self.muscle_functions[m.name] = MuscleFunctions(
+                length=ca.Function(f"{m.name}_length", [q, p], [l_MT]),
+                speed=ca.Function(f"{m.name}_speed", [q, qd, p], [v_MT]),
+                residual=ca.Function(f"{m.name}_residual", [xp, a_s, l_s, v_s, p],
+                                     [equilibrium_residual(m, a_s, l_s, v_s, xp)]),
+                state_from_projection=ca.Function(
+                    f"{m.name}_state", [xp, l_s, p],
+                    [ca.vertcat(*m.formulation.state_from_projection(m, l_s, xp)) if has_state else ca.SX(0, 1)]),
+            )
+
+        # skeletal dynamics: M(q) q'' = tau - c(q, q')
+        tau_passive = [0.0] * nq
+        for f in model.passive_forces:
+            j = model.coordinate_names.index(f.coordinate)
+            tau_passive[j] = tau_passive[j] + f.moment(q[j], qd[j])
+        tau_gravity = sk.gravity_moment(q_list)
+        tau_ext = [u[model.n_excitations + j] for j in range(nq)]
+        bias = sk.bias(q_list, [qd[j] for j in range(nq)])
+        tau = ca.vertcat(*[tau_muscle[j] + tau_passive[j] + tau_gravity[j] + tau_ext[j] - bias[j] for j in range(nq)])
+        M = ca.SX(np.zeros((nq, nq)))
+        for r_, row in enumerate(sk.mass_matrix(q_list)):
+            for c_, v in enumerate(row):
+                M[r_, c_] = v
+        qdd = ca.solve(M, tau) if nq > 1 else tau / M[0, 0]
+
+        for j, cpath in enumerate(sk.coordinate_paths()):
+            for key, v in zip(COORDINATE_OUTPUTS, (tau_muscle[j], tau_passive[j], tau_gravity[j], tau_ext[j], qdd[j])):
+                outputs.append(v)
+                names.append(f"{cpath}|{key}")
+
+        xdot = ca.vertcat(qd, qdd, *xdot_muscles)
+        self.t, self.x, self.u, self.p, self.xdot = t, x, u, p, xdot
+        self.rhs = ca.Function("rhs", [t, x, u, p], [xdot], ["t", "x", "u", "p"], ["xdot"])
+        self.jacobian = ca.Function("jac_x", [t, x, u, p], [ca.jacobian(xdot, x)], ["t", "x", "u", "p"], ["df_dx"])
+        self.output_names = tuple(names)
+        self.outputs = ca.Function("outputs", [t, x, u, p], [ca.vertcat(*outputs)], ["t", "x", "u", "p"], ["y"])
+
+    def __repr__(self):
+        return f"System({self.model.name}: n_x={self.n_x}, n_u={self.n_u}, n_p={self.n_p})"
