@@ -1,0 +1,35 @@
+"""Shared builders: small models made in Python for tests with known answers."""
+import math
+
+import pytest
+
+import myodyn
+from myodyn.forces import CoordinateLimitForce
+from myodyn.geometry import Path, PathPoint
+from myodyn.model import Model
+from myodyn.muscle import FiberLength, FirstOrderActivation, Muscle, Thelen2003Curves
+from myodyn.skeleton import Body, Coordinate, PinJoint, Skeleton
+
+FOREARM = dict(mass=1.5, mass_center=(0.16, 0.0, 0.0), inertia=(0.0015, 0.015, 0.015, 0, 0, 0))
+
+
+def skeleton(gravity=(0.0, -9.81, 0.0)):
+    joint = PinJoint("elbow", "ground", "forearm", Coordinate("elbow_flexion", 0.0, (-math.pi, math.pi)))
+    return Skeleton((Body("forearm", **FOREARM),), (joint,), gravity)
+
+
+def pendulum(gravity=(0.0, -9.81, 0.0)):
+    """The elbow's forearm with no muscles and no passive moment: a compound pendulum."""
+    return Model("pendulum", skeleton(gravity), ())
+
+
+def muscle(name="flexor", origin=(-0.28, 0.02, 0.0), insertion=(0.04, 0.008, 0.0), **kw):
+    params = dict(max_isometric_force=600.0, optimal_fiber_length=0.14, tendon_slack_length=0.14)
+    params.update(kw)
+    path = Path((PathPoint(f"{name}_o", "ground", origin), PathPoint(f"{name}_i", "forearm", insertion)))
+    return Muscle(name=name, path=path, **params)
+
+
+@pytest.fixture(scope="session")
+def elbow():
+    return myodyn.load("elbow")
