@@ -136,9 +136,6 @@ class TestDeGrooteKeyPoints:
         assert DEGROOTE.force_velocity(0.0) == approx_exact(1.0)
         assert DEGROOTE.force_velocity_inverse(1.0) == approx_exact(0.0)
 
-    @pytest.mark.xfail(strict=True, reason=(
-        "degroote2016.D4 = 0.8825327733249999 is not 1 - d1 asinh(d3) = 0.8825327733249914 "
-        "(OpenSim: 0.8825327733249912); f_V(0) - 1 = 8.4e-15, about 38 ulp instead of <= 1"))
     def test_d4_is_resolved_so_that_isometric_force_is_one_to_rounding(self):
         """OpenSim re-solves d4 = 1 - d1 asinh(d3) so that f_V(0) = 1 exactly (to rounding)."""
         assert degroote2016.D4 == pytest.approx(1.0 - degroote2016.D1 * math.asinh(degroote2016.D3), abs=4e-16)
@@ -536,8 +533,9 @@ def test_curve_accepts_float_array_and_casadi_symbol(curves, method):
     ("fmax_muscle_strain", 0.0, "> 0.0"),
     ("fmax_tendon_strain", -0.04, "> 0.0"),
     ("af", 0.0, "> 0.0"),
-    ("flen", 1.0, "> 1.0"),
-    ("flen", 0.5, "> 1.0"),
+    ("flen", 1.0, r"> 1\.05263\d*"),
+    ("flen", 1.05, r"> 1\.05263\d*"),
+    ("flen", 0.5, r"> 1\.05263\d*"),
     ("af", float("nan"), "> 0.0"),
 ])
 def test_thelen_curves_reject_bad_parameters(field, value, rule):
@@ -545,10 +543,6 @@ def test_thelen_curves_reject_bad_parameters(field, value, rule):
         Thelen2003Curves(**{field: value})
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Thelen2003Curves accepts 1 < flen <= 1/0.95; then the eccentric line starts below f_V = 1 "
-    "and force_velocity_inverse is not monotonic (flen=1.05: f_V^-1(1.0001) = -2.27e-6 < f_V^-1(1) = 0). "
-    "OpenSim requires fv_linear_extrap_threshold (0.95) > 1/Flen"))
 def test_thelen_curves_reject_flen_below_linear_extrapolation_threshold():
     with pytest.raises(ModelError, match="flen"):
         Thelen2003Curves(flen=1.05)

@@ -176,3 +176,12 @@ def test_piecewise_linear_excitation_is_replayed_exactly(elbow):
     sig = myodyn.PiecewiseLinear((0.0, 0.1, 0.2, 0.4), (0.0, 0.5, 0.2, 0.9))
     r = myodyn.simulate(elbow, {"flexor": sig}, t_end=0.5, output_dt=0.005, initial={"elbow_flexion": 0.5})
     np.testing.assert_allclose(r["flexor"], np.interp(r.time, sig.times, sig.values), atol=1e-12)
+
+
+def test_steps_are_integrated_at_tight_tolerance(elbow):
+    """A jump in excitation restarts CVODES there, so tight tolerances work and converge."""
+    exc = {"flexor": myodyn.Step(0.1, 0.01, 0.5), "extensor": 0.01}
+    runs = [myodyn.simulate(elbow, exc, t_end=1.0, initial={"elbow_flexion": 0.5}, rtol=tol, atol=tol)
+            for tol in (1e-8, 1e-11)]
+    assert runs[1].report.stats["restarts"] == 1
+    assert np.max(np.abs(runs[0]["elbow_flexion"] - runs[1]["elbow_flexion"])) < 1e-5

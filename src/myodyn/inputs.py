@@ -225,6 +225,15 @@ class Schedule:
                 coef[j, i] = (c0 + c1 * shift, c1, A, w, phi + w * shift)
         return Schedule(breaks, coef)
 
+    def jumps(self, tol: float = 1e-12) -> np.ndarray:
+        """Breaks where some input is discontinuous (steps, pulse edges), s."""
+        if self.breaks.size < 2:
+            return np.zeros(0)
+        dt = np.diff(self.breaks)[:, None]
+        before = segment_value(self.coef[:-1], dt)           # (n_int - 1, n_u), left limits
+        after = segment_value(self.coef[1:], np.zeros_like(dt))
+        return self.breaks[1:][np.any(np.abs(after - before) > tol, axis=1)]
+
     def interval_of(self, t) -> np.ndarray:
         return np.clip(np.searchsorted(self.breaks, np.asarray(t, float), side="right") - 1, 0, None)
 

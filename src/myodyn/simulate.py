@@ -274,9 +274,20 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
 
     wall0 = _time.perf_counter()
     if isinstance(integrator, Adaptive):
-        grid = np.unique(np.concatenate([times, schedule.breaks]))
-        X, stats = _adaptive(sys, integrator, grid, schedule, x0, p)
-        X = X[:, np.searchsorted(grid, times)]
+        # CVODES restarts at every jump of an input (a step, a pulse edge); kinks it resolves itself
+        edges = np.concatenate([[0.0], schedule.jumps(), [t_end]])
+        X = np.zeros((sys.n_x, times.size))
+        stats, x_start = {}, x0
+        for a, b in zip(edges[:-1], edges[1:]):
+            inside = (times >= a) & (times <= b)
+            grid = np.unique(np.concatenate([[a, b], times[inside], schedule.breaks[(schedule.breaks > a) & (schedule.breaks < b)]]))
+            Xp, st = _adaptive(sys, integrator, grid, schedule, x_start, p)
+            X[:, inside] = Xp[:, np.searchsorted(grid, times[inside])]
+            x_start = Xp[:, -1]
+            for k, v in dict(st).items():
+                if isinstance(v, (int, float)) and k.startswith("n"):
+                    stats[k] = stats.get(k, 0) + v
+        stats["restarts"] = edges.size - 2
     elif isinstance(integrator, RK4):
         X, stats = _rk4(sys, integrator, t_end, schedule, x0, p)
         idx = np.round(times / integrator.step).astype(int)

@@ -39,7 +39,7 @@ class CoordinateLimitForce:
 
     def __post_init__(self):
         for f in ("upper_stiffness", "lower_stiffness", "damping"):
-            if getattr(self, f) < 0:
+            if not getattr(self, f) >= 0:
                 raise ModelError(f"{self.name}: {f} must be >= 0, got {getattr(self, f)}")
         if not self.transition > 0:
             raise ModelError(f"{self.name}: transition must be > 0 rad, got {self.transition}")
@@ -73,7 +73,7 @@ class SpringGeneralizedForce:
 
     def __post_init__(self):
         for f in ("stiffness", "viscosity"):
-            if getattr(self, f) < 0:
+            if not getattr(self, f) >= 0:
                 raise ModelError(f"{self.name}: {f} must be >= 0, got {getattr(self, f)}")
 
     def moment(self, q, qd):

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 from ... import _ops as op
 
-# Active force-length: sum of three Gaussians b1 exp(-0.5 (l - b2)^2 / (b3 + b4 l)^2)
+# Active force-length: sum of three Gaussians b1 exp(-0.5 (l - b2)^2 / (b3 + b4 l)^2), OpenSim's
+# refit of the paper's rounded values (0.815, 1.055, 0.162, 0.063; 0.433, 0.717, -0.030, 0.200; 0.1, 1, 0.354, 0)
 B11, B21, B31, B41 = 0.8150671134243542, 1.055033428970575, 0.162384573599574, 0.063303448465465
 B12, B22, B32, B42 = 0.433004984392647, 0.716775413397760, -0.029947116970696, 0.200356847296188
 B13, B23, B33, B43 = 0.1, 1.0, 0.353553390593274, 0.0      # b33 = 0.5 sqrt(0.5)
@@ -27,7 +28,9 @@ K_PE = 4.0
 PASSIVE_FIBER_STRAIN = 0.6   # e0: strain at one normalised passive force
 MIN_NORM_FIBER_LENGTH = 0.2  # passive curve is zero here
 # Force-velocity (OpenSim's re-solved constants)
-D1, D2, D3, D4 = -0.3211346127989808, -8.149, -0.374, 0.8825327733249999
+D2, D3 = -8.149, -0.374                      # the paper's
+D1 = 1.0 / (math.asinh(D3) - math.asinh(D3 - D2))   # -0.3211346127989808: f_V(-1) = 0
+D4 = 1.0 - D1 * math.asinh(D3)                      # 0.8825327733249912: f_V(0) = 1
 # Tendon: f_T = c1 exp(kT (l_T - c2)) - c3
 C1, C2, C3 = 0.2, 1.0, 0.2
 TENDON_STRAIN_AT_ONE = 0.049
@@ -38,7 +41,7 @@ def _gaussian(l, b1, b2, b3, b4):
 
 
 def active_force_length(l_M_tilde):
-    """Sum of three Gaussians (De Groote 2016 eq. A.2 with the paper's b constants); f_L(1) ~ 1."""
+    """Sum of three Gaussians (De Groote 2016 eq. A.2), OpenSim's refitted b constants: f_L(1) = 1."""
     return (_gaussian(l_M_tilde, B11, B21, B31, B41) + _gaussian(l_M_tilde, B12, B22, B32, B42)
             + _gaussian(l_M_tilde, B13, B23, B33, B43))
 

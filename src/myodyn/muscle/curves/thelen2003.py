@@ -140,8 +140,9 @@ class Thelen2003Curves:
     name = "thelen2003"
 
     def __post_init__(self):
+        # flen > 1/0.95: the eccentric linear extension must start above f_V = 1 (OpenSim's rule too)
         for field, lo in (("kshape_active", 0.0), ("kshape_passive", 0.0), ("fmax_muscle_strain", 0.0),
-                          ("fmax_tendon_strain", 0.0), ("af", 0.0), ("flen", 1.0)):
+                          ("fmax_tendon_strain", 0.0), ("af", 0.0), ("flen", 1.0 / FV_LINEAR_ABOVE)):
             value = getattr(self, field)
             if not value > lo:
                 from ...errors import ModelError
