@@ -146,6 +146,7 @@ def _equilibrium(model, m, a, q, qd, p):
     from scipy.optimize import brentq
 
     from .muscle.musculotendon import MIN_PROJECTION
+    from .system import EQUILIBRIUM_GRID
     f = model.system.muscle_functions[m.name]
     l_MT = float(f.length(q, p))
     v_MT = float(f.speed(q, qd, p))
@@ -154,8 +155,8 @@ def _equilibrium(model, m, a, q, qd, p):
     where = f"{model.source}: muscle {m.name} at {pose} (l_MT = {l_MT:.4f} m, activation {a:.3g})"
     if not hi > lo:
         raise ModelError(f"{where}: no muscle equilibrium, the musculotendon is shorter than the minimum fiber length")
-    grid = np.linspace(lo, hi, 401)
-    r = np.array(f.residual.map(grid.size)(grid, a, l_MT, v_MT, p)).ravel()
+    grid = np.linspace(lo, hi, EQUILIBRIUM_GRID)
+    r = f.residual_grid(grid, a, l_MT, v_MT, p).full().ravel()
     sign = np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) <= 0)[0]
     if not np.all(np.isfinite(r)) or sign.size == 0:
         raise ModelError(f"{where}: no muscle equilibrium exists (tendon force never balances fiber force; "
@@ -208,7 +209,7 @@ def _adaptive(sys, strategy, grid, schedule, x0, p):
         out = F(x0=x0, p=p, u=coef)
     except RuntimeError as e:
         raise SolverError(f"CVODES failed: {str(e).splitlines()[-1]}") from None
-    X = np.hstack([x0[:, None], np.array(out["xf"])])
+    X = np.hstack([x0[:, None], out["xf"].full()])
     return X, F.stats()
 
 
@@ -235,7 +236,7 @@ def _rk4(sys, strategy, t_end, schedule, x0, p):
     h = strategy.step
     ts = np.arange(n) * h
     U = np.vstack([ts[None, :], schedule(ts), schedule(ts + h / 2), schedule(ts + h)])
-    X = np.array(F(x0, U, h, p))
+    X = F(x0, U, h, p).full()
     return np.hstack([x0[:, None], X]), {"steps": n}
 
 
@@ -299,7 +300,10 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     wall = _time.perf_counter() - wall0
 
     U = schedule(times)
-    Y = np.array(sys.outputs.map(times.size)(times, X, U, p))
+    key = ("outputs", times.size)
+    cache = _cache(sys)
+    outputs = cache.get(key) or _remember(cache, key, sys.outputs.map(times.size))
+    Y = outputs(times, X, U, p).full()
     ok = bool(np.all(np.isfinite(X)))
     messages = [f"no excitation given for {', '.join(missing)}: held at 0"] if missing else []
     if not ok:

@@ -32,6 +32,8 @@ MUSCLE_OUTPUTS = (
     "force_velocity_multiplier",
     "activation",                  # the activation the muscle uses
 )
+#: fiber projections at which ``residual_grid`` evaluates the equilibrium residual (a sign-change scan)
+EQUILIBRIUM_GRID = 201
 COORDINATE_OUTPUTS = ("muscle_moment", "passive_moment", "gravity_moment", "external_moment", "acceleration")
 
 
@@ -43,6 +45,7 @@ class MuscleFunctions:
     speed: ca.Function              # (q, qd, p) -> v_MT
     residual: ca.Function           # (x_proj, a, l_MT, v_MT, p) -> normalised force imbalance
     state_from_projection: ca.Function  # (x_proj, l_MT, p) -> muscle states after activation
+    residual_grid: ca.Function      # residual mapped over a row of x_proj values (see simulate)
 
 
 class System:
@@ -104,11 +107,13 @@ class System:
             # initialisation helpers
             xp, a_s, l_s, v_s = ca.SX.sym("x_proj"), ca.SX.sym("a"), ca.SX.sym("l_MT"), ca.SX.sym("v_MT")
             has_state = bool(m.formulation.states)
+            residual = ca.Function(f"{m.name}_residual", [xp, a_s, l_s, v_s, p],
+                                   [equilibrium_residual(m, a_s, l_s, v_s, xp)])
             self.muscle_functions[m.name] = MuscleFunctions(
                 length=ca.Function(f"{m.name}_length", [q, p], [l_MT]),
                 speed=ca.Function(f"{m.name}_speed", [q, qd, p], [v_MT]),
-                residual=ca.Function(f"{m.name}_residual", [xp, a_s, l_s, v_s, p],
-                                     [equilibrium_residual(m, a_s, l_s, v_s, xp)]),
+                residual=residual,
+                residual_grid=residual.map(EQUILIBRIUM_GRID),
                 state_from_projection=ca.Function(
                     f"{m.name}_state", [xp, l_s, p],
                     [ca.vertcat(*m.formulation.state_from_projection(m, l_s, xp)) if has_state else ca.SX(0, 1)]),
