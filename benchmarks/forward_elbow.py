@@ -4,7 +4,8 @@
 
 Case: 1 s of the elbow from 30 deg at rest, flexor excitation stepping 0.01 -> 0.5 at 0.1 s,
 extensor 0.01, output every 1 ms. Timed: the second and later calls of ``myodyn.simulate``
-(compilation excluded; equilibrium, integration and outputs included), median of the repeats.
+(compilation excluded; input checks, equilibrium and integration included; the derived
+outputs, which a Result computes on first use, timed separately), median of the repeats.
 Accuracy: max elbow-angle error against a reference at rtol = atol = 1e-11.
 If OpenSim (``pip install opensim==4.6``) is importable in a separate process, the same case on
 ../shared/models/elbow1dof_Thelen2003Muscle.osim (the model the built-in elbow reproduces)
@@ -32,13 +33,15 @@ OSIM = Path(__file__).resolve().parents[2] / "shared" / "models" / "elbow1dof_Th
 
 def time_myodyn(model, exc, repeats, **kw):
     myodyn.simulate(model, exc, t_end=T_END, initial=INIT, **kw)         # compile and warm up
-    walls, integ = [], []
+    walls, integ, full = [], [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
         r = myodyn.simulate(model, exc, t_end=T_END, initial=INIT, **kw)
         walls.append(time.perf_counter() - t0)
+        r.values                                  # the derived outputs (forces, moment arms, ...)
+        full.append(time.perf_counter() - t0)
         integ.append(r.report.wall_time)
-    return r, statistics.median(walls), statistics.median(integ)
+    return r, statistics.median(walls), statistics.median(integ), statistics.median(full)
 
 
 def time_opensim(exc_csv, accuracy=1e-5):
@@ -80,10 +83,11 @@ def main(argv=None):
              ("rk4 step 1e-4", dict(integrator=myodyn.RK4(step=1e-4)))]
     best = None
     for label, kw in cases:
-        r, wall, integ = time_myodyn(model, exc, a.repeats, **kw)
+        r, wall, integ, full = time_myodyn(model, exc, a.repeats, **kw)
         err = math.degrees(np.max(np.abs(r["elbow_flexion"] - ref["elbow_flexion"])))
-        lines.append(f"  myodyn {label:22s}: {T_END / wall:8.1f} simulated s per wall s (whole simulate call "
-                     f"{wall * 1e3:6.2f} ms; integration alone {integ * 1e3:6.2f} ms), max angle error {err:.2e} deg")
+        lines.append(f"  myodyn {label:22s}: {T_END / wall:8.1f} simulated s per wall s (simulate call "
+                     f"{wall * 1e3:6.2f} ms, of it integration {integ * 1e3:6.2f} ms; with all derived outputs "
+                     f"{full * 1e3:6.2f} ms), max angle error {err:.2e} deg")
         if label.startswith("cvodes-bdf rtol 1e-6"):
             best = (wall, err)
     walls, table = [], None

@@ -185,3 +185,23 @@ def test_steps_are_integrated_at_tight_tolerance(elbow):
             for tol in (1e-8, 1e-11)]
     assert runs[1].report.stats["restarts"] == 1
     assert np.max(np.abs(runs[0]["elbow_flexion"] - runs[1]["elbow_flexion"])) < 1e-5
+
+
+def test_fiber_length_and_tendon_force_formulations_agree_over_a_motion():
+    """Same De Groote muscles, two elastic-tendon state choices: the same trajectory."""
+    exc = {"flexor": myodyn.PulseTrain(0.1, 0.2, 0.5, count=2, amplitude=0.5, baseline=0.05),
+           "extensor": myodyn.Sine(0.2, 0.1, 3.0)}
+    runs = []
+    for form in (FiberLength(), TendonForce()):
+        mus = (muscle(curves=DeGroote2016Curves(), formulation=form, activation=SmoothActivation()),
+               muscle("extensor", (-0.28, -0.02, 0), (-0.03, -0.01, 0), max_isometric_force=800,
+                      optimal_fiber_length=0.12, tendon_slack_length=0.16, curves=DeGroote2016Curves(),
+                      formulation=form, activation=SmoothActivation()))
+        runs.append(myodyn.simulate(Model(form.kind, skeleton(), mus), exc, t_end=1.0,
+                                    initial={"elbow_flexion": 0.6}, rtol=1e-10, atol=1e-10))
+    a, b = runs
+    assert "/forceset/flexor/fiber_length" in a.names and "/forceset/flexor/normalized_tendon_force" in b.names
+    assert np.ptp(a["elbow_flexion"]) > 0.5
+    assert np.max(np.abs(a["elbow_flexion"] - b["elbow_flexion"])) < 1e-6
+    assert np.max(np.abs(a["flexor|tendon_force"] - b["flexor|tendon_force"])) < 1e-4
+    np.testing.assert_allclose(a["flexor|fiber_length"], b["flexor|fiber_length"], atol=1e-8)

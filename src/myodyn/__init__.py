@@ -4,9 +4,9 @@
 >>> model = myodyn.load("elbow")
 >>> model.muscle_names
 ['flexor', 'extensor']
->>> result = myodyn.simulate(model, {"flexor": myodyn.Step(0.1, 0.01, 0.8)}, t_end=0.2,
+>>> result = myodyn.simulate(model, {"flexor": myodyn.Step(0.1, 0.01, 0.8)}, t_end=0.5,
 ...                          initial={"elbow_flexion": 0.52})
->>> bool(result["elbow_flexion"][-1] > 0.52)
+>>> bool(result["elbow_flexion"][-1] > 1.0)   # the flexor lifts the forearm (rad)
 True
 """
 from __future__ import annotations

@@ -32,9 +32,12 @@ class Result:
     """
 
     def __init__(self, time, names, values, report, model=None, source=None):
+        """``values``: (n_t, n_columns) array, or a callable returning it, evaluated on first use
+        (derived outputs cost more than the integration; a caller that needs only a few columns
+        through a solver pays for them once, when it first reads any column)."""
         self.time = np.asarray(time, dtype=float)
         self.names = list(names)
-        self.values = np.asarray(values, dtype=float)
+        self._values = values if callable(values) else np.asarray(values, dtype=float)
         self.report = report
         self.model = model
         self.source = source
@@ -46,9 +49,17 @@ class Result:
         for n in self.names:
             if n.startswith("/forceset/"):
                 self._aliases.setdefault(n[len("/forceset/"):], n)
-        if self.values.shape != (self.time.size, len(self.names)):
-            raise ValueError(f"values must be (n_t, n_columns) = ({self.time.size}, {len(self.names)}), "
-                             f"got {self.values.shape}")
+
+    @property
+    def values(self) -> np.ndarray:
+        """All columns, (n_t, n_columns)."""
+        if callable(self._values):
+            values = np.asarray(self._values(), dtype=float)
+            if values.shape != (self.time.size, len(self.names)):
+                raise ValueError(f"values must be (n_t, n_columns) = ({self.time.size}, {len(self.names)}), "
+                                 f"got {values.shape}")
+            self._values = values
+        return self._values
 
     @property
     def success(self) -> bool:

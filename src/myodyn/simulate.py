@@ -303,7 +303,6 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     key = ("outputs", times.size)
     cache = _cache(sys)
     outputs = cache.get(key) or _remember(cache, key, sys.outputs.map(times.size))
-    Y = outputs(times, X, U, p).full()
     ok = bool(np.all(np.isfinite(X)))
     messages = [f"no excitation given for {', '.join(missing)}: held at 0"] if missing else []
     if not ok:
@@ -312,5 +311,5 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
                           message="; ".join(messages) or "integrated to t_end",
                           stats={k: v for k, v in dict(stats).items() if isinstance(v, (int, float, bool, str))})
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
-    data = np.vstack([X, U, Y]).T
+    data = lambda: np.vstack([X, U, outputs(times, X, U, p).full()]).T   # noqa: E731  (evaluated on first use)
     return Result(times, names, data, report, model=model, source=source)
