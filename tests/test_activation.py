@@ -72,7 +72,8 @@ def test_default_time_constants_are_the_elbow_models():
     smooth = SmoothActivation()
     assert (smooth.activation_time_constant, smooth.deactivation_time_constant, smooth.smoothing) == (0.015, 0.060, 0.1)
     assert smooth.minimum_activation == 0.0
-    assert ACTIVATION_MODELS == {"first_order": FirstOrderActivation, "smooth": SmoothActivation}
+    assert ACTIVATION_MODELS["first_order"] is FirstOrderActivation and ACTIVATION_MODELS["smooth"] is SmoothActivation
+    assert ACTIVATION_MODELS["none"].states == ()
 
 
 # --------------------------------------------------------------------------------------------

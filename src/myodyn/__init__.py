@@ -29,7 +29,7 @@ def builtin_models() -> list[str]:
 
 
 def load(name_or_path) -> Model:
-    """A built-in model by name (``"elbow"``) or a model file (``.yaml``/``.yml``)."""
+    """A built-in model by name (``"elbow"``), a model file (``.yaml``/``.yml``) or an OpenSim ``.osim`` file."""
     from .io.model_file import load_model_file
 
     text = str(name_or_path)
@@ -41,7 +41,11 @@ def load(name_or_path) -> Model:
         raise ModelError(f"{text}: no such model file, and not a built-in model ({', '.join(builtin_models())})")
     if path.suffix.lower() in (".yaml", ".yml"):
         return load_model_file(path)
-    raise ModelError(f"{text}: unknown model file type '{path.suffix}'; myodyn reads .yaml model files")
+    if path.suffix.lower() == ".osim":
+        from .io.osim import load_osim
+        return load_osim(path)
+    raise ModelError(f"{text}: unknown model file type '{path.suffix}'; myodyn reads .yaml model files and "
+                     f"OpenSim .osim files")
 
 
 __all__ = ["load", "builtin_models", "simulate", "initial_state", "Adaptive", "RK4", "Model", "Result",

@@ -126,6 +126,10 @@ def initial_state(model, initial=None, excitation0=None, parameters=None):
             raise InputError(f"initial value of {key}: must be finite, got {v}")
         x0[i] = v
         given.add(i)
+    for j, c in enumerate(model.skeleton.coordinates):
+        if c.clamped and j in given and not c.range[0] <= x0[j] <= c.range[1]:
+            raise InputError(f"{model.source}: initial value of {c.name}, {math.degrees(x0[j]):.4g} deg, is outside its "
+                             f"clamped range [{math.degrees(c.range[0]):.4g}, {math.degrees(c.range[1]):.4g}] deg")
     u0 = np.zeros(len(model.muscles)) if excitation0 is None else np.asarray(excitation0, dtype=float)
     i = 2 * nq
     q, qd = x0[:nq], x0[nq:2 * nq]

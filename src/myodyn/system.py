@@ -108,7 +108,7 @@ class System:
             xp, a_s, l_s, v_s = ca.SX.sym("x_proj"), ca.SX.sym("a"), ca.SX.sym("l_MT"), ca.SX.sym("v_MT")
             has_state = bool(m.formulation.states)
             residual = ca.Function(f"{m.name}_residual", [xp, a_s, l_s, v_s, p],
-                                   [equilibrium_residual(m, a_s, l_s, v_s, xp)])
+                                   [equilibrium_residual(m, a_s, l_s, v_s, xp) if has_state else ca.SX(0.0)])
             self.muscle_functions[m.name] = MuscleFunctions(
                 length=ca.Function(f"{m.name}_length", [q, p], [l_MT]),
                 speed=ca.Function(f"{m.name}_speed", [q, qd, p], [v_MT]),
@@ -133,13 +133,19 @@ class System:
             for c_, v in enumerate(row):
                 M[r_, c_] = v
         qdd = ca.solve(M, tau) if nq > 1 else tau / M[0, 0]
+        locked = [j for j, c in enumerate(sk.coordinates) if c.locked]
+        if locked:
+            qdd = ca.vertcat(*[0.0 if j in locked else qdd[j] for j in range(nq)])
+            qd_dot = ca.vertcat(*[0.0 if j in locked else qd[j] for j in range(nq)])
+        else:
+            qd_dot = qd
 
         for j, cpath in enumerate(sk.coordinate_paths()):
             for key, v in zip(COORDINATE_OUTPUTS, (tau_muscle[j], tau_passive[j], tau_gravity[j], tau_ext[j], qdd[j])):
                 outputs.append(v)
                 names.append(f"{cpath}|{key}")
 
-        xdot = ca.vertcat(qd, qdd, *xdot_muscles)
+        xdot = ca.vertcat(qd_dot, qdd, *xdot_muscles)
         self.t, self.x, self.u, self.p, self.xdot = t, x, u, p, xdot
         self.rhs = ca.Function("rhs", [t, x, u, p], [xdot], ["t", "x", "u", "p"], ["xdot"])
         self.jacobian = ca.Function("jac_x", [t, x, u, p], [ca.jacobian(xdot, x)], ["t", "x", "u", "p"], ["df_dx"])

@@ -1,3 +1,3 @@
-from .path import Path, PathPoint
+from .path import ConditionalPathPoint, MovingPathPoint, Path, PathPoint
 
-__all__ = ["Path", "PathPoint"]
+__all__ = ["ConditionalPathPoint", "MovingPathPoint", "Path", "PathPoint"]

@@ -1,4 +1,8 @@
-"""Muscle paths: ordered points fixed on bodies (origin, via points, insertion).
+"""Muscle paths: ordered points on bodies (origin, via points, insertion).
+
+Points are fixed in their body (:class:`PathPoint`), present only while a coordinate is in a
+range (:class:`ConditionalPathPoint`, OpenSim's via points that switch on and off), or move
+in their body as functions of a coordinate (:class:`MovingPathPoint`).
 
 ``length`` is a pure function of the generalised coordinates q; the lengthening speed
 v_MT = (dl_MT/dq) q' and the moment arms r(q) = -dl_MT/dq come from its exact derivative
@@ -29,6 +33,39 @@ class PathPoint:
         object.__setattr__(self, "location", loc)
 
 
+    def position(self, skeleton, q):
+        return skeleton.point_in_ground(self.body, self.location, q)
+
+    def active(self, skeleton, q):
+        return None
+
+
+@dataclass(frozen=True)
+class ConditionalPathPoint(PathPoint):
+    """A fixed point that is part of the path only while ``coordinate`` is in ``range`` (rad)."""
+
+    coordinate: str = ""
+    range: tuple = (0.0, 0.0)
+
+    def active(self, skeleton, q):
+        v = q[skeleton.coordinate_index(self.coordinate)]
+        return (v >= self.range[0]) * (v <= self.range[1])
+
+
+@dataclass(frozen=True)
+class MovingPathPoint(PathPoint):
+    """A point whose body-frame coordinates are functions of coordinates:
+    ``functions`` (3,) of callables (or None: use ``location``), ``coordinates`` (3,) names."""
+
+    functions: tuple = (None, None, None)
+    coordinates: tuple = ("", "", "")
+
+    def position(self, skeleton, q):
+        loc = [self.location[k] if f is None else f(q[skeleton.coordinate_index(c)])
+               for k, (f, c) in enumerate(zip(self.functions, self.coordinates))]
+        return skeleton.point_in_ground(self.body, loc, q)
+
+
 @dataclass(frozen=True)
 class Path:
     """A straight-line path through two or more points."""
@@ -44,9 +81,16 @@ class Path:
         return {p.body for p in self.points}
 
     def length(self, skeleton, q):
-        """l_MT(q): sum of the distances between consecutive points in ground, m."""
-        positions = [skeleton.point_in_ground(p.body, p.location, q) for p in self.points]
+        """l_MT(q): sum of the distances between consecutive active points in ground, m."""
+        last = self.points[0].position(skeleton, q)
         total = 0.0
-        for a, b in zip(positions[:-1], positions[1:]):
-            total = total + op.sqrt(sum((bi - ai) ** 2 for ai, bi in zip(a, b)))
+        for p in self.points[1:]:
+            pos = p.position(skeleton, q)
+            seg = op.sqrt(sum((b - a) ** 2 for a, b in zip(last, pos)))
+            on = p.active(skeleton, q)
+            if on is None:
+                total, last = total + seg, pos
+            else:   # a conditional point: when off, the path goes straight from the last active point
+                total = total + op.where(on, seg, 0.0)
+                last = tuple(op.where(on, b, a) for a, b in zip(last, pos))
         return total

@@ -119,4 +119,13 @@ class SmoothActivation:
         return text, latex
 
 
-ACTIVATION_MODELS = {"first_order": FirstOrderActivation, "smooth": SmoothActivation}
+@dataclass(frozen=True)
+class NoActivationDynamics:
+    """Activation equals excitation; no state (OpenSim RigidTendonMuscle, ignore_activation_dynamics)."""
+
+    kind = "none"
+    states = ()
+    parameters = ()
+
+
+ACTIVATION_MODELS = {"first_order": FirstOrderActivation, "smooth": SmoothActivation, "none": NoActivationDynamics}

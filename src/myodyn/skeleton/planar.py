@@ -49,11 +49,15 @@ class Body:
 
 @dataclass(frozen=True)
 class Coordinate:
-    """A joint angle. Values in rad; ``range`` (min, max) rad."""
+    """A joint angle. Values in rad; ``range`` (min, max) rad. ``locked``: held at its value
+    (no acceleration). ``clamped``: initial values must lie in ``range`` (OpenSim's flag; like
+    OpenSim, forward dynamics does not enforce it: joint limits are forces)."""
 
     name: str
     default_value: float = 0.0
     range: tuple = (-math.pi, math.pi)
+    clamped: bool = False
+    locked: bool = False
 
     def __post_init__(self):
         lo, hi = (float(x) for x in self.range)
@@ -123,6 +127,12 @@ class Skeleton:
     def coordinate_paths(self) -> list[str]:
         """OpenSim paths of the coordinates, e.g. /jointset/elbow/elbow_flexion."""
         return [f"/jointset/{j.name}/{j.coordinate.name}" for j in self.joints]
+
+    def coordinate_index(self, name: str) -> int:
+        names = [c.name for c in self.coordinates]
+        if name not in names:
+            raise ModelError(f"unknown coordinate '{name}'; coordinates are {', '.join(names)}")
+        return names.index(name)
 
     def point_in_ground(self, body, location, q):
         """Position (3,) in ground, m, of a point fixed in ``body`` at ``location`` (body frame)."""

@@ -1,0 +1,479 @@
+"""Import OpenSim 4.x model files (.osim) into myodyn's own model; OpenSim is not used.
+
+Supported subset (anything else is a ModelError naming the element, its name and its line):
+Ground; Body (mass, mass_center, inertia); PinJoint, CustomJoint with a single rotation about
+z (LinearFunction 1 0), WeldJoint (a body welded to ground becomes part of ground), with
+PhysicalOffsetFrames rotated about z only; Coordinate (default_value, range, clamped, locked);
+gravity; GeometryPath with PathPoint, ConditionalPathPoint and MovingPathPoint;
+CoordinateLimitForce and SpringGeneralizedForce; muscles Thelen2003Muscle,
+Millard2012EquilibriumMuscle, DeGrooteFregly2016Muscle and RigidTendonMuscle, each with
+OpenSim 4.6's defaults for the properties the file leaves out (see docs/opensim-formulas.md).
+Units: OpenSim's SI; CoordinateLimitForce's per-degree properties are converted to radians.
+"""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ModelError
+from ..forces import CoordinateLimitForce, SpringGeneralizedForce
+from ..functions import Constant, Linear, PiecewiseLinearFunction
+from ..geometry import ConditionalPathPoint, MovingPathPoint, PathPoint
+from ..geometry import Path as MusclePath
+from ..muscle.activation import FirstOrderActivation, NoActivationDynamics, SmoothActivation
+from ..muscle.curves import DeGroote2016Curves, Thelen2003Curves
+from ..muscle.musculotendon import FiberLength, Muscle, RigidTendon, TendonForce
+from ..skeleton import Body, Coordinate, PinJoint, Skeleton
+
+MUSCLES = ("Thelen2003Muscle", "Millard2012EquilibriumMuscle", "DeGrooteFregly2016Muscle", "RigidTendonMuscle")
+# Muscle base-class defaults (OpenSim 4.6)
+MUSCLE_DEFAULTS = dict(max_isometric_force=1000.0, optimal_fiber_length=0.1, tendon_slack_length=0.2,
+                       pennation_angle_at_optimal=0.0, max_contraction_velocity=10.0)
+# Sets whose content does not change the dynamics (markers, probes, display)
+IGNORED_SETS = {"MarkerSet", "ProbeSet", "ContactGeometrySet", "credits", "publications", "length_units",
+                "force_units", "defaults", "Ground", "gravity", "BodySet", "JointSet", "ForceSet",
+                "ControllerSet", "ConstraintSet", "ComponentSet", "assembly_accuracy", "Appearance"}
+
+
+def _parse(path):
+    """The element tree and a map id(element) -> source line."""
+    import xml.parsers.expat
+
+    builder, lines = ET.TreeBuilder(), {}
+    parser = xml.parsers.expat.ParserCreate()
+
+    def start(tag, attrs):
+        lines[id(builder.start(tag, attrs))] = parser.CurrentLineNumber
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = builder.end
+    parser.CharacterDataHandler = builder.data
+    try:
+        parser.Parse(Path(path).read_bytes(), True)
+        return builder.close(), lines
+    except OSError as e:
+        raise ModelError(f"{path}: cannot read ({e.strerror})") from None
+    except xml.parsers.expat.ExpatError as e:
+        raise ModelError(f"{path}: not valid XML: {e}") from None
+
+
+def _rz(angle, x, y):
+    c, s = math.cos(angle), math.sin(angle)
+    return c * x - s * y, s * x + c * y
+
+
+class _Importer:
+    def __init__(self, path):
+        self.path = Path(path)
+        self.source = str(path)
+        self.lines = {}
+
+    # -- reading helpers -------------------------------------------------------------------------
+    def where(self, el):
+        name = el.get("name")
+        return f"{self.source}: line {self.lines.get(id(el), '?')}: {el.tag}" + (f" '{name}'" if name else "")
+
+    def fail(self, el, message):
+        raise ModelError(f"{self.where(el)}: {message}")
+
+    def text(self, el, tag, default=None):
+        child = el.find(tag)
+        if child is None or child.text is None or not child.text.strip():
+            if default is None:
+                self.fail(el, f"missing <{tag}>")
+            return default
+        return child.text.strip()
+
+    def number(self, el, tag, default=None):
+        raw = self.text(el, tag, None if default is None else str(default))
+        try:
+            v = float(raw)
+        except ValueError:
+            self.fail(el, f"<{tag}> must be a number, got {raw!r}")
+        if not math.isfinite(v):
+            self.fail(el, f"<{tag}> must be finite, got {raw!r}")
+        return v
+
+    def numbers(self, el, tag, n, default=None):
+        raw = self.text(el, tag, None if default is None else " ".join(map(str, default)))
+        try:
+            v = [float(x) for x in raw.split()]
+        except ValueError:
+            self.fail(el, f"<{tag}> must be {n} numbers, got {raw!r}")
+        if len(v) != n:
+            self.fail(el, f"<{tag}> must be {n} numbers, got {raw!r}")
+        return tuple(v)
+
+    def flag(self, el, tag, default=False):
+        raw = self.text(el, tag, "true" if default else "false").lower()
+        if raw not in ("true", "false"):
+            self.fail(el, f"<{tag}> must be true or false, got {raw!r}")
+        return raw == "true"
+
+    def objects(self, set_el):
+        if set_el is None:
+            return []
+        objs = set_el.find("objects")
+        return [] if objs is None else list(objs)
+
+    # -- frames ----------------------------------------------------------------------------------
+    def frame_offset(self, frame_el):
+        """(translation (3,), rotation about z) of a PhysicalOffsetFrame in its parent frame."""
+        t = self.numbers(frame_el, "translation", 3, (0, 0, 0))
+        rx, ry, rz = self.numbers(frame_el, "orientation", 3, (0, 0, 0))
+        if abs(rx) > 1e-12 or abs(ry) > 1e-12:
+            self.fail(frame_el, f"orientation {rx:g} {ry:g} {rz:g} rotates out of the x-y plane; myodyn's "
+                                f"skeleton is planar (rotations about z only)")
+        return t, rz
+
+    def resolve(self, ref, context_el, local_frames=None):
+        """A frame reference -> (body or 'ground', translation (3,), rz) of the frame in that body."""
+        ref = ref.strip()
+        if local_frames and ref in local_frames:
+            return local_frames[ref]
+        parts = [p for p in ref.split("/") if p]
+        if ref in ("/ground", "ground") or parts == ["ground"]:
+            return self.ground_fixed.get("ground", ("ground", (0.0, 0.0, 0.0), 0.0))
+        if len(parts) >= 2 and parts[0] == "bodyset":
+            body = parts[1]
+            if body not in self.body_els:
+                self.fail(context_el, f"frame '{ref}': no body '{body}' in the model")
+            base = self.ground_fixed.get(body, (body, (0.0, 0.0, 0.0), 0.0))
+            if len(parts) == 2:
+                return base
+            frame = self.body_frames.get((body, parts[2]))
+            if frame is None:
+                self.fail(context_el, f"frame '{ref}': body '{body}' has no frame '{parts[2]}'")
+            return self.compose(base, frame)
+        if ref in self.body_els:          # OpenSim 3 style: a bare body name
+            return self.ground_fixed.get(ref, (ref, (0.0, 0.0, 0.0), 0.0))
+        self.fail(context_el, f"frame '{ref}' not understood (expected /ground, /bodyset/BODY or a joint frame)")
+
+    @staticmethod
+    def compose(base, offset):
+        """Frame ``offset`` (t, rz) given in frame ``base`` (body, t, rz) -> in the body."""
+        body, tb, rb = base
+        to, ro = offset
+        x, y = _rz(rb, to[0], to[1])
+        return body, (tb[0] + x, tb[1] + y, tb[2] + to[2]), rb + ro
+
+    def point_in(self, frame, location):
+        """A point given in a frame (body, t, rz) -> (body, location in the body frame)."""
+        body, t, rz = frame
+        x, y = _rz(rz, location[0], location[1])
+        return body, (t[0] + x, t[1] + y, t[2] + location[2])
+
+    # -- model -----------------------------------------------------------------------------------
+    def load(self):
+        from ..model import Model
+
+        root, self.lines = _parse(self.path)
+        model_el = root.find("Model") if root.tag == "OpenSimDocument" else None
+        if model_el is None:
+            raise ModelError(f"{self.source}: not an OpenSim model file (no <OpenSimDocument><Model>)")
+        for child in model_el:
+            if child.tag not in IGNORED_SETS:
+                self.fail(child, "element not supported by myodyn's .osim import")
+            if child.tag in ("ControllerSet", "ConstraintSet", "ComponentSet"):
+                for o in self.objects(child):
+                    self.fail(o, f"{child.tag} entries are not supported (myodyn takes excitations as inputs)")
+        gravity = self.numbers(model_el, "gravity", 3, (0, -9.80665, 0))
+        if abs(gravity[2]) > 0:
+            self.fail(model_el.find("gravity"), "gravity must lie in the x-y plane")
+
+        self.body_els = {b.get("name"): b for b in self.objects(model_el.find("BodySet"))}
+        for b in self.body_els.values():
+            if b.tag != "Body":
+                self.fail(b, "only Body is supported in the BodySet")
+        self.body_frames = {}
+        for name, b in self.body_els.items():
+            comps = b.find("components")
+            for f in ([] if comps is None else list(comps)):
+                if f.tag == "PhysicalOffsetFrame":
+                    self.body_frames[(name, f.get("name"))] = self.frame_offset(f)
+        self.ground_fixed = {}
+        joints = self.joints(self.objects(model_el.find("JointSet")))
+        moving = [j.child for j in joints]
+        bodies = []
+        for name in moving:
+            b = self.body_els[name]
+            bodies.append(self.build(b, Body, name=name, mass=self.number(b, "mass"),
+                                     mass_center=self.numbers(b, "mass_center", 3, (0, 0, 0)),
+                                     inertia=self.numbers(b, "inertia", 6, (0, 0, 0, 0, 0, 0))))
+        unattached = set(self.body_els) - set(moving) - set(self.ground_fixed)
+        if unattached:
+            self.fail(self.body_els[sorted(unattached)[0]], "body is not connected to ground by a joint")
+        skeleton = self.build(model_el, Skeleton, bodies=tuple(bodies), joints=tuple(joints), gravity=gravity)
+        self.coordinates = {c.name: c for c in skeleton.coordinates}
+
+        muscles, passive = [], []
+        for f in self.objects(model_el.find("ForceSet")):
+            if not self.flag(f, "appliesForce", True):
+                continue
+            if f.tag in MUSCLES:
+                muscles.append(self.muscle(f))
+            elif f.tag == "CoordinateLimitForce":
+                passive.append(self.limit_force(f))
+            elif f.tag == "SpringGeneralizedForce":
+                passive.append(self.spring(f))
+            else:
+                self.fail(f, f"force type not supported; myodyn imports {', '.join(MUSCLES)}, "
+                             f"CoordinateLimitForce and SpringGeneralizedForce")
+        return self.build(model_el, Model, name=model_el.get("name") or self.path.stem, skeleton=skeleton,
+                          muscles=tuple(muscles), passive_forces=tuple(passive), source=self.source)
+
+    def build(self, el, fn, **kwargs):
+        try:
+            return fn(**kwargs)
+        except ModelError as e:
+            self.fail(el, str(e))
+
+    def joints(self, joint_els):
+        joints = []
+        pending = list(joint_els)
+        for _ in range(len(pending) + 1):        # welds and pins in any order, parents first
+            rest = []
+            for j in pending:
+                frames = {}
+                fr = j.find("frames")
+                for f in ([] if fr is None else list(fr)):
+                    if f.tag != "PhysicalOffsetFrame":
+                        self.fail(f, "only PhysicalOffsetFrame joint frames are supported")
+                    frames[f.get("name")] = (f, self.text(f, "socket_parent"))
+                parent_ref, child_ref = self.text(j, "socket_parent_frame"), self.text(j, "socket_child_frame")
+                parent_body = self._frame_body(frames, parent_ref, j)
+                if parent_body != "ground" and parent_body not in self.ground_fixed:
+                    rest.append(j)
+                    continue
+                local = {n: self.compose(self.resolve(p, f), self.frame_offset(f)) for n, (f, p) in frames.items()}
+                pf = self.resolve(parent_ref, j, local)
+                cf = self.resolve(child_ref, j, local)
+                child = self._frame_body(frames, child_ref, j)
+                if cf[0] != child:
+                    self.fail(j, "child frame must belong to the child body")
+                if j.tag == "WeldJoint":
+                    # child body fixed in ground: T_ground_child = T_pf * inverse(T_cf)
+                    rz = pf[2] - cf[2]
+                    x, y = _rz(rz, -cf[1][0], -cf[1][1])
+                    self.ground_fixed[child] = ("ground", (pf[1][0] + x, pf[1][1] + y, pf[1][2] - cf[1][2]), rz)
+                    continue
+                coord = self.pin_coordinate(j)
+                joints.append(self.build(j, PinJoint, name=j.get("name"), parent="ground", child=child,
+                                         coordinate=coord, location_in_parent=pf[1], location_in_child=cf[1],
+                                         orientation_in_parent=pf[2], orientation_in_child=cf[2]))
+            if not rest:
+                return joints
+            if len(rest) == len(pending):
+                break
+            pending = rest
+        j = pending[0]
+        self.fail(j, "joints whose parent is a moving body (chains of segments) are not supported yet; "
+                     "myodyn simulates one segment on a joint to ground")
+
+    def _frame_body(self, frames, ref, j):
+        if ref in frames:
+            return self._frame_body(frames, frames[ref][1], j)
+        parts = [p for p in ref.split("/") if p]
+        if parts and parts[0] == "ground":
+            return "ground"
+        if len(parts) >= 2 and parts[0] == "bodyset":
+            return parts[1]
+        if ref in self.body_els:
+            return ref
+        self.fail(j, f"frame '{ref}' not understood")
+
+    def pin_coordinate(self, j):
+        coords = self.objects(j.find("coordinates")) if j.find("coordinates") is not None else []
+        coords = [c for c in (j.find("coordinates") or [])] if not coords else coords
+        if j.tag == "PinJoint":
+            if len(coords) != 1:
+                self.fail(j, f"a PinJoint needs exactly one Coordinate, got {len(coords)}")
+        elif j.tag == "CustomJoint":
+            self.check_custom_joint(j)
+            if len(coords) != 1:
+                self.fail(j, "only single-coordinate CustomJoints (a rotation about z) are supported")
+        else:
+            self.fail(j, "joint type not supported; myodyn imports PinJoint, CustomJoint (one rotation about z) "
+                         "and WeldJoint")
+        c = coords[0]
+        if c.tag != "Coordinate":
+            self.fail(c, "expected a Coordinate")
+        mt = self.text(c, "motion_type", "rotational")
+        if mt != "rotational":
+            self.fail(c, f"motion_type {mt} not supported (rotational only)")
+        return self.build(c, Coordinate, name=c.get("name"), default_value=self.number(c, "default_value", 0.0),
+                          range=self.numbers(c, "range", 2, (-math.pi, math.pi)),
+                          clamped=self.flag(c, "clamped", True), locked=self.flag(c, "locked", False))
+
+    def check_custom_joint(self, j):
+        st = j.find("SpatialTransform")
+        if st is None:
+            self.fail(j, "CustomJoint without SpatialTransform")
+        used = []
+        for ax in st:
+            coords = (ax.findtext("coordinates") or "").split()
+            axis = self.numbers(ax, "axis", 3, (0, 0, 1))
+            fn = ax.find("function")
+            fn_el = fn[0] if fn is not None and len(fn) else None
+            if coords:
+                used.append(ax)
+                ok_axis = ax.get("name", "").startswith("rotation") and np.allclose(axis, (0, 0, 1), atol=1e-12)
+                coef = self.numbers(fn_el, "coefficients", 2, (1, 0)) if fn_el is not None and fn_el.tag == "LinearFunction" else None
+                if not ok_axis or coef is None or not np.allclose(coef, (1, 0)):
+                    self.fail(ax, "only a rotation about z equal to its coordinate (LinearFunction 1 0) is supported")
+            elif fn_el is not None:
+                value = self.number(fn_el, "value", 0.0) if fn_el.tag == "Constant" else None
+                if value is None or abs(value) > 1e-15:
+                    self.fail(ax, "a transform axis without coordinate must be Constant 0")
+        if len(used) != 1:
+            self.fail(j, f"CustomJoint must move one rotation about z; it uses {len(used)} axes")
+
+    # -- paths -----------------------------------------------------------------------------------
+    def muscle_path(self, muscle_el):
+        gp = muscle_el.find("GeometryPath")
+        if gp is None:
+            self.fail(muscle_el, "muscle without <GeometryPath>")
+        wraps = self.objects(gp.find("PathWrapSet"))
+        if wraps:
+            self.fail(wraps[0], "path wrapping is not supported yet")
+        points = []
+        for p in self.objects(gp.find("PathPointSet")):
+            frame = self.resolve(self.text(p, "socket_parent_frame"), p)
+            if p.tag == "PathPoint":
+                body, loc = self.point_in(frame, self.numbers(p, "location", 3))
+                points.append(PathPoint(p.get("name"), body, loc))
+            elif p.tag == "ConditionalPathPoint":
+                body, loc = self.point_in(frame, self.numbers(p, "location", 3))
+                coord = self.text(p, "socket_coordinate").split("/")[-1]
+                self.known_coordinate(p, coord)
+                points.append(ConditionalPathPoint(p.get("name"), body, loc, coordinate=coord,
+                                                   range=self.numbers(p, "range", 2)))
+            elif p.tag == "MovingPathPoint":
+                if frame[2] != 0.0 or any(frame[1]):
+                    self.fail(p, "a MovingPathPoint must be given in a body frame, not an offset frame")
+                fns, coords = [], []
+                for axis in "xyz":
+                    el = p.find(f"{axis}_location")
+                    fns.append(None if el is None or not len(el) else self.function(el[0]))
+                    c = (p.findtext(f"socket_{axis}_coordinate") or "").split("/")[-1]
+                    if fns[-1] is not None:
+                        self.known_coordinate(p, c)
+                    coords.append(c)
+                loc = self.numbers(p, "location", 3, (0, 0, 0))
+                points.append(MovingPathPoint(p.get("name"), frame[0], loc, functions=tuple(fns), coordinates=tuple(coords)))
+            else:
+                self.fail(p, "path point type not supported (PathPoint, ConditionalPathPoint, MovingPathPoint)")
+        if len(points) < 2:
+            self.fail(gp, f"a path needs at least 2 points, got {len(points)}")
+        return MusclePath(tuple(points))
+
+    def known_coordinate(self, el, name):
+        if name not in self.coordinates:
+            self.fail(el, f"unknown coordinate '{name}'; coordinates are {', '.join(self.coordinates)}")
+
+    def function(self, el):
+        if el.tag == "Constant":
+            return Constant(self.number(el, "value"))
+        if el.tag == "LinearFunction":
+            a, b = self.numbers(el, "coefficients", 2)
+            return Linear(a, b)
+        if el.tag in ("PiecewiseLinearFunction", "SimmSpline"):
+            x = tuple(float(v) for v in self.text(el, "x").split())
+            y = tuple(float(v) for v in self.text(el, "y").split())
+            if el.tag == "PiecewiseLinearFunction":
+                return self.build(el, PiecewiseLinearFunction, x=x, y=y)
+            from ..muscle.curves.simm_spline import SimmSpline
+            return self.build(el, SimmSpline, x=x, y=y)
+        self.fail(el, "function type not supported (Constant, LinearFunction, PiecewiseLinearFunction, SimmSpline)")
+
+    # -- forces ----------------------------------------------------------------------------------
+    def coordinate_of(self, el):
+        name = self.text(el, "coordinate")
+        self.known_coordinate(el, name)
+        return name
+
+    def limit_force(self, el):
+        deg = math.pi / 180.0     # CoordinateLimitForce takes degrees for rotational coordinates
+        return self.build(el, CoordinateLimitForce, name=el.get("name"), coordinate=self.coordinate_of(el),
+                          upper_stiffness=self.number(el, "upper_stiffness", 1.0) / deg,
+                          upper_limit=self.number(el, "upper_limit", 0.0) * deg,
+                          lower_stiffness=self.number(el, "lower_stiffness", 1.0) / deg,
+                          lower_limit=self.number(el, "lower_limit", 0.0) * deg,
+                          damping=self.number(el, "damping", 0.001) / deg,
+                          transition=self.number(el, "transition", 0.1) * deg)
+
+    def spring(self, el):
+        return self.build(el, SpringGeneralizedForce, name=el.get("name"), coordinate=self.coordinate_of(el),
+                          stiffness=self.number(el, "stiffness", 0.0), rest_length=self.number(el, "rest_length", 0.0),
+                          viscosity=self.number(el, "viscosity", 0.0))
+
+    def muscle(self, el):
+        kind = el.tag
+        params = {k: self.number(el, k, v) for k, v in MUSCLE_DEFAULTS.items()}
+        if self.flag(el, "ignore_tendon_compliance", False) and kind not in ("DeGrooteFregly2016Muscle", "RigidTendonMuscle"):
+            self.fail(el, f"ignore_tendon_compliance is not supported for {kind}")
+        if kind == "Thelen2003Muscle":
+            if self.flag(el, "ignore_activation_dynamics", False):
+                self.fail(el, "ignore_activation_dynamics is not supported for Thelen2003Muscle (OpenSim throws too)")
+            if abs(self.number(el, "fv_linear_extrap_threshold", 0.95) - 0.95) > 1e-12:
+                self.fail(el, "fv_linear_extrap_threshold other than 0.95 is not supported")
+            curves = self.build(el, Thelen2003Curves, kshape_active=self.number(el, "KshapeActive", 0.45),
+                                kshape_passive=self.number(el, "KshapePassive", 5.0),
+                                fmax_muscle_strain=self.number(el, "FmaxMuscleStrain", 0.6),
+                                fmax_tendon_strain=self.number(el, "FmaxTendonStrain", 0.04),
+                                af=self.number(el, "Af", 0.25), flen=self.number(el, "Flen", 1.4))
+            activation = self.build(el, FirstOrderActivation,
+                                    activation_time_constant=self.number(el, "activation_time_constant", 0.015),
+                                    deactivation_time_constant=self.number(el, "deactivation_time_constant", 0.050),
+                                    minimum_activation=self.number(el, "minimum_activation", 0.01))
+            formulation = FiberLength()
+        elif kind == "DeGrooteFregly2016Muscle":
+            for tag, default, what in (("fiber_damping", 0.0, "fiber_damping other than 0"),
+                                       ("active_force_width_scale", 1.0, "active_force_width_scale other than 1")):
+                if abs(self.number(el, tag, default) - default) > 1e-15:
+                    self.fail(el, f"{what} is not supported yet")
+            if self.flag(el, "ignore_passive_fiber_force", False):
+                self.fail(el, "ignore_passive_fiber_force is not supported yet")
+            mode = self.text(el, "tendon_compliance_dynamics_mode", "explicit")
+            if mode != "explicit":
+                self.fail(el, f"tendon_compliance_dynamics_mode '{mode}' is not supported (explicit only; implicit is Moco's)")
+            curves = self.build(el, DeGroote2016Curves,
+                                passive_fiber_strain_at_one_norm_force=self.number(el, "passive_fiber_strain_at_one_norm_force", 0.6),
+                                tendon_strain_at_one_norm_force=self.number(el, "tendon_strain_at_one_norm_force", 0.049))
+            if self.flag(el, "ignore_activation_dynamics", False):
+                activation = NoActivationDynamics()
+            else:
+                activation = self.build(el, SmoothActivation,
+                                        activation_time_constant=self.number(el, "activation_time_constant", 0.015),
+                                        deactivation_time_constant=self.number(el, "deactivation_time_constant", 0.060),
+                                        smoothing=self.number(el, "activation_dynamics_smoothing", 0.1))
+            formulation = RigidTendon() if self.flag(el, "ignore_tendon_compliance", False) else TendonForce()
+        elif kind == "RigidTendonMuscle":
+            from ..muscle.curves.rigid_tendon_simm import SimmSplineCurves
+            from ..muscle.curves.simm_spline import SimmSpline
+            spl = {}
+            for tag in ("active_force_length_curve", "passive_force_length_curve", "force_velocity_curve"):
+                c = el.find(tag)
+                if c is not None and len(c):
+                    f = self.function(c[0])
+                    if not isinstance(f, SimmSpline):
+                        self.fail(c[0], f"{tag}: only SimmSpline curves are supported")
+                    spl[tag] = f
+            curves = self.build(el, SimmSplineCurves, **spl)
+            activation, formulation = NoActivationDynamics(), RigidTendon()
+        elif kind == "Millard2012EquilibriumMuscle":
+            return self.millard(el, params)
+        return self.build(el, Muscle, name=el.get("name"), path=self.muscle_path(el), curves=curves,
+                          formulation=formulation, activation=activation, **params)
+
+    def millard(self, el, params):
+        from ..muscle.curves.millard2012 import Millard2012Curves
+        self.fail(el, "Millard2012EquilibriumMuscle import is not finished")
+
+
+def load_osim(path):
+    """Read an OpenSim .osim file into a :class:`myodyn.model.Model` (no OpenSim needed)."""
+    return _Importer(path).load()

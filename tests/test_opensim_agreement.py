@@ -1,0 +1,68 @@
+"""Agreement with OpenSim 4.6 on the same .osim files (stored reference trajectories).
+
+References: tests/reference/opensim/MODEL__CASE.csv, made by tests/reference/make_references.py
+(OpenSim 4.6, integrator accuracy 1e-8, elbow_flexion 30 deg at rest, activation = excitation(0),
+muscles equilibrated). The issue asks for elbow angle 0.5 deg over 2 s, activation 1e-3, tendon
+force 1% of max isometric force, moment arm 1e-4 m; myodyn reaches about 1e-3 deg, 1e-6, 0.002%
+and 1e-6 m, so the tests hold it to tolerances 10x tighter than the issue's (a regression shows).
+"""
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import myodyn
+from myodyn.io import read_excitations
+
+REF = Path(__file__).parent / "reference"
+MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
+CLASSES = ["Thelen2003Muscle", "DeGrooteFregly2016Muscle", "RigidTendonMuscle"]
+CASES = ["bursts", "sines", "ramps"]
+Q = "/jointset/elbow/elbow_flexion/value"
+
+
+def _model_path(cls):
+    p = MODELS / f"elbow1dof_{cls}.osim"
+    if not p.exists():
+        pytest.skip(f"{p} not found (../shared/models beside the repository)")
+    return p
+
+
+_models = {}
+
+
+def _simulate(cls, case):
+    if cls not in _models:
+        _models[cls] = myodyn.load(_model_path(cls))
+    model = _models[cls]
+    exc = read_excitations(REF / "excitations" / f"{case}.csv", model)
+    return model, myodyn.simulate(model, exc, t_end=2.0, initial={"elbow_flexion": math.radians(30)},
+                                  output_dt=0.01, rtol=1e-8, atol=1e-8)
+
+
+@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("cls", CLASSES)
+def test_trajectory_matches_opensim(cls, case):
+    ref = pd.read_csv(REF / "opensim" / f"elbow1dof_{cls}__{case}.csv")
+    model, r = _simulate(cls, case)
+    np.testing.assert_allclose(r.time, ref["time"], atol=1e-9)
+    q_err = np.degrees(np.max(np.abs(r[Q] - ref[Q])))
+    assert q_err < 0.05, f"elbow angle differs by {q_err:.3g} deg"
+    # the case reaches into both joint-limit zones (5 and 140 deg) or at least moves a lot
+    assert np.degrees(np.ptp(ref[Q])) > 40
+    for m in model.muscles:
+        p = f"/forceset/{m.name}"
+        if f"{p}/activation" in ref:
+            a_err = np.max(np.abs(r[f"{p}/activation"] - ref[f"{p}/activation"]))
+            assert a_err < 1e-4, f"{m.name} activation differs by {a_err:.3g}"
+        f_err = np.max(np.abs(r[f"{p}|tendon_force"] - ref[f"{p}|tendon_force"]))
+        assert f_err < 0.001 * m.max_isometric_force, f"{m.name} tendon force differs by {f_err:.3g} N"
+        r_err = np.max(np.abs(r[f"{p}|moment_arm_elbow_flexion"] - ref[f"{p}|moment_arm_elbow_flexion"]))
+        assert r_err < 1e-5, f"{m.name} moment arm differs by {r_err:.3g} m"
+
+
+def test_references_reach_both_limit_zones():
+    q = np.degrees(pd.read_csv(REF / "opensim" / "elbow1dof_Thelen2003Muscle__bursts.csv")[Q])
+    assert q.max() > 140 and q.min() < 5
