@@ -5,6 +5,7 @@
                     [--out OUT.csv|OUT.sto] [--plot OUT.png]
     myodyn demo [--out-dir DIR]
     myodyn equations MODEL [--latex]
+    myodyn inspect MODEL [--points 11]
 """
 from __future__ import annotations
 
@@ -99,6 +100,46 @@ def _cmd_equations(a):
     return 0
 
 
+def _cmd_inspect(a):
+    import numpy as np
+
+    import myodyn
+
+    model = myodyn.load(a.model)
+    sk, sys_, p = model.skeleton, model.system, model.parameter_values
+    print(f"{model!r}\nsource: {model.source}\ngravity: {' '.join(f'{g:g}' for g in sk.gravity)} m/s^2")
+    print("\nbodies:")
+    for b in sk.bodies:
+        print(f"  {b.name}: mass {b.mass:g} kg, centre of mass {b.mass_center} m, inertia {b.inertia} kg m^2")
+    print("coordinates:")
+    for j, c in zip(sk.joints, sk.coordinates):
+        flags = ", ".join(f for f, on in (("clamped", c.clamped), ("locked", c.locked)) if on) or "free"
+        print(f"  {c.name} (joint {j.name}, {j.parent} -> {j.child}): default {math.degrees(c.default_value):g} deg, "
+              f"range [{math.degrees(c.range[0]):g}, {math.degrees(c.range[1]):g}] deg, {flags}")
+    print("muscles:")
+    for m in model.muscles:
+        print(f"  {m.name}: F_M0 {m.max_isometric_force:g} N, l_M_opt {m.optimal_fiber_length:g} m, "
+              f"l_T_slack {m.tendon_slack_length:g} m, v_max {m.max_contraction_velocity:g} l_opt/s, "
+              f"pennation {math.degrees(m.pennation_angle_at_optimal):g} deg; curves {m.curves.name}, "
+              f"{m.formulation.kind}, activation {m.activation.kind}; {len(m.path.points)} path points")
+    for f in model.passive_forces:
+        print(f"passive: {f.name} on {f.coordinate}: {f.equation()[0]}")
+    for j, c in enumerate(sk.coordinates):
+        grid = np.linspace(c.range[0], c.range[1], a.points)
+        print(f"\nover {c.name} (others at their defaults): musculotendon length l_MT (m) and moment arm r (cm)")
+        print(f"  {'deg':>7}" + "".join(f"  {m.name[:10]:>10} l_MT {'r':>6}" for m in model.muscles))
+        for v in grid:
+            x = np.array([cc.default_value for cc in sk.coordinates])
+            x[j] = v
+            row = f"  {math.degrees(v):7.1f}"
+            for m in model.muscles:
+                f = sys_.muscle_functions[m.name]
+                r = float(f.moment_arms(x, p)[j])
+                row += f"  {float(f.length(x, p)):15.5f} {100 * r:6.3f}"
+            print(row)
+    return 0
+
+
 def _cmd_models(a):
     import myodyn
     for name in myodyn.builtin_models():
@@ -131,6 +172,10 @@ def build_parser():
     e.add_argument("model")
     e.add_argument("--latex", action="store_true", help="LaTeX instead of plain text")
     e.set_defaults(func=_cmd_equations)
+    i = sub.add_parser("inspect", help="bodies, coordinates, muscles and a table of lengths and moment arms")
+    i.add_argument("model", help="built-in model name, .yaml or .osim file")
+    i.add_argument("--points", type=int, default=11, help="poses in the table per coordinate (default 11)")
+    i.set_defaults(func=_cmd_inspect)
     m = sub.add_parser("models", help="list the built-in models")
     m.set_defaults(func=_cmd_models)
     return ap

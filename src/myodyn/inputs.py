@@ -35,32 +35,38 @@ class Signal:
     def segments(self) -> list:
         raise NotImplementedError
 
+    @property
+    def table(self):
+        """The segments as arrays: starts (n,) s and coefficients (n, 5), computed once."""
+        cached = self.__dict__.get("_table")
+        if cached is None:
+            segs = self.segments()
+            cached = (np.array([t for t, _ in segs], dtype=float), np.array([c for _, c in segs], dtype=float))
+            object.__setattr__(self, "_table", cached)
+        return cached
+
     def __call__(self, t):
         """Evaluate at times t (s), numpy."""
         t = np.asarray(t, dtype=float)
-        segs = self.segments()
-        starts = np.array([s for s, _ in segs])
-        coef = np.array([c for _, c in segs], dtype=float)
+        starts, coef = self.table
         k = np.searchsorted(starts, t, side="right") - 1
-        dt = np.where(np.isfinite(starts[k]), t - starts[k], 0.0)
+        dt = np.where(np.isfinite(starts[k]), t - starts[k], t)
         return segment_value(coef[k], dt)
 
     def range_on(self, t0, t1):
         """(min, max) of the signal on [t0, t1], exact for these segment shapes."""
-        lo, hi = math.inf, -math.inf
-        segs = self.segments()
-        for i, (s, c) in enumerate(segs):
-            e = segs[i + 1][0] if i + 1 < len(segs) else math.inf
-            a, b = max(s, t0), min(e, t1)
-            if a > b or (a == b and e == a and i + 1 < len(segs)):
-                continue
-            c0, c1, A, w, phi = c
-            ref = 0.0 if not math.isfinite(s) else s
-            ends = [c0 + c1 * (a - ref), c0 + c1 * (b - ref)]
-            if A != 0.0:
-                ends = [c0 - abs(A), c0 + abs(A)] if c1 == 0.0 else ends + [x + sgn * abs(A) for x in ends for sgn in (-1, 1)]
-            lo, hi = min(lo, *ends), max(hi, *ends)
-        return lo, hi
+        starts, coef = self.table
+        ends = np.append(starts[1:], np.inf)
+        a, b = np.maximum(starts, t0), np.minimum(ends, t1)
+        keep = (a <= b) & ~((a == b) & (ends == a) & (np.arange(starts.size) + 1 < starts.size))
+        ref = np.where(np.isfinite(starts), starts, 0.0)[keep]
+        c0, c1, A = coef[keep, 0], coef[keep, 1], np.abs(coef[keep, 2])
+        va, vb = c0 + c1 * (a[keep] - ref), c0 + c1 * (b[keep] - ref)
+        lo = np.where(c1 == 0.0, c0 - A, np.minimum(va, vb) - A)
+        hi = np.where(c1 == 0.0, c0 + A, np.maximum(va, vb) + A)
+        lo = np.where(A == 0.0, np.minimum(va, vb), lo)
+        hi = np.where(A == 0.0, np.maximum(va, vb), hi)
+        return float(lo.min()), float(hi.max())
 
 
 def _lin(value, slope=0.0):
@@ -208,21 +214,17 @@ class Schedule:
 
     @staticmethod
     def build(signals: list, t_end: float) -> "Schedule":
-        starts = {0.0}
-        for s in signals:
-            starts.update(t for t, _ in s.segments() if 0.0 < t < t_end)
-        breaks = np.array(sorted(starts))
+        starts = [s.table[0] for s in signals]
+        inner = np.concatenate([st[(st > 0.0) & (st < t_end)] for st in starts] + [np.zeros(1)])
+        breaks = np.unique(inner)
         coef = np.zeros((breaks.size, len(signals), N_COEF))
         for i, s in enumerate(signals):
-            segs = s.segments()
-            seg_starts = np.array([t for t, _ in segs])
-            for j, tb in enumerate(breaks):
-                k = int(np.searchsorted(seg_starts, tb, side="right") - 1)
-                ts, (c0, c1, A, w, phi) = segs[k]
-                shift = tb - ts if math.isfinite(ts) else tb
-                if not math.isfinite(ts):  # the first segment is referenced to t = 0
-                    shift = tb
-                coef[j, i] = (c0 + c1 * shift, c1, A, w, phi + w * shift)
+            st, c = s.table
+            k = np.searchsorted(st, breaks, side="right") - 1
+            shift = np.where(np.isfinite(st[k]), breaks - st[k], breaks)   # the first segment is referenced to t = 0
+            ck = c[k]
+            coef[:, i] = np.column_stack([ck[:, 0] + ck[:, 1] * shift, ck[:, 1], ck[:, 2], ck[:, 3],
+                                          ck[:, 4] + ck[:, 3] * shift])
         return Schedule(breaks, coef)
 
     def jumps(self, tol: float = 1e-12) -> np.ndarray:

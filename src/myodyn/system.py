@@ -42,6 +42,7 @@ class MuscleFunctions:
     """Per-muscle compiled helpers for initialisation (static equilibrium)."""
 
     length: ca.Function             # (q, p) -> l_MT
+    moment_arms: ca.Function        # (q, p) -> r (n_q,) = -dl_MT/dq, m
     speed: ca.Function              # (q, qd, p) -> v_MT
     residual: ca.Function           # (x_proj, a, l_MT, v_MT, p) -> normalised force imbalance
     state_from_projection: ca.Function  # (x_proj, l_MT, p) -> muscle states after activation
@@ -111,6 +112,7 @@ class System:
                                    [equilibrium_residual(m, a_s, l_s, v_s, xp) if has_state else ca.SX(0.0)])
             self.muscle_functions[m.name] = MuscleFunctions(
                 length=ca.Function(f"{m.name}_length", [q, p], [l_MT]),
+                moment_arms=ca.Function(f"{m.name}_moment_arms", [q, p], [-dl_dq.T]),
                 speed=ca.Function(f"{m.name}_speed", [q, qd, p], [v_MT]),
                 residual=residual,
                 residual_grid=residual.map(EQUILIBRIUM_GRID),
