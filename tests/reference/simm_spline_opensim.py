@@ -18,6 +18,9 @@ Prints Python literals that are pasted into tests/test_simm_spline.py:
 3. TEST_VECTORS_RIGID_TENDON_MUSCLE: the elbow model at elbow_flexion 30 and 90 deg, speed 0
    and 1 rad/s, control 0.5 for both muscles (a PrescribedController with Constant 0.5, the
    control of a RigidTendonMuscle is its activation).
+4. TEST_VECTORS_RIGID_TENDON_MUSCLE_VARIANTS: the same at 30 deg, 1 rad/s with a pennated
+   flexor (pennation_angle_at_optimal 0.3 rad) and a slack extensor (tendon_slack_length
+   0.3 m > l_MT), to pin down the pennation, velocity and l_MT < l_Ts rules.
 """
 import math
 import sys
@@ -138,17 +141,42 @@ def main():
             coord.setValue(state, math.radians(q_deg))
             coord.setSpeedValue(state, qdot)
             model.realizeAcceleration(state)
-            for name in ("flexor", "extensor"):
-                m = model.getMuscles().get(name)
-                row = (q_deg, qdot, name, m.getExcitation(state), m.getActivation(state),
-                       m.getLength(state), m.getLengtheningSpeed(state), m.computeMomentArm(state, coord),
-                       m.getFiberLength(state), m.getNormalizedFiberLength(state),
-                       m.getFiberVelocity(state), m.getNormalizedFiberVelocity(state),
-                       m.getActiveForceLengthMultiplier(state), m.getPassiveForceMultiplier(state),
-                       m.getForceVelocityMultiplier(state), m.getCosPennationAngle(state),
-                       m.getFiberForce(state), m.getTendonForce(state))
-                print("    (" + ", ".join(repr(v) if isinstance(v, str) else repr(float(v)) for v in row) + "),")
+            print_muscle_rows(model, state, coord, q_deg, qdot)
     print("]")
+
+    # --- variants: a pennated flexor (alpha0 = 0.3 rad) and a slack extensor --------------
+    # (tendon_slack_length 0.3 m > l_MT), control 0.5, elbow_flexion 30 deg, 1 rad/s
+    model = osim.Model(MODEL)
+    muscles = model.updMuscles()
+    osim.RigidTendonMuscle.safeDownCast(muscles.get("flexor")).setPennationAngleAtOptimalFiberLength(0.3)
+    osim.RigidTendonMuscle.safeDownCast(muscles.get("extensor")).setTendonSlackLength(0.3)
+    ctrl = osim.PrescribedController()
+    for i in range(muscles.getSize()):
+        ctrl.addActuator(muscles.get(i))
+        ctrl.prescribeControlForActuator(muscles.get(i).getName(), osim.Constant(0.5))
+    model.addController(ctrl)
+    state = model.initSystem()
+    coord = model.getCoordinateSet().get("elbow_flexion")
+    print("# same columns; flexor pennation_angle_at_optimal = 0.3 rad, extensor tendon_slack_length = 0.3 m")
+    print("TEST_VECTORS_RIGID_TENDON_MUSCLE_VARIANTS = [")
+    coord.setValue(state, math.radians(30.0))
+    coord.setSpeedValue(state, 1.0)
+    model.realizeAcceleration(state)
+    print_muscle_rows(model, state, coord, 30.0, 1.0)
+    print("]")
+
+
+def print_muscle_rows(model, state, coord, q_deg, qdot):
+    for name in ("flexor", "extensor"):
+        m = model.getMuscles().get(name)
+        row = (q_deg, qdot, name, m.getExcitation(state), m.getActivation(state),
+               m.getLength(state), m.getLengtheningSpeed(state), m.computeMomentArm(state, coord),
+               m.getFiberLength(state), m.getNormalizedFiberLength(state),
+               m.getFiberVelocity(state), m.getNormalizedFiberVelocity(state),
+               m.getActiveForceLengthMultiplier(state), m.getPassiveForceMultiplier(state),
+               m.getForceVelocityMultiplier(state), m.getCosPennationAngle(state),
+               m.getFiberForce(state), m.getTendonForce(state))
+        print("    (" + ", ".join(repr(v) if isinstance(v, str) else repr(float(v)) for v in row) + "),")
 
 
 if __name__ == "__main__":
