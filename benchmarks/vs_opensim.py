@@ -8,8 +8,9 @@ over the whole 2 s, model loading and equilibration excluded (in its own process
 _opensim_run.py); myodyn's ``simulate`` second and later calls (compilation excluded; input
 checks, initial equilibrium and integration included; output every 10 ms). Both trajectories
 are checked against OpenSim's accuracy-1e-8 reference in tests/reference/opensim (max elbow
-angle error). myodyn runs at the loosest rtol in RTOLS whose error is no larger than
-OpenSim's; the ratio is OpenSim's median wall time over myodyn's. Needs ``pip install opensim==4.6``.
+angle error). myodyn runs at the loosest (rtol, atol) in TOLERANCES whose error is no larger than
+OpenSim's, for each integrator variant (CVODES BDF or Adams, with or without jit); the ratio
+is OpenSim's median wall time over myodyn's. Needs ``pip install opensim==4.6``.
 """
 import argparse
 import json
@@ -30,7 +31,8 @@ from myodyn.io import read_excitations
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT.parent / "shared" / "models"
 REF = ROOT / "tests" / "reference"
-RTOLS = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 1e-7)
+# (rtol, atol) tried from the loosest; the first whose error is within OpenSim's is reported
+TOLERANCES = [(r, a) for r in (1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7) for a in (r, r * 1e-2)]
 T_END, INIT_DEG, GRID = 2.0, 30.0, 0.01
 Q = "/jointset/elbow/elbow_flexion/value"
 
@@ -46,8 +48,8 @@ def opensim_run(model, exc_csv, repeats):
         return json.loads(run.stdout.strip().splitlines()[-1])["wall_s"], pd.read_csv(out)
 
 
-def myodyn_run(model, exc, rtol, repeats):
-    kw = dict(t_end=T_END, initial={"elbow_flexion": math.radians(INIT_DEG)}, output_dt=GRID, rtol=rtol, atol=rtol * 1e-2)
+def myodyn_run(model, exc, integrator, repeats):
+    kw = dict(t_end=T_END, initial={"elbow_flexion": math.radians(INIT_DEG)}, output_dt=GRID, integrator=integrator)
     r = myodyn.simulate(model, exc, **kw)
     walls = []
     for _ in range(repeats):
@@ -62,8 +64,11 @@ def main(argv=None):
     ap.add_argument("--models", default="elbow1dof")
     ap.add_argument("--case", default="bursts")
     ap.add_argument("--repeats", type=int, default=10)
+    ap.add_argument("--variants", default="bdf,adams,bdf+jit,adams+jit",
+                    help="myodyn integrators to try: bdf, adams, each optionally +jit")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "vs_opensim.txt"))
     a = ap.parse_args(argv)
+    a.variants = [(v.split("+")[0], v.endswith("+jit")) for v in a.variants.split(",")]
     exc_csv = REF / "excitations" / f"{a.case}.csv"
     lines = [f"myodyn {myodyn.__version__} vs OpenSim 4.6: {T_END:g} s forward simulation, excitations "
              f"tests/reference/excitations/{a.case}.csv, start {INIT_DEG:g} deg; errors: max elbow angle vs "
@@ -85,19 +90,25 @@ def main(argv=None):
             lines.append(f"  {path.stem}: myodyn cannot load it: {e}")
             continue
         exc = read_excitations(exc_csv, model)
-        chosen = None
-        for rtol in RTOLS:
-            wall, r = myodyn_run(model, exc, rtol, a.repeats)
-            err = math.degrees(np.max(np.abs(r[Q] - ref[Q])))
-            if err <= o_err:
-                chosen = (rtol, wall, err)
-                break
-        if chosen is None:
-            lines.append(f"  {path.stem}: myodyn did not reach OpenSim's error {o_err:.2e} deg with rtol >= {RTOLS[-1]}")
-            continue
-        rtol, wall, err = chosen
-        lines.append(f"  {path.stem:40s} OpenSim {o_wall * 1e3:7.1f} ms (err {o_err:.1e} deg) | myodyn rtol {rtol:.0e} "
-                     f"{wall * 1e3:6.1f} ms (err {err:.1e} deg) | myodyn {o_wall / wall:5.1f}x faster")
+        line = f"  {path.stem:40s} OpenSim {o_wall * 1e3:7.1f} ms (err {o_err:.1e} deg)"
+        for method, jit in a.variants:
+            chosen = None
+            for rtol, atol in TOLERANCES:
+                integ = myodyn.Adaptive(rtol=rtol, atol=atol, method=method, jit=jit)
+                wall, r = myodyn_run(model, exc, integ, 1)
+                err = math.degrees(np.max(np.abs(r[Q] - ref[Q])))
+                if err <= o_err:
+                    wall, r = myodyn_run(model, exc, integ, a.repeats)
+                    chosen = (rtol, atol, wall, err)
+                    break
+            label = method + ("+jit" if jit else "")
+            if chosen is None:
+                line += f" | {label}: not within OpenSim's error at rtol >= {TOLERANCES[-1][0]}"
+                continue
+            rtol, atol, wall, err = chosen
+            line += (f" | {label} rtol {rtol:.0e} atol {atol:.0e}: {wall * 1e3:5.1f} ms (err {err:.1e} deg) "
+                     f"{o_wall / wall:4.1f}x")
+        lines.append(line)
     text = "\n".join(lines)
     print(text)
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)

@@ -46,7 +46,7 @@ def _cmd_simulate(a):
     if a.integrator == "rk4":
         integrator = myodyn.RK4(step=a.step)
     else:
-        integrator = myodyn.Adaptive(rtol=a.rtol, atol=a.atol, method=a.integrator)
+        integrator = myodyn.Adaptive(rtol=a.rtol, atol=a.atol, method=a.integrator, jit=a.jit)
     result = myodyn.simulate(model, exc, t_end=a.t_end, initial=initial, output_dt=a.dt, integrator=integrator)
     out = Path(a.out) if a.out else Path(f"{model.name}_simulation.csv")
     result.write(out)
@@ -162,6 +162,7 @@ def build_parser():
     s.add_argument("--integrator", choices=["bdf", "adams", "rk4"], default="bdf",
                    help="CVODES BDF (stiff, default), CVODES Adams, or fixed-step RK4")
     s.add_argument("--step", type=float, default=1e-4, help="RK4 step, s (default 1e-4)")
+    s.add_argument("--jit", action="store_true", help="compile the model to machine code first (needs gcc or cc)")
     s.add_argument("--out", help="output table, .csv or .sto (default MODEL_simulation.csv)")
     s.add_argument("--plot", help="figure file, e.g. out.png")
     s.set_defaults(func=_cmd_simulate)

@@ -22,12 +22,18 @@ from .results import Result, SolverReport
 
 @dataclass(frozen=True)
 class Adaptive:
-    """CVODES with error control. ``method``: "bdf" (stiff, default) or "adams"."""
+    """CVODES with error control. ``method``: "bdf" (stiff, default) or "adams".
+
+    ``jit=True`` compiles the system's functions to machine code with the C compiler on the
+    PATH (CasADi's "shell" compiler, gcc or cc) the first time an integrator is built, about
+    0.5 s; integration is then about 1.5x faster.
+    """
 
     rtol: float = 1e-6
     atol: float = 1e-8
     method: str = "bdf"
     max_steps: int = 100_000
+    jit: bool = False
 
     def __post_init__(self):
         if not (0 < self.rtol < 1 and self.atol > 0):
@@ -206,7 +212,15 @@ def _adaptive(sys, strategy, grid, schedule, x0, p):
         dae = {"t": t, "x": x, "u": c, "p": p_s, "ode": ode}
         opts = {"reltol": strategy.rtol, "abstol": strategy.atol, "linear_multistep_method": strategy.method,
                 "max_num_steps": strategy.max_steps, "print_stats": False}
-        F = _remember(cache, key, ca.integrator("forward", "cvodes", dae, float(grid[0]), grid[1:], opts))
+        if strategy.jit:
+            opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O2"], "verbose": False})
+        try:
+            F = _remember(cache, key, ca.integrator("forward", "cvodes", dae, float(grid[0]), grid[1:], opts))
+        except RuntimeError as e:
+            if strategy.jit:
+                raise SolverError(f"jit=True needs a working C compiler (gcc or cc) on the PATH: "
+                                  f"{str(e).splitlines()[-1]}") from None
+            raise
     k = schedule.interval_of(grid[:-1])
     coef = np.hstack([schedule.coef[k].reshape(k.size, -1), schedule.breaks[k][:, None]]).T
     try:

@@ -463,7 +463,7 @@ class _Importer:
                         self.fail(c[0], f"{tag}: only SimmSpline curves are supported")
                     spl[tag] = f
             curves = self.build(el, SimmSplineCurves, **spl)
-            activation, formulation = NoActivationDynamics(), RigidTendon()
+            activation, formulation = NoActivationDynamics(), RigidTendon(path_speed_as_fiber_velocity=True)
         elif kind == "Millard2012EquilibriumMuscle":
             return self.millard(el, params)
         return self.build(el, Muscle, name=el.get("name"), path=self.muscle_path(el), curves=curves,

@@ -99,14 +99,22 @@ def _fiber_velocity_from_force(m, a, l_M, cos_a, F_T_tilde):
 
 @dataclass(frozen=True)
 class RigidTendon:
-    """Inextensible tendon: l_M cos(alpha) = l_MT - l_T_slack; no muscle state."""
+    """Inextensible tendon: l_M cos(alpha) = l_MT - l_T_slack; no muscle state.
+
+    The fiber velocity is v_MT cos(alpha) (the derivative of l_M). OpenSim's RigidTendonMuscle
+    uses the path speed v_MT itself as the fiber velocity: ``path_speed_as_fiber_velocity=True``
+    reproduces that (the two differ only for pennated muscles).
+    """
+
+    path_speed_as_fiber_velocity: bool = False
 
     kind = "rigid_tendon"
     states = ()
 
     def compute(self, m, a, l_MT, v_MT, s=()):
         l_M, cos_a = _fiber_from_projection(m, l_MT - m.tendon_slack_length)
-        v_M = v_MT * cos_a                       # d/dt sqrt(x^2 + h^2) with dx/dt = v_MT
+        # d/dt sqrt(x^2 + h^2) with dx/dt = v_MT
+        v_M = v_MT if self.path_speed_as_fiber_velocity else v_MT * cos_a
         v_M_tilde = v_M / _velocity_unit(m, a)
         f_L, f_PE, f_V, F_T_tilde = _muscle_forces(m, a, l_M, cos_a, v_M_tilde)
         return _info(m, a, l_M, cos_a, m.tendon_slack_length, v_M, v_M_tilde, f_L, f_PE, f_V, F_T_tilde)
