@@ -18,7 +18,7 @@ from myodyn.io import read_excitations
 
 REF = Path(__file__).parent / "reference"
 MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
-CLASSES = ["Thelen2003Muscle", "DeGrooteFregly2016Muscle", "RigidTendonMuscle"]
+CLASSES = ["Thelen2003Muscle", "DeGrooteFregly2016Muscle", "Millard2012EquilibriumMuscle", "RigidTendonMuscle"]
 CASES = ["bursts", "sines", "ramps"]
 Q = "/jointset/elbow/elbow_flexion/value"
 

@@ -470,8 +470,65 @@ class _Importer:
                           formulation=formulation, activation=activation, **params)
 
     def millard(self, el, params):
+        """Millard2012EquilibriumMuscle: quintic Bezier curves, first-order activation, damped fiber."""
         from ..muscle.curves.millard2012 import Millard2012Curves
-        self.fail(el, "Millard2012EquilibriumMuscle import is not finished")
+
+        curve_props = {
+            "ActiveForceLengthCurve": {"min_norm_active_fiber_length": "min_norm_active_fiber_length",
+                                       "transition_norm_fiber_length": "transition_norm_fiber_length",
+                                       "max_norm_active_fiber_length": "max_norm_active_fiber_length",
+                                       "shallow_ascending_slope": "shallow_ascending_slope",
+                                       "minimum_value": "active_minimum_value"},
+            "ForceVelocityCurve": {k: k for k in ("concentric_slope_at_vmax", "concentric_slope_near_vmax",
+                                                  "isometric_slope", "eccentric_slope_at_vmax",
+                                                  "eccentric_slope_near_vmax", "max_eccentric_velocity_force_multiplier",
+                                                  "concentric_curviness", "eccentric_curviness")},
+            "FiberForceLengthCurve": {"strain_at_zero_force": "passive_strain_at_zero_force",
+                                      "strain_at_one_norm_force": "passive_strain_at_one_norm_force",
+                                      "stiffness_at_low_force": "passive_stiffness_at_low_force",
+                                      "stiffness_at_one_norm_force": "passive_stiffness_at_one_norm_force",
+                                      "curviness": "passive_curviness"},
+            "TendonForceLengthCurve": {"strain_at_one_norm_force": "tendon_strain_at_one_norm_force",
+                                       "stiffness_at_one_norm_force": "tendon_stiffness_at_one_norm_force",
+                                       "norm_force_at_toe_end": "tendon_norm_force_at_toe_end",
+                                       "curviness": "tendon_curviness"},
+        }
+        values = {"active_minimum_value": 0.1}        # the ActiveForceLengthCurve class default
+        for tag, props in curve_props.items():
+            c = el.find(tag)
+            if c is None:
+                continue
+            for child in c:
+                if child.tag in props:
+                    if child.text and child.text.strip():
+                        values[props[child.tag]] = self.number(c, child.tag)
+                elif child.tag not in ("FunctionSet",):
+                    self.fail(c, f"property <{child.tag}> not understood")
+        damping = self.number(el, "fiber_damping", 0.1)
+        damped = damping >= 0.001        # OpenSim: below 0.001 the undamped (classic Hill) model is used
+        if damped:   # OpenSim's damped model drops the active floor and the end slopes of f_V
+            values["active_minimum_value"] = 0.0
+            values["concentric_slope_at_vmax"] = 0.0
+            values["eccentric_slope_at_vmax"] = 0.0
+        curves = self.build(el, Millard2012Curves, **values)
+        if not damped:
+            curves = curves.opensim_undamped()
+        a0 = params["pennation_angle_at_optimal"]
+        alpha_max = self.number(el, "maximum_pennation_angle", math.acos(0.1))
+        l_min = max(curves.min_norm_active_fiber_length, math.sin(a0) / math.sin(alpha_max) if a0 > 0 else 0.0)
+        if self.flag(el, "ignore_tendon_compliance", False):
+            self.fail(el, "ignore_tendon_compliance is not supported for Millard2012EquilibriumMuscle yet")
+        if self.flag(el, "ignore_activation_dynamics", False):
+            activation = NoActivationDynamics()
+        else:
+            activation = self.build(el, FirstOrderActivation,
+                                    activation_time_constant=self.number(el, "activation_time_constant", 0.010),
+                                    deactivation_time_constant=self.number(el, "deactivation_time_constant", 0.040),
+                                    minimum_activation=self.number(el, "minimum_activation", 0.01))
+        formulation = self.build(el, FiberLength, fiber_damping=damping if damped else 0.0,
+                                 minimum_normalized_fiber_length=l_min)
+        return self.build(el, Muscle, name=el.get("name"), path=self.muscle_path(el), curves=curves,
+                          formulation=formulation, activation=activation, **params)
 
 
 def load_osim(path):

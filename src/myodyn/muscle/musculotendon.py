@@ -125,21 +125,80 @@ class RigidTendon:
                 r"\ l_M\cos\alpha = l_{MT} - l_{T,slack}" % name)
 
 
+def _damped_fiber_velocity(m, a, l_M, cos_a, F_T_tilde, damping, iterations):
+    """Fiber velocity of a damped fiber (Millard et al. 2013, eq. 15): solve for v~
+
+        a f_L f_V(v~) + f_PE + beta v~ = F_T~ / cos(alpha)
+
+    by Newton's method from the undamped inverse, ``iterations`` steps unrolled (the left side
+    rises with slope >= beta > 0, so the root is unique). Returns f_L, f_PE, f_V, v~, v_M.
+    """
+    import casadi as ca
+
+    c = m.curves
+    l_tilde = l_M / m.optimal_fiber_length
+    f_L = c.active_force_length(l_tilde)
+    f_PE = c.passive_force_length(l_tilde)
+    target = F_T_tilde / cos_a - f_PE
+    f_V0 = (F_T_tilde / op.fmax(cos_a, 0.01) - f_PE) / (op.fmax(a, 0.01) * op.fmax(f_L, 0.01))
+    v = op.fmin(op.fmax(c.force_velocity_inverse(f_V0), -1.0), 1.0)
+    w = ca.SX.sym("v")
+    fv = ca.Function("fv", [w], [c.force_velocity(w), ca.jacobian(c.force_velocity(w), w)])
+    for _ in range(iterations):
+        f_V, df_V = fv(v)
+        if not op.is_symbolic(v):
+            f_V, df_V = float(f_V), float(df_V)
+        v = v - (a * f_L * f_V + damping * v - target) / (a * f_L * df_V + damping)
+    f_V = fv(v)[0]
+    if not op.is_symbolic(v):
+        f_V = float(f_V)
+    return f_L, f_PE, f_V, v, v * _velocity_unit(m, a)
+
+
 @dataclass(frozen=True)
 class FiberLength:
-    """Elastic tendon with fiber length (m) as state; d l_M/dt from the inverse force-velocity curve."""
+    """Elastic tendon with fiber length (m) as state; d l_M/dt from the force balance.
+
+    ``fiber_damping`` = 0: the inverse force-velocity curve (Thelen 2003, OpenSim
+    Thelen2003Muscle). ``fiber_damping`` beta > 0: a damped fiber, fiber force
+    F_M0 (a f_L f_V + f_PE + beta v~), solved for v~ by Newton (Millard et al. 2013, OpenSim
+    Millard2012EquilibriumMuscle). ``minimum_normalized_fiber_length``: the fiber length used is
+    at least this times l_M_opt, and a fiber at the minimum does not shorten further (OpenSim's
+    clamp; Millard's is the active curve's lower end, 0.4441).
+    """
+
+    fiber_damping: float = 0.0
+    minimum_normalized_fiber_length: float = 0.0
+    newton_iterations: int = 6
 
     kind = "fiber_length"
     states = ("fiber_length",)
 
+    def __post_init__(self):
+        if not self.fiber_damping >= 0:
+            raise ModelError(f"fiber_length formulation: fiber_damping must be >= 0, got {self.fiber_damping}")
+        if not 0 <= self.minimum_normalized_fiber_length < 1:
+            raise ModelError(f"fiber_length formulation: minimum_normalized_fiber_length must be in [0, 1), "
+                             f"got {self.minimum_normalized_fiber_length}")
+
     def compute(self, m, a, l_MT, v_MT, s):
-        (l_M,) = s
+        (l_state,) = s
+        l_min = self.minimum_normalized_fiber_length * m.optimal_fiber_length
+        l_M = op.fmax(l_state, l_min) if self.minimum_normalized_fiber_length > 0 else l_state
         h = pennation.fiber_width(m.optimal_fiber_length, m.pennation_angle_at_optimal)
         x = op.fmax(pennation.projected_fiber_length(l_M, h), MIN_PROJECTION * m.optimal_fiber_length)
         cos_a = x / l_M
         l_T = l_MT - x
         F_T_tilde = m.curves.tendon_force_length(l_T / m.tendon_slack_length)
-        f_L, f_PE, f_V, v_M_tilde, v_M = _fiber_velocity_from_force(m, a, l_M, cos_a, F_T_tilde)
+        if self.fiber_damping > 0:
+            f_L, f_PE, f_V, v_M_tilde, v_M = _damped_fiber_velocity(m, a, l_M, cos_a, F_T_tilde, self.fiber_damping,
+                                                                    self.newton_iterations)
+        else:
+            f_L, f_PE, f_V, v_M_tilde, v_M = _fiber_velocity_from_force(m, a, l_M, cos_a, F_T_tilde)
+        if self.minimum_normalized_fiber_length > 0:
+            clamped = (l_state <= l_min) * (v_M <= 0.0)
+            v_M, v_M_tilde, f_V = (op.where(clamped, 0.0, v_M), op.where(clamped, 0.0, v_M_tilde),
+                                   op.where(clamped, 1.0, f_V))
         return _info(m, a, l_M, cos_a, l_T, v_M, v_M_tilde, f_L, f_PE, f_V, F_T_tilde, (v_M,))
 
     def state_from_projection(self, m, l_MT, x):
