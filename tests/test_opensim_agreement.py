@@ -66,3 +66,30 @@ def test_trajectory_matches_opensim(cls, case):
 def test_references_reach_both_limit_zones():
     q = np.degrees(pd.read_csv(REF / "opensim" / "elbow1dof_Thelen2003Muscle__bursts.csv")[Q])
     assert q.max() > 140 and q.min() < 5
+
+
+def _opensim_available():
+    import subprocess
+    import sys
+    try:
+        return subprocess.run([sys.executable, "-c", "import opensim"], capture_output=True, timeout=120).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+
+
+@pytest.mark.skipif(not _opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
+def test_stored_references_are_what_opensim_computes(tmp_path):
+    """Regenerate the references with OpenSim (in its own process) and compare with the stored ones."""
+    import subprocess
+    import sys
+    run = subprocess.run([sys.executable, str(REF / "make_references.py"), "--out", str(tmp_path),
+                          "--excitations-out", str(tmp_path / "excitations")], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    stored = sorted((REF / "opensim").glob("*.csv"))
+    assert len(stored) == len(CLASSES) * len(CASES)
+    for case in CASES:
+        assert (tmp_path / "excitations" / f"{case}.csv").read_text() == (REF / "excitations" / f"{case}.csv").read_text()
+    for p in stored:
+        new, old = pd.read_csv(tmp_path / p.name), pd.read_csv(p)
+        assert list(new.columns) == list(old.columns)
+        np.testing.assert_allclose(new.to_numpy(), old.to_numpy(), rtol=1e-7, atol=1e-9, err_msg=p.name)

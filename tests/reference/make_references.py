@@ -58,8 +58,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default=str(HERE / "opensim"))
     ap.add_argument("--only", default="")
+    ap.add_argument("--excitations-out", default=str(HERE / "excitations"))
     a = ap.parse_args(argv)
-    exc = write_excitations(HERE / "excitations")
+    exc = write_excitations(Path(a.excitations_out))
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     for model in sorted((SHARED / "models").glob("elbow1dof_*.osim")):
