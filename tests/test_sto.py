@@ -28,7 +28,8 @@ def test_excitations_from_sto_equal_the_csv_ones(tmp_path, elbow):
     (tmp_path / "controls.csv").write_text("time,flexor,extensor\n" + "".join(
         f"{a:.17g},{b:.17g},{c:.17g}\n" for a, b, c in zip(t, f, e)))
     runs = [myodyn.simulate(elbow, read_excitations(tmp_path / name, elbow), t_end=1.0,
-                            initial={"elbow_flexion": 0.5}, output_dt=0.01) for name in ("controls.sto", "controls.csv")]
+                            initial={"elbow_flexion": 0.5}, output_dt=0.01, rtol=1e-10, atol=1e-10)
+            for name in ("controls.sto", "controls.csv")]
     np.testing.assert_allclose(runs[0]["elbow_flexion"], runs[1]["elbow_flexion"], atol=1e-8)
 
 
