@@ -4,6 +4,7 @@ from __future__ import annotations
 from typing import Protocol
 
 from .degroote2016 import DeGroote2016Curves
+from .millard2012 import Millard2012Curves
 from .thelen2003 import Thelen2003Curves
 
 
@@ -22,6 +23,6 @@ class CurveSet(Protocol):
     def velocity_scale(self, activation): ...
 
 
-CURVE_SETS = {"thelen2003": Thelen2003Curves, "degroote2016": DeGroote2016Curves}
+CURVE_SETS = {"thelen2003": Thelen2003Curves, "degroote2016": DeGroote2016Curves, "millard2012": Millard2012Curves}
 
-__all__ = ["CurveSet", "CURVE_SETS", "Thelen2003Curves", "DeGroote2016Curves"]
+__all__ = ["CurveSet", "CURVE_SETS", "Thelen2003Curves", "DeGroote2016Curves", "Millard2012Curves"]
