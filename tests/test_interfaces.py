@@ -93,3 +93,24 @@ def test_examples_run(tmp_path, capsys, monkeypatch):
         runpy.run_path(str(script), run_name="__main__")
     out = capsys.readouterr().out
     assert "flexor at 50 %" in out
+
+
+@pytest.mark.parametrize("cls", ["Thelen2003Muscle", "DeGrooteFregly2016Muscle", "Millard2012EquilibriumMuscle",
+                                 "RigidTendonMuscle"])
+def test_cli_simulates_and_inspects_osim_files(cls, tmp_path, capsys):
+    model = ROOT.parent / "shared" / "models" / f"elbow1dof_{cls}.osim"
+    if not model.exists():
+        pytest.skip(f"{model} not found")
+    exc = ROOT / "tests" / "reference" / "excitations" / "bursts.csv"
+    out = tmp_path / "out.sto"
+    assert main(["simulate", str(model), "--excitations", str(exc), "--t-end", "0.5", "--init", "elbow_flexion=30deg",
+                 "--dt", "0.01", "--out", str(out)]) == 0
+    header, names, data = read_sto(out)
+    assert data.shape[0] == 51 and "/forceset/flexor|tendon_force" in names and "/forceset/extensor|moment_arm_elbow_flexion" in names
+    capsys.readouterr()
+    assert main(["inspect", str(model), "--points", "4"]) == 0
+    text = capsys.readouterr().out
+    assert "flexor: F_M0 600 N, l_M_opt 0.14 m, l_T_slack 0.14 m" in text
+    assert "elbow_flexion (joint elbow, ground -> forearm): default 0 deg, range [0, 150] deg" in text
+    rows = [ln for ln in text.splitlines() if ln.strip().startswith("150.0")]
+    assert rows and "0.24146" in rows[0]                 # flexor l_MT at 150 deg, as OpenSim computes it
