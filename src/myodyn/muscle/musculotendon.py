@@ -140,6 +140,10 @@ def _damped_fiber_velocity(m, a, l_M, cos_a, F_T_tilde, damping, iterations):
     f_L = c.active_force_length(l_tilde)
     f_PE = c.passive_force_length(l_tilde)
     target = F_T_tilde / cos_a - f_PE
+    solver = getattr(c, "damped_fiber_velocity", None)
+    if solver is not None:       # a curve set may solve  k f_V(v) + beta v = target  in its own way
+        v, f_V = solver(a * f_L, damping, target)
+        return f_L, f_PE, f_V, v, v * _velocity_unit(m, a)
     f_V0 = (F_T_tilde / op.fmax(cos_a, 0.01) - f_PE) / (op.fmax(a, 0.01) * op.fmax(f_L, 0.01))
     v = op.fmin(op.fmax(c.force_velocity_inverse(f_V0), -1.0), 1.0)
     w = ca.SX.sym("v")
