@@ -49,36 +49,7 @@ _CLAMP = (
     "OpenSim's MovingPathPoint evaluates its location functions at the coordinate clamped to its range "
     "(0..150 deg here, clamped=false); myodyn does not clamp. ")
 # (variant, test) -> reason: strict xfails, each a disagreement with OpenSim (or a missing error)
-KNOWN = {
-    **{("customjoint", kind): _CUSTOMJOINT for kind in
-       ("lengths", "moment_arms", "outside_range", "forward", "coordinate", "muscles")},
-    ("moving", "outside_range"): _CLAMP + (
-        "moving.osim extensor (MovingPathPoint extensor_p2, x LinearFunction, y SimmSpline): at -5 deg length "
-        "OpenSim 0.239670895005 m, myodyn 0.238639542845 (-1.03e-3 m); at 155 deg 0.295519695258 vs 0.294211990653 "
-        "(-1.31e-3 m). Moment arm at -5 deg OpenSim -0.015986680378 m, myodyn -0.015768471672 (+2.2e-4 m); at 155 "
-        "deg 0.023363307569 vs 0.023219927621 (-1.4e-4 m). (OpenSim's computeMomentArm there is not -dl/dq of its "
-        "own getLength either: the central difference gives -0.004167439394 and 0.008278989411 m.)"),
-    ("moving_pwl", "outside_range"): _CLAMP + (
-        "moving_pwl.osim flexor (MovingPathPoint flexor_p2, y PiecewiseLinearFunction, z LinearFunction): at -5 deg "
-        "length OpenSim 0.325797101928 m, myodyn 0.325784346473 (-1.28e-5 m); at 155 deg 0.235419289493 vs "
-        "0.235689905245 (+2.71e-4 m). Moment arm at -5 deg 0.002922766447 vs 0.002502272989 (-4.2e-4 m); at "
-        "155 deg 0.005531137318 vs 0.006277431251 (+7.5e-4 m)."),
-    ("moving", "spline_end_knot"): (
-        "moving.osim extensor at elbow_flexion = 0, the first knot of extensor_p2's y_location SimmSpline: moment "
-        "arm OpenSim -0.020298546804 m, myodyn -0.020315001672 m (-1.65e-5 m). myodyn differentiates "
-        "SimmSpline.value with CasADi, and value() is the constant y[0] within 2e-13 of an end knot (OpenSim's "
-        "ROUNDOFF_ERROR branch), so dy/dq = 0 there; OpenSim uses calcDerivative = b[0] = -3.9527e-4. Same at "
-        "the last knot. Lengths agree exactly."),
-    ("coordinate_defaults", "coordinate"): (
-        "coordinate_defaults.osim, Coordinate 'elbow_flexion' with no <range>, <clamped>, <locked>: OpenSim 4.6's "
-        "defaults are range -10 10, clamped false; myodyn's importer gives range (-pi, pi) and clamped True "
-        "(osim.py pin_coordinate: default range (-pi, pi), flag(c, 'clamped', True))."),
-    ("invalid_customjoint_translation", "error"): (
-        "invalid_customjoint_translation.osim (TransformAxis 'translation1' with Constant 0.05, OpenSim 4.6 "
-        "layout): the error names TransformAxis 'rotation1' (line 49, the CustomJoint layout bug) instead of "
-        "'translation1'; once rotation1 is read, check_custom_joint must also read the 4.6-layout Constant of the "
-        "other axes, or a nonzero translation is silently dropped."),
-}
+KNOWN = {}   # all the disagreements found so far are fixed; add one here, with numbers, when one appears
 
 
 def _mark(variant, kind, raises=None):
@@ -185,15 +156,20 @@ def test_moment_arm_at_spline_end_knot_matches_opensim(variant, muscle):
 
 @pytest.mark.parametrize("variant", _params("outside_range"))
 def test_outside_coordinate_range_matches_opensim(variant):
-    """-5 and 155 deg: outside elbow_flexion's range 0..150 deg (clamped false, so reachable)."""
+    """-5 and 155 deg: outside elbow_flexion's range 0..150 deg (clamped false, so reachable).
+
+    OpenSim evaluates a MovingPathPoint's functions at the coordinate limited to its range, so the
+    point stops moving there; myodyn does the same and its moment arm is -dl/dq of that length.
+    OpenSim's computeMomentArm there still uses the function's slope (it is not -dl/dq of its own
+    getLength), so the moment arms are compared with OpenSim's central difference of its lengths."""
     ref = _lengths(variant)
     ref = ref[(ref["elbow_flexion"] < RANGE[0]) | (ref["elbow_flexion"] > RANGE[1])]
     assert len(ref) == 2
     for m in MUSCLES:
         lengths, arms = _myodyn_at(variant, m, ref["elbow_flexion"])
         dl = np.abs(lengths - ref[f"/forceset/{m}|length"].to_numpy()).max()
-        dr = np.abs(arms - ref[f"/forceset/{m}|moment_arm_elbow_flexion"].to_numpy()).max()
-        assert dl <= TOL_LENGTH and dr <= TOL_LENGTH, f"{m}: length differs by {dl:.3g} m, moment arm by {dr:.3g} m"
+        dr = np.abs(arms - ref[f"/forceset/{m}|fd_moment_arm_elbow_flexion"].to_numpy()).max()
+        assert dl <= TOL_LENGTH and dr <= 1e-7, f"{m}: length differs by {dl:.3g} m, moment arm by {dr:.3g} m"
 
 
 # -- forward simulation --------------------------------------------------------------------------

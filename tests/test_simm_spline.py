@@ -266,6 +266,11 @@ def test_bitwise_equal_to_opensim(name):
     platform's compiler fuses operations this may break while the 1e-10 test still holds)."""
     s = make(name)
     for t, v, d1, d2 in ALL_SPLINES[name]["rows"]:
+        near_end = (0 < abs(t - s.x[0]) <= 2e-13) or (0 < abs(t - s.x[-1]) <= 2e-13)
+        if near_end:   # myodyn's value there is the end tangent (see SimmSpline.value), off by <= 2e-13 |b|
+            assert float(s.value(t)) == pytest.approx(v, abs=2e-13 * max(abs(s.b[0]), abs(s.b[-1]), 1.0)), t
+            assert (float(s.derivative(t)), float(s.derivative(t, 2))) == (d1, d2), t
+            continue
         assert (float(s.value(t)), float(s.derivative(t)), float(s.derivative(t, 2))) == (v, d1, d2), t
 
 
@@ -397,8 +402,15 @@ def test_outside_the_range_is_the_tangent_line():
     for t in (3.0 + 1e-9, 4.0, 10.0):
         assert float(s.value(t)) == pytest.approx(s.y[-1] + (t - s.x[-1]) * s.b[-1], abs=1e-14)
         assert float(s.derivative(t)) == s.b[-1]
-    # within OpenSim's 2e-13 of an end: exactly the end value
-    assert float(s.value(s.x[0] + 1e-13)) == s.y[0] and float(s.value(s.x[-1] - 1e-13)) == s.y[-1]
+    # within OpenSim's 2e-13 of an end: the end value (to 1e-13 |b|) and, at the end points, exactly
+    assert float(s.value(s.x[0])) == s.y[0] and float(s.value(s.x[-1])) == s.y[-1]
+    assert float(s.value(s.x[0] + 1e-13)) == pytest.approx(s.y[0], abs=2e-13 * abs(s.b[0]))
+    # and automatic derivatives there equal OpenSim's calcDerivative (the end slope), not 0
+    import casadi as ca
+    v = ca.SX.sym("v")
+    slope = ca.Function("d", [v], [ca.jacobian(s.value(v), v)])
+    assert float(slope(s.x[0])) == pytest.approx(s.b[0], rel=1e-12)
+    assert float(slope(s.x[-1])) == pytest.approx(s.b[-1], rel=1e-12)
 
 
 def test_frozen_and_compared_by_points():

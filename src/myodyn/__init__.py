@@ -18,7 +18,7 @@ from .errors import InputError, ModelError, MyodynError, SolverError
 from .inputs import Constant, PiecewiseLinear, PulseTrain, Ramp, Sine, Step
 from .model import Model
 from .results import Result, SolverReport
-from .simulate import RK4, Adaptive, initial_state, simulate
+from .simulate import RK4, Adaptive, Rosenbrock, initial_state, simulate
 
 __version__ = "0.1.0"
 
@@ -48,6 +48,6 @@ def load(name_or_path) -> Model:
                      f"OpenSim .osim files")
 
 
-__all__ = ["load", "builtin_models", "simulate", "initial_state", "Adaptive", "RK4", "Model", "Result",
+__all__ = ["load", "builtin_models", "simulate", "initial_state", "Adaptive", "Rosenbrock", "RK4", "Model", "Result",
            "SolverReport", "Constant", "Step", "Ramp", "PulseTrain", "Sine", "PiecewiseLinear",
            "MyodynError", "ModelError", "InputError", "SolverError"]

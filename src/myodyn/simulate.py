@@ -61,6 +61,27 @@ class RK4:
         return "rk4"
 
 
+@dataclass(frozen=True)
+class Rosenbrock:
+    """Adaptive fourth-order Rosenbrock method (Shampine 1982 coefficients, embedded order 3),
+    L-stable enough for the stiff tendon dynamics, run entirely in C: the model is generated as
+    C code and compiled once with the system's C compiler (cached on disk). Error control on
+    max_i |err_i| / (atol + rtol |x_i|); one-step, so input kinks and jumps cost nothing extra.
+    """
+
+    rtol: float = 1e-6
+    atol: float = 1e-8
+    max_steps: int = 10_000_000
+
+    def __post_init__(self):
+        if not (0 < self.rtol < 1 and self.atol > 0):
+            raise InputError(f"Rosenbrock: need 0 < rtol < 1 and atol > 0, got rtol={self.rtol}, atol={self.atol}")
+
+    @property
+    def name(self):
+        return "rosenbrock4"
+
+
 # ------------------------------------------------------------------------------------------------
 def _input_signals(model, excitations, external, source=None):
     """One signal per model input, in ``model.inputs`` order; names checked."""
@@ -173,8 +194,17 @@ def _equilibrium(model, m, a, q, qd, p):
                          f"tendon_slack_length {m.tendon_slack_length} m, optimal_fiber_length "
                          f"{m.optimal_fiber_length} m). Choose another pose or muscle parameters.")
     k = int(sign[-1])  # the longest-tendon root: the fiber on its physiological branch
-    res = lambda x: float(f.residual(x, a, l_MT, v_MT, p))
-    x_eq = brentq(res, grid[k], grid[k + 1], xtol=1e-14, rtol=1e-14) if r[k] * r[k + 1] < 0 else grid[k + (r[k] != 0)]
+    lo, hi = grid[k], grid[k + 1]
+    if r[k] * r[k + 1] >= 0:
+        x_eq = grid[k + (r[k] != 0)]
+    else:
+        guess = lo + (hi - lo) * r[k] / (r[k] - r[k + 1])
+        x_new, r_new = (float(v) for v in f.newton(guess, a, l_MT, v_MT, p))
+        if lo <= x_new <= hi and abs(r_new) < 1e-12:
+            x_eq = x_new
+        else:                  # Newton left the bracket: bisection-safe root finding
+            res = lambda x: float(f.residual(x, a, l_MT, v_MT, p))
+            x_eq = brentq(res, lo, hi, xtol=1e-14, rtol=1e-14)
     return np.array(f.state_from_projection(x_eq, l_MT, p)).ravel()
 
 
@@ -229,6 +259,21 @@ def _adaptive(sys, strategy, grid, schedule, x0, p):
         raise SolverError(f"CVODES failed: {str(e).splitlines()[-1]}") from None
     X = np.hstack([x0[:, None], out["xf"].full()])
     return X, F.stats()
+
+
+def _rosenbrock(sys, strategy, t_end, times, schedule, x0, p):
+    from .native import CompiledRosenbrock
+    cache = _cache(sys)
+    native = cache.get("rosenbrock")
+    if native is None:
+        t, c, u = _input_function(sys)
+        x = ca.SX.sym("x", sys.n_x)
+        p_s = ca.SX.sym("p", sys.n_p)
+        rhs = ca.Function("rhs_c", [t, x, c, p_s], [sys.rhs(t, x, u, p_s)])
+        native = cache["rosenbrock"] = CompiledRosenbrock(rhs, sys.n_x, c.shape[0])
+    seg_t = np.append(schedule.breaks, t_end)
+    seg_c = np.hstack([schedule.coef.reshape(schedule.breaks.size, -1), schedule.breaks[:, None]])
+    return native.integrate(x0, p, seg_t, seg_c, times, strategy.rtol, strategy.atol, max_steps=strategy.max_steps)
 
 
 def _rk4(sys, strategy, t_end, schedule, x0, p):
@@ -307,6 +352,8 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
                 if isinstance(v, (int, float)) and k.startswith("n"):
                     stats[k] = stats.get(k, 0) + v
         stats["restarts"] = edges.size - 2
+    elif isinstance(integrator, Rosenbrock):
+        X, stats = _rosenbrock(sys, integrator, t_end, times, schedule, x0, p)
     elif isinstance(integrator, RK4):
         X, stats = _rk4(sys, integrator, t_end, schedule, x0, p)
         idx = np.round(times / integrator.step).astype(int)
@@ -314,7 +361,8 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
             raise InputError(f"RK4: output_dt ({output_dt} s) must be a multiple of the step ({integrator.step} s)")
         X = X[:, idx]
     else:
-        raise InputError(f"integrator must be myodyn.Adaptive(...) or myodyn.RK4(...), got {integrator!r}")
+        raise InputError(f"integrator must be myodyn.Adaptive(...), myodyn.Rosenbrock(...) or myodyn.RK4(...), "
+                         f"got {integrator!r}")
     wall = _time.perf_counter() - wall0
 
     U = schedule(times)

@@ -34,6 +34,8 @@ MUSCLE_OUTPUTS = (
 )
 #: fiber projections at which ``residual_grid`` evaluates the equilibrium residual (a sign-change scan)
 EQUILIBRIUM_GRID = 201
+#: Newton steps that refine the bracketed equilibrium (checked; bisection takes over if they fail)
+NEWTON_STEPS = 6
 COORDINATE_OUTPUTS = ("muscle_moment", "passive_moment", "gravity_moment", "external_moment", "acceleration")
 
 
@@ -47,6 +49,7 @@ class MuscleFunctions:
     residual: ca.Function           # (x_proj, a, l_MT, v_MT, p) -> normalised force imbalance
     state_from_projection: ca.Function  # (x_proj, l_MT, p) -> muscle states after activation
     residual_grid: ca.Function      # residual mapped over a row of x_proj values (see simulate)
+    newton: ca.Function             # (x_guess, a, l_MT, v_MT, p) -> (x after NEWTON_STEPS, its residual)
 
 
 class System:
@@ -108,14 +111,21 @@ class System:
             # initialisation helpers
             xp, a_s, l_s, v_s = ca.SX.sym("x_proj"), ca.SX.sym("a"), ca.SX.sym("l_MT"), ca.SX.sym("v_MT")
             has_state = bool(m.formulation.states)
-            residual = ca.Function(f"{m.name}_residual", [xp, a_s, l_s, v_s, p],
-                                   [equilibrium_residual(m, a_s, l_s, v_s, xp) if has_state else ca.SX(0.0)])
+            r_expr = equilibrium_residual(m, a_s, l_s, v_s, xp) if has_state else ca.SX(0.0)
+            residual = ca.Function(f"{m.name}_residual", [xp, a_s, l_s, v_s, p], [r_expr])
+            step = ca.Function(f"{m.name}_newton_step", [xp, a_s, l_s, v_s, p],
+                               [xp - r_expr / ca.jacobian(r_expr, xp) if has_state else xp])
+            xn = xp
+            for _ in range(NEWTON_STEPS):
+                xn = step(xn, a_s, l_s, v_s, p)
+            newton = ca.Function(f"{m.name}_newton", [xp, a_s, l_s, v_s, p], [xn, residual(xn, a_s, l_s, v_s, p)])
             self.muscle_functions[m.name] = MuscleFunctions(
                 length=ca.Function(f"{m.name}_length", [q, p], [l_MT]),
                 moment_arms=ca.Function(f"{m.name}_moment_arms", [q, p], [-dl_dq.T]),
                 speed=ca.Function(f"{m.name}_speed", [q, qd, p], [v_MT]),
                 residual=residual,
                 residual_grid=residual.map(EQUILIBRIUM_GRID),
+                newton=newton,
                 state_from_projection=ca.Function(
                     f"{m.name}_state", [xp, l_s, p],
                     [ca.vertcat(*m.formulation.state_from_projection(m, l_s, xp)) if has_state else ca.SX(0, 1)]),

@@ -59,10 +59,18 @@ class MovingPathPoint(PathPoint):
 
     functions: tuple = (None, None, None)
     coordinates: tuple = ("", "", "")
+    clamp_to: tuple = (None, None, None)      # (min, max) per axis: evaluate at the coordinate limited to it
 
     def position(self, skeleton, q):
-        loc = [self.location[k] if f is None else f(q[skeleton.coordinate_index(c)])
-               for k, (f, c) in enumerate(zip(self.functions, self.coordinates))]
+        loc = []
+        for k, (f, c, rng) in enumerate(zip(self.functions, self.coordinates, self.clamp_to)):
+            if f is None:
+                loc.append(self.location[k])
+                continue
+            v = q[skeleton.coordinate_index(c)]
+            if rng is not None:     # at the range ends the slope is the function's (as OpenSim's)
+                v = op.where(v < rng[0], rng[0], op.where(v > rng[1], rng[1], v))
+            loc.append(f(v))
         return skeleton.point_in_ground(self.body, loc, q)
 
 

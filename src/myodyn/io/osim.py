@@ -304,9 +304,10 @@ class _Importer:
         mt = self.text(c, "motion_type", "rotational")
         if mt != "rotational":
             self.fail(c, f"motion_type {mt} not supported (rotational only)")
+        # OpenSim 4.6 Coordinate defaults: range [-10, 10], clamped false
         return self.build(c, Coordinate, name=c.get("name"), default_value=self.number(c, "default_value", 0.0),
-                          range=self.numbers(c, "range", 2, (-math.pi, math.pi)),
-                          clamped=self.flag(c, "clamped", True), locked=self.flag(c, "locked", False))
+                          range=self.numbers(c, "range", 2, (-10.0, 10.0)),
+                          clamped=self.flag(c, "clamped", False), locked=self.flag(c, "locked", False))
 
     def check_custom_joint(self, j):
         st = j.find("SpatialTransform")
@@ -316,8 +317,11 @@ class _Importer:
         for ax in st:
             coords = (ax.findtext("coordinates") or "").split()
             axis = self.numbers(ax, "axis", 3, (0, 0, 1))
-            fn = ax.find("function")
-            fn_el = fn[0] if fn is not None and len(fn) else None
+            fn = ax.find("function")                    # OpenSim 3 layout: <function><LinearFunction>
+            if fn is not None and len(fn):
+                fn_el = fn[0]
+            else:                                      # OpenSim 4 layout: <LinearFunction name="function">
+                fn_el = next((c for c in ax if c.tag not in ("coordinates", "axis")), None)
             if coords:
                 used.append(ax)
                 ok_axis = ax.get("name", "").startswith("rotation") and np.allclose(axis, (0, 0, 1), atol=1e-12)
@@ -363,7 +367,10 @@ class _Importer:
                         self.known_coordinate(p, c)
                     coords.append(c)
                 loc = self.numbers(p, "location", 3, (0, 0, 0))
-                points.append(MovingPathPoint(p.get("name"), frame[0], loc, functions=tuple(fns), coordinates=tuple(coords)))
+                # OpenSim evaluates the functions at the coordinate limited to its range
+                ranges = tuple(self.coordinates[c].range if c in self.coordinates else None for c in coords)
+                points.append(MovingPathPoint(p.get("name"), frame[0], loc, functions=tuple(fns),
+                                              coordinates=tuple(coords), clamp_to=ranges))
             else:
                 self.fail(p, "path point type not supported (PathPoint, ConditionalPathPoint, MovingPathPoint)")
         if len(points) < 2:

@@ -118,6 +118,10 @@ N_BRACKETED_NEWTON = 3
 N_FREE_NEWTON = 2
 _TINY = 1e-45   # lower guard of the cube-root argument in flat-start segments
 
+# Unrolled solve of k y(x) + beta x = target (damped fiber velocity, see the module docstring)
+N_DAMPED_HALLEY = 4
+N_DAMPED_FREE_NEWTON = 1
+
 # Default parameters (OpenSim 4.6 class defaults; see the module docstring for the active minimum)
 MIN_NORM_ACTIVE_FIBER_LENGTH = 0.47 - 0.0259   # 0.4441
 TRANSITION_NORM_FIBER_LENGTH = 0.73
@@ -205,6 +209,14 @@ def _dpoly(c, u):
     return r
 
 
+def _horner(c, u):
+    """c[0] + c[1] u + ... (any degree)."""
+    r = c[-1]
+    for ci in reversed(c[:-1]):
+        r = r * u + ci
+    return r
+
+
 def _d2poly(c, u):
     r = 20.0 * c[5]
     for k in (4, 3, 2):
@@ -243,6 +255,27 @@ def _as_output(x, y):
     if op.is_symbolic(y) or np.ndim(y) > 0 or np.ndim(x) > 0:
         return y
     return float(y)
+
+
+def _combine(k, a, beta, b, t=None):
+    """k a + beta b (- t) for constants a, b, leaving out zero terms and unit factors."""
+    terms = [w if c == 1.0 else w * c for w, c in ((k, a), (beta, b)) if c != 0.0]
+    r = terms[0] if terms else 0.0
+    for term in terms[1:]:
+        r = r + term
+    return r if t is None else r - t
+
+
+def _pick(onehot, values):
+    """sum_j onehot[j] values[j] for constants values[j], exactly one indicator being 1 and the
+    others 0: the chosen value exactly (0 v and 1 v are exact), zero terms left out."""
+    if all(v == values[0] for v in values):
+        return values[0]
+    terms = [e if v == 1.0 else e * v for e, v in zip(onehot, values) if v != 0.0]
+    r = terms[0]
+    for term in terms[1:]:
+        r = r + term
+    return r
 
 
 @dataclass(frozen=True)
@@ -354,6 +387,53 @@ class QuinticBezierCurve:
         dx, dy = _dpoly(cx, u), _dpoly(cy, u)
         inside = (_d2poly(cy, u) * dx - dy * _d2poly(cx, u)) / dx ** 3
         return _as_output(x, self._extrapolate(x, inside, 0.0 * x, 0.0 * x))
+
+    def solve_damped(self, k, beta, target):
+        """(x, y(x)) with k y(x) + beta x = target, for k >= 0 and beta > 0, on a curve whose
+        y does not decrease with x (so the left side rises with slope >= beta: one root).
+
+        Solved in the Bezier parameter (module docstring, "Damped fiber velocity"): the residual
+        g = k y + beta x - target at the segment joints picks the line below x_min, the line
+        above x_max (both in closed form) or one segment, where the quintic
+        h(u) = k y(u) + beta x(u) - target is solved from the chord's root by
+        ``N_DAMPED_HALLEY`` Halley steps kept in [0, 1] and ``N_DAMPED_FREE_NEWTON`` free
+        Newton steps. Branch-free: floats, numpy arrays and CasADi symbols.
+        """
+        n = len(self.x_points)
+        joints_x = [p[0] for p in self.x_points] + [self.x_points[-1][5]]
+        joints_y = [p[0] for p in self.y_points] + [self.y_points[-1][5]]
+        g = [_combine(k, y, beta, x, target) for x, y in zip(joints_x, joints_y)]
+        # One-hot segment indicators: segment j holds the root when g_j <= 0 < g_{j+1}
+        s = [1.0 * (gj <= 0.0) for gj in g[1:n]]
+        onehot = [1.0 - s[0]] + [s[j - 1] - s[j] for j in range(1, n - 1)] + [s[-1]] if n > 1 else [1.0]
+        cx = [_pick(onehot, [c[i] for c in self._cx]) for i in range(6)]
+        cy = [_pick(onehot, [c[i] for c in self._cy]) for i in range(6)]
+        # h(u) = h0 + h1 u + ... + h5 u^5, h0 = h(0) <= 0 < h(1) in the segment of the root
+        h = [k * cy[0] + beta * cx[0] - target] + [k * cy[i] + beta * cx[i] for i in range(1, 6)]
+        dh = [h[1]] + [i * h[i] for i in range(2, 6)]
+        d2h = [2.0 * h[2]] + [i * (i - 1) * h[i] for i in range(3, 6)]
+        h_end = h[0] + h[1] + h[2] + h[3] + h[4] + h[5]
+        u = op.fmin(op.fmax(h[0] / (h[0] - h_end), 0.0), 1.0)
+        for _ in range(N_DAMPED_HALLEY):
+            r, dr, d2r = _horner(h, u), _horner(dh, u), _horner(d2h, u)
+            # Halley: u - r r' / (r'^2 - r r''/2), the denominator kept >= r'^2/2 (step <= 2 x Newton)
+            dr2 = dr * dr
+            u = op.fmin(op.fmax(u - r * dr / op.fmax(dr2 - 0.5 * r * d2r, 0.5 * dr2), 0.0), 1.0)
+        for _ in range(N_DAMPED_FREE_NEWTON):
+            u = u - _horner(h, u) / _horner(dh, u)
+        x, y = _poly(cx, u), _poly(cy, u)
+        # The lines outside [x_min, x_max]: k (y_end + s (x - x_end)) + beta x = target
+        below, above = g[0] > 0.0, g[n] < 0.0
+        s0, s1 = self.slope_at_min, self.slope_at_max
+        x_below = self.x_min - g[0] / _combine(k, s0, beta, 1.0)
+        x_above = self.x_max - g[n] / _combine(k, s1, beta, 1.0)
+        y_below = self.y_at_min + s0 * (x_below - self.x_min) if s0 != 0.0 else self.y_at_min
+        y_above = self.y_at_max + s1 * (x_above - self.x_max) if s1 != 0.0 else self.y_at_max
+        x = op.where(below, x_below, op.where(above, x_above, x))
+        y = op.where(below, y_below, op.where(above, y_above, y))
+        if op.is_symbolic(x, y) or np.ndim(x) > 0:
+            return x, y
+        return float(x), float(y)
 
     def inverse(self, slope_at_min=None, slope_at_max=None):
         """The same chain read as x(y) (x and y control points swapped), as OpenSim builds an

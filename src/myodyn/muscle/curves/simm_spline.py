@@ -202,8 +202,10 @@ class SimmSpline:
         inside = self._by_interval(t, lambda k, dx: y[k] + dx * (b[k] + dx * (c[k] + dx * d[k])))
         # Order of OpenSim's tests: outside the range first, then "equal to an end point".
         # Where those tests run, x[0] <= t <= x[n-1], so |t - x_end| is a plain difference.
-        inside = op.where(t - x[0] <= ROUNDOFF_ERROR, y[0],
-                          op.where(x[n - 1] - t <= ROUNDOFF_ERROR, y[n - 1], inside))
+        # OpenSim returns the end value there; the tangent through it has that value at the end point
+        # (to within 2e-13 |b|) and keeps automatic derivatives equal to OpenSim's calcDerivative
+        inside = op.where(t - x[0] <= ROUNDOFF_ERROR, y[0] + (t - x[0]) * b[0],
+                          op.where(x[n - 1] - t <= ROUNDOFF_ERROR, y[n - 1] + (t - x[n - 1]) * b[n - 1], inside))
         return op.where(t < x[0], y[0] + (t - x[0]) * b[0],
                         op.where(t > x[n - 1], y[n - 1] + (t - x[n - 1]) * b[n - 1], inside))
 

@@ -1,0 +1,92 @@
+"""Compiled integrators: the model's functions as CasADi-generated C, with a C driver, built
+once per model with the system's C compiler and cached on disk (``MYODYN_CACHE`` or
+``~/.cache/myodyn``). Needs a C compiler (``cc``/``gcc``); callers fall back to CVODES without one.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+from importlib import resources
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ..errors import SolverError
+
+DRIVER = "rosenbrock.c"
+
+
+def compiler() -> str | None:
+    """The C compiler used for compiled integrators, or None."""
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("MYODYN_CACHE", Path.home() / ".cache" / "myodyn"))
+
+
+class CompiledRosenbrock:
+    """A compiled driver bound to one system: ``integrate(x0, p, seg_t, seg_c, tout, rtol, atol)``."""
+
+    def __init__(self, rhs: ca.Function, n_x: int, n_c: int):
+        cc = compiler()
+        if cc is None:
+            raise SolverError("the Rosenbrock integrator needs a C compiler (cc, gcc or clang) on the PATH; "
+                              "use myodyn.Adaptive() (CVODES) instead")
+        t, x, c, p = (ca.SX.sym(n, *sh) for n, sh in (("t", (1,)), ("x", (n_x,)), ("c", (n_c,)),
+                                                     ("p", (rhs.size1_in(3),))))
+        f = rhs(t, x, c, p)
+        f_rhs = ca.Function("myodyn_rhs", [t, x, c, p], [f])
+        f_jac = ca.Function("myodyn_jac", [t, x, c, p], [ca.densify(ca.jacobian(f, x)), ca.densify(ca.jacobian(f, t))])
+        cg = ca.CodeGenerator("model.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
+        cg.add(f_rhs)
+        cg.add(f_jac)
+        code = cg.dump()
+        driver = (resources.files("myodyn.native") / DRIVER).read_text()
+        key = hashlib.sha1((code + driver + cc).encode()).hexdigest()[:20]
+        folder = cache_dir() / key
+        lib = folder / "model.so"
+        if not lib.exists():
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / "model.c").write_text(code)
+            (folder / DRIVER).write_text(driver)
+            tmp = folder / f"model.{os.getpid()}.so"
+            cmd = [cc, "-O2", "-shared", "-fPIC", "-o", str(tmp), str(folder / "model.c"), str(folder / DRIVER), "-lm"]
+            run = subprocess.run(cmd, capture_output=True, text=True)
+            if run.returncode != 0:
+                raise SolverError(f"compiling the model failed ({' '.join(cmd)}): {run.stderr.strip()[-500:]}")
+            os.replace(tmp, lib)
+        self.lib = ctypes.CDLL(str(lib))
+        fn = self.lib.myodyn_integrate
+        dp = ctypes.POINTER(ctypes.c_double)
+        fn.argtypes = [ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp,
+                       ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_long, dp]
+        fn.restype = ctypes.c_int
+        self._fn, self.n_x, self.n_c, self.path = fn, n_x, n_c, lib
+
+    def integrate(self, x0, p, seg_t, seg_c, tout, rtol, atol, h0=1e-4, max_steps=10_000_000):
+        """States at ``tout`` (n_x, n_out) and stats; segments: boundaries (n_seg + 1,), coefficients (n_seg, n_c)."""
+        def ptr(a):
+            return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        p = np.ascontiguousarray(p, dtype=float)
+        seg_t = np.ascontiguousarray(seg_t, dtype=float)
+        seg_c = np.ascontiguousarray(seg_c, dtype=float)
+        tout = np.ascontiguousarray(tout, dtype=float)
+        xout = np.full((tout.size, self.n_x), np.nan)
+        stats = np.zeros(5)
+        status = self._fn(self.n_x, self.n_c, ptr(x0), ptr(p), seg_t.size - 1, ptr(seg_t), ptr(seg_c), tout.size,
+                          ptr(tout), ptr(xout), rtol, atol, h0, max_steps, ptr(stats))
+        messages = {1: "too many steps", 2: "step size fell below 1e-14 s", 3: "singular iteration matrix",
+                    4: "non-finite state"}
+        info = {"steps": int(stats[0]), "rejected": int(stats[1]), "nfevals": int(stats[2]), "njacs": int(stats[3])}
+        if status:
+            raise SolverError(f"Rosenbrock integration stopped at t = {stats[4]:.6g} s: {messages.get(status, status)}")
+        return xout.T, info

@@ -1,0 +1,182 @@
+/* Adaptive fourth-order Rosenbrock integration of x' = f(t, x, c, p), written for myodyn.
+ *
+ * Method: Kaps-Rentrop form with Shampine's (1982) coefficients, order 4 with an embedded
+ * order-3 error estimate, one Jacobian and one LU factorisation per step, three evaluations of
+ * f. Step-size control on max_i |err_i| / (atol + rtol |x_i|) <= 1.
+ * The inputs are piecewise: on segment k, [seg_t[k], seg_t[k+1]], the coefficients
+ * seg_c[k*nc .. k*nc+nc-1] are passed to f unchanged; the method steps exactly onto segment
+ * ends and output times (a one-step method loses nothing at a restart).
+ * The model functions are CasADi-generated C (rhs: t, x, c, p -> f; jac: t, x, c, p -> dense
+ * df/dx column-major, df/dt).
+ */
+#include <math.h>
+#include <string.h>
+#include <stdlib.h>
+
+typedef long long int casadi_int;
+int myodyn_rhs(const double** arg, double** res, casadi_int* iw, double* w, int mem);
+int myodyn_jac(const double** arg, double** res, casadi_int* iw, double* w, int mem);
+int myodyn_rhs_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);
+int myodyn_jac_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);
+
+#define GAM (1.0 / 2.0)
+#define A21 2.0
+#define A31 (48.0 / 25.0)
+#define A32 (6.0 / 25.0)
+#define C21 (-8.0)
+#define C31 (372.0 / 25.0)
+#define C32 (12.0 / 5.0)
+#define C41 (-112.0 / 125.0)
+#define C42 (-54.0 / 125.0)
+#define C43 (-2.0 / 5.0)
+#define B1 (19.0 / 9.0)
+#define B2 (1.0 / 2.0)
+#define B3 (25.0 / 108.0)
+#define B4 (125.0 / 108.0)
+#define E1 (17.0 / 54.0)
+#define E2 (7.0 / 36.0)
+#define E3 0.0
+#define E4 (125.0 / 108.0)
+#define C1X (1.0 / 2.0)
+#define C2X (-3.0 / 2.0)
+#define C3X (121.0 / 50.0)
+#define C4X (29.0 / 250.0)
+#define A2X 1.0
+#define A3X (3.0 / 5.0)
+#define SAFETY 0.9
+#define GROW 4.0
+#define SHRINK 0.2
+
+typedef struct {
+    const double *c, *p;
+    casadi_int *iw;
+    double *w;
+    const double **arg;
+    double **res;
+} ctx_t;
+
+static void rhs(ctx_t* k, double t, const double* x, double* f) {
+    k->arg[0] = &t; k->arg[1] = x; k->arg[2] = k->c; k->arg[3] = k->p;
+    k->res[0] = f;
+    myodyn_rhs(k->arg, k->res, k->iw, k->w, 0);
+}
+
+static void jac(ctx_t* k, double t, const double* x, double* J, double* dfdt) {
+    k->arg[0] = &t; k->arg[1] = x; k->arg[2] = k->c; k->arg[3] = k->p;
+    k->res[0] = J; k->res[1] = dfdt;
+    myodyn_jac(k->arg, k->res, k->iw, k->w, 0);
+}
+
+/* LU with partial pivoting of the n x n column-major matrix a; returns 0 if singular */
+static int lu(int n, double* a, int* piv) {
+    for (int j = 0; j < n; j++) {
+        int p = j; double big = fabs(a[j + j * n]);
+        for (int i = j + 1; i < n; i++) if (fabs(a[i + j * n]) > big) { big = fabs(a[i + j * n]); p = i; }
+        if (big == 0.0) return 0;
+        piv[j] = p;
+        if (p != j) for (int k = 0; k < n; k++) { double t = a[j + k * n]; a[j + k * n] = a[p + k * n]; a[p + k * n] = t; }
+        for (int i = j + 1; i < n; i++) {
+            double m = a[i + j * n] /= a[j + j * n];
+            if (m != 0.0) for (int k = j + 1; k < n; k++) a[i + k * n] -= m * a[j + k * n];
+        }
+    }
+    return 1;
+}
+
+static void solve(int n, const double* a, const int* piv, double* b) {
+    for (int j = 0; j < n; j++) { if (piv[j] != j) { double t = b[j]; b[j] = b[piv[j]]; b[piv[j]] = t; } }
+    for (int i = 0; i < n; i++) { double s = b[i]; for (int k = 0; k < i; k++) s -= a[i + k * n] * b[k]; b[i] = s; }
+    for (int i = n - 1; i >= 0; i--) { double s = b[i]; for (int k = i + 1; k < n; k++) s -= a[i + k * n] * b[k]; b[i] = s / a[i + i * n]; }
+}
+
+/* Returns 0 on success, 1 too many steps, 2 step size underflow, 3 singular matrix, 4 non-finite.
+ * stats: [steps accepted, steps rejected, f evaluations, jacobians, last t] */
+int myodyn_integrate(int n, int nc, const double* x0, const double* p,
+                     int nseg, const double* seg_t, const double* seg_c,
+                     int nout, const double* tout, double* xout,
+                     double rtol, double atol, double h0, long max_steps, double* stats) {
+    casadi_int sa, sr, siw, sw, sa2, sr2, siw2, sw2;
+    myodyn_rhs_work(&sa, &sr, &siw, &sw);
+    myodyn_jac_work(&sa2, &sr2, &siw2, &sw2);
+    if (sa2 > sa) sa = sa2; if (sr2 > sr) sr = sr2; if (siw2 > siw) siw = siw2; if (sw2 > sw) sw = sw2;
+    ctx_t k;
+    k.arg = malloc(sizeof(double*) * (sa + 4)); k.res = malloc(sizeof(double*) * (sr + 2));
+    k.iw = malloc(sizeof(casadi_int) * (siw + 1)); k.w = malloc(sizeof(double) * (sw + 1));
+    k.p = p;
+    double *x = malloc(sizeof(double) * n * 12), *J = malloc(sizeof(double) * n * n * 2);
+    int* piv = malloc(sizeof(int) * n);
+    double *f0 = x + n, *dfdt = x + 2 * n, *g1 = x + 3 * n, *g2 = x + 4 * n, *g3 = x + 5 * n, *g4 = x + 6 * n,
+           *y = x + 7 * n, *f = x + 8 * n, *err = x + 9 * n, *xnew = x + 10 * n;
+    double* A = J + n * n;
+    memcpy(x, x0, sizeof(double) * n);
+    long accepted = 0, rejected = 0, nf = 0, nj = 0;
+    int status = 0, j_out = 0;
+    double t = seg_t[0], h = h0 > 0 ? h0 : 1e-4;
+    while (j_out < nout && tout[j_out] <= t + 1e-12 * (1.0 + fabs(t))) {       /* outputs at the start */
+        memcpy(xout + (size_t)j_out * n, x, sizeof(double) * n); j_out++;
+    }
+    for (int s = 0; s < nseg && status == 0; s++) {
+        k.c = seg_c + (size_t)s * nc;
+        double t_end = seg_t[s + 1];
+        while (t < t_end - 1e-13 * (1.0 + fabs(t_end)) && status == 0) {
+            double stop = t_end;
+            if (j_out < nout && tout[j_out] < stop) stop = tout[j_out];
+            int last = 0;
+            double h_natural = h;
+            if (t + h >= stop - 1e-13 * (1.0 + fabs(stop))) { h = stop - t; last = 1; }
+            jac(&k, t, x, J, dfdt); nj++;
+            rhs(&k, t, x, f0); nf++;
+            for (;;) {
+                if (accepted + rejected >= max_steps) { status = 1; break; }
+                if (h < 1e-14 * (1.0 + fabs(t))) { status = 2; break; }
+                for (int i = 0; i < n * n; i++) A[i] = -J[i];
+                for (int i = 0; i < n; i++) A[i + i * n] += 1.0 / (GAM * h);
+                if (!lu(n, A, piv)) { status = 3; break; }
+                for (int i = 0; i < n; i++) g1[i] = f0[i] + h * C1X * dfdt[i];
+                solve(n, A, piv, g1);
+                for (int i = 0; i < n; i++) y[i] = x[i] + A21 * g1[i];
+                rhs(&k, t + A2X * h, y, f); nf++;
+                for (int i = 0; i < n; i++) g2[i] = f[i] + h * C2X * dfdt[i] + C21 * g1[i] / h;
+                solve(n, A, piv, g2);
+                for (int i = 0; i < n; i++) y[i] = x[i] + A31 * g1[i] + A32 * g2[i];
+                rhs(&k, t + A3X * h, y, f); nf++;
+                for (int i = 0; i < n; i++) g3[i] = f[i] + h * C3X * dfdt[i] + (C31 * g1[i] + C32 * g2[i]) / h;
+                solve(n, A, piv, g3);
+                for (int i = 0; i < n; i++) g4[i] = f[i] + h * C4X * dfdt[i] + (C41 * g1[i] + C42 * g2[i] + C43 * g3[i]) / h;
+                solve(n, A, piv, g4);
+                double emax = 0.0;
+                int finite = 1;
+                for (int i = 0; i < n; i++) {
+                    xnew[i] = x[i] + B1 * g1[i] + B2 * g2[i] + B3 * g3[i] + B4 * g4[i];
+                    err[i] = E1 * g1[i] + E2 * g2[i] + E3 * g3[i] + E4 * g4[i];
+                    double sc = atol + rtol * fmax(fabs(x[i]), fabs(xnew[i]));
+                    double e = fabs(err[i]) / sc;
+                    if (!isfinite(xnew[i]) || !isfinite(e)) finite = 0;
+                    if (e > emax) emax = e;
+                }
+                if (finite && emax <= 1.0) {
+                    accepted++;
+                    memcpy(x, xnew, sizeof(double) * n);
+                    t = last ? stop : t + h;
+                    double fac = emax > 1e-10 ? SAFETY * pow(emax, -0.25) : GROW;
+                    double hn = h * fmin(GROW, fac);
+                    /* after a step shortened to land on a stop, go on with the step the error allowed */
+                    h = (last && hn >= h) ? fmax(hn, h_natural) : hn;
+                    break;
+                }
+                rejected++;
+                double fac = finite ? SAFETY * pow(emax, -1.0 / 3.0) : SHRINK;
+                h *= fmax(SHRINK, fmin(fac, 0.9));
+                last = 0;
+            }
+            if (status == 0) {
+                while (j_out < nout && tout[j_out] <= t + 1e-12 * (1.0 + fabs(t))) {
+                    memcpy(xout + (size_t)j_out * n, x, sizeof(double) * n); j_out++;
+                }
+            }
+        }
+    }
+    stats[0] = (double)accepted; stats[1] = (double)rejected; stats[2] = (double)nf; stats[3] = (double)nj; stats[4] = t;
+    free(k.arg); free(k.res); free(k.iw); free(k.w); free(x); free(J); free(piv);
+    return status;
+}
