@@ -1,0 +1,86 @@
+"""The compiled Rosenbrock integrator: order, agreement with CVODES, inputs with jumps, errors."""
+import math
+
+import numpy as np
+import pytest
+
+import myodyn
+from myodyn.errors import InputError, SolverError
+from myodyn.model import Model
+from myodyn.muscle import DeGroote2016Curves, SmoothActivation, TendonForce
+from myodyn.native import compiler
+
+from conftest import muscle, pendulum, skeleton
+
+pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler: the Rosenbrock integrator is not built")
+
+
+def _smooth_model():
+    """De Groote curves, tendon-force state, tanh activation: smooth (and stiff) dynamics."""
+    mus = (muscle(curves=DeGroote2016Curves(), formulation=TendonForce(), activation=SmoothActivation(smoothing=10.0)),
+           muscle("extensor", (-0.28, -0.02, 0), (-0.03, -0.01, 0), max_isometric_force=800, optimal_fiber_length=0.12,
+                  tendon_slack_length=0.16, curves=DeGroote2016Curves(), formulation=TendonForce(),
+                  activation=SmoothActivation(smoothing=10.0)))
+    return Model("smooth", skeleton(), mus)
+
+
+def test_error_is_proportional_to_the_tolerance():
+    model = _smooth_model()
+    exc = {"flexor": myodyn.Sine(0.4, 0.3, 1.5), "extensor": myodyn.Sine(0.3, 0.2, 2.5)}
+    kw = dict(t_end=1.0, initial={"elbow_flexion": 0.6}, output_dt=0.01)
+    ref = myodyn.simulate(model, exc, integrator=myodyn.Rosenbrock(rtol=1e-13, atol=1e-13), **kw)
+    errors = []
+    for tol in (1e-5, 1e-7, 1e-9):
+        r = myodyn.simulate(model, exc, integrator=myodyn.Rosenbrock(rtol=tol, atol=tol), **kw)
+        assert r.success and r.report.method == "rosenbrock4"
+        errors.append(np.max(np.abs(r["elbow_flexion"] - ref["elbow_flexion"])))
+    assert errors[0] > 10 * errors[1] > 100 * errors[2], errors
+    cv = myodyn.simulate(model, exc, rtol=1e-11, atol=1e-11, **kw)
+    assert np.max(np.abs(cv["elbow_flexion"] - ref["elbow_flexion"])) < 1e-8
+
+
+def test_matches_cvodes_on_the_elbow(elbow):
+    """Steps, sines, joint limits and Thelen's kinks: every state agrees with CVODES at tight tolerance."""
+    exc = {"flexor": myodyn.Step(0.1, 0.01, 0.5), "extensor": myodyn.Sine(0.2, 0.1, 2.0)}
+    kw = dict(t_end=1.0, initial={"elbow_flexion": 0.6}, output_dt=0.01)
+    ref = myodyn.simulate(elbow, exc, rtol=1e-12, atol=1e-12, **kw)
+    r = myodyn.simulate(elbow, exc, integrator=myodyn.Rosenbrock(rtol=1e-10, atol=1e-10), **kw)
+    assert np.ptp(ref["elbow_flexion"]) > 1.0
+    for name in elbow.states.names:
+        np.testing.assert_allclose(r[name], ref[name], rtol=0, atol=1e-7, err_msg=name)
+
+
+def test_pendulum_energy_and_fourth_order_steps():
+    """Energy conserved; with the step held fixed by a tight output grid the error falls as h^4."""
+    r = myodyn.simulate(pendulum(), t_end=2.0, initial={"elbow_flexion": 0.3}, output_dt=0.01,
+                        integrator=myodyn.Rosenbrock(rtol=1e-10, atol=1e-12))
+    q, w = r["elbow_flexion"], r["elbow_flexion/speed"]
+    E = 0.5 * (0.015 + 1.5 * 0.16 ** 2) * w ** 2 + 1.5 * 9.81 * 0.16 * np.sin(q)
+    assert np.ptp(E) < 1e-7
+    ref = myodyn.simulate(pendulum(), t_end=0.5, initial={"elbow_flexion": 0.4}, output_dt=0.05, rtol=1e-13, atol=1e-14)
+    errors, steps = [], [0.025, 0.0125, 0.00625]
+    for h in steps:   # loose tolerance, so every output interval is one step of size h
+        r = myodyn.simulate(pendulum(), t_end=0.5, initial={"elbow_flexion": 0.4}, output_dt=h,
+                            integrator=myodyn.Rosenbrock(rtol=0.5, atol=0.5))
+        errors.append(np.max(np.abs(r["elbow_flexion"][:: int(round(0.05 / h))] - ref["elbow_flexion"])))
+    order = np.polyfit(np.log(steps), np.log(errors), 1)[0]
+    assert 3.6 < order < 4.6, (errors, order)
+
+
+def test_stiff_tendon_force_model():
+    """De Groote muscles with a tendon-force state (stiff): same trajectory as CVODES BDF."""
+    mus = (muscle(curves=DeGroote2016Curves(), formulation=TendonForce(), activation=SmoothActivation()),)
+    model = Model("stiff", skeleton(), mus)
+    exc = {"flexor": myodyn.PulseTrain(0.1, 0.2, 0.4, count=2, amplitude=0.6, baseline=0.02)}
+    kw = dict(t_end=1.0, initial={"elbow_flexion": 0.5}, output_dt=0.005)
+    a = myodyn.simulate(model, exc, rtol=1e-10, atol=1e-10, **kw)
+    b = myodyn.simulate(model, exc, integrator=myodyn.Rosenbrock(rtol=1e-8, atol=1e-8), **kw)
+    assert np.max(np.abs(a["elbow_flexion"] - b["elbow_flexion"])) < 1e-6
+    assert np.max(np.abs(a["flexor|tendon_force"] - b["flexor|tendon_force"])) < 1e-3
+
+
+def test_bad_tolerances_and_failure_report(elbow):
+    with pytest.raises(InputError, match="Rosenbrock: need 0 < rtol < 1"):
+        myodyn.Rosenbrock(rtol=0.0)
+    with pytest.raises(SolverError, match="Rosenbrock integration stopped at t = .* too many steps"):
+        myodyn.simulate(elbow, {"flexor": 0.3}, t_end=1.0, integrator=myodyn.Rosenbrock(max_steps=10))
