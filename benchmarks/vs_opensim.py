@@ -9,7 +9,8 @@ _opensim_run.py); myodyn's ``simulate`` second and later calls (compilation excl
 checks, initial equilibrium and integration included; output every 10 ms). Both trajectories
 are checked against OpenSim's accuracy-1e-8 reference in tests/reference/opensim (max elbow
 angle error). myodyn runs at the loosest (rtol, atol) in TOLERANCES whose error is no larger than
-OpenSim's, for each integrator variant (CVODES BDF or Adams, with or without jit); the ratio
+OpenSim's, for each integrator variant (the compiled Rosenbrock; CVODES BDF or Adams, with or
+without jit); the ratio
 is OpenSim's median wall time over myodyn's. Needs ``pip install opensim==4.6``.
 """
 import argparse
@@ -64,8 +65,8 @@ def main(argv=None):
     ap.add_argument("--models", default="elbow1dof")
     ap.add_argument("--case", default="bursts")
     ap.add_argument("--repeats", type=int, default=10)
-    ap.add_argument("--variants", default="bdf,adams,bdf+jit,adams+jit",
-                    help="myodyn integrators to try: bdf, adams, each optionally +jit")
+    ap.add_argument("--variants", default="rosenbrock,bdf,bdf+jit",
+                    help="myodyn integrators to try: rosenbrock (compiled), bdf, adams (CVODES, each optionally +jit)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "vs_opensim.txt"))
     a = ap.parse_args(argv)
     a.variants = [(v.split("+")[0], v.endswith("+jit")) for v in a.variants.split(",")]
@@ -94,7 +95,8 @@ def main(argv=None):
         for method, jit in a.variants:
             chosen = None
             for rtol, atol in TOLERANCES:
-                integ = myodyn.Adaptive(rtol=rtol, atol=atol, method=method, jit=jit)
+                integ = (myodyn.Rosenbrock(rtol=rtol, atol=atol) if method == "rosenbrock"
+                         else myodyn.Adaptive(rtol=rtol, atol=atol, method=method, jit=jit))
                 wall, r = myodyn_run(model, exc, integ, 1)
                 err = math.degrees(np.max(np.abs(r[Q] - ref[Q])))
                 if err <= o_err:
