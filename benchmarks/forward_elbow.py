@@ -79,6 +79,7 @@ def main(argv=None):
     lines = [f"myodyn {myodyn.__version__}, python {sys.version.split()[0]}, case: elbow, 1 s, flexor step "
              f"{LOW}->{HIGH} at {STEP_T} s, output every 1 ms, median of {a.repeats}"]
     cases = [("cvodes-bdf rtol 1e-6", dict(rtol=1e-6, atol=1e-8)),
+             ("rosenbrock rtol 1e-6", dict(integrator=myodyn.Rosenbrock(rtol=1e-6, atol=1e-8))),
              ("cvodes-bdf rtol 1e-4", dict(rtol=1e-4, atol=1e-6)),
              ("rk4 step 1e-4", dict(integrator=myodyn.RK4(step=1e-4)))]
     best = None
@@ -88,7 +89,7 @@ def main(argv=None):
         lines.append(f"  myodyn {label:22s}: {T_END / wall:8.1f} simulated s per wall s (simulate call "
                      f"{wall * 1e3:6.2f} ms, of it integration {integ * 1e3:6.2f} ms; with all derived outputs "
                      f"{full * 1e3:6.2f} ms), max angle error {err:.2e} deg")
-        if label.startswith("cvodes-bdf rtol 1e-6"):
+        if label.startswith("rosenbrock rtol 1e-6"):
             best = (wall, err)
     walls, table = [], None
     for _ in range(max(3, a.repeats // 4)):
@@ -102,8 +103,8 @@ def main(argv=None):
         err = math.degrees(np.max(np.abs(q - np.interp(table["time"], ref.time, ref["elbow_flexion"]))))
         lines.append(f"  OpenSim Manager.integrate accuracy 1e-5: {T_END / osim_wall:8.1f} simulated s per wall s "
                      f"({osim_wall * 1e3:.2f} ms, integration alone), max angle error vs myodyn's reference {err:.2e} deg")
-        lines.append(f"  ratio: myodyn (rtol 1e-6, whole simulate call) is {osim_wall / best[0]:.1f}x faster than "
-                     f"OpenSim's integration alone")
+        lines.append(f"  ratio: myodyn (Rosenbrock rtol 1e-6, whole simulate call) is {osim_wall / best[0]:.1f}x "
+                     f"faster than OpenSim's integration alone")
     else:
         lines.append(f"  OpenSim not run ({' '.join(table)}); pip install opensim==4.6 for the side-by-side figure")
     text = "\n".join(lines)
