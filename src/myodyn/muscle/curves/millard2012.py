@@ -30,6 +30,27 @@ with x(u) - x(0) = u^3 G(u), which is smooth and well conditioned. One curve eva
 values agree to <= 5e-14 and slopes to <= 5e-12 (OpenSim stops its own u iteration at
 |x(u) - x| <= 100 eps).
 
+Damped fiber velocity
+---------------------
+The damped muscle (below) needs at every evaluation the v with k f_V(v) + beta v = target
+(k = a f_L >= 0, beta > 0: the left side rises with slope >= beta, so the root is unique) and
+f_V(v). Newton on v around curve evaluations nests the u solve above in every step (about
+6,500 SX instructions per muscle); :meth:`QuinticBezierCurve.solve_damped` works in the Bezier
+parameter instead. The residual g_j = k y_j + beta x_j - target at the joints (x_j, y_j) of the
+chain rises with j: g_0 > 0 puts the root on the line below x_min and g_n < 0 on the line
+above x_max (solved in closed form); otherwise the segment with g_j <= 0 < g_(j+1) is taken by
+exact 0/1 indicators (each coefficient is sum_j indicator_j c_j, so one blended quintic is
+solved, not one per segment), and h(u) = k y(u) + beta x(u) - target, increasing on [0, 1]
+(x' > 0, y' >= 0), is solved from the chord's root h(0) / (h(0) - h(1)) by
+``N_DAMPED_HALLEY`` = 5 Halley steps clamped into [0, 1] (denominator kept >= h'^2/2) and
+``N_DAMPED_FREE_NEWTON`` = 1 free Newton step, which makes CasADi's derivatives exact at
+convergence (dv/dtarget = 1/(k f_V'(v) + beta)); then v = x(u), f_V = y(u). About 430 SX
+instructions. Against a brentq root of the forward curve (tests/test_millard_damped.py):
+|v - v*| <= 1e-12 max(1, |v*|) for k in [0, 1.5] and beta in [0.001, 1], also with curviness
+0 or 1 and other slopes; what remains is the conditioning, eps |target| / (k f_V' + beta).
+Four Halley steps suffice for the default curves, but not for curviness 0 or 1 at
+beta = 0.001 (errors up to 1e-7); the fifth is the margin.
+
 Curves and defaults
 -------------------
 All defaults are OpenSim 4.6 class defaults, except ``active_minimum_value``:
@@ -119,7 +140,7 @@ N_FREE_NEWTON = 2
 _TINY = 1e-45   # lower guard of the cube-root argument in flat-start segments
 
 # Unrolled solve of k y(x) + beta x = target (damped fiber velocity, see the module docstring)
-N_DAMPED_HALLEY = 4
+N_DAMPED_HALLEY = 5
 N_DAMPED_FREE_NEWTON = 1
 
 # Default parameters (OpenSim 4.6 class defaults; see the module docstring for the active minimum)
@@ -819,6 +840,17 @@ class Millard2012Curves:
     def tendon_stiffness(self, l_T_tilde):
         """d f_T / d l_T~ (0 when slack, tendon_stiffness_at_one_norm_force beyond the toe)."""
         return self.tendon_curve.derivative(l_T_tilde)
+
+    def damped_fiber_velocity(self, k, beta, target):
+        """(v~, f_V(v~)) solving the damped fiber's force balance k f_V(v~) + beta v~ = target,
+        k = a f_L >= 0, beta = fiber damping > 0 (target = F_T~ / cos(alpha) - f_PE).
+
+        Solved in the Bezier parameter of the force-velocity curve
+        (:meth:`QuinticBezierCurve.solve_damped`, module docstring): v~ within 1e-12 x
+        max(1, |v~|) of the exact root (typically 1e-14; OpenSim's Newton stops at a normalised
+        residual of ~1e-10), about 430 CasADi SX instructions. Floats, arrays, CasADi symbols.
+        """
+        return self.force_velocity_curve.solve_damped(k, beta, target)
 
     def velocity_scale(self, activation):
         """Millard 2012: the maximum contraction velocity does not depend on activation."""
