@@ -80,6 +80,8 @@ def _opensim_available():
 @pytest.mark.skipif(not _opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
 def test_stored_references_are_what_opensim_computes(tmp_path):
     """Regenerate the references with OpenSim (in its own process) and compare with the stored ones."""
+    for cls in CLASSES:
+        _model_path(cls)          # skips without ../shared/models
     import subprocess
     import sys
     run = subprocess.run([sys.executable, str(REF / "make_references.py"), "--out", str(tmp_path),
