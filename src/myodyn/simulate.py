@@ -243,7 +243,9 @@ def _adaptive(sys, strategy, grid, schedule, x0, p):
         opts = {"reltol": strategy.rtol, "abstol": strategy.atol, "linear_multistep_method": strategy.method,
                 "max_num_steps": strategy.max_steps, "print_stats": False}
         if strategy.jit:
-            opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O2"], "verbose": False})
+            import tempfile
+            opts.update(jit=True, compiler="shell",
+                        jit_options={"flags": ["-O2"], "verbose": False, "directory": tempfile.gettempdir()})
         try:
             F = _remember(cache, key, ca.integrator("forward", "cvodes", dae, float(grid[0]), grid[1:], opts))
         except RuntimeError as e:
