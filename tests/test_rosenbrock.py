@@ -59,12 +59,24 @@ def test_pendulum_energy_and_fourth_order_steps():
     assert np.ptp(E) < 1e-7
     ref = myodyn.simulate(pendulum(), t_end=0.5, initial={"elbow_flexion": 0.4}, output_dt=0.05, rtol=1e-13, atol=1e-14)
     errors, steps = [], [0.025, 0.0125, 0.00625]
-    for h in steps:   # loose tolerance, so every output interval is one step of size h
+    for h in steps:   # loose tolerance and max_step = h: every step has size h, ending on the outputs
         r = myodyn.simulate(pendulum(), t_end=0.5, initial={"elbow_flexion": 0.4}, output_dt=h,
-                            integrator=myodyn.Rosenbrock(rtol=0.5, atol=0.5))
+                            integrator=myodyn.Rosenbrock(rtol=0.5, atol=0.5, max_step=h, initial_step=h))
+        assert r.report.stats["steps"] == round(0.5 / h)
         errors.append(np.max(np.abs(r["elbow_flexion"][:: int(round(0.05 / h))] - ref["elbow_flexion"])))
     order = np.polyfit(np.log(steps), np.log(errors), 1)[0]
     assert 3.6 < order < 4.6, (errors, order)
+
+
+def test_outputs_between_steps_are_interpolated_to_the_methods_accuracy(elbow):
+    """A fine output grid does not force small steps; the interpolated states keep the accuracy."""
+    exc = {"flexor": myodyn.Sine(0.3, 0.2, 2.0), "extensor": 0.1}
+    kw = dict(t_end=1.0, initial={"elbow_flexion": 0.6})
+    ref = myodyn.simulate(elbow, exc, rtol=1e-12, atol=1e-12, output_dt=0.0005, **kw)
+    fine = myodyn.simulate(elbow, exc, integrator=myodyn.Rosenbrock(rtol=1e-7, atol=1e-7), output_dt=0.0005, **kw)
+    coarse = myodyn.simulate(elbow, exc, integrator=myodyn.Rosenbrock(rtol=1e-7, atol=1e-7), output_dt=0.1, **kw)
+    assert abs(fine.report.stats["steps"] - coarse.report.stats["steps"]) < 0.1 * coarse.report.stats["steps"]
+    assert np.max(np.abs(fine["elbow_flexion"] - ref["elbow_flexion"])) < 2e-6
 
 
 def test_stiff_tendon_force_model():

@@ -66,16 +66,21 @@ class Rosenbrock:
     """Adaptive fourth-order Rosenbrock method (Shampine 1982 coefficients, embedded order 3),
     L-stable enough for the stiff tendon dynamics, run entirely in C: the model is generated as
     C code and compiled once with the system's C compiler (cached on disk). Error control on
-    max_i |err_i| / (atol + rtol |x_i|); one-step, so input kinks and jumps cost nothing extra.
+    max_i |err_i| / (atol + rtol |x_i|). Steps end on input jumps; kinks are left to the error
+    control; outputs between steps are cubic Hermite interpolants (error of the method's order).
     """
 
     rtol: float = 1e-6
     atol: float = 1e-8
+    max_step: float = math.inf       # s
+    initial_step: float = 1e-4       # s
     max_steps: int = 10_000_000
 
     def __post_init__(self):
         if not (0 < self.rtol < 1 and self.atol > 0):
             raise InputError(f"Rosenbrock: need 0 < rtol < 1 and atol > 0, got rtol={self.rtol}, atol={self.atol}")
+        if not self.max_step > 0:
+            raise InputError(f"Rosenbrock: max_step must be > 0 s, got {self.max_step}")
 
     @property
     def name(self):
@@ -275,7 +280,9 @@ def _rosenbrock(sys, strategy, t_end, times, schedule, x0, p):
         native = cache["rosenbrock"] = CompiledRosenbrock(rhs, sys.n_x, c.shape[0])
     seg_t = np.append(schedule.breaks, t_end)
     seg_c = np.hstack([schedule.coef.reshape(schedule.breaks.size, -1), schedule.breaks[:, None]])
-    return native.integrate(x0, p, seg_t, seg_c, times, strategy.rtol, strategy.atol, max_steps=strategy.max_steps)
+    stops = np.append(schedule.jumps(), t_end)
+    return native.integrate(x0, p, seg_t, seg_c, stops, times, strategy.rtol, strategy.atol,
+                            h0=strategy.initial_step, max_step=strategy.max_step, max_steps=strategy.max_steps)
 
 
 def _rk4(sys, strategy, t_end, schedule, x0, p):

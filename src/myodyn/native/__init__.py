@@ -66,13 +66,14 @@ class CompiledRosenbrock:
         self.lib = ctypes.CDLL(str(lib))
         fn = self.lib.myodyn_integrate
         dp = ctypes.POINTER(ctypes.c_double)
-        fn.argtypes = [ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp,
-                       ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_long, dp]
+        fn.argtypes = [ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp, ctypes.c_int, dp, ctypes.c_int, dp, dp,
+                       ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_long, dp]
         fn.restype = ctypes.c_int
         self._fn, self.n_x, self.n_c, self.path = fn, n_x, n_c, lib
 
-    def integrate(self, x0, p, seg_t, seg_c, tout, rtol, atol, h0=1e-4, max_steps=10_000_000):
-        """States at ``tout`` (n_x, n_out) and stats; segments: boundaries (n_seg + 1,), coefficients (n_seg, n_c)."""
+    def integrate(self, x0, p, seg_t, seg_c, stops, tout, rtol, atol, h0=1e-4, max_step=np.inf, max_steps=10_000_000):
+        """States at ``tout`` (n_x, n_out) and stats. Segments: boundaries (n_seg + 1,) and
+        coefficients (n_seg, n_c); ``stops``: increasing times where a step must end (jumps, the end)."""
         def ptr(a):
             return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         x0 = np.ascontiguousarray(x0, dtype=float)
@@ -80,10 +81,12 @@ class CompiledRosenbrock:
         seg_t = np.ascontiguousarray(seg_t, dtype=float)
         seg_c = np.ascontiguousarray(seg_c, dtype=float)
         tout = np.ascontiguousarray(tout, dtype=float)
+        stops = np.ascontiguousarray(stops, dtype=float)
         xout = np.full((tout.size, self.n_x), np.nan)
         stats = np.zeros(5)
-        status = self._fn(self.n_x, self.n_c, ptr(x0), ptr(p), seg_t.size - 1, ptr(seg_t), ptr(seg_c), tout.size,
-                          ptr(tout), ptr(xout), rtol, atol, h0, max_steps, ptr(stats))
+        status = self._fn(self.n_x, self.n_c, ptr(x0), ptr(p), seg_t.size - 1, ptr(seg_t), ptr(seg_c), stops.size,
+                          ptr(stops), tout.size, ptr(tout), ptr(xout), rtol, atol, min(h0, max_step), max_step,
+                          max_steps, ptr(stats))
         messages = {1: "too many steps", 2: "step size fell below 1e-14 s", 3: "singular iteration matrix",
                     4: "non-finite state"}
         info = {"steps": int(stats[0]), "rejected": int(stats[1]), "nfevals": int(stats[2]), "njacs": int(stats[3])}

@@ -4,8 +4,11 @@
  * order-3 error estimate, one Jacobian and one LU factorisation per step, three evaluations of
  * f. Step-size control on max_i |err_i| / (atol + rtol |x_i|) <= 1.
  * The inputs are piecewise: on segment k, [seg_t[k], seg_t[k+1]], the coefficients
- * seg_c[k*nc .. k*nc+nc-1] are passed to f unchanged; the method steps exactly onto segment
- * ends and output times (a one-step method loses nothing at a restart).
+ * seg_c[k*nc .. k*nc+nc-1] are passed to f unchanged; each evaluation finds its segment from its
+ * time (the left segment for a stage time at a segment end, so a step never sees the next one).
+ * Steps end exactly on the stops (input jumps and the end); kinks inside a step are left to the
+ * error control. Outputs between steps come from cubic Hermite interpolation of (x, f) at the
+ * step's ends (error O(h^4), the order of the method).
  * The model functions are CasADi-generated C (rhs: t, x, c, p -> f; jac: t, x, c, p -> dense
  * df/dx column-major, df/dt).
  */
@@ -48,12 +51,28 @@ int myodyn_jac_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, c
 #define SHRINK 0.2
 
 typedef struct {
-    const double *c, *p;
+    const double *c, *p, *seg_t, *seg_c;
+    int nseg, nc, cursor;
     casadi_int *iw;
     double *w;
     const double **arg;
     double **res;
 } ctx_t;
+
+/* coefficients for time t: the segment with seg_t[k] <= t < seg_t[k+1] (right) or
+ * seg_t[k] < t <= seg_t[k+1] (left), clamped to the first and last segments */
+static void pick_segment(ctx_t* k, double t, int left) {
+    int j = k->cursor;
+    if (left) {
+        while (j > 0 && t <= k->seg_t[j]) j--;
+        while (j < k->nseg - 1 && t > k->seg_t[j + 1]) j++;
+    } else {
+        while (j > 0 && t < k->seg_t[j]) j--;
+        while (j < k->nseg - 1 && t >= k->seg_t[j + 1]) j++;
+    }
+    k->cursor = j;
+    k->c = k->seg_c + (size_t)j * k->nc;
+}
 
 static void rhs(ctx_t* k, double t, const double* x, double* f) {
     k->arg[0] = &t; k->arg[1] = x; k->arg[2] = k->c; k->arg[3] = k->p;
@@ -89,12 +108,13 @@ static void solve(int n, const double* a, const int* piv, double* b) {
     for (int i = n - 1; i >= 0; i--) { double s = b[i]; for (int k = i + 1; k < n; k++) s -= a[i + k * n] * b[k]; b[i] = s / a[i + i * n]; }
 }
 
-/* Returns 0 on success, 1 too many steps, 2 step size underflow, 3 singular matrix, 4 non-finite.
+/* Returns 0 on success, 1 too many steps, 2 step size underflow, 3 singular matrix.
+ * stops: increasing times > seg_t[0] at which a step must end (input jumps, the end time).
  * stats: [steps accepted, steps rejected, f evaluations, jacobians, last t] */
 int myodyn_integrate(int n, int nc, const double* x0, const double* p,
-                     int nseg, const double* seg_t, const double* seg_c,
+                     int nseg, const double* seg_t, const double* seg_c, int nstop, const double* stops,
                      int nout, const double* tout, double* xout,
-                     double rtol, double atol, double h0, long max_steps, double* stats) {
+                     double rtol, double atol, double h0, double hmax, long max_steps, double* stats) {
     casadi_int sa, sr, siw, sw, sa2, sr2, siw2, sw2;
     myodyn_rhs_work(&sa, &sr, &siw, &sw);
     myodyn_jac_work(&sa2, &sr2, &siw2, &sw2);
@@ -102,11 +122,11 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
     ctx_t k;
     k.arg = malloc(sizeof(double*) * (sa + 4)); k.res = malloc(sizeof(double*) * (sr + 2));
     k.iw = malloc(sizeof(casadi_int) * (siw + 1)); k.w = malloc(sizeof(double) * (sw + 1));
-    k.p = p;
+    k.p = p; k.seg_t = seg_t; k.seg_c = seg_c; k.nseg = nseg; k.nc = nc; k.cursor = 0; k.c = seg_c;
     double *x = malloc(sizeof(double) * n * 12), *J = malloc(sizeof(double) * n * n * 2);
     int* piv = malloc(sizeof(int) * n);
     double *f0 = x + n, *dfdt = x + 2 * n, *g1 = x + 3 * n, *g2 = x + 4 * n, *g3 = x + 5 * n, *g4 = x + 6 * n,
-           *y = x + 7 * n, *f = x + 8 * n, *err = x + 9 * n, *xnew = x + 10 * n;
+           *y = x + 7 * n, *f = x + 8 * n, *err = x + 9 * n, *xnew = x + 10 * n, *f1 = x + 11 * n;
     double* A = J + n * n;
     memcpy(x, x0, sizeof(double) * n);
     long accepted = 0, rejected = 0, nf = 0, nj = 0;
@@ -115,30 +135,32 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
     while (j_out < nout && tout[j_out] <= t + 1e-12 * (1.0 + fabs(t))) {       /* outputs at the start */
         memcpy(xout + (size_t)j_out * n, x, sizeof(double) * n); j_out++;
     }
-    for (int s = 0; s < nseg && status == 0; s++) {
-        k.c = seg_c + (size_t)s * nc;
-        double t_end = seg_t[s + 1];
-        while (t < t_end - 1e-13 * (1.0 + fabs(t_end)) && status == 0) {
-            double stop = t_end;
-            if (j_out < nout && tout[j_out] < stop) stop = tout[j_out];
+    for (int s = 0; s < nstop && status == 0; s++) {
+        double stop = stops[s];
+        while (t < stop - 1e-13 * (1.0 + fabs(stop)) && status == 0) {
             int last = 0;
+            if (h > hmax) h = hmax;
             double h_natural = h;
             if (t + h >= stop - 1e-13 * (1.0 + fabs(stop))) { h = stop - t; last = 1; }
+            pick_segment(&k, t, 0);
             jac(&k, t, x, J, dfdt); nj++;
             rhs(&k, t, x, f0); nf++;
             for (;;) {
                 if (accepted + rejected >= max_steps) { status = 1; break; }
                 if (h < 1e-14 * (1.0 + fabs(t))) { status = 2; break; }
+                pick_segment(&k, t, 0);
                 for (int i = 0; i < n * n; i++) A[i] = -J[i];
                 for (int i = 0; i < n; i++) A[i + i * n] += 1.0 / (GAM * h);
                 if (!lu(n, A, piv)) { status = 3; break; }
                 for (int i = 0; i < n; i++) g1[i] = f0[i] + h * C1X * dfdt[i];
                 solve(n, A, piv, g1);
                 for (int i = 0; i < n; i++) y[i] = x[i] + A21 * g1[i];
+                pick_segment(&k, t + A2X * h, 1);
                 rhs(&k, t + A2X * h, y, f); nf++;
                 for (int i = 0; i < n; i++) g2[i] = f[i] + h * C2X * dfdt[i] + C21 * g1[i] / h;
                 solve(n, A, piv, g2);
                 for (int i = 0; i < n; i++) y[i] = x[i] + A31 * g1[i] + A32 * g2[i];
+                pick_segment(&k, t + A3X * h, 1);
                 rhs(&k, t + A3X * h, y, f); nf++;
                 for (int i = 0; i < n; i++) g3[i] = f[i] + h * C3X * dfdt[i] + (C31 * g1[i] + C32 * g2[i]) / h;
                 solve(n, A, piv, g3);
@@ -156,8 +178,27 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
                 }
                 if (finite && emax <= 1.0) {
                     accepted++;
+                    double t1 = last ? stop : t + h;
+                    /* outputs inside (t, t1]: Hermite interpolation with the left-limit slope at t1 */
+                    if (j_out < nout && tout[j_out] <= t1 + 1e-12 * (1.0 + fabs(t1))) {
+                        pick_segment(&k, t1, 1);
+                        rhs(&k, t1, xnew, f1); nf++;
+                        double hs = t1 - t;
+                        while (j_out < nout && tout[j_out] <= t1 + 1e-12 * (1.0 + fabs(t1))) {
+                            double* xo = xout + (size_t)j_out * n;
+                            double th = (tout[j_out] - t) / hs;
+                            if (th >= 1.0 - 1e-12) memcpy(xo, xnew, sizeof(double) * n);
+                            else {
+                                double h00 = (1 + 2 * th) * (1 - th) * (1 - th), h10 = th * (1 - th) * (1 - th);
+                                double h01 = th * th * (3 - 2 * th), h11 = th * th * (th - 1);
+                                for (int i = 0; i < n; i++)
+                                    xo[i] = h00 * x[i] + h10 * hs * f0[i] + h01 * xnew[i] + h11 * hs * f1[i];
+                            }
+                            j_out++;
+                        }
+                    }
                     memcpy(x, xnew, sizeof(double) * n);
-                    t = last ? stop : t + h;
+                    t = t1;
                     double fac = emax > 1e-10 ? SAFETY * pow(emax, -0.25) : GROW;
                     double hn = h * fmin(GROW, fac);
                     /* after a step shortened to land on a stop, go on with the step the error allowed */
@@ -168,11 +209,6 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
                 double fac = finite ? SAFETY * pow(emax, -1.0 / 3.0) : SHRINK;
                 h *= fmax(SHRINK, fmin(fac, 0.9));
                 last = 0;
-            }
-            if (status == 0) {
-                while (j_out < nout && tout[j_out] <= t + 1e-12 * (1.0 + fabs(t))) {
-                    memcpy(xout + (size_t)j_out * n, x, sizeof(double) * n); j_out++;
-                }
             }
         }
     }
