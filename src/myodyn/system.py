@@ -33,7 +33,7 @@ MUSCLE_OUTPUTS = (
     "activation",                  # the activation the muscle uses
 )
 #: fiber projections at which ``residual_grid`` evaluates the equilibrium residual (a sign-change scan)
-EQUILIBRIUM_GRID = 201
+EQUILIBRIUM_GRID = 61
 #: Newton steps that refine the bracketed equilibrium (checked; bisection takes over if they fail)
 NEWTON_STEPS = 6
 COORDINATE_OUTPUTS = ("muscle_moment", "passive_moment", "gravity_moment", "external_moment", "acceleration")
