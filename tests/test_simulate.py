@@ -49,7 +49,7 @@ def test_rk4_converges_with_fourth_order():
                                                  activation=SmoothActivation(smoothing=10.0)),))
     for model, exc in ((pendulum(), None), (smooth, {"flexor": myodyn.Sine(0.4, 0.3, 2.0)})):
         ref = myodyn.simulate(model, exc, t_end=0.5, initial={"elbow_flexion": 0.4}, output_dt=0.05,
-                              rtol=1e-13, atol=1e-14)
+                              integrator=myodyn.Adaptive(rtol=1e-13, atol=1e-14))
         # the tendon-force state is stiff: RK4 is stable only below h ~ 2 ms
         steps = [0.01, 0.005, 0.0025] if model.name == "pendulum" else [0.001, 0.0005, 0.00025]
         errors = []
@@ -152,13 +152,22 @@ def test_parameters_change_without_recompiling(elbow):
 
 def test_second_simulate_reuses_the_compiled_integrator(elbow, monkeypatch):
     import casadi
+
+    import myodyn.native
     exc = {"flexor": myodyn.Step(0.1, 0.01, 0.4), "extensor": 0.02}
-    myodyn.simulate(elbow, exc, t_end=0.5, initial={"elbow_flexion": 0.5})
-    built = []
-    original = casadi.integrator
-    monkeypatch.setattr(casadi, "integrator", lambda *a, **k: built.append(a) or original(*a, **k))
-    myodyn.simulate(elbow, exc, t_end=0.5, initial={"elbow_flexion": 0.5})
-    assert built == []
+    for integrator in (myodyn.Adaptive(), myodyn.Rosenbrock()):
+        if isinstance(integrator, myodyn.Rosenbrock) and myodyn.native.compiler() is None:
+            continue
+        myodyn.simulate(elbow, exc, t_end=0.5, initial={"elbow_flexion": 0.5}, integrator=integrator)
+        built = []
+        original, native = casadi.integrator, myodyn.native.CompiledRosenbrock
+        monkeypatch.setattr(casadi, "integrator", lambda *a, **k: built.append(a) or original(*a, **k))
+        monkeypatch.setattr(myodyn.native, "CompiledRosenbrock", lambda *a, **k: built.append(a) or native(*a, **k))
+        myodyn.simulate(elbow, exc, t_end=0.7, output_dt=0.01, initial={"elbow_flexion": 0.4}, integrator=integrator) \
+            if isinstance(integrator, myodyn.Rosenbrock) else \
+            myodyn.simulate(elbow, exc, t_end=0.5, initial={"elbow_flexion": 0.5}, integrator=integrator)
+        assert built == []
+        monkeypatch.undo()
 
 
 def test_output_grid_and_columns(elbow):
@@ -181,8 +190,8 @@ def test_piecewise_linear_excitation_is_replayed_exactly(elbow):
 def test_steps_are_integrated_at_tight_tolerance(elbow):
     """A jump in excitation restarts CVODES there, so tight tolerances work and converge."""
     exc = {"flexor": myodyn.Step(0.1, 0.01, 0.5), "extensor": 0.01}
-    runs = [myodyn.simulate(elbow, exc, t_end=1.0, initial={"elbow_flexion": 0.5}, rtol=tol, atol=tol)
-            for tol in (1e-8, 1e-11)]
+    runs = [myodyn.simulate(elbow, exc, t_end=1.0, initial={"elbow_flexion": 0.5},
+                            integrator=myodyn.Adaptive(rtol=tol, atol=tol)) for tol in (1e-8, 1e-11)]
     assert runs[1].report.stats["restarts"] == 1
     assert np.max(np.abs(runs[0]["elbow_flexion"] - runs[1]["elbow_flexion"])) < 1e-5
 

@@ -1,7 +1,7 @@
 """Command line: ``myodyn simulate | demo | equations | models``.
 
     myodyn simulate MODEL --excitations EXC.csv --t-end T [--init elbow_flexion=30deg]...
-                    [--dt 0.001] [--rtol R] [--atol A] [--integrator bdf|adams|rosenbrock|rk4] [--step H]
+                    [--dt 0.001] [--rtol R] [--atol A] [--integrator auto|rosenbrock|bdf|adams|rk4] [--step H]
                     [--out OUT.csv|OUT.sto] [--plot OUT.png]
     myodyn demo [--out-dir DIR]
     myodyn equations MODEL [--latex]
@@ -43,7 +43,10 @@ def _cmd_simulate(a):
     model = myodyn.load(a.model)
     exc = read_excitations(a.excitations, model) if a.excitations else None
     initial = _parse_init(a.init, model)
-    if a.integrator == "rk4":
+    if a.integrator == "auto":
+        from .simulate import default_integrator
+        integrator = default_integrator(a.rtol, a.atol)
+    elif a.integrator == "rk4":
         integrator = myodyn.RK4(step=a.step)
     elif a.integrator == "rosenbrock":
         integrator = myodyn.Rosenbrock(rtol=a.rtol, atol=a.atol)
@@ -161,9 +164,9 @@ def build_parser():
     s.add_argument("--dt", type=float, default=0.001, help="output interval, s (default 0.001)")
     s.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance (adaptive integrators)")
     s.add_argument("--atol", type=float, default=1e-8, help="absolute tolerance (adaptive integrators)")
-    s.add_argument("--integrator", choices=["bdf", "adams", "rosenbrock", "rk4"], default="bdf",
-                   help="CVODES BDF (stiff, default), CVODES Adams, the compiled 4th-order Rosenbrock "
-                        "(fastest; needs a C compiler), or fixed-step RK4")
+    s.add_argument("--integrator", choices=["auto", "rosenbrock", "bdf", "adams", "rk4"], default="auto",
+                   help="auto (default): the compiled 4th-order Rosenbrock if a C compiler is found, else "
+                        "CVODES BDF; rosenbrock; bdf or adams (CVODES); rk4 (fixed step)")
     s.add_argument("--step", type=float, default=1e-4, help="RK4 step, s (default 1e-4)")
     s.add_argument("--jit", action="store_true", help="compile the model to machine code first (needs gcc or cc)")
     s.add_argument("--out", help="output table, .csv or .sto (default MODEL_simulation.csv)")

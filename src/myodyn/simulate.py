@@ -8,6 +8,7 @@ method) unrolled with ``mapaccum``. Inputs enter as piecewise segment coefficien
 from __future__ import annotations
 
 import math
+import os
 import time as _time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -312,13 +313,23 @@ def _rk4(sys, strategy, t_end, schedule, x0, p):
     return np.hstack([x0[:, None], X]), {"steps": n}
 
 
+def default_integrator(rtol=1e-6, atol=1e-8):
+    """The compiled :class:`Rosenbrock` where a C compiler is found (the fastest), else CVODES
+    (:class:`Adaptive`); the environment variable ``MYODYN_INTEGRATOR=cvodes`` forces CVODES."""
+    from .native import compiler
+    if os.environ.get("MYODYN_INTEGRATOR", "").lower() != "cvodes" and compiler() is not None:
+        return Rosenbrock(rtol=rtol, atol=atol)
+    return Adaptive(rtol=rtol, atol=atol)
+
+
 def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, *, integrator=None,
              rtol=None, atol=None, external=None, parameters=None) -> Result:
     """Integrate the model from an initial state under excitations.
 
     ``excitations``: {muscle name or /forceset/NAME: number or signal} (missing muscles get 0),
     or the result of :func:`myodyn.io.read_excitations`. ``initial``: see :func:`initial_state`.
-    ``integrator``: :class:`Adaptive` (default; ``rtol``/``atol`` shortcuts) or :class:`RK4`.
+    ``integrator``: :class:`Rosenbrock` (default where a C compiler exists), :class:`Adaptive`
+    (CVODES; the default otherwise) or :class:`RK4`; ``rtol``/``atol`` set the default's tolerances.
     ``external``: {coordinate: signal} external moments, N m. ``parameters``: {name: value}
     overrides of the parameter vector (no recompilation). Returns a :class:`Result` sampled
     every ``output_dt`` s on [0, t_end].
@@ -328,7 +339,7 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     if not (isinstance(output_dt, (int, float)) and 0 < output_dt <= t_end):
         raise InputError(f"output_dt must be in (0, t_end = {t_end}] s, got {output_dt!r}")
     if integrator is None:
-        integrator = Adaptive(rtol=rtol or 1e-6, atol=atol or 1e-8)
+        integrator = default_integrator(1e-6 if rtol is None else rtol, 1e-8 if atol is None else atol)
     elif rtol is not None or atol is not None:
         raise InputError("give rtol/atol either in the integrator object or as arguments, not both")
     sys = model.system
