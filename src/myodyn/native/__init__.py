@@ -54,7 +54,13 @@ class CompiledRosenbrock:
         folder = cache_dir() / key
         lib = folder / "model.so"
         if not lib.exists():
-            folder.mkdir(parents=True, exist_ok=True)
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError:            # no writable cache: build in the temp folder
+                import tempfile
+                folder = Path(tempfile.gettempdir()) / "myodyn-cache" / key
+                lib = folder / "model.so"
+                folder.mkdir(parents=True, exist_ok=True)
             (folder / "model.c").write_text(code)
             (folder / DRIVER).write_text(driver)
             tmp = folder / f"model.{os.getpid()}.so"
