@@ -59,3 +59,29 @@ def test_flexor_moment_arm_peaks_near_80_degrees(elbow):
     r = np.array([_moment_arm(elbow, "flexor", x) for x in q])
     assert 70 <= math.degrees(q[r.argmax()]) <= 90
     assert r.max() == pytest.approx(0.0407, abs=2e-4)
+
+
+def test_arm_moment_arms_are_minus_finite_differences_for_every_muscle_and_coordinate():
+    from pathlib import Path
+
+    import myodyn
+    p = Path(__file__).resolve().parents[2] / "shared" / "models" / "arm2dof_Thelen2003Muscle.osim"
+    if not p.exists():
+        pytest.skip(f"{p} not found")
+    model = myodyn.load(p)
+    f, par, h = model.system.muscle_functions, model.parameter_values, 1e-6
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        q = np.array([rng.uniform(*c.range) for c in model.skeleton.coordinates])
+        for m in model.muscles:
+            arms = np.array(f[m.name].moment_arms(q, par)).ravel()
+            for j in range(q.size):
+                qp, qm = q.copy(), q.copy()
+                qp[j] += h
+                qm[j] -= h
+                fd = -(float(f[m.name].length(qp, par)) - float(f[m.name].length(qm, par))) / (2 * h)
+                assert arms[j] == pytest.approx(fd, abs=1e-8), (m.name, j)
+    # biarticular muscles have moment arms about both joints, monoarticular about one
+    arms = {m.name: np.array(f[m.name].moment_arms([0.3, 0.8], par)).ravel() for m in model.muscles}
+    assert np.all(np.abs(arms["BIClong"]) > 1e-3) and np.all(np.abs(arms["TRIlong"]) > 1e-3)
+    assert arms["BRA"][0] == 0.0 and abs(arms["BRA"][1]) > 1e-3

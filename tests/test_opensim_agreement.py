@@ -31,15 +31,22 @@ def _model_path(cls):
 
 
 _models = {}
+ARM_CASES = ["arm_bursts", "arm_sines", "arm_ramps"]
+ARM_INIT = {"shoulder_elevation": math.radians(10), "elbow_flexion": math.radians(30)}
 
 
-def _simulate(cls, case):
-    if cls not in _models:
-        _models[cls] = myodyn.load(_model_path(cls))
-    model = _models[cls]
+def _simulate(cls, case, family="elbow1dof"):
+    key = (family, cls)
+    if key not in _models:
+        p = MODELS / f"{family}_{cls}.osim"
+        if not p.exists():
+            pytest.skip(f"{p} not found (../shared/models beside the repository)")
+        _models[key] = myodyn.load(p)
+    model = _models[key]
     exc = read_excitations(REF / "excitations" / f"{case}.csv", model)
-    return model, myodyn.simulate(model, exc, t_end=2.0, initial={"elbow_flexion": math.radians(30)},
-                                  output_dt=0.01, rtol=1e-8, atol=1e-8)
+    init = ARM_INIT if family == "arm2dof" else {"elbow_flexion": math.radians(30)}
+    return model, myodyn.simulate(model, exc, t_end=2.0, initial=init, output_dt=0.02 if family == "arm2dof" else 0.01,
+                                  rtol=1e-8, atol=1e-8)
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -61,6 +68,46 @@ def test_trajectory_matches_opensim(cls, case):
         assert f_err < 0.001 * m.max_isometric_force, f"{m.name} tendon force differs by {f_err:.3g} N"
         r_err = np.max(np.abs(r[f"{p}|moment_arm_elbow_flexion"] - ref[f"{p}|moment_arm_elbow_flexion"]))
         assert r_err < 1e-5, f"{m.name} moment arm differs by {r_err:.3g} m"
+
+
+@pytest.mark.parametrize("case", ARM_CASES)
+@pytest.mark.parametrize("cls", CLASSES)
+def test_two_joint_arm_matches_opensim(cls, case):
+    """arm2dof: shoulder and elbow, mono- and biarticular muscles (issue 4's tolerances, 10x tighter)."""
+    ref = pd.read_csv(REF / "opensim" / f"arm2dof_{cls}__{case}.csv")
+    model, r = _simulate(cls, case, "arm2dof")
+    np.testing.assert_allclose(r.time, ref["time"], atol=1e-9)
+    for c in ("/jointset/shoulder/shoulder_elevation/value", "/jointset/elbow/elbow_flexion/value"):
+        err = np.degrees(np.max(np.abs(r[c] - ref[c])))
+        assert err < 0.05, f"{c} differs by {err:.3g} deg"
+        assert np.degrees(np.ptp(ref[c])) > 30
+    for m in model.muscles:
+        p = f"/forceset/{m.name}"
+        if f"{p}/activation" in ref:
+            assert np.max(np.abs(r[f"{p}/activation"] - ref[f"{p}/activation"])) < 1e-4
+        f_err = np.max(np.abs(r[f"{p}|tendon_force"] - ref[f"{p}|tendon_force"]))
+        assert f_err < 0.001 * m.max_isometric_force, f"{m.name} tendon force differs by {f_err:.3g} N"
+        for c in model.coordinate_names:
+            r_err = np.max(np.abs(r[f"{p}|moment_arm_{c}"] - ref[f"{p}|moment_arm_{c}"]))
+            assert r_err < 1e-5, f"{m.name} moment arm about {c} differs by {r_err:.3g} m"
+
+
+def test_arm_lengths_and_moment_arms_over_a_pose_grid():
+    """OpenSim's getLength and computeMomentArm for every arm2dof muscle and coordinate, 49 poses."""
+    grid = pd.read_csv(REF / "opensim" / "arm2dof_pose_grid.csv")
+    p = MODELS / "arm2dof_Thelen2003Muscle.osim"
+    if not p.exists():
+        pytest.skip(f"{p} not found")
+    model = myodyn.load(p)
+    f, par = model.system.muscle_functions, model.parameter_values
+    names = model.coordinate_names
+    for _, row in grid.iterrows():
+        q = [row[c] for c in names]
+        for m in model.muscles:
+            assert float(f[m.name].length(q, par)) == pytest.approx(row[f"/forceset/{m.name}|length"], abs=1e-10)
+            arms = np.array(f[m.name].moment_arms(q, par)).ravel()
+            for j, c in enumerate(names):
+                assert arms[j] == pytest.approx(row[f"/forceset/{m.name}|moment_arm_{c}"], abs=1e-9), (m.name, c, q)
 
 
 def test_references_reach_both_limit_zones():
@@ -87,9 +134,9 @@ def test_stored_references_are_what_opensim_computes(tmp_path):
     run = subprocess.run([sys.executable, str(REF / "make_references.py"), "--out", str(tmp_path),
                           "--excitations-out", str(tmp_path / "excitations")], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
-    stored = sorted((REF / "opensim").glob("*.csv"))
-    assert len(stored) == len(CLASSES) * len(CASES)
-    for case in CASES:
+    stored = sorted((REF / "opensim").glob("*__*.csv"))
+    assert len(stored) == len(CLASSES) * (len(CASES) + len(ARM_CASES))
+    for case in CASES + ARM_CASES:
         assert (tmp_path / "excitations" / f"{case}.csv").read_text() == (REF / "excitations" / f"{case}.csv").read_text()
     for p in stored:
         new, old = pd.read_csv(tmp_path / p.name), pd.read_csv(p)

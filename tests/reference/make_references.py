@@ -5,9 +5,11 @@
 
 Needs ``pip install opensim==4.6``. Runs ../shared/tools/osim_forward.py (OpenSim in its own
 process: its bundled CasADi cannot share a process with the casadi wheel) for every
-elbow1dof_*.osim model and every excitation case below, at integrator accuracy 1e-8, from
-elbow_flexion = 30 deg at rest, activation = excitation(0), muscles equilibrated; output every
-10 ms over 2 s. Writes excitations/CASE.csv and opensim/MODEL__CASE.csv.
+elbow1dof_*.osim model and every excitation case below (and every arm2dof_*.osim model and the
+arm cases), at integrator accuracy 1e-8, from elbow_flexion = 30 deg (and shoulder_elevation =
+10 deg) at rest, activation = excitation(0), muscles equilibrated; output every 10 ms (20 ms for
+the arm) over 2 s, 8 significant digits.
+Writes excitations/CASE.csv and opensim/MODEL__CASE.csv.
 """
 import argparse
 import subprocess
@@ -41,6 +43,37 @@ def cases():
     }
 
 
+ARM_MUSCLES = ("TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA")
+
+
+def arm_cases():
+    """Excitation histories for the six arm2dof muscles (flexors BIC*, BRA; extensors TRI*)."""
+    t = np.round(np.arange(0.0, T_END + 1e-9, 0.005), 6)
+    flex = _smooth_pulse(t, 0.2, 0.6, 0.5, 0.02)
+    ext = _smooth_pulse(t, 1.0, 1.4, 0.6, 0.02)
+    s1, s2 = 0.25 + 0.2 * np.sin(2 * np.pi * 1.2 * t), 0.25 + 0.2 * np.sin(2 * np.pi * 1.2 * t + np.pi)
+    ramp = np.interp(t, [0, 0.8, 1.4, 2.0], [0.02, 0.45, 0.05, 0.05])
+    return {
+        "arm_bursts": (t, {"TRIlong": ext, "TRIlat": ext, "TRImed": ext, "BIClong": flex, "BICshort": flex, "BRA": flex}),
+        "arm_sines": (t, {"TRIlong": s2, "TRIlat": s2, "TRImed": 0.5 * s2, "BIClong": s1, "BICshort": s1, "BRA": 0.5 * s1}),
+        "arm_ramps": (t, {"TRIlong": 0.05 + 0 * t, "TRIlat": 0.05 + 0 * t, "TRImed": np.where(t < 1.5, 0.05, 0.5),
+                          "BIClong": ramp, "BICshort": ramp, "BRA": 0.02 + 0 * t}),
+    }
+
+
+def write_arm_excitations(folder):
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for name, (t, cols) in arm_cases().items():
+        p = folder / f"{name}.csv"
+        with open(p, "w") as fh:
+            fh.write("time," + ",".join(ARM_MUSCLES) + "\n")
+            for i in range(t.size):
+                fh.write(",".join(f"{v:.6g}" for v in [t[i]] + [cols[m][i] for m in ARM_MUSCLES]) + "\n")
+        paths[name] = p
+    return paths
+
+
 def write_excitations(folder):
     folder.mkdir(parents=True, exist_ok=True)
     paths = {}
@@ -61,21 +94,32 @@ def main(argv=None):
     ap.add_argument("--excitations-out", default=str(HERE / "excitations"))
     a = ap.parse_args(argv)
     exc = write_excitations(Path(a.excitations_out))
+    arm_exc = write_arm_excitations(Path(a.excitations_out))
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    for model in sorted((SHARED / "models").glob("elbow1dof_*.osim")):
+    jobs = [(m, exc, ["elbow_flexion=30deg"]) for m in sorted((SHARED / "models").glob("elbow1dof_*.osim"))]
+    jobs += [(m, arm_exc, ["shoulder_elevation=10deg", "elbow_flexion=30deg"])
+             for m in sorted((SHARED / "models").glob("arm2dof_*.osim"))]
+    for model, cases_, init in jobs:
         if a.only not in model.name:
             continue
-        for case, path in exc.items():
+        for case, path in cases_.items():
             target = out / f"{model.stem}__{case}.csv"
+            dt = "0.01" if model.name.startswith("elbow1dof") else "0.02"      # keep the arm files small
             cmd = [sys.executable, str(SHARED / "tools" / "osim_forward.py"), str(model), "--excitations", str(path),
-                   "--t-end", str(T_END), "--init", "elbow_flexion=30deg", "--accuracy", "1e-8", "--dt", "0.01",
-                   "--out", str(target)]
+                   "--t-end", str(T_END), "--accuracy", "1e-8", "--dt", dt, "--out", str(target)]
+            for item in init:
+                cmd += ["--init", item]
             run = subprocess.run(cmd, capture_output=True, text=True)
             if run.returncode != 0:
                 sys.exit(f"{model.name} {case}: OpenSim failed:\n{run.stderr}")
             import pandas as pd
-            pd.read_csv(target).to_csv(target, index=False, float_format="%.9g")   # keep the files small
+            # keep the files small: 8 digits; no normalized fiber length (it is fiber_length / l_opt),
+            # and for the arm no fiber lengths at all (the tests compare angles, activations, forces, arms)
+            table = pd.read_csv(target)
+            drop = [c for c in table.columns if c.endswith("|normalized_fiber_length")
+                    or (model.name.startswith("arm2dof") and c.endswith("|fiber_length"))]
+            table.drop(columns=drop).to_csv(target, index=False, float_format="%.8g")
             print(f"{target.name}: {run.stdout.strip()}")
 
 

@@ -232,7 +232,7 @@ class _Importer:
             self.fail(el, str(e))
 
     def joints(self, joint_els):
-        joints = []
+        joints, placed = [], set()
         pending = list(joint_els)
         for _ in range(len(pending) + 1):        # welds and pins in any order, parents first
             rest = []
@@ -245,7 +245,7 @@ class _Importer:
                     frames[f.get("name")] = (f, self.text(f, "socket_parent"))
                 parent_ref, child_ref = self.text(j, "socket_parent_frame"), self.text(j, "socket_child_frame")
                 parent_body = self._frame_body(frames, parent_ref, j)
-                if parent_body != "ground" and parent_body not in self.ground_fixed:
+                if parent_body != "ground" and parent_body not in self.ground_fixed and parent_body not in placed:
                     rest.append(j)
                     continue
                 local = {n: self.compose(self.resolve(p, f), self.frame_offset(f)) for n, (f, p) in frames.items()}
@@ -261,7 +261,8 @@ class _Importer:
                     self.ground_fixed[child] = ("ground", (pf[1][0] + x, pf[1][1] + y, pf[1][2] - cf[1][2]), rz)
                     continue
                 coord = self.pin_coordinate(j)
-                joints.append(self.build(j, PinJoint, name=j.get("name"), parent="ground", child=child,
+                placed.add(child)
+                joints.append(self.build(j, PinJoint, name=j.get("name"), parent=pf[0], child=child,
                                          coordinate=coord, location_in_parent=pf[1], location_in_child=cf[1],
                                          orientation_in_parent=pf[2], orientation_in_child=cf[2]))
             if not rest:
@@ -270,8 +271,7 @@ class _Importer:
                 break
             pending = rest
         j = pending[0]
-        self.fail(j, "joints whose parent is a moving body (chains of segments) are not supported yet; "
-                     "myodyn simulates one segment on a joint to ground")
+        self.fail(j, "joint does not connect to ground through the other joints (a loop or a missing parent)")
 
     def _frame_body(self, frames, ref, j):
         if ref in frames:

@@ -96,29 +96,63 @@ def _rotate(angle, x, y):
 
 @dataclass(frozen=True)
 class Skeleton:
-    """Bodies connected to ``ground`` by pin joints; gravity (3,) m/s^2 in ground."""
+    """Bodies connected by pin joints about z into a tree rooted at ``ground``; gravity (3,) m/s^2.
+
+    Kinematics: a point r on body B is p = c + sum_k R(theta_k) w_k over the bodies k on the path
+    from ground to B (theta_k the body's angle, a sum of coordinates plus frame offsets; w_k fixed
+    vectors), so d p/d q_j = sum_{k below joint j} R'(theta_k) w_k and the velocity-product
+    acceleration is -sum_k R(theta_k) w_k theta_k'^2. Dynamics (Lagrange, planar):
+        M(q) = sum_B m_B J_B^T J_B + I_zz,B j_B^T j_B,   c(q, q') = sum_B m_B J_B^T a_B(q, q'),
+        g(q) = sum_B m_B J_B^T g_vec,                     M q'' = tau + g - c,
+    with J_B the centre-of-mass Jacobian and j_B the 0/1 row of the joints above B.
+    """
 
     bodies: tuple
     joints: tuple
     gravity: tuple = (0.0, -9.81, 0.0)
     _body_index: dict = field(init=False, repr=False, compare=False)
+    _chain: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "bodies", tuple(self.bodies))
-        object.__setattr__(self, "joints", tuple(self.joints))
         object.__setattr__(self, "gravity", _vec3("model", "gravity", self.gravity))
         names = [b.name for b in self.bodies]
         if "ground" in names or len(set(names)) != len(names):
             raise ModelError(f"body names must be unique and not 'ground', got {names}")
-        if len(self.joints) != 1 or len(self.bodies) != 1:
-            raise ModelError(
-                f"this version simulates one segment on one pin joint; the model has {len(self.bodies)} "
-                f"bodies and {len(self.joints)} joints (planar chains are planned)")
-        j = self.joints[0]
-        if j.parent != "ground" or j.child != self.bodies[0].name:
-            raise ModelError(f"joint {j.name}: must connect parent 'ground' to child '{self.bodies[0].name}', "
-                             f"got {j.parent} -> {j.child}")
+        joints = list(self.joints)
+        children = [j.child for j in joints]
+        for j in joints:
+            if j.child not in names:
+                raise ModelError(f"joint {j.name}: child '{j.child}' is not a body; bodies are {names}")
+            if j.parent != "ground" and j.parent not in names:
+                raise ModelError(f"joint {j.name}: parent '{j.parent}' is not ground or a body")
+        dup = {c for c in children if children.count(c) > 1}
+        if dup:
+            raise ModelError(f"bodies {sorted(dup)} have more than one parent joint (closed loops are not supported)")
+        missing = set(names) - set(children)
+        if missing:
+            raise ModelError(f"bodies {sorted(missing)} have no joint to a parent")
+        # order joints parents first (a tree rooted at ground)
+        ordered, placed = [], {"ground"}
+        while joints:
+            ready = [j for j in joints if j.parent in placed]
+            if not ready:
+                raise ModelError(f"joints {[j.name for j in joints]} do not connect to ground (a loop?)")
+            for j in ready:
+                ordered.append(j)
+                placed.add(j.child)
+                joints.remove(j)
+        object.__setattr__(self, "joints", tuple(ordered))
+        coords = [j.coordinate.name for j in ordered]
+        if len(set(coords)) != len(coords):
+            raise ModelError(f"coordinate names must be unique, got {coords}")
         object.__setattr__(self, "_body_index", {b.name: i for i, b in enumerate(self.bodies)})
+        # per body: its parent joint index and the chain of (joint indices above, offset angle)
+        chain = {}
+        for i, j in enumerate(ordered):
+            above = (chain[j.parent][0] if j.parent != "ground" else ()) + (i,)
+            chain[j.child] = (above, i)
+        object.__setattr__(self, "_chain", chain)
 
     @property
     def coordinates(self) -> tuple:
@@ -134,48 +168,118 @@ class Skeleton:
             raise ModelError(f"unknown coordinate '{name}'; coordinates are {', '.join(names)}")
         return names.index(name)
 
+    # -- kinematics -----------------------------------------------------------------------------
+    def _angle(self, body, q):
+        """Absolute angle of ``body`` (rad) and the joints above it."""
+        above, _ = self._chain[body]
+        theta = 0.0
+        for i in above:
+            j = self.joints[i]
+            theta = theta + j.orientation_in_parent + q[i] - j.orientation_in_child
+        return theta
+
+    def _terms(self, body, location):
+        """p = const + sum_k R(theta_k) w_k: list of (body_k, w_k (2,)) and the constant (3,)."""
+        terms, x = [], (location[0], location[1])
+        b = body
+        while b != "ground":
+            _, i = self._chain[b]
+            j = self.joints[i]
+            terms.append((b, (x[0] - j.location_in_child[0], x[1] - j.location_in_child[1])))
+            x = (j.location_in_parent[0], j.location_in_parent[1])
+            b = j.parent
+        return terms, (x[0], x[1])
+
     def point_in_ground(self, body, location, q):
         """Position (3,) in ground, m, of a point fixed in ``body`` at ``location`` (body frame)."""
         if body == "ground":
             return tuple(location)
         if body not in self._body_index:
             raise ModelError(f"unknown body '{body}'; bodies are ground, {', '.join(self._body_index)}")
-        j = self.joints[0]
-        # point relative to the joint centre, in the child's joint frame
-        x, y = _rotate(-j.orientation_in_child, location[0] - j.location_in_child[0],
-                       location[1] - j.location_in_child[1])
-        x, y = _rotate(q[0] + j.orientation_in_parent, x, y)
-        return (j.location_in_parent[0] + x, j.location_in_parent[1] + y, location[2])
+        terms, const = self._terms(body, location)
+        px, py = const
+        for b, w in terms:
+            x, y = _rotate(self._angle(b, q), w[0], w[1])
+            px, py = px + x, py + y
+        return (px, py, location[2])
 
-    def joint_inertia(self):
-        """I about the joint axis, kg m^2: I_zz,com + m |c - joint|^2 (parallel-axis theorem)."""
-        b, j = self.bodies[0], self.joints[0]
-        dx = b.mass_center[0] - j.location_in_child[0]
-        dy = b.mass_center[1] - j.location_in_child[1]
-        return b.inertia[2] + b.mass * (dx * dx + dy * dy)
+    def _jacobian(self, body, location, q):
+        """d p / d q (2 x n_q) of a body point, as nested lists."""
+        n = len(self.joints)
+        jac = [[0.0] * n, [0.0] * n]
+        terms, _ = self._terms(body, location)
+        for b, w in terms:
+            x, y = _rotate(self._angle(b, q), w[0], w[1])     # R w; R' w = (-y, x)
+            for i in self._chain[b][0]:
+                jac[0][i] = jac[0][i] - y
+                jac[1][i] = jac[1][i] + x
+        return jac
 
+    def _velocity_product(self, body, location, q, qd):
+        """Acceleration (2,) of a body point at q'' = 0: -sum_k R(theta_k) w_k theta_k'^2."""
+        ax, ay = 0.0, 0.0
+        terms, _ = self._terms(body, location)
+        for b, w in terms:
+            x, y = _rotate(self._angle(b, q), w[0], w[1])
+            omega = 0.0
+            for i in self._chain[b][0]:
+                omega = omega + qd[i]
+            ax, ay = ax - x * omega * omega, ay - y * omega * omega
+        return ax, ay
+
+    # -- dynamics -------------------------------------------------------------------------------
     def mass_matrix(self, q):
-        """M(q), (1, 1) kg m^2, as nested lists."""
-        return [[self.joint_inertia()]]
+        """M(q), (n_q, n_q) kg m^2, as nested lists."""
+        n = len(self.joints)
+        M = [[0.0] * n for _ in range(n)]
+        for b in self.bodies:
+            J = self._jacobian(b.name, b.mass_center, q)
+            above = self._chain[b.name][0]
+            for r in range(n):
+                for c in range(n):
+                    M[r][c] = M[r][c] + b.mass * (J[0][r] * J[0][c] + J[1][r] * J[1][c])
+            for r in above:
+                for c in above:
+                    M[r][c] = M[r][c] + b.inertia[2]
+        return M
 
     def bias(self, q, qd):
-        """Coriolis and centrifugal generalised forces c(q, q'), N m: none for one segment."""
-        return [0.0]
+        """Coriolis and centrifugal generalised forces c(q, q'), (n_q,) N m."""
+        n = len(self.joints)
+        out = [0.0] * n
+        for b in self.bodies:
+            J = self._jacobian(b.name, b.mass_center, q)
+            ax, ay = self._velocity_product(b.name, b.mass_center, q, qd)
+            for r in range(n):
+                out[r] = out[r] + b.mass * (J[0][r] * ax + J[1][r] * ay)
+        return out
 
     def gravity_moment(self, q):
-        """M_g(q) = (r_com x m g)_z, N m (r_com from the joint centre to the centre of mass)."""
-        b = self.bodies[0]
-        com = self.point_in_ground(b.name, b.mass_center, q)
-        centre = self.joints[0].location_in_parent
-        rx, ry = com[0] - centre[0], com[1] - centre[1]
+        """Generalised gravity forces g(q) = sum_B m_B J_B^T g, (n_q,) N m."""
+        n = len(self.joints)
+        out = [0.0] * n
         gx, gy = self.gravity[0], self.gravity[1]
-        return [b.mass * (rx * gy - ry * gx)]
+        for b in self.bodies:
+            J = self._jacobian(b.name, b.mass_center, q)
+            for r in range(n):
+                out[r] = out[r] + b.mass * (J[0][r] * gx + J[1][r] * gy)
+        return out
+
+    def joint_inertia(self):
+        """For one segment: I about the joint axis, kg m^2 (parallel-axis theorem)."""
+        return self.mass_matrix([0.0] * len(self.joints))[0][0] if len(self.joints) == 1 else None
 
     def equation(self):
-        b, j = self.bodies[0], self.joints[0]
-        c = j.coordinate.name
-        text = (f"I {c}'' = M_p({c}, {c}') + M_g({c}) + sum_i r_i({c}) F_i + M_ext(t),  I = {self.joint_inertia():.6g} kg m^2, "
-                f"M_g = (r_com x m g)_z, m = {b.mass:g} kg")
-        latex = (r"I\,\ddot\theta = M_p(\theta,\dot\theta) + M_g(\theta) + \sum_i r_i(\theta) F_i + M_{ext}(t),"
-                 r"\quad I = %.6g\ \mathrm{kg\,m^2},\ m = %g\ \mathrm{kg}" % (self.joint_inertia(), b.mass))
+        names = [c.name for c in self.coordinates]
+        if len(names) == 1:
+            b, c = self.bodies[0], names[0]
+            text = (f"I {c}'' = M_p({c}, {c}') + M_g({c}) + sum_i r_i({c}) F_i + M_ext(t),  I = {self.joint_inertia():.6g} "
+                    f"kg m^2, M_g = (r_com x m g)_z, m = {b.mass:g} kg")
+            latex = (r"I\,\ddot\theta = M_p(\theta,\dot\theta) + M_g(\theta) + \sum_i r_i(\theta) F_i + M_{ext}(t),"
+                     r"\quad I = %.6g\ \mathrm{kg\,m^2},\ m = %g\ \mathrm{kg}" % (self.joint_inertia(), b.mass))
+            return text, latex
+        q = ", ".join(names)
+        text = (f"M(q) q'' + c(q, q') = g(q) + tau_passive + R(q)^T F + tau_ext,  q = [{q}]; "
+                f"M, c, g from the bodies {', '.join(f'{b.name} ({b.mass:g} kg)' for b in self.bodies)} (Lagrange)")
+        latex = r"M(q)\ddot q + c(q,\dot q) = g(q) + \tau_p + R(q)^T F + \tau_{ext}"
         return text, latex

@@ -1,0 +1,45 @@
+#!/usr/bin/env python3
+"""OpenSim 4.6's musculotendon lengths and moment arms of arm2dof over a grid of poses.
+
+    python tests/reference/make_pose_grid.py     (imports OpenSim only; writes opensim/arm2dof_pose_grid.csv)
+
+Poses: shoulder_elevation and elbow_flexion each on 7 values across their ranges; per muscle
+Muscle.getLength and computeMomentArm for both coordinates (the geometry is the same in the
+four arm2dof files; the Thelen one is used).
+"""
+from pathlib import Path
+
+import numpy as np
+import opensim as osim
+
+HERE = Path(__file__).resolve().parent
+MODEL = HERE.parents[2] / "shared" / "models" / "arm2dof_Thelen2003Muscle.osim"
+
+
+def main():
+    osim.Logger.setLevelString("error")
+    model = osim.Model(str(MODEL))
+    state = model.initSystem()
+    coords = [model.getCoordinateSet().get(i) for i in range(model.getCoordinateSet().getSize())]
+    muscles = [model.getMuscles().get(i) for i in range(model.getMuscles().getSize())]
+    header = [c.getName() for c in coords]
+    for m in muscles:
+        header += [f"/forceset/{m.getName()}|length"] + [f"/forceset/{m.getName()}|moment_arm_{c.getName()}" for c in coords]
+    rows = []
+    grids = [np.linspace(c.getRangeMin(), c.getRangeMax(), 7) for c in coords]
+    for a in grids[0]:
+        for b in grids[1]:
+            coords[0].setValue(state, a, False)
+            coords[1].setValue(state, b, True)
+            model.realizePosition(state)
+            row = [a, b]
+            for m in muscles:
+                row += [m.getLength(state)] + [m.computeMomentArm(state, c) for c in coords]
+            rows.append(row)
+    out = HERE / "opensim" / "arm2dof_pose_grid.csv"
+    np.savetxt(out, np.array(rows), delimiter=",", header=",".join(header), comments="", fmt="%.12g")
+    print(f"wrote {out} ({len(rows)} poses)")
+
+
+if __name__ == "__main__":
+    main()
