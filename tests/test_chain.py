@@ -96,42 +96,51 @@ def test_double_pendulum_conserves_energy():
     """Energy conservation: with no muscles, no damping and no external moment, the total energy
     (kinetic of translation and rotation, plus potential in a uniform gravity field, here tilted
     so both components of g act) of a chaotic double pendulum stays constant over 3 s; velocities
-    come from closed-form kinematics and q', not from myodyn's Jacobians."""
+    come from closed-form kinematics and q', not from myodyn's Jacobians.
+
+    The drift that remains is the integrator's: it scales with the solver tolerance (about
+    3e-9 of the kinetic-energy scale at rtol 1e-11, 4e-10 at rtol 1e-12, 7e-11 at rtol 1e-13 for
+    this motion, whose second link turns over several times), hence rtol 1e-12 here."""
     gravity = (1.3, -G, 0.0)
     model = double_pendulum(gravity)
     r = myodyn.simulate(model, t_end=3.0, initial={"q1": 1.9, "q2": -1.1, "q1/speed": 2.5, "q2/speed": -6.0},
-                        output_dt=0.002, integrator=TIGHT)
+                        output_dt=0.002, integrator=myodyn.Adaptive(rtol=1e-12, atol=1e-13))
     assert r.report.success
     q1, q2, w1, w2 = r["q1"], r["q2"], r["q1/speed"], r["q2/speed"]
     kin, pot = np.array([dp_energy(*s, gravity) for s in zip(q1, q2, w1, w2)]).T
     E = kin + pot
     # a genuinely large, chaotic motion: the second link turns over, kinetic/potential trade a lot
-    assert np.ptp(q2) > 2 * math.pi and np.ptp(kin) > 0.5 * kin.max()
-    scale = kin.max()
+    assert np.ptp(q2) > 4 * math.pi and np.ptp(kin) > 0.5 * kin.max()
+    scale = kin.max()                       # the energy that is exchanged (independent of the zero of potential)
     assert np.max(np.abs(E - E[0])) / scale < 1e-9
 
 
 def test_double_pendulum_velocities_by_finite_differences():
-    """The speeds myodyn integrates are the time derivatives of its positions, and the energy built
-    from centre-of-mass velocities by central differences of point_in_ground agrees with the
-    closed-form energy (so the energy check above does not rest on q' alone)."""
+    """The speeds myodyn integrates are the time derivatives of its positions, and the kinetic
+    energy from centre-of-mass velocities by (fourth-order) central differences of point_in_ground
+    agrees with the closed-form one (so the energy check above does not rest on q' alone)."""
     gravity = (0.0, -G, 0.0)
     model = double_pendulum(gravity)
-    dt = 1e-3
-    r = myodyn.simulate(model, t_end=1.0, initial={"q1": 0.8, "q2": 1.5, "q1/speed": -1.0, "q2/speed": 3.0},
-                        output_dt=dt, integrator=TIGHT)
+    h = 1e-4
+    r = myodyn.simulate(model, t_end=0.5, initial={"q1": 0.8, "q2": 1.5, "q1/speed": -1.0, "q2/speed": 3.0},
+                        output_dt=h, integrator=TIGHT)
     sk = model.skeleton
+
+    def ddt(X):
+        return (-X[4:] + 8 * X[3:-1] - 8 * X[1:-3] + X[:-4]) / (12 * h)
+
     Q = np.column_stack([r["q1"], r["q2"]])
     W = np.column_stack([r["q1/speed"], r["q2/speed"]])
-    np.testing.assert_allclose((Q[2:] - Q[:-2]) / (2 * dt), W[1:-1], atol=2e-5)
+    assert np.abs(W).max() > 10.0
+    np.testing.assert_allclose(ddt(Q), W[2:-2], rtol=0, atol=1e-6)
     c1 = np.array([sk.point_in_ground("link1", L1["mass_center"], q)[:2] for q in Q])
     c2 = np.array([sk.point_in_ground("link2", L2["mass_center"], q)[:2] for q in Q])
-    v1, v2 = (c1[2:] - c1[:-2]) / (2 * dt), (c2[2:] - c2[:-2]) / (2 * dt)
-    om1, om2 = (Q[2:, 0] - Q[:-2, 0]) / (2 * dt), (Q[2:, 0] + Q[2:, 1] - Q[:-2, 0] - Q[:-2, 1]) / (2 * dt)
+    v1, v2 = ddt(c1), ddt(c2)
+    om1, om2 = ddt(Q[:, 0]), ddt(Q[:, 0] + Q[:, 1])
     kin_fd = 0.5 * (L1["mass"] * (v1 ** 2).sum(1) + L1["inertia"][2] * om1 ** 2
                     + L2["mass"] * (v2 ** 2).sum(1) + L2["inertia"][2] * om2 ** 2)
-    kin = np.array([dp_energy(*Q[i], *W[i], gravity)[0] for i in range(1, len(Q) - 1)])
-    np.testing.assert_allclose(kin_fd, kin, rtol=1e-4)
+    kin = np.array([dp_energy(*Q[i], *W[i], gravity)[0] for i in range(2, len(Q) - 2)])
+    np.testing.assert_allclose(kin_fd, kin, rtol=1e-6)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -241,21 +250,60 @@ def combined_body(q2):
     return Body("welded", m, (*c, 0.0), (0.001, 0.02, izz, 0, 0, 0))
 
 
+LOCKED_BUG = ("System computes q'' = M(q)^-1 tau for all coordinates and then zeroes the locked rows; a "
+              "locked coordinate must instead remove its row and column (q''_free = M_ff^-1 tau_f, its "
+              "constraint moment absorbs the rest). For double_pendulum with q2 locked at 0.7, q1 = 1.2, "
+              "q1' = 2: myodyn q1'' = 2.12296 rad/s^2, the welded rigid body 6.30964 (= tau_1 / M_11); "
+              "the simulation then diverges (CVODES CV_TOO_MUCH_WORK at t = 0.4545 s).")
+
+
+def test_locked_coordinate_keeps_its_value():
+    """A locked coordinate does not move: its rows of x' (q' and q'') are zero at any state."""
+    chain = double_pendulum(locked2=True, q2_default=0.7)
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        x = np.r_[rng.uniform(-3, 3), 0.7, rng.uniform(-5, 5), 0.0]
+        xdot = chain.system.rhs(0.0, x, [0.0, 0.0], np.zeros(0)).full().ravel()
+        assert xdot[1] == 0.0 and xdot[3] == 0.0
+        assert xdot[0] == x[2]
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=LOCKED_BUG)
 def test_locked_joint_moves_as_one_rigid_body():
     """A locked joint welds its child to its parent: the chain with q2 locked swings exactly like a
     single rigid body with the combined mass, centre of mass and (parallel-axis) inertia, and q2
     keeps its value with zero speed."""
     q2 = 0.7
     chain = double_pendulum(locked2=True, q2_default=q2)
-    single = Model("welded", Skeleton((combined_body(q2),), (PinJoint("j1", "ground", "welded", Coordinate("q1", 0.0, (-50, 50)), **J1),)),
-                   ())
-    init = {"q1": 1.2, "q1/speed": 2.0}
+    single = Model("welded", Skeleton((combined_body(q2),), (PinJoint("j1", "ground", "welded",
+                                                                     Coordinate("q1", 0.0, (-50, 50)), **J1),)), ())
+    x0 = [1.2, q2, 2.0, 0.0]
+    a_chain = chain.system.rhs(0.0, x0, [0.0, 0.0], np.zeros(0)).full().ravel()[2]
+    a_single = single.system.rhs(0.0, [1.2, 2.0], [0.0], np.zeros(0)).full().ravel()[1]
+    assert a_chain == pytest.approx(a_single, rel=1e-12), "initial q1'' of the locked chain vs the welded body"
+    init = {"q1": -2.0, "q1/speed": 4.0}     # a large swing (2.1 rad peak to peak) that does not turn over
     rc = myodyn.simulate(chain, t_end=2.0, initial=init, output_dt=0.01, integrator=TIGHT)
     rs = myodyn.simulate(single, t_end=2.0, initial=init, output_dt=0.01, integrator=TIGHT)
     assert np.ptp(rs["q1"]) > 1.0                      # a real swing, not a few microradians
     np.testing.assert_array_equal(rc["q2"], q2)
     np.testing.assert_array_equal(rc["q2/speed"], 0.0)
     np.testing.assert_allclose(rc["q1"], rs["q1"], rtol=0, atol=1e-8)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=LOCKED_BUG)
+def test_locked_root_leaves_a_compound_pendulum():
+    """Locking the root joint fixes link 1: link 2 is then a compound pendulum on a fixed pivot,
+    q2'' = (a x m2 g)_z / (I2 + m2 |a|^2) with a the pivot-to-COM vector (parallel-axis theorem)."""
+    joints = (PinJoint("j1", "ground", "link1", Coordinate("q1", 0.4, (-50, 50), locked=True), **J1),
+              PinJoint("j2", "link1", "link2", Coordinate("q2", 0.0, (-50, 50)), **J2))
+    chain = Model("root_locked", Skeleton((Body("link1", **L1), Body("link2", **L2)), joints, (0.0, -G, 0.0)), ())
+    m2, I2 = L2["mass"], L2["inertia"][2]
+    for q2 in (-2.0, 0.3, 1.9):
+        a = dp_kinematics(0.4, q2)["a2"]
+        expected = (a[0] * m2 * -G) / (I2 + m2 * a @ a)
+        xdot = chain.system.rhs(0.0, [0.4, q2, 0.0, 0.0], [0.0, 0.0], np.zeros(0)).full().ravel()
+        assert xdot[2] == 0.0
+        assert xdot[3] == pytest.approx(expected, rel=1e-12), f"q2'' at q2 = {q2}"
 
 
 # ---------------------------------------------------------------------------------------------
