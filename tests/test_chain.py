@@ -250,11 +250,6 @@ def combined_body(q2):
     return Body("welded", m, (*c, 0.0), (0.001, 0.02, izz, 0, 0, 0))
 
 
-LOCKED_BUG = ("System computes q'' = M(q)^-1 tau for all coordinates and then zeroes the locked rows; a "
-              "locked coordinate must instead remove its row and column (q''_free = M_ff^-1 tau_f, its "
-              "constraint moment absorbs the rest). For double_pendulum with q2 locked at 0.7, q1 = 1.2, "
-              "q1' = 2: myodyn q1'' = 2.12296 rad/s^2, the welded rigid body 6.30964 (= tau_1 / M_11); "
-              "the simulation then diverges (CVODES CV_TOO_MUCH_WORK at t = 0.4545 s).")
 
 
 def test_locked_coordinate_keeps_its_value():
@@ -268,7 +263,6 @@ def test_locked_coordinate_keeps_its_value():
         assert xdot[0] == x[2]
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=LOCKED_BUG)
 def test_locked_joint_moves_as_one_rigid_body():
     """A locked joint welds its child to its parent: the chain with q2 locked swings exactly like a
     single rigid body with the combined mass, centre of mass and (parallel-axis) inertia, and q2
@@ -290,7 +284,6 @@ def test_locked_joint_moves_as_one_rigid_body():
     np.testing.assert_allclose(rc["q1"], rs["q1"], rtol=0, atol=1e-8)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=LOCKED_BUG)
 def test_locked_root_leaves_a_compound_pendulum():
     """Locking the root joint fixes link 1: link 2 is then a compound pendulum on a fixed pivot,
     q2'' = (a x m2 g)_z / (I2 + m2 |a|^2) with a the pivot-to-COM vector (parallel-axis theorem)."""

@@ -114,3 +114,19 @@ def test_cli_simulates_and_inspects_osim_files(cls, tmp_path, capsys):
     assert "elbow_flexion (joint elbow, ground -> forearm): default 0 deg, range [0, 150] deg" in text
     rows = [ln for ln in text.splitlines() if ln.strip().startswith("150.0")]
     assert rows and "0.24146" in rows[0]                 # flexor l_MT at 150 deg, as OpenSim computes it
+
+
+def test_cli_two_joint_arm_with_two_initial_angles(tmp_path, capsys):
+    exc = ROOT / "tests" / "reference" / "excitations" / "arm_bursts.csv"
+    out = tmp_path / "arm.csv"
+    assert main(["simulate", "arm2", "--excitations", str(exc), "--t-end", "0.3", "--init", "shoulder_elevation=10deg",
+                 "--init", "elbow_flexion=30deg", "--dt", "0.01", "--out", str(out), "--plot", str(tmp_path / "a.png")]) == 0
+    df = pd.read_csv(out)
+    assert df["/jointset/shoulder/shoulder_elevation/value"].iloc[0] == pytest.approx(math.radians(10))
+    assert df["/jointset/elbow/elbow_flexion/value"].iloc[0] == pytest.approx(math.radians(30))
+    for col in ("/forceset/BIClong|moment_arm_shoulder_elevation", "/forceset/BIClong|moment_arm_elbow_flexion",
+                "/jointset/shoulder/shoulder_elevation|gravity_moment"):
+        assert col in df.columns
+    capsys.readouterr()
+    assert main(["equations", "arm2"]) == 0
+    assert "M(q) q'' + c(q, q')" in capsys.readouterr().out

@@ -110,6 +110,16 @@ def test_arm_lengths_and_moment_arms_over_a_pose_grid():
                 assert arms[j] == pytest.approx(row[f"/forceset/{m.name}|moment_arm_{c}"], abs=1e-9), (m.name, c, q)
 
 
+def test_builtin_arm2_is_arm2dof():
+    """The built-in arm2 (YAML) is the arm2dof Thelen model: the same motion as OpenSim's."""
+    ref = pd.read_csv(REF / "opensim" / "arm2dof_Thelen2003Muscle__arm_bursts.csv")
+    model = myodyn.load("arm2")
+    exc = read_excitations(REF / "excitations" / "arm_bursts.csv", model)
+    r = myodyn.simulate(model, exc, t_end=2.0, initial=ARM_INIT, output_dt=0.02, rtol=1e-8, atol=1e-8)
+    for c in ("/jointset/shoulder/shoulder_elevation/value", "/jointset/elbow/elbow_flexion/value"):
+        assert np.degrees(np.max(np.abs(r[c] - ref[c]))) < 0.05
+
+
 def test_references_reach_both_limit_zones():
     q = np.degrees(pd.read_csv(REF / "opensim" / "elbow1dof_Thelen2003Muscle__bursts.csv")[Q])
     assert q.max() > 140 and q.min() < 5

@@ -249,7 +249,6 @@ INVALID = [
     ("invalid_customjoint_axis", "TransformAxis", "rotation1"),
     ("invalid_customjoint_translation", "TransformAxis", "translation1"),
     ("invalid_polynomial_function", "PolynomialFunction", None),
-    ("invalid_chain", "PinJoint", "wrist"),
 ]
 
 
@@ -317,3 +316,11 @@ def test_coordinate_limit_force_converts_per_degree_to_si():
     assert limit.lower_limit == pytest.approx(math.radians(5), rel=1e-15)
     assert limit.transition == pytest.approx(math.radians(5), rel=1e-15)
     assert limit.damping == pytest.approx(0.05 * 180 / math.pi, rel=1e-15)          # 0.05 N m s/deg
+
+
+def test_a_chain_of_joints_loads():
+    """invalid_chain.osim (a wrist joint on the forearm) was outside the one-segment subset; chains
+    of pin joints are supported now: it loads with both coordinates, parents first."""
+    model = _load("invalid_chain")
+    assert model.coordinate_names == ["elbow_flexion", "wrist_flexion"]
+    assert [j.parent for j in model.skeleton.joints] == ["ground", "forearm"]

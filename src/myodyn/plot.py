@@ -12,7 +12,8 @@ def plot_result(result, path=None, title=None):
 
     model = result.model
     t = result.time
-    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True, constrained_layout=True)
+    fig, axes = plt.subplots(4, 1, figsize=(8, 10 if len(model.muscles) <= 2 else 12), sharex=True,
+                             constrained_layout=True)
     ax = axes[0]
     for c in model.coordinate_names:
         ax.plot(t, [math.degrees(v) for v in result[c]], label=c)
@@ -24,19 +25,23 @@ def plot_result(result, path=None, title=None):
         ax.plot(t, result[f"/forceset/{m.name}"], "--", color=line.get_color(), alpha=0.6, label=f"{m.name} excitation")
     ax.set_ylabel("activation, excitation")
     ax.set_ylim(-0.05, 1.05)
-    ax.legend(loc="best", fontsize="small")
+    ax.legend(loc="best", fontsize="small", ncol=2 if len(model.muscles) > 2 else 1)
     ax = axes[2]
     for m in model.muscles:
         ax.plot(t, result[f"/forceset/{m.name}|tendon_force"], label=m.name)
     ax.set_ylabel("tendon force (N)")
     ax.legend(loc="best")
     ax = axes[3]
+    several = len(model.coordinate_names) > 1
     for m in model.muscles:
         for c in model.coordinate_names:
-            ax.plot(t, 100 * result[f"/forceset/{m.name}|moment_arm_{c}"], label=f"{m.name} about {c}")
+            r = result[f"/forceset/{m.name}|moment_arm_{c}"]
+            if not r.any():                  # the muscle does not cross this joint
+                continue
+            ax.plot(t, 100 * r, label=f"{m.name} about {c}" if several else m.name)
     ax.set_ylabel("moment arm (cm)")
     ax.set_xlabel("time (s)")
-    ax.legend(loc="best")
+    ax.legend(loc="best", fontsize="small", ncol=2 if several else 1)
     fig.suptitle(title or f"{model.name}: forward simulation ({result.report.method})")
     if path is not None:
         fig.savefig(path, dpi=120)

@@ -160,6 +160,8 @@ def initial_state(model, initial=None, excitation0=None, parameters=None):
         x0[i] = v
         given.add(i)
     for j, c in enumerate(model.skeleton.coordinates):
+        if c.locked and x0[nq + j] != 0.0:
+            raise InputError(f"{model.source}: {c.name} is locked; its initial speed must be 0, got {x0[nq + j]:g} rad/s")
         if c.clamped and j in given and not c.range[0] <= x0[j] <= c.range[1]:
             raise InputError(f"{model.source}: initial value of {c.name}, {math.degrees(x0[j]):.4g} deg, is outside its "
                              f"clamped range [{math.degrees(c.range[0]):.4g}, {math.degrees(c.range[1]):.4g}] deg")

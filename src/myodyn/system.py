@@ -144,13 +144,14 @@ class System:
         for r_, row in enumerate(sk.mass_matrix(q_list)):
             for c_, v in enumerate(row):
                 M[r_, c_] = v
-        qdd = ca.solve(M, tau) if nq > 1 else tau / M[0, 0]
-        locked = [j for j, c in enumerate(sk.coordinates) if c.locked]
-        if locked:
-            qdd = ca.vertcat(*[0.0 if j in locked else qdd[j] for j in range(nq)])
-            qd_dot = ca.vertcat(*[0.0 if j in locked else qd[j] for j in range(nq)])
-        else:
-            qd_dot = qd
+        # locked coordinates are welds: solve the free rows only (the lock takes up the rest)
+        free = [j for j, c in enumerate(sk.coordinates) if not c.locked]
+        qdd_free = ca.SX(0, 1)
+        if free:
+            M_ff, tau_f = M[free, free], tau[free]
+            qdd_free = ca.solve(M_ff, tau_f) if len(free) > 1 else tau_f / M_ff[0, 0]
+        qdd = ca.vertcat(*[qdd_free[free.index(j)] if j in free else 0.0 for j in range(nq)])
+        qd_dot = ca.vertcat(*[qd[j] if j in free else 0.0 for j in range(nq)])
 
         for j, cpath in enumerate(sk.coordinate_paths()):
             for key, v in zip(COORDINATE_OUTPUTS, (tau_muscle[j], tau_passive[j], tau_gravity[j], tau_ext[j], qdd[j])):
