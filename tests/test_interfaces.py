@@ -130,3 +130,20 @@ def test_cli_two_joint_arm_with_two_initial_angles(tmp_path, capsys):
     capsys.readouterr()
     assert main(["equations", "arm2"]) == 0
     assert "M(q) q'' + c(q, q')" in capsys.readouterr().out
+
+
+def test_printed_mass_matrix_is_the_one_simulated():
+    """The closed form `myodyn equations` prints (M_rc = a + sum A cos(...)) equals M(q) at random poses."""
+    import numpy as np
+    sk = myodyn.load("arm2").skeleton
+    const, waves = sk.mass_matrix_terms()
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = rng.uniform(-2, 2, 2)
+        M = np.array(sk.mass_matrix(list(q)), dtype=float)
+        for r in range(2):
+            for c in range(r, 2):
+                v = const[r][c] + sum(a * math.cos(sum(k * q[i] for i, k in lin) + ph) for (lin, ph), a in waves[r][c].items())
+                assert v == pytest.approx(M[r][c], abs=1e-14)
+    text = sk.equation()[0]
+    assert "M11 = 0.24339 + 0.1392 cos(q2)" in text and "M22 = 0.0534" in text

@@ -52,6 +52,6 @@ def describe(model, latex: bool = False) -> str:
         lines.append(r"\end{aligned}")
     else:
         lines.append("")
-        lines.append(f"Skeleton: d{c}/dt = {c}'")
+        lines.append("Skeleton: " + ",  ".join(f"d{cc.name}/dt = {cc.name}'" for cc in sk.coordinates))
         lines.append("  " + sk.equation()[0])
     return "\n".join(lines)

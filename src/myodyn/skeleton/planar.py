@@ -265,6 +265,79 @@ class Skeleton:
                 out[r] = out[r] + b.mass * (J[0][r] * gx + J[1][r] * gy)
         return out
 
+    def mass_matrix_terms(self):
+        """M(q) in closed form: for each entry (r, c), a constant and a list of (A, angle) meaning
+        A cos(angle), angle a dict {coordinate index: +-1} plus a constant phase (the course's
+        two-link form: M_11 = a + 2 b cos(q2 + phase) ...)."""
+        import math as _m
+        n = len(self.joints)
+        const = [[0.0] * n for _ in range(n)]
+        waves = [[{} for _ in range(n)] for _ in range(n)]
+
+        def angle_of(body):
+            lin, phase = {}, 0.0
+            for i in self._chain[body][0]:
+                lin[i] = lin.get(i, 0) + 1
+                j = self.joints[i]
+                phase += j.orientation_in_parent - j.orientation_in_child
+            return lin, phase
+
+        for b in self.bodies:
+            terms, _ = self._terms(b.name, b.mass_center)
+            above = self._chain[b.name][0]
+            for r in above:
+                for c in above:
+                    const[r][c] += b.inertia[2]
+            for bk, wk in terms:
+                for bl, wl in terms:
+                    lk, pk = angle_of(bk)
+                    ll, pl = angle_of(bl)
+                    # (R'(θk) wk) . (R'(θl) wl) = |wk||wl| cos(θk - θl + atan2(wk) - atan2(wl))
+                    amp = b.mass * _m.hypot(*wk) * _m.hypot(*wl)
+                    if amp == 0.0:
+                        continue
+                    diff = {i: lk.get(i, 0) - ll.get(i, 0) for i in set(lk) | set(ll)}
+                    diff = {i: v for i, v in diff.items() if v}
+                    phase = pk - pl + _m.atan2(wk[1], wk[0]) - _m.atan2(wl[1], wl[0])
+                    for r in self._chain[bk][0]:
+                        for c in self._chain[bl][0]:
+                            if not diff:
+                                const[r][c] += amp * _m.cos(phase)
+                            else:
+                                lin = tuple(sorted(diff.items()))
+                                if lin[0][1] < 0:        # cos is even: first coefficient positive
+                                    lin, phase = tuple((i, -v) for i, v in lin), -phase
+                                key = (lin, round(phase, 12))
+                                waves[r][c][key] = waves[r][c].get(key, 0.0) + amp
+        return const, waves
+
+    def _equation_text(self, latex=False):
+        names = [c.name for c in self.coordinates]
+        const, waves = self.mass_matrix_terms()
+        n = len(names)
+
+        def angle(key):
+            lin, phase = key
+            parts = []
+            for i, v in lin:
+                sym = (r"q_{%d}" % (i + 1)) if latex else f"q{i + 1}"
+                parts.append(("+ " if v > 0 else "- ") + (sym if abs(v) == 1 else f"{abs(v)} {sym}"))
+            text = " ".join(parts).lstrip("+ ")
+            if abs(phase) > 1e-12:
+                text += f" {'+' if phase > 0 else '-'} {abs(phase):.4g}"
+            return text
+
+        rows = []
+        for r in range(n):
+            for c in range(r, n):
+                expr = f"{const[r][c]:.5g}"
+                for key, amp in sorted(waves[r][c].items()):
+                    if abs(amp) > 1e-15:
+                        expr += (f" + {amp:.5g} \\cos({angle(key)})" if latex else f" + {amp:.5g} cos({angle(key)})")
+                rows.append(((r"M_{%d%d}" % (r + 1, c + 1)) if latex else f"M{r + 1}{c + 1}", expr))
+        legend = ", ".join(f"q{i + 1} = {nm}" for i, nm in enumerate(names))
+        return rows, legend
+
     def joint_inertia(self):
         """For one segment: I about the joint axis, kg m^2 (parallel-axis theorem)."""
         return self.mass_matrix([0.0] * len(self.joints))[0][0] if len(self.joints) == 1 else None
@@ -278,8 +351,12 @@ class Skeleton:
             latex = (r"I\,\ddot\theta = M_p(\theta,\dot\theta) + M_g(\theta) + \sum_i r_i(\theta) F_i + M_{ext}(t),"
                      r"\quad I = %.6g\ \mathrm{kg\,m^2},\ m = %g\ \mathrm{kg}" % (self.joint_inertia(), b.mass))
             return text, latex
-        q = ", ".join(names)
-        text = (f"M(q) q'' + c(q, q') = g(q) + tau_passive + R(q)^T F + tau_ext,  q = [{q}]; "
-                f"M, c, g from the bodies {', '.join(f'{b.name} ({b.mass:g} kg)' for b in self.bodies)} (Lagrange)")
-        latex = r"M(q)\ddot q + c(q,\dot q) = g(q) + \tau_p + R(q)^T F + \tau_{ext}"
+        rows, legend = self._equation_text()
+        text = (f"M(q) q'' + c(q, q') = g(q) + tau_passive + R(q)^T F + tau_ext  ({legend}; Lagrange, from the bodies "
+                f"{', '.join(f'{b.name} {b.mass:g} kg' for b in self.bodies)}), kg m^2:\n    "
+                + "\n    ".join(f"{k} = {v}" for k, v in rows)
+                + "\n    c(q, q') = dM/dt q' - 1/2 d(q'^T M q')/dq (Coriolis, centrifugal);  g(q) = sum_B m_B J_B(q)^T g")
+        lrows, _ = self._equation_text(latex=True)
+        latex = (r"M(q)\ddot q + c(q,\dot q) = g(q) + \tau_p + R(q)^T F + \tau_{ext},\quad "
+                 + r",\ ".join(f"{k} = {v}" for k, v in lrows))
         return text, latex
