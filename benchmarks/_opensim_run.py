@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
 """OpenSim side of the benchmarks (imports OpenSim only; run it in its own process).
 
-    python _opensim_run.py MODEL.osim EXC.csv T_END INIT_DEG ACCURACY REPEATS GRID_DT OUT.csv
+    python _opensim_run.py MODEL.osim EXC.csv T_END "COORD=DEG;COORD=DEG" ACCURACY REPEATS GRID_DT OUT.csv
 
 Times ``Manager.integrate(T_END)`` in one call (model loading, initSystem and
 equilibrateMuscles excluded; the median of REPEATS fresh runs), then integrates once more
-reporting every GRID_DT s (not timed) and writes that trajectory to OUT.csv. Prints JSON.
+reporting every GRID_DT s (not timed) and writes the coordinate trajectories to OUT.csv (columns
+/jointset/J/C/value). Prints JSON.
 """
 import json
 import math
@@ -17,7 +18,7 @@ import numpy as np
 import opensim as osim
 
 
-def prepared(model_path, exc_path, init_deg):
+def prepared(model_path, exc_path, init):
     exc = np.genfromtxt(exc_path, delimiter=",", names=True)
     model = osim.Model(model_path)
     ctrl = osim.PrescribedController()
@@ -32,7 +33,8 @@ def prepared(model_path, exc_path, init_deg):
         ctrl.prescribeControlForActuator(n, f)
     model.addController(ctrl)
     state = model.initSystem()
-    model.getCoordinateSet().get(0).setValue(state, math.radians(init_deg))
+    for name, deg in init.items():
+        model.getCoordinateSet().get(name).setValue(state, math.radians(deg))
     for i in range(muscles.getSize()):
         m = model.getMuscles().get(i)
         if m.getConcreteClassName() != "RigidTendonMuscle":
@@ -42,29 +44,32 @@ def prepared(model_path, exc_path, init_deg):
 
 
 def main():
-    model_path, exc_path, t_end, init_deg, accuracy, repeats, grid_dt, out = sys.argv[1:9]
-    t_end, init_deg, accuracy, repeats, grid_dt = float(t_end), float(init_deg), float(accuracy), int(repeats), float(grid_dt)
+    model_path, exc_path, t_end, init, accuracy, repeats, grid_dt, out = sys.argv[1:9]
+    init = {k: float(v) for k, v in (item.split("=") for item in init.split(";"))}
+    t_end, accuracy, repeats, grid_dt = float(t_end), float(accuracy), int(repeats), float(grid_dt)
     osim.Logger.setLevelString("error")
     walls = []
     for _ in range(repeats):
-        model, state = prepared(model_path, exc_path, init_deg)
+        model, state = prepared(model_path, exc_path, init)
         mgr = osim.Manager(model)
         mgr.setIntegratorAccuracy(accuracy)
         mgr.initialize(state)
         t0 = time.perf_counter()
         mgr.integrate(t_end)
         walls.append(time.perf_counter() - t0)
-    model, state = prepared(model_path, exc_path, init_deg)
+    model, state = prepared(model_path, exc_path, init)
     mgr = osim.Manager(model)
     mgr.setIntegratorAccuracy(accuracy)
     mgr.initialize(state)
-    coord = model.getCoordinateSet().get(0)
-    rows = [(0.0, coord.getValue(state))]
+    cs = model.getCoordinateSet()
+    coords = [cs.get(i) for i in range(cs.getSize())]
+    names = [f"/jointset/{c.getJoint().getName()}/{c.getName()}/value" for c in coords]
+    rows = [[0.0] + [c.getValue(state) for c in coords]]
     n = int(round(t_end / grid_dt))
     for k in range(1, n + 1):
         s = mgr.integrate(k * grid_dt)
-        rows.append((s.getTime(), coord.getValue(s)))
-    np.savetxt(out, np.array(rows), delimiter=",", header="time,q", comments="")
+        rows.append([s.getTime()] + [c.getValue(s) for c in coords])
+    np.savetxt(out, np.array(rows), delimiter=",", header=",".join(["time"] + names), comments="")
     print(json.dumps({"wall_s": statistics.median(walls), "walls": walls}))
 
 

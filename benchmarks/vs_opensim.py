@@ -1,6 +1,6 @@
 """Forward simulation, myodyn against OpenSim 4.6, on the same .osim files and excitations.
 
-    python benchmarks/vs_opensim.py [--models elbow1dof] [--case bursts] [--repeats 10]
+    python benchmarks/vs_opensim.py [--models elbow1dof|arm2dof] [--repeats 10]
                                     [--out benchmarks/results/vs_opensim.txt]
 
 For each model: OpenSim's Manager.integrate at accuracy 1e-5 (ForwardTool's default), one call
@@ -34,23 +34,25 @@ MODELS = ROOT.parent / "shared" / "models"
 REF = ROOT / "tests" / "reference"
 # (rtol, atol) tried from the loosest; the first whose error is within OpenSim's is reported
 TOLERANCES = [(r, a) for r in (1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7) for a in (r, r * 1e-2)]
-T_END, INIT_DEG, GRID = 2.0, 30.0, 0.01
-Q = "/jointset/elbow/elbow_flexion/value"
+T_END = 2.0
+# per model family: excitation case, initial angles (deg), output grid (s) of the stored reference
+FAMILIES = {"elbow1dof": ("bursts", {"elbow_flexion": 30.0}, 0.01),
+            "arm2dof": ("arm_bursts", {"shoulder_elevation": 10.0, "elbow_flexion": 30.0}, 0.02)}
 
 
-def opensim_run(model, exc_csv, repeats):
+def opensim_run(model, exc_csv, repeats, init, grid):
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "traj.csv"
         cmd = [sys.executable, str(Path(__file__).parent / "_opensim_run.py"), str(model), str(exc_csv), str(T_END),
-               str(INIT_DEG), "1e-5", str(repeats), str(GRID), str(out)]
+               ";".join(f"{k}={v}" for k, v in init.items()), "1e-5", str(repeats), str(grid), str(out)]
         run = subprocess.run(cmd, capture_output=True, text=True)
         if run.returncode != 0:
             raise RuntimeError(run.stderr.strip().splitlines()[-1] if run.stderr.strip() else "OpenSim run failed")
         return json.loads(run.stdout.strip().splitlines()[-1])["wall_s"], pd.read_csv(out)
 
 
-def myodyn_run(model, exc, integrator, repeats):
-    kw = dict(t_end=T_END, initial={"elbow_flexion": math.radians(INIT_DEG)}, output_dt=GRID, integrator=integrator)
+def myodyn_run(model, exc, integrator, repeats, init, grid):
+    kw = dict(t_end=T_END, initial={k: math.radians(v) for k, v in init.items()}, output_dt=grid, integrator=integrator)
     r = myodyn.simulate(model, exc, **kw)
     walls = []
     for _ in range(repeats):
@@ -62,29 +64,34 @@ def myodyn_run(model, exc, integrator, repeats):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--models", default="elbow1dof")
-    ap.add_argument("--case", default="bursts")
+    ap.add_argument("--models", default="", help="model family prefix: elbow1dof, arm2dof (default both)")
     ap.add_argument("--repeats", type=int, default=10)
     ap.add_argument("--variants", default="rosenbrock,bdf,bdf+jit",
                     help="myodyn integrators to try: rosenbrock (compiled), bdf, adams (CVODES, each optionally +jit)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "vs_opensim.txt"))
     a = ap.parse_args(argv)
     a.variants = [(v.split("+")[0], v.endswith("+jit")) for v in a.variants.split(",")]
-    exc_csv = REF / "excitations" / f"{a.case}.csv"
-    lines = [f"myodyn {myodyn.__version__} vs OpenSim 4.6: {T_END:g} s forward simulation, excitations "
-             f"tests/reference/excitations/{a.case}.csv, start {INIT_DEG:g} deg; errors: max elbow angle vs "
-             f"OpenSim at accuracy 1e-8; times: medians of {a.repeats}"]
-    for path in sorted(MODELS.glob(f"{a.models}*.osim")):
-        ref_file = REF / "opensim" / f"{path.stem}__{a.case}.csv"
+    lines = [f"myodyn {myodyn.__version__} vs OpenSim 4.6: {T_END:g} s forward simulation (excitations "
+             f"tests/reference/excitations/CASE.csv); errors: max joint-angle error vs OpenSim at accuracy 1e-8; "
+             f"times: medians of {a.repeats}"]
+    for path in sorted(MODELS.glob("*.osim")):
+        family = next((f for f in FAMILIES if path.stem.startswith(f) and f.startswith(a.models)), None)
+        if family is None:
+            continue
+        case, init, grid = FAMILIES[family]
+        exc_csv = REF / "excitations" / f"{case}.csv"
+        ref_file = REF / "opensim" / f"{path.stem}__{case}.csv"
         if not ref_file.exists():
             continue
         ref = pd.read_csv(ref_file)
+        qcols = [c for c in ref.columns if c.endswith("/value")]
         try:
-            o_wall, o_traj = opensim_run(path, exc_csv, a.repeats)
+            o_wall, o_traj = opensim_run(path, exc_csv, a.repeats, init, grid)
         except RuntimeError as e:
             lines.append(f"  {path.stem}: OpenSim not run ({e})")
             continue
-        o_err = math.degrees(np.max(np.abs(np.interp(ref["time"], o_traj["time"], o_traj["q"]) - ref[Q])))
+        o_err = max(math.degrees(np.max(np.abs(np.interp(ref["time"], o_traj["time"], o_traj[c]) - ref[c])))
+                    for c in qcols)
         try:
             model = myodyn.load(path)
         except (myodyn.ModelError, ImportError) as e:
@@ -97,10 +104,10 @@ def main(argv=None):
             for rtol, atol in TOLERANCES:
                 integ = (myodyn.Rosenbrock(rtol=rtol, atol=atol) if method == "rosenbrock"
                          else myodyn.Adaptive(rtol=rtol, atol=atol, method=method, jit=jit))
-                wall, r = myodyn_run(model, exc, integ, 1)
-                err = math.degrees(np.max(np.abs(r[Q] - ref[Q])))
+                wall, r = myodyn_run(model, exc, integ, 1, init, grid)
+                err = max(math.degrees(np.max(np.abs(r[c] - ref[c]))) for c in qcols)
                 if err <= o_err:
-                    wall, r = myodyn_run(model, exc, integ, a.repeats)
+                    wall, r = myodyn_run(model, exc, integ, a.repeats, init, grid)
                     chosen = (rtol, atol, wall, err)
                     break
             label = method + ("+jit" if jit else "")
