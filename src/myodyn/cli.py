@@ -56,8 +56,6 @@ def _cmd_simulate(a):
     out = Path(a.out) if a.out else Path(f"{model.name}_simulation.csv")
     result.write(out)
     print(f"{model.name}: simulated {a.t_end:g} s; {result.report}")
-    if result.report.message:
-        pass
     print(f"wrote {out} ({len(result.time)} rows, {len(result.names) + 1} columns)")
     if a.plot:
         result.plot(a.plot)

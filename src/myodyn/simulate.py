@@ -251,11 +251,20 @@ def _adaptive(sys, strategy, grid, schedule, x0, p):
         opts = {"reltol": strategy.rtol, "abstol": strategy.atol, "linear_multistep_method": strategy.method,
                 "max_num_steps": strategy.max_steps, "print_stats": False}
         if strategy.jit:
-            import tempfile
-            opts.update(jit=True, compiler="shell",
-                        jit_options={"flags": ["-O2"], "verbose": False, "directory": tempfile.gettempdir()})
+            opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O2"], "verbose": False})
         try:
-            F = _remember(cache, key, ca.integrator("forward", "cvodes", dae, float(grid[0]), grid[1:], opts))
+            if strategy.jit:       # CasADi writes its jit sources into the working directory: use a scratch one
+                import tempfile
+                here = os.getcwd()
+                with tempfile.TemporaryDirectory() as scratch:
+                    os.chdir(scratch)
+                    try:
+                        F = ca.integrator("forward", "cvodes", dae, float(grid[0]), grid[1:], opts)
+                    finally:
+                        os.chdir(here)
+            else:
+                F = ca.integrator("forward", "cvodes", dae, float(grid[0]), grid[1:], opts)
+            _remember(cache, key, F)
         except RuntimeError as e:
             if strategy.jit:
                 raise SolverError(f"jit=True needs a working C compiler (gcc or cc) on the PATH: "
