@@ -256,12 +256,11 @@ def _adaptive(sys, strategy, grid, schedule, x0, p):
             if strategy.jit:       # CasADi writes its jit sources into the working directory: use a scratch one
                 import tempfile
                 here = os.getcwd()
-                with tempfile.TemporaryDirectory() as scratch:
-                    os.chdir(scratch)
-                    try:
-                        F = ca.integrator("forward", "cvodes", dae, float(grid[0]), grid[1:], opts)
-                    finally:
-                        os.chdir(here)
+                os.chdir(tempfile.mkdtemp(prefix="myodyn-jit-"))   # CasADi removes its files when done
+                try:
+                    F = ca.integrator("forward", "cvodes", dae, float(grid[0]), grid[1:], opts)
+                finally:
+                    os.chdir(here)
             else:
                 F = ca.integrator("forward", "cvodes", dae, float(grid[0]), grid[1:], opts)
             _remember(cache, key, F)
