@@ -96,3 +96,18 @@ def test_bad_tolerances_and_failure_report(elbow):
         myodyn.Rosenbrock(rtol=0.0)
     with pytest.raises(SolverError, match="Rosenbrock integration stopped at t = .* too many steps"):
         myodyn.simulate(elbow, {"flexor": 0.3}, t_end=1.0, integrator=myodyn.Rosenbrock(max_steps=10))
+
+
+def test_default_falls_back_to_cvodes_when_the_model_cannot_be_compiled(elbow, monkeypatch):
+    import myodyn.native
+
+    class Broken:
+        def __init__(self, *args, **kwargs):
+            raise SolverError("compiling the model failed (no compiler in this test)")
+
+    monkeypatch.setattr(myodyn.native, "CompiledRosenbrock", Broken)
+    elbow.system.__dict__.get("_integrators", {}).pop("rosenbrock", None)
+    r = myodyn.simulate(elbow, {"flexor": 0.2}, t_end=0.1)
+    assert r.report.method == "cvodes-bdf" and "compiled Rosenbrock unavailable" in r.report.message
+    with pytest.raises(SolverError, match="compiling the model failed"):      # asked for explicitly: an error
+        myodyn.simulate(elbow, {"flexor": 0.2}, t_end=0.1, integrator=myodyn.Rosenbrock())

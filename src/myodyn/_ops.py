@@ -42,6 +42,11 @@ def where(condition, if_true, if_false):
     return np.where(condition, if_true, if_false)
 
 
+def atan2(y, x):
+    """The angle of (x, y), rad, in (-pi, pi]."""
+    return ca.atan2(y, x) if is_symbolic(y, x) else np.arctan2(y, x)
+
+
 def fmax(a, b):
     return ca.fmax(a, b) if is_symbolic(a, b) else np.fmax(a, b)
 

@@ -332,6 +332,12 @@ def default_integrator(rtol=1e-6, atol=1e-8):
     return Adaptive(rtol=rtol, atol=atol)
 
 
+def _with_note(result, note):
+    from dataclasses import replace
+    result.report = replace(result.report, message=f"{result.report.message}; {note}")
+    return result
+
+
 def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, *, integrator=None,
              rtol=None, atol=None, external=None, parameters=None) -> Result:
     """Integrate the model from an initial state under excitations.
@@ -348,7 +354,8 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
         raise InputError(f"t_end must be a positive number of seconds, got {t_end!r}")
     if not (isinstance(output_dt, (int, float)) and 0 < output_dt <= t_end):
         raise InputError(f"output_dt must be in (0, t_end = {t_end}] s, got {output_dt!r}")
-    if integrator is None:
+    defaulted = integrator is None
+    if defaulted:
         integrator = default_integrator(1e-6 if rtol is None else rtol, 1e-8 if atol is None else atol)
     elif rtol is not None or atol is not None:
         raise InputError("give rtol/atol either in the integrator object or as arguments, not both")
@@ -383,7 +390,16 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
                     stats[k] = stats.get(k, 0) + v
         stats["restarts"] = edges.size - 2
     elif isinstance(integrator, Rosenbrock):
-        X, stats = _rosenbrock(sys, integrator, t_end, times, schedule, x0, p)
+        try:
+            X, stats = _rosenbrock(sys, integrator, t_end, times, schedule, x0, p)
+        except SolverError as e:
+            if not defaulted or "compil" not in str(e):
+                raise
+            # the default could not be built here (no working compiler): CVODES instead, and say so
+            fallback = Adaptive(rtol=integrator.rtol, atol=integrator.atol)
+            return _with_note(simulate(model, excitations, t_end, initial, output_dt, integrator=fallback,
+                                       external=external, parameters=parameters),
+                              f"compiled Rosenbrock unavailable ({str(e)[:120]}); used CVODES")
     elif isinstance(integrator, RK4):
         X, stats = _rk4(sys, integrator, t_end, schedule, x0, p)
         idx = np.round(times / integrator.step).astype(int)

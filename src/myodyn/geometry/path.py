@@ -4,6 +4,9 @@ Points are fixed in their body (:class:`PathPoint`), present only while a coordi
 range (:class:`ConditionalPathPoint`, OpenSim's via points that switch on and off), or move
 in their body as functions of a coordinate (:class:`MovingPathPoint`).
 
+A path may wrap over cylinders (:class:`~myodyn.geometry.wrap.WrapCylinder`, OpenSim's
+PathWrap): see :class:`Path` for how the wrapped segment is chosen.
+
 ``length`` is a pure function of the generalised coordinates q; the lengthening speed
 v_MT = (dl_MT/dq) q' and the moment arms r(q) = -dl_MT/dq come from its exact derivative
 (the system compiles it with CasADi's automatic differentiation).
@@ -16,6 +19,9 @@ import numpy as np
 
 from .. import _ops as op
 from ..errors import ModelError
+from .wrap import MANDATORY, WRAPPED, WrapCylinder
+
+_NO_CHANGE_YET = 1e300     # OpenSim's initial min_length_change (Infinity), finite for generated C
 
 
 @dataclass(frozen=True)
@@ -76,29 +82,118 @@ class MovingPathPoint(PathPoint):
 
 @dataclass(frozen=True)
 class Path:
-    """A straight-line path through two or more points."""
+    """A path through two or more points, straight between them except where it wraps.
+
+    ``points``: the path points in order. ``wraps``: (WrapCylinder, (first, last)) pairs, the
+    range being path-point numbers counted from 1 as in OpenSim's PathWrap ``range``; a value
+    below 1 means the first (last) point, so (-1, -1) is the whole path.
+
+    Wrapping follows OpenSim 4.6's ``GeometryPath::applyWrapObjects``: every segment between
+    consecutive active points of the range is tried; the first one whose straight line meets
+    the cylinder (``mandatoryWrap``) wraps; otherwise, of the segments the quadrant rule wraps
+    (``wrapped``), the one whose length grows least. Several wraps on one path are supported
+    when no segment is in the range of two of them and each wraps in a plane normal to its axis
+    (the axis along ground z and the points of its range at one z): OpenSim's iterations then
+    reproduce one pass in order (the others: ModelError).
+    """
 
     points: tuple
+    wraps: tuple = ()
 
     def __post_init__(self):
         object.__setattr__(self, "points", tuple(self.points))
         if len(self.points) < 2:
             raise ModelError(f"path needs at least an origin and an insertion, got {len(self.points)} point(s)")
+        n = len(self.points)
+        wraps = []
+        for item in self.wraps:
+            try:
+                cyl, rng = item
+                first, last = (int(v) for v in rng)
+                if any(float(v) != int(v) for v in rng):
+                    raise ValueError
+            except (TypeError, ValueError):
+                raise ModelError(f"path wraps must be (WrapCylinder, (first, last)) with integer point numbers, "
+                                 f"got {item!r}") from None
+            if not isinstance(cyl, WrapCylinder):
+                raise ModelError(f"path wrap {item!r}: only WrapCylinder objects are supported")
+            lo, hi = (first if first >= 1 else 1), (last if last >= 1 else n)
+            if not (1 <= lo <= n and 1 <= hi <= n and lo <= hi):
+                raise ModelError(f"wrap over {cyl.name}: range ({first}, {last}) must be point numbers 1..{n} "
+                                 f"(first <= last; -1 = the first/last point)")
+            wraps.append((cyl, (first, last)))
+        object.__setattr__(self, "wraps", tuple(wraps))
+        if len(wraps) > 1:
+            self._check_several_wraps()
+
+    def _range(self, rng):
+        """A wrap range as 0-based point indices (first, last)."""
+        first, last = rng
+        return (first - 1 if first >= 1 else 0), (last - 1 if last >= 1 else len(self.points) - 1)
+
+    def _check_several_wraps(self):
+        spans = [(c, self._range(r)) for c, r in self.wraps]
+        for i, (ci, (a, b)) in enumerate(spans):
+            for cj, (c, d) in spans[i + 1:]:
+                if max(a, c) < min(b, d):
+                    raise ModelError(
+                        f"path wraps over {ci.name} and {cj.name} share path segments (points {a + 1}..{b + 1} and "
+                        f"{c + 1}..{d + 1}): OpenSim then iterates the wraps against each other (up to 8 passes, "
+                        f"GeometryPath::applyWrapObjects), which myodyn does not reproduce; give them ranges that "
+                        f"share no segment")
+            zs = {p.location[2] for p in self.points[a:b + 1]}
+            moving_z = any(isinstance(p, MovingPathPoint) and p.functions[2] is not None for p in self.points[a:b + 1])
+            if not ci.is_axis_along_ground_z() or len(zs) > 1 or moving_z:
+                raise ModelError(
+                    f"path wrap over {ci.name}: with several wraps on a path OpenSim adjusts the tangent points of a "
+                    f"helical wrap iteratively (WrapCylinder::_make_spiral_path); myodyn supports several wraps only "
+                    f"where each wraps in a plane normal to its axis (axis along ground z, points {a + 1}..{b + 1} "
+                    f"at one z)")
 
     def bodies(self) -> set[str]:
-        return {p.body for p in self.points}
+        return {p.body for p in self.points} | {c.body for c, _ in self.wraps}
 
     def length(self, skeleton, q):
-        """l_MT(q): sum of the distances between consecutive active points in ground, m."""
-        last = self.points[0].position(skeleton, q)
+        """l_MT(q), m: the distances between consecutive active points in ground, with the
+        wrapped segments (see the class docstring) replaced by their wrapped lengths."""
+        positions = [p.position(skeleton, q) for p in self.points]
+        actives = [p.active(skeleton, q) for p in self.points]
+        last, last_index = positions[0], 0
         total = 0.0
-        for p in self.points[1:]:
-            pos = p.position(skeleton, q)
+        segments = []          # (end index j, start point, end point, present, index of the start point)
+        for j in range(1, len(self.points)):
+            pos, on = positions[j], actives[j]
             seg = op.sqrt(sum((b - a) ** 2 for a, b in zip(last, pos)))
-            on = p.active(skeleton, q)
+            segments.append((j, last, pos, on, last_index, seg))
             if on is None:
-                total, last = total + seg, pos
+                total, last, last_index = total + seg, pos, j
             else:   # a conditional point: when off, the path goes straight from the last active point
                 total = total + op.where(on, seg, 0.0)
                 last = tuple(op.where(on, b, a) for a, b in zip(last, pos))
+                last_index = op.where(on, j, last_index)
+        applied = None         # OpenSim stops wrapping at a wrap whose range has no active point
+        for cyl, rng in self.wraps:
+            lo, hi = self._range(rng)
+            frame = cyl.frame(skeleton, q)
+            change, found, best = 0.0, 0.0, None
+            for j, a, b, on, start, straight in segments:
+                if not lo < j <= hi:
+                    continue
+                w = cyl.wrap(skeleton, q, a, b, frame)
+                present = 1.0 if on is None else on
+                if not isinstance(start, (int, float)) or start < lo:
+                    present = present * (start >= lo)
+                delta = w.wrapped - straight
+                mandatory = present * (w.status == MANDATORY)
+                better = present * (w.status == WRAPPED) * (delta < best) if best is not None else \
+                    present * (w.status == WRAPPED)
+                take = (1 - found) * op.fmax(mandatory * 1.0, better * 1.0)
+                change = op.where(take > 0.5, delta, change)
+                best = op.where((1 - found) * better > 0.5, delta, best if best is not None else _NO_CHANGE_YET)
+                found = op.fmax(found, mandatory * 1.0)
+            any_active = 0.0
+            for k in range(lo, hi + 1):
+                any_active = op.fmax(any_active, 1.0 if actives[k] is None else actives[k] * 1.0)
+            applied = any_active if applied is None else applied * any_active
+            total = total + op.where(applied > 0.5, change, 0.0)
         return total
