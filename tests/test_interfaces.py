@@ -92,7 +92,7 @@ def test_examples_run(tmp_path, capsys, monkeypatch):
         monkeypatch.setattr(sys, "argv", [str(script), str(tmp_path / script.stem)])
         runpy.run_path(str(script), run_name="__main__")
     out = capsys.readouterr().out
-    assert "flexor at 50 %" in out
+    assert "flexor at 50 %" in out and "BIClong : shoulder" in out
 
 
 @pytest.mark.parametrize("cls", ["Thelen2003Muscle", "DeGrooteFregly2016Muscle", "Millard2012EquilibriumMuscle",
