@@ -279,8 +279,9 @@ def _adaptive(sys, strategy, grid, schedule, x0, p):
     return X, F.stats()
 
 
-def _rosenbrock(sys, strategy, t_end, times, schedule, x0, p):
-    from .native import CompiledRosenbrock
+def _compiled_rosenbrock(sys):
+    """The system's compiled Rosenbrock driver, built (code generation + C compiler) on first use."""
+    from . import native as _native
     cache = _cache(sys)
     native = cache.get("rosenbrock")
     if native is None:
@@ -288,7 +289,12 @@ def _rosenbrock(sys, strategy, t_end, times, schedule, x0, p):
         x = ca.SX.sym("x", sys.n_x)
         p_s = ca.SX.sym("p", sys.n_p)
         rhs = ca.Function("rhs_c", [t, x, c, p_s], [sys.rhs(t, x, u, p_s)])
-        native = cache["rosenbrock"] = CompiledRosenbrock(rhs, sys.n_x, c.shape[0])
+        native = cache["rosenbrock"] = _native.CompiledRosenbrock(rhs, sys.n_x, c.shape[0])
+    return native
+
+
+def _rosenbrock(sys, strategy, t_end, times, schedule, x0, p):
+    native = _compiled_rosenbrock(sys)
     seg_t = np.append(schedule.breaks, t_end)
     seg_c = np.hstack([schedule.coef.reshape(schedule.breaks.size, -1), schedule.breaks[:, None]])
     stops = np.append(schedule.jumps(), t_end)
@@ -373,6 +379,11 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     x0 = initial_state(model, initial, u0, p)
     times = _output_times(t_end, output_dt)
 
+    if isinstance(integrator, Rosenbrock):
+        try:                          # compile before the clock starts (the report times integration)
+            _compiled_rosenbrock(sys)
+        except SolverError:
+            pass                      # reported below, where the fallback is decided
     wall0 = _time.perf_counter()
     if isinstance(integrator, Adaptive):
         # CVODES restarts at every jump of an input (a step, a pulse edge); kinks it resolves itself
