@@ -244,7 +244,7 @@ def test_variant_structure():
 INVALID = [
     ("invalid_expression_force", "ExpressionBasedCoordinateForce", "elbow_expr"),
     ("invalid_ball_joint", "BallJoint", "elbow"),
-    ("invalid_path_wrap", "PathWrap", "flexor_wrap"),
+    ("invalid_path_wrap", "WrapEllipsoid", "elbow_ellipsoid"),
     ("invalid_nonplanar_frame", "PhysicalOffsetFrame", "ground_offset"),
     ("invalid_customjoint_axis", "TransformAxis", "rotation1"),
     ("invalid_customjoint_translation", "TransformAxis", "translation1"),

@@ -39,6 +39,17 @@ NEWTON_STEPS = 6
 COORDINATE_OUTPUTS = ("muscle_moment", "passive_moment", "gravity_moment", "external_moment", "acceleration")
 
 
+def _path_jacobian(path, skeleton, q, l_MT):
+    """dl_MT/dq (1, n_q): the exact derivative of the length, except that wrap tangent points are
+    held fixed in their wrap object's body, as OpenSim's moment arms (the two agree wherever
+    OpenSim's wrapped length is stationary in its tangent points)."""
+    if not getattr(path, "wraps", ()):
+        return ca.jacobian(l_MT, q)
+    q_t = ca.SX.sym("q_tangent", q.numel())
+    frozen = path.length(skeleton, [q[i] for i in range(q.numel())], tangent_q=[q_t[i] for i in range(q.numel())])
+    return ca.substitute(ca.jacobian(frozen, q), q_t, q)
+
+
 @dataclass
 class MuscleFunctions:
     """Per-muscle compiled helpers for initialisation (static equilibrium)."""
@@ -84,7 +95,7 @@ class System:
             i_x += len(m.states)
 
             l_MT = m.path.length(sk, q_list)
-            dl_dq = ca.jacobian(l_MT, q)
+            dl_dq = _path_jacobian(m.path, sk, q, l_MT)
             v_MT = ca.mtimes(dl_dq, qd)
             a, info, ds = m.compute(u[k], s, l_MT, v_MT)
             xdot_muscles += list(ds)

@@ -298,14 +298,15 @@ def i_ball_joint(root):
 
 
 def i_path_wrap(root):
+    """The flexor wraps over a WrapEllipsoid (WrapCylinder is supported: see make_wrap_variants.py)."""
     forearm = model_el(root).find("BodySet/objects/Body[@name='forearm']")
     forearm.append(el("WrapObjectSet", children=[el("objects", children=[
-        el("WrapCylinder", "elbow_cylinder", xyz_body_rotation=(0.0, 0.0, 0.0), translation=(0.0, 0.0, 0.0),
-           quadrant="+y", radius="0.015", length="0.1")])]))
+        el("WrapEllipsoid", "elbow_ellipsoid", xyz_body_rotation=(0.0, 0.0, 0.0), translation=(0.0, 0.0, 0.0),
+           quadrant="+y", dimensions=(0.015, 0.02, 0.1))])]))
     gp = force(root, "flexor").find("GeometryPath")
     gp.append(el("PathWrapSet", children=[el("objects", children=[
-        el("PathWrap", "flexor_wrap", wrap_object="elbow_cylinder", method="hybrid", range=(-1.0, -1.0))])]))
-    return ("PathWrap", "flexor_wrap")
+        el("PathWrap", "flexor_wrap", wrap_object="elbow_ellipsoid", method="hybrid", range="-1 -1")])]))
+    return ("WrapEllipsoid", "elbow_ellipsoid")
 
 
 def i_nonplanar_frame(root):

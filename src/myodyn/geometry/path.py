@@ -80,6 +80,20 @@ class MovingPathPoint(PathPoint):
         return skeleton.point_in_ground(self.body, loc, q)
 
 
+def planar_wrap_problem(points, cylinder, span):
+    """None when ``cylinder`` can wrap the points ``span`` (first, last) (0-based indices) only in
+    planes normal to its axis (axis along ground z on a planar skeleton, the points at one z);
+    else the message saying why several wraps on such a path are not supported."""
+    a, b = span
+    zs = {p.location[2] for p in points[a:b + 1]}
+    moving_z = any(isinstance(p, MovingPathPoint) and p.functions[2] is not None for p in points[a:b + 1])
+    if cylinder.is_axis_along_ground_z() and len(zs) == 1 and not moving_z:
+        return None
+    return (f"path wrap over {cylinder.name}: with several wraps on a path OpenSim adjusts the tangent points of a "
+            f"helical wrap iteratively (WrapCylinder::_make_spiral_path); myodyn supports several wraps only where "
+            f"each wraps in a plane normal to its axis (axis along ground z, points {a + 1}..{b + 1} at one z)")
+
+
 @dataclass(frozen=True)
 class Path:
     """A path through two or more points, straight between them except where it wraps.
@@ -141,26 +155,21 @@ class Path:
                         f"{c + 1}..{d + 1}): OpenSim then iterates the wraps against each other (up to 8 passes, "
                         f"GeometryPath::applyWrapObjects), which myodyn does not reproduce; give them ranges that "
                         f"share no segment")
-            zs = {p.location[2] for p in self.points[a:b + 1]}
-            moving_z = any(isinstance(p, MovingPathPoint) and p.functions[2] is not None for p in self.points[a:b + 1])
-            if not ci.is_axis_along_ground_z() or len(zs) > 1 or moving_z:
-                raise ModelError(
-                    f"path wrap over {ci.name}: with several wraps on a path OpenSim adjusts the tangent points of a "
-                    f"helical wrap iteratively (WrapCylinder::_make_spiral_path); myodyn supports several wraps only "
-                    f"where each wraps in a plane normal to its axis (axis along ground z, points {a + 1}..{b + 1} "
-                    f"at one z)")
+            problem = planar_wrap_problem(self.points, ci, (a, b))
+            if problem:
+                raise ModelError(problem)
 
     def bodies(self) -> set[str]:
         return {p.body for p in self.points} | {c.body for c, _ in self.wraps}
 
-    def length(self, skeleton, q):
-        """l_MT(q), m: the distances between consecutive active points in ground, with the
-        wrapped segments (see the class docstring) replaced by their wrapped lengths."""
+    def _segments(self, skeleton, q):
+        """The straight path: (total length, segments, point activities); a segment is (index j of
+        its end point, start (3,), end (3,), end active (None: always), index of its start, length)."""
         positions = [p.position(skeleton, q) for p in self.points]
         actives = [p.active(skeleton, q) for p in self.points]
         last, last_index = positions[0], 0
         total = 0.0
-        segments = []          # (end index j, start point, end point, present, index of the start point)
+        segments = []
         for j in range(1, len(self.points)):
             pos, on = positions[j], actives[j]
             seg = op.sqrt(sum((b - a) ** 2 for a, b in zip(last, pos)))
@@ -171,25 +180,45 @@ class Path:
                 total = total + op.where(on, seg, 0.0)
                 last = tuple(op.where(on, b, a) for a, b in zip(last, pos))
                 last_index = op.where(on, j, last_index)
+        return total, segments, actives
+
+    def length(self, skeleton, q, tangent_q=None):
+        """l_MT(q), m: the distances between consecutive active points in ground, with the
+        wrapped segments (see the class docstring) replaced by their wrapped lengths.
+
+        ``tangent_q``: when given, the wraps (which segment, the tangent points r1, r2 and the
+        surface path between them) are computed at ``tangent_q`` and r1, r2 held fixed in the
+        wrap object's body; the value at q = tangent_q is the same, and its derivative in q is
+        OpenSim's moment arm (``GeometryPath::computeMomentArm``: unit tension along the
+        current path) and lengthening speed."""
+        total, segments, actives = self._segments(skeleton, q)
+        frozen = tangent_q is not None
+        segments_t = self._segments(skeleton, tangent_q)[1] if frozen else segments
         applied = None         # OpenSim stops wrapping at a wrap whose range has no active point
         for cyl, rng in self.wraps:
             lo, hi = self._range(rng)
-            frame = cyl.frame(skeleton, q)
+            frame_t = cyl.frame(skeleton, tangent_q if frozen else q)
+            frame = cyl.frame(skeleton, q) if frozen else frame_t
             change, found, best = 0.0, 0.0, None
-            for j, a, b, on, start, straight in segments:
+            for (j, a_t, b_t, on, start, straight_t), (_, a, b, _, _, straight) in zip(segments_t, segments):
                 if not lo < j <= hi:
                     continue
-                w = cyl.wrap(skeleton, q, a, b, frame)
+                w = cyl.wrap(skeleton, tangent_q if frozen else q, a_t, b_t, frame_t)
                 present = 1.0 if on is None else on
                 if not isinstance(start, (int, float)) or start < lo:
                     present = present * (start >= lo)
-                delta = w.wrapped - straight
+                delta_t = w.wrapped - straight_t             # OpenSim's calcPathLengthChange
+                if frozen:
+                    r1, r2 = cyl.to_ground(frame, w.r1), cyl.to_ground(frame, w.r2)
+                    delta = _distance(a, r1) + w.arc + _distance(r2, b) - straight
+                else:
+                    delta = delta_t
                 mandatory = present * (w.status == MANDATORY)
-                better = present * (w.status == WRAPPED) * (delta < best) if best is not None else \
+                better = present * (w.status == WRAPPED) * (delta_t < best) if best is not None else \
                     present * (w.status == WRAPPED)
                 take = (1 - found) * op.fmax(mandatory * 1.0, better * 1.0)
                 change = op.where(take > 0.5, delta, change)
-                best = op.where((1 - found) * better > 0.5, delta, best if best is not None else _NO_CHANGE_YET)
+                best = op.where((1 - found) * better > 0.5, delta_t, best if best is not None else _NO_CHANGE_YET)
                 found = op.fmax(found, mandatory * 1.0)
             any_active = 0.0
             for k in range(lo, hi + 1):
@@ -197,3 +226,7 @@ class Path:
             applied = any_active if applied is None else applied * any_active
             total = total + op.where(applied > 0.5, change, 0.0)
         return total
+
+
+def _distance(a, b):
+    return op.sqrt(sum((y - x) ** 2 for x, y in zip(a, b)))

@@ -144,6 +144,12 @@ class WrapCylinder:
         d = [p - o for p, o in zip(point, origin)]
         return tuple(_dot(d, a) for a in axes)
 
+    def to_ground(self, frame, point):
+        """A point (3,) of the cylinder frame in ground (3,), given ``frame`` from :meth:`frame`."""
+        origin, axes = frame
+        return tuple(origin[i] + point[0] * axes[0][i] + point[1] * axes[1][i] + point[2] * axes[2][i]
+                     for i in range(3))
+
     def wrap(self, skeleton, q, p1, p2, frame=None):
         """OpenSim's wrap of the segment p1 -> p2 (ground points (3,)): a :class:`CylinderWrap`."""
         frame = self.frame(skeleton, q) if frame is None else frame
@@ -162,7 +168,8 @@ class CylinderWrap(NamedTuple):
     MANDATORY, else the straight length); ``straight``: |P2 - P1|, m; ``wrapped``: the length
     had it wrapped, m; ``status``: NO_WRAP 0, WRAPPED 1, MANDATORY 2 (OpenSim's codes);
     ``r1``, ``r2``: the tangent points (3,) in the cylinder frame; ``theta``: the angle about the
-    axis from r1 to r2, rad (2 pi - theta for a long wrap)."""
+    axis from r1 to r2, rad (2 pi - theta for a long wrap); ``arc``: the length of the helix
+    from r1 to r2, m."""
 
     length: object
     straight: object
@@ -171,6 +178,7 @@ class CylinderWrap(NamedTuple):
     r1: tuple
     r2: tuple
     theta: object
+    arc: object
 
 
 # -- small vector helpers (tuples of floats or CasADi scalars) ------------------------------------
@@ -379,4 +387,4 @@ def wrap_cylinder(p1, p2, radius, length, quadrant="all"):
     arc = op.sqrt((R * theta) ** 2 + axial * axial)
     wrapped = _norm(_sub(r1, P1)) + arc + _norm(_sub(P2, r2))
     straight = mag1
-    return CylinderWrap(op.where(status > 0, wrapped, straight), straight, wrapped, status, r1, r2, theta)
+    return CylinderWrap(op.where(status > 0, wrapped, straight), straight, wrapped, status, r1, r2, theta, arc)

@@ -4,7 +4,9 @@ Supported subset (anything else is a ModelError naming the element, its name and
 Ground; Body (mass, mass_center, inertia); PinJoint, CustomJoint with a single rotation about
 z (LinearFunction 1 0), WeldJoint (a body welded to ground becomes part of ground), with
 PhysicalOffsetFrames rotated about z only; Coordinate (default_value, range, clamped, locked);
-gravity; GeometryPath with PathPoint, ConditionalPathPoint and MovingPathPoint;
+gravity; GeometryPath with PathPoint, ConditionalPathPoint and MovingPathPoint, and PathWraps over
+WrapCylinders (in the WrapObjectSet of Ground, a Body or a Body's PhysicalOffsetFrame; other wrap
+objects are refused when a path uses them);
 CoordinateLimitForce and SpringGeneralizedForce; muscles Thelen2003Muscle,
 Millard2012EquilibriumMuscle, DeGrooteFregly2016Muscle and RigidTendonMuscle, each with
 OpenSim 4.6's defaults for the properties the file leaves out (see docs/opensim-formulas.md).
@@ -21,13 +23,20 @@ import numpy as np
 from ..errors import ModelError
 from ..forces import CoordinateLimitForce, SpringGeneralizedForce
 from ..functions import Constant, Linear, PiecewiseLinearFunction
-from ..geometry import ConditionalPathPoint, MovingPathPoint, PathPoint
+from ..geometry import ConditionalPathPoint, MovingPathPoint, PathPoint, WrapCylinder
 from ..geometry import Path as MusclePath
+from ..geometry.path import planar_wrap_problem
+from ..geometry.wrap import body_fixed_xyz, rotation_matrix
 from ..muscle.activation import FirstOrderActivation, NoActivationDynamics, SmoothActivation
 from ..muscle.curves import DeGroote2016Curves, Thelen2003Curves
 from ..muscle.musculotendon import FiberLength, Muscle, RigidTendon, TendonForce
 from ..skeleton import Body, Coordinate, PinJoint, Skeleton
 
+WRAP_OBJECTS = ("WrapCylinder", "WrapEllipsoid", "WrapSphere", "WrapTorus", "WrapDoubleCylinderObst",
+                "WrapCylinderObst", "WrapSphereObst")
+WRAP_METHODS = {"hybrid", "Hybrid", "HYBRID", "midpoint", "Midpoint", "MIDPOINT", "axial", "Axial", "AXIAL",
+                "Unassigned"}      # PathWrap methods (OpenSim 4.6; cylinders ignore them)
+_INACTIVE = object()           # a wrap object with <active>false</active>
 MUSCLES = ("Thelen2003Muscle", "Millard2012EquilibriumMuscle", "DeGrooteFregly2016Muscle", "RigidTendonMuscle")
 # Muscle base-class defaults (OpenSim 4.6)
 MUSCLE_DEFAULTS = dict(max_isometric_force=1000.0, optimal_fiber_length=0.1, tendon_slack_length=0.2,
@@ -208,6 +217,7 @@ class _Importer:
             self.fail(self.body_els[sorted(unattached)[0]], "body is not connected to ground by a joint")
         skeleton = self.build(model_el, Skeleton, bodies=tuple(bodies), joints=tuple(joints), gravity=gravity)
         self.coordinates = {c.name: c for c in skeleton.coordinates}
+        self.wrap_objects = self.collect_wrap_objects(model_el)
 
         muscles, passive = [], []
         for f in self.objects(model_el.find("ForceSet")):
@@ -335,14 +345,92 @@ class _Importer:
         if len(used) != 1:
             self.fail(j, f"CustomJoint must move one rotation about z; it uses {len(used)} axes")
 
+    # -- wrap objects --------------------------------------------------------------------------------
+    def collect_wrap_objects(self, model_el):
+        """name -> (element, WrapCylinder, _INACTIVE or None) over the WrapObjectSets of Ground, the bodies and
+        the bodies' PhysicalOffsetFrames (OpenSim looks a PathWrap's wrap_object up in all frames)."""
+        owners = []
+        ground = model_el.find("Ground")
+        if ground is not None:
+            owners.append((ground, "/ground"))
+        for name, b in self.body_els.items():
+            owners.append((b, f"/bodyset/{name}"))
+            comps = b.find("components")
+            for f in ([] if comps is None else list(comps)):
+                if f.tag == "PhysicalOffsetFrame":
+                    owners.append((f, f"/bodyset/{name}/{f.get('name')}"))
+        found = {}
+        for owner, ref in owners:
+            for w in self.objects(owner.find("WrapObjectSet")):
+                name = w.get("name")
+                if name in found:
+                    self.fail(w, f"a second wrap object named '{name}' (the first is at "
+                                 f"line {self.lines.get(id(found[name][0]), '?')})")
+                cyl = self.wrap_cylinder(w, self.resolve(ref, w)) if w.tag == "WrapCylinder" else None
+                found[name] = (w, cyl)
+        return found
+
+    def wrap_cylinder(self, w, frame):
+        """A WrapCylinder element in its frame (body, translation (3,), rz) -> WrapCylinder in the body."""
+        t = self.numbers(w, "translation", 3, (0, 0, 0))
+        rot = self.numbers(w, "xyz_body_rotation", 3, (0, 0, 0))
+        body, tf, rz = frame
+        if rz != 0.0 or any(tf):         # compose with the frame (rotated about z) it is given in
+            x, y = _rz(rz, t[0], t[1])
+            t = (tf[0] + x, tf[1] + y, tf[2] + t[2])
+            if rz != 0.0:
+                c, s_ = math.cos(rz), math.sin(rz)
+                frame_rz = np.array(((c, -s_, 0.0), (s_, c, 0.0), (0.0, 0.0, 1.0)))
+                rot = body_fixed_xyz(frame_rz @ np.array(rotation_matrix(rot)))
+        if not self.flag(w, "active", True):
+            return _INACTIVE
+        return self.build(w, WrapCylinder, name=w.get("name"), body=body, translation=t, rotation=rot,
+                          radius=self.number(w, "radius", 1.0), length=self.number(w, "length", 1.0),
+                          quadrant=self.text(w, "quadrant", "Unassigned"))
+
+    def path_wraps(self, gp, points):
+        """The GeometryPath's PathWrapSet -> ((WrapCylinder, range), ...) for the active wrap objects."""
+        wraps, pws, n_points = [], self.objects(gp.find("PathWrapSet")), len(points)
+        for pw in pws:
+            if pw.tag != "PathWrap":
+                self.fail(pw, "only PathWrap entries are supported in a PathWrapSet")
+            target = self.text(pw, "wrap_object")
+            method = self.text(pw, "method", "hybrid")
+            if method not in WRAP_METHODS:
+                self.fail(pw, f"<method> must be hybrid, midpoint or axial, got {method!r}")
+            raw = self.numbers(pw, "range", 2, (-1, -1))
+            if any(v != int(v) for v in raw):
+                self.fail(pw, f"<range> must be two integers (path point numbers from 1; -1 = first/last), got {raw}")
+            first, last = int(raw[0]), int(raw[1])
+            lo, hi = (first if first >= 1 else 1), (last if last >= 1 else n_points)
+            if not (1 <= lo <= hi <= n_points):
+                self.fail(pw, f"<range> {first} {last} must be point numbers 1..{n_points} with first <= last "
+                              f"(-1 = the first/last point)")
+            if target not in self.wrap_objects:
+                self.fail(pw, f"wrap object '{target}' not found in the WrapObjectSets of Ground, the bodies and "
+                              f"their frames")
+            w, cyl = self.wrap_objects[target]
+            if w.tag != "WrapCylinder":
+                kind = "wrap object type" if w.tag in WRAP_OBJECTS else "element"
+                self.fail(w, f"{kind} not supported (used by PathWrap '{pw.get('name')}'): myodyn wraps paths over "
+                             f"WrapCylinder only")
+            if cyl is _INACTIVE:            # OpenSim skips wrap objects with active = false
+                continue
+            wraps.append((cyl, (first, last)))
+        if len(pws) > 1 and len(wraps) == 1:
+            cyl, (first, last) = wraps[0]
+            span = (first - 1 if first >= 1 else 0, last - 1 if last >= 1 else len(points) - 1)
+            problem = planar_wrap_problem(points, cyl, span)
+            if problem:
+                self.fail(gp, f"{problem} (the path has {len(pws)} PathWraps: OpenSim treats it as several wraps "
+                              f"even when only one of the wrap objects is active)")
+        return tuple(wraps)
+
     # -- paths -----------------------------------------------------------------------------------
     def muscle_path(self, muscle_el):
         gp = muscle_el.find("GeometryPath")
         if gp is None:
             self.fail(muscle_el, "muscle without <GeometryPath>")
-        wraps = self.objects(gp.find("PathWrapSet"))
-        if wraps:
-            self.fail(wraps[0], "path wrapping is not supported yet")
         points = []
         for p in self.objects(gp.find("PathPointSet")):
             frame = self.resolve(self.text(p, "socket_parent_frame"), p)
@@ -375,7 +463,8 @@ class _Importer:
                 self.fail(p, "path point type not supported (PathPoint, ConditionalPathPoint, MovingPathPoint)")
         if len(points) < 2:
             self.fail(gp, f"a path needs at least 2 points, got {len(points)}")
-        return MusclePath(tuple(points))
+        wraps = self.path_wraps(gp, points)
+        return self.build(gp, MusclePath, points=tuple(points), wraps=wraps)
 
     def known_coordinate(self, el, name):
         if name not in self.coordinates:
