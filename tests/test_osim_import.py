@@ -324,3 +324,14 @@ def test_a_chain_of_joints_loads():
     model = _load("invalid_chain")
     assert model.coordinate_names == ["elbow_flexion", "wrist_flexion"]
     assert [j.parent for j in model.skeleton.joints] == ["ground", "forearm"]
+
+
+def test_arm26_says_exactly_what_is_missing():
+    """OpenSim's Arm26: its shoulder axis is tilted out of the plane; the error names the joint
+    axis, the line and the rule (the wraps over ellipsoids come next, see the closing notes)."""
+    p = Path(__file__).resolve().parents[2] / "shared" / "models" / "arm26.osim"
+    if not p.exists():
+        pytest.skip(f"{p} not found")
+    with pytest.raises(myodyn.ModelError, match=r"arm26\.osim: line \d+: TransformAxis 'rotation1': rotation axis "
+                                                r"\(-0\.058898, 0\.0023, 0\.998261\) is not z: myodyn's skeleton is planar"):
+        myodyn.load(p)

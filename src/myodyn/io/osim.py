@@ -336,7 +336,11 @@ class _Importer:
                 used.append(ax)
                 ok_axis = ax.get("name", "").startswith("rotation") and np.allclose(axis, (0, 0, 1), atol=1e-12)
                 coef = self.numbers(fn_el, "coefficients", 2, (1, 0)) if fn_el is not None and fn_el.tag == "LinearFunction" else None
-                if not ok_axis or coef is None or not np.allclose(coef, (1, 0)):
+                if not ok_axis:
+                    self.fail(ax, f"rotation axis ({axis[0]:.6g}, {axis[1]:.6g}, {axis[2]:.6g}) is not z: myodyn's "
+                                  f"skeleton is planar (every joint rotates about z); only a rotation about z equal "
+                                  f"to its coordinate (LinearFunction 1 0) is supported")
+                if coef is None or not np.allclose(coef, (1, 0)):
                     self.fail(ax, "only a rotation about z equal to its coordinate (LinearFunction 1 0) is supported")
             elif fn_el is not None:
                 value = self.number(fn_el, "value", 0.0) if fn_el.tag == "Constant" else None
