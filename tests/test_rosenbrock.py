@@ -111,3 +111,14 @@ def test_default_falls_back_to_cvodes_when_the_model_cannot_be_compiled(elbow, m
     assert r.report.method == "cvodes-bdf" and "compiled Rosenbrock unavailable" in r.report.message
     with pytest.raises(SolverError, match="compiling the model failed"):      # asked for explicitly: an error
         myodyn.simulate(elbow, {"flexor": 0.2}, t_end=0.1, integrator=myodyn.Rosenbrock())
+
+
+def test_compiled_rk4_equals_the_casadi_rk4(elbow):
+    """The same classical RK4 (inputs of the step's own interval at every stage), in C and in
+    CasADi's mapaccum: the same numbers, across a step in excitation and a sine."""
+    exc = {"flexor": myodyn.Step(0.1, 0.01, 0.5), "extensor": myodyn.Sine(0.2, 0.1, 2.0)}
+    kw = dict(t_end=0.5, initial={"elbow_flexion": 0.5}, output_dt=0.01)
+    a = myodyn.simulate(elbow, exc, integrator=myodyn.RK4(step=2e-4, compiled=False), **kw)
+    b = myodyn.simulate(elbow, exc, integrator=myodyn.RK4(step=2e-4, compiled=True), **kw)
+    assert b.report.stats["steps"] == 2500
+    np.testing.assert_allclose(b.values[:, :elbow.system.n_x], a.values[:, :elbow.system.n_x], rtol=1e-12, atol=1e-12)

@@ -236,11 +236,13 @@ class Schedule:
         after = segment_value(self.coef[1:], np.zeros_like(dt))
         return self.breaks[1:][np.any(np.abs(after - before) > tol, axis=1)]
 
-    def interval_of(self, t) -> np.ndarray:
-        return np.clip(np.searchsorted(self.breaks, np.asarray(t, float), side="right") - 1, 0, None)
+    def interval_of(self, t, left: bool = False) -> np.ndarray:
+        """Interval index of each t; ``left``: at a break, the interval that ends there."""
+        side = "left" if left else "right"
+        return np.clip(np.searchsorted(self.breaks, np.asarray(t, float), side=side) - 1, 0, None)
 
-    def __call__(self, t) -> np.ndarray:
-        """Values (n_u, n_t) at times t."""
+    def __call__(self, t, left: bool = False) -> np.ndarray:
+        """Values (n_u, n_t) at times t (``left``: the left limits at jumps)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        k = self.interval_of(t)
+        k = self.interval_of(t, left)
         return segment_value(self.coef[k], (t - self.breaks[k])[:, None]).T

@@ -49,9 +49,11 @@ class Adaptive:
 
 @dataclass(frozen=True)
 class RK4:
-    """Classical fourth-order Runge-Kutta with a fixed ``step`` (s)."""
+    """Classical fourth-order Runge-Kutta with a fixed ``step`` (s). ``compiled``: run the loop in
+    the compiled C library (None: when a C compiler exists) or in CasADi's ``mapaccum``."""
 
     step: float = 1e-4
+    compiled: bool | None = None
 
     def __post_init__(self):
         if not self.step > 0:
@@ -324,7 +326,8 @@ def _rk4(sys, strategy, t_end, schedule, x0, p):
         F = _remember(cache, key, step.mapaccum("rk4", n, [0], [0]))
     h = strategy.step
     ts = np.arange(n) * h
-    U = np.vstack([ts[None, :], schedule(ts), schedule(ts + h / 2), schedule(ts + h)])
+    # a step sees the inputs of its own interval: left limits at its later stage times
+    U = np.vstack([ts[None, :], schedule(ts), schedule(ts + h / 2, left=True), schedule(ts + h, left=True)])
     X = F(x0, U, h, p).full()
     return np.hstack([x0[:, None], X]), {"steps": n}
 
@@ -379,7 +382,7 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     x0 = initial_state(model, initial, u0, p)
     times = _output_times(t_end, output_dt)
 
-    if isinstance(integrator, Rosenbrock):
+    if isinstance(integrator, Rosenbrock) or (isinstance(integrator, RK4) and integrator.compiled):
         try:                          # compile before the clock starts (the report times integration)
             _compiled_rosenbrock(sys)
         except SolverError:
@@ -412,11 +415,21 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
                                        external=external, parameters=parameters),
                               f"compiled Rosenbrock unavailable ({str(e)[:120]}); used CVODES")
     elif isinstance(integrator, RK4):
-        X, stats = _rk4(sys, integrator, t_end, schedule, x0, p)
         idx = np.round(times / integrator.step).astype(int)
         if np.any(np.abs(idx * integrator.step - times) > 1e-9):
             raise InputError(f"RK4: output_dt ({output_dt} s) must be a multiple of the step ({integrator.step} s)")
-        X = X[:, idx]
+        from .native import compiler
+        native = integrator.compiled if integrator.compiled is not None else compiler() is not None
+        if native:
+            n = int(round(t_end / integrator.step))
+            if n < 1 or abs(n * integrator.step - t_end) > 1e-9 * max(1.0, t_end):
+                raise InputError(f"RK4: t_end ({t_end} s) must be a whole number of steps ({integrator.step} s)")
+            seg_t = np.append(schedule.breaks, t_end)
+            seg_c = np.hstack([schedule.coef.reshape(schedule.breaks.size, -1), schedule.breaks[:, None]])
+            X, stats = _compiled_rosenbrock(sys).rk4(x0, p, seg_t, seg_c, times, integrator.step)
+        else:
+            X, stats = _rk4(sys, integrator, t_end, schedule, x0, p)
+            X = X[:, idx]
     else:
         raise InputError(f"integrator must be myodyn.Adaptive(...), myodyn.Rosenbrock(...) or myodyn.RK4(...), "
                          f"got {integrator!r}")

@@ -33,7 +33,7 @@ def cache_dir() -> Path:
 
 
 class CompiledRosenbrock:
-    """A compiled driver bound to one system: ``integrate(x0, p, seg_t, seg_c, tout, rtol, atol)``."""
+    """Compiled drivers bound to one system: ``integrate`` (adaptive Rosenbrock) and ``rk4``."""
 
     def __init__(self, rhs: ca.Function, n_x: int, n_c: int):
         cc = compiler()
@@ -75,7 +75,11 @@ class CompiledRosenbrock:
         fn.argtypes = [ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp, ctypes.c_int, dp, ctypes.c_int, dp, dp,
                        ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_long, dp]
         fn.restype = ctypes.c_int
-        self._fn, self.n_x, self.n_c, self.path = fn, n_x, n_c, lib
+        rk = self.lib.myodyn_rk4
+        rk.argtypes = [ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp,
+                       ctypes.c_double, dp]
+        rk.restype = ctypes.c_int
+        self._fn, self._rk4, self.n_x, self.n_c, self.path = fn, rk, n_x, n_c, lib
 
     def integrate(self, x0, p, seg_t, seg_c, stops, tout, rtol, atol, h0=1e-4, max_step=np.inf, max_steps=10_000_000):
         """States at ``tout`` (n_x, n_out) and stats. Segments: boundaries (n_seg + 1,) and
@@ -99,3 +103,16 @@ class CompiledRosenbrock:
         if status:
             raise SolverError(f"Rosenbrock integration stopped at t = {stats[4]:.6g} s: {messages.get(status, status)}")
         return xout.T, info
+
+    def rk4(self, x0, p, seg_t, seg_c, tout, h):
+        """Fixed-step RK4 from seg_t[0] with step h; states at ``tout`` (on the step grid)."""
+        def ptr(a):
+            return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        x0, p = np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(p, dtype=float)
+        seg_t, seg_c = np.ascontiguousarray(seg_t, dtype=float), np.ascontiguousarray(seg_c, dtype=float)
+        tout = np.ascontiguousarray(tout, dtype=float)
+        xout = np.full((tout.size, self.n_x), np.nan)
+        stats = np.zeros(2)
+        self._rk4(self.n_x, self.n_c, ptr(x0), ptr(p), seg_t.size - 1, ptr(seg_t), ptr(seg_c), tout.size, ptr(tout),
+                  ptr(xout), h, ptr(stats))
+        return xout.T, {"steps": int(stats[0]), "nfevals": int(stats[1])}

@@ -216,3 +216,42 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
     free(k.arg); free(k.res); free(k.iw); free(k.w); free(x); free(J); free(piv);
     return status;
 }
+
+/* Classical fixed-step Runge-Kutta (RK4) with step h from seg_t[0] to tout[nout-1]; the inputs at
+ * each stage time come from their segment (left limit at a step's end). Outputs must lie on the
+ * step grid (checked by the caller). Returns 0. stats: [steps, f evaluations]. */
+int myodyn_rk4(int n, int nc, const double* x0, const double* p, int nseg, const double* seg_t,
+               const double* seg_c, int nout, const double* tout, double* xout, double h, double* stats) {
+    casadi_int sa, sr, siw, sw, sa2, sr2, siw2, sw2;
+    myodyn_rhs_work(&sa, &sr, &siw, &sw);
+    myodyn_jac_work(&sa2, &sr2, &siw2, &sw2);
+    if (sa2 > sa) sa = sa2; if (sr2 > sr) sr = sr2; if (siw2 > siw) siw = siw2; if (sw2 > sw) sw = sw2;
+    ctx_t k;
+    k.arg = malloc(sizeof(double*) * (sa + 4)); k.res = malloc(sizeof(double*) * (sr + 2));
+    k.iw = malloc(sizeof(casadi_int) * (siw + 1)); k.w = malloc(sizeof(double) * (sw + 1));
+    k.p = p; k.seg_t = seg_t; k.seg_c = seg_c; k.nseg = nseg; k.nc = nc; k.cursor = 0; k.c = seg_c;
+    double* x = malloc(sizeof(double) * n * 6);
+    double *k1 = x + n, *k2 = x + 2 * n, *k3 = x + 3 * n, *k4 = x + 4 * n, *y = x + 5 * n;
+    memcpy(x, x0, sizeof(double) * n);
+    double t0 = seg_t[0];
+    long steps = (long)llround((tout[nout - 1] - t0) / h), nf = 0;
+    int j_out = 0;
+    while (j_out < nout && tout[j_out] <= t0 + 0.5 * h) { memcpy(xout + (size_t)j_out * n, x, sizeof(double) * n); j_out++; }
+    for (long s = 0; s < steps; s++) {
+        double t = t0 + s * h;
+        pick_segment(&k, t, 0); rhs(&k, t, x, k1);
+        for (int i = 0; i < n; i++) y[i] = x[i] + 0.5 * h * k1[i];
+        pick_segment(&k, t + 0.5 * h, 1); rhs(&k, t + 0.5 * h, y, k2);
+        for (int i = 0; i < n; i++) y[i] = x[i] + 0.5 * h * k2[i];
+        rhs(&k, t + 0.5 * h, y, k3);
+        for (int i = 0; i < n; i++) y[i] = x[i] + h * k3[i];
+        pick_segment(&k, t + h, 1); rhs(&k, t + h, y, k4);
+        for (int i = 0; i < n; i++) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        nf += 4;
+        double t1 = t0 + (s + 1) * h;
+        while (j_out < nout && tout[j_out] <= t1 + 0.5 * h) { memcpy(xout + (size_t)j_out * n, x, sizeof(double) * n); j_out++; }
+    }
+    stats[0] = (double)steps; stats[1] = (double)nf;
+    free(k.arg); free(k.res); free(k.iw); free(k.w); free(x);
+    return 0;
+}
