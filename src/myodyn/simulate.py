@@ -415,15 +415,15 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
                                        external=external, parameters=parameters),
                               f"compiled Rosenbrock unavailable ({str(e)[:120]}); used CVODES")
     elif isinstance(integrator, RK4):
+        n = int(round(t_end / integrator.step))
+        if n < 1 or abs(n * integrator.step - t_end) > 1e-9 * max(1.0, t_end):
+            raise InputError(f"RK4: t_end ({t_end} s) must be a whole number of steps ({integrator.step} s)")
         idx = np.round(times / integrator.step).astype(int)
         if np.any(np.abs(idx * integrator.step - times) > 1e-9):
             raise InputError(f"RK4: output_dt ({output_dt} s) must be a multiple of the step ({integrator.step} s)")
         from .native import compiler
         native = integrator.compiled if integrator.compiled is not None else compiler() is not None
         if native:
-            n = int(round(t_end / integrator.step))
-            if n < 1 or abs(n * integrator.step - t_end) > 1e-9 * max(1.0, t_end):
-                raise InputError(f"RK4: t_end ({t_end} s) must be a whole number of steps ({integrator.step} s)")
             seg_t = np.append(schedule.breaks, t_end)
             seg_c = np.hstack([schedule.coef.reshape(schedule.breaks.size, -1), schedule.breaks[:, None]])
             X, stats = _compiled_rosenbrock(sys).rk4(x0, p, seg_t, seg_c, times, integrator.step)
