@@ -75,12 +75,12 @@ def main(argv=None):
     exc_csv = Path(tmp.name) / "step.csv"
     exc_csv.write_text(SAMPLES)
     exc = read_excitations(exc_csv, model)
-    ref = myodyn.simulate(model, exc, t_end=T_END, initial=INIT, rtol=1e-11, atol=1e-11)
+    ref = myodyn.simulate(model, exc, t_end=T_END, initial=INIT, integrator=myodyn.Adaptive(rtol=1e-11, atol=1e-11))
     lines = [f"myodyn {myodyn.__version__}, python {sys.version.split()[0]}, case: elbow, 1 s, flexor step "
              f"{LOW}->{HIGH} at {STEP_T} s, output every 1 ms, median of {a.repeats}"]
-    cases = [("cvodes-bdf rtol 1e-6", dict(rtol=1e-6, atol=1e-8)),
+    cases = [("cvodes-bdf rtol 1e-6", dict(integrator=myodyn.Adaptive(rtol=1e-6, atol=1e-8))),
              ("rosenbrock rtol 1e-6", dict(integrator=myodyn.Rosenbrock(rtol=1e-6, atol=1e-8))),
-             ("cvodes-bdf rtol 1e-4", dict(rtol=1e-4, atol=1e-6)),
+             ("cvodes-bdf rtol 1e-4", dict(integrator=myodyn.Adaptive(rtol=1e-4, atol=1e-6))),
              ("rk4 step 1e-4", dict(integrator=myodyn.RK4(step=1e-4)))]
     best = None
     for label, kw in cases:
