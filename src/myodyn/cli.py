@@ -154,7 +154,7 @@ def build_parser():
     ap = argparse.ArgumentParser(prog="myodyn", description="Neuro-musculoskeletal modeling and simulation.")
     sub = ap.add_subparsers(dest="command", required=True)
     s = sub.add_parser("simulate", help="forward dynamics: excitations in, motion out")
-    s.add_argument("model", help="built-in model name (e.g. elbow) or model file (.yaml)")
+    s.add_argument("model", help="built-in model name (elbow, arm2), a model file (.yaml) or an OpenSim .osim file")
     s.add_argument("--excitations", help="CSV (time + one column per muscle) or .sto; muscles not given get 0")
     s.add_argument("--t-end", type=float, required=True, help="end time, s")
     s.add_argument("--init", action="append", default=[], metavar="NAME=VALUE",
@@ -166,7 +166,7 @@ def build_parser():
                    help="auto (default): the compiled 4th-order Rosenbrock if a C compiler is found, else "
                         "CVODES BDF; rosenbrock; bdf or adams (CVODES); rk4 (fixed step)")
     s.add_argument("--step", type=float, default=1e-4, help="RK4 step, s (default 1e-4)")
-    s.add_argument("--jit", action="store_true", help="compile the model to machine code first (needs gcc or cc)")
+    s.add_argument("--jit", action="store_true", help="with bdf/adams: compile the CVODES functions to machine code (needs gcc or cc)")
     s.add_argument("--out", help="output table, .csv or .sto (default MODEL_simulation.csv)")
     s.add_argument("--plot", help="figure file, e.g. out.png")
     s.set_defaults(func=_cmd_simulate)
