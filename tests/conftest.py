@@ -1,5 +1,8 @@
 """Shared builders: small models made in Python for tests with known answers."""
+import functools
 import math
+import subprocess
+import sys
 
 import pytest
 
@@ -33,3 +36,12 @@ def muscle(name="flexor", origin=(-0.28, 0.02, 0.0), insertion=(0.04, 0.008, 0.0
 @pytest.fixture(scope="session")
 def elbow():
     return myodyn.load("elbow")
+
+
+@functools.lru_cache(maxsize=None)
+def opensim_available() -> bool:
+    """True when OpenSim 4.6 imports in a separate Python process (it cannot share ours)."""
+    try:
+        return subprocess.run([sys.executable, "-c", "import opensim"], capture_output=True, timeout=120).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        return False

@@ -14,6 +14,8 @@ import pandas as pd
 import pytest
 
 import myodyn
+
+from conftest import opensim_available
 from myodyn.io import read_excitations
 
 REF = Path(__file__).parent / "reference"
@@ -125,16 +127,8 @@ def test_references_reach_both_limit_zones():
     assert q.max() > 140 and q.min() < 5
 
 
-def _opensim_available():
-    import subprocess
-    import sys
-    try:
-        return subprocess.run([sys.executable, "-c", "import opensim"], capture_output=True, timeout=120).returncode == 0
-    except (OSError, subprocess.TimeoutExpired):
-        return False
 
-
-@pytest.mark.skipif(not _opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
+@pytest.mark.skipif(not opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
 def test_stored_references_are_what_opensim_computes(tmp_path):
     """Regenerate the references with OpenSim (in its own process) and compare with the stored ones."""
     for cls in CLASSES:

@@ -10,7 +10,8 @@ import myodyn
 from myodyn.errors import InputError
 from myodyn.io import read_excitations, read_sto, write_sto
 
-from test_opensim_agreement import REF, _opensim_available
+from conftest import opensim_available
+from test_opensim_agreement import REF
 
 
 def test_read_a_states_file_written_by_opensim():
@@ -43,7 +44,7 @@ def test_malformed_sto_is_reported(tmp_path):
         read_sto(p)
 
 
-@pytest.mark.skipif(not _opensim_available(), reason="OpenSim 4.6 not installed")
+@pytest.mark.skipif(not opensim_available(), reason="OpenSim 4.6 not installed")
 def test_opensim_reads_a_result_myodyn_writes(tmp_path, elbow):
     r = myodyn.simulate(elbow, {"flexor": 0.3, "extensor": 0.1}, t_end=0.2, output_dt=0.01,
                         initial={"elbow_flexion": math.radians(30)})

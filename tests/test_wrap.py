@@ -23,6 +23,8 @@ import pandas as pd
 import pytest
 
 import myodyn
+
+from conftest import opensim_available
 from myodyn import ModelError
 from myodyn.geometry import Path as MusclePath
 from myodyn.geometry import PathPoint, WrapCylinder, wrap_cylinder
@@ -484,16 +486,8 @@ def test_unsupported_wrap_object_message_names_the_path_wrap():
         myodyn.load(REF / "wrap_invalid_ellipsoid.osim")
 
 
-def _opensim_available():
-    import subprocess
-    import sys
-    try:
-        return subprocess.run([sys.executable, "-c", "import opensim"], capture_output=True, timeout=120).returncode == 0
-    except (OSError, subprocess.TimeoutExpired):
-        return False
 
-
-@pytest.mark.skipif(not _opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
+@pytest.mark.skipif(not opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
 def test_stored_wrap_references_are_what_opensim_computes(tmp_path):
     """Regenerate the wrap variants with OpenSim (in its own process) and compare with the stored files."""
     import subprocess

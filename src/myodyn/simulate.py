@@ -191,7 +191,8 @@ def _equilibrium(model, m, a, q, qd, p):
     f = model.system.muscle_functions[m.name]
     l_MT = float(f.length(q, p))
     v_MT = float(f.speed(q, qd, p))
-    lo, hi = MIN_PROJECTION * m.optimal_fiber_length, l_MT
+    l_opt = p[model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]   # as overridden, if so
+    lo, hi = MIN_PROJECTION * l_opt, l_MT
     pose = ", ".join(f"{c}={math.degrees(v):.1f} deg" for c, v in zip(model.coordinate_names, q))
     where = f"{model.source}: muscle {m.name} at {pose} (l_MT = {l_MT:.4f} m, activation {a:.3g})"
     if not hi > lo:
@@ -295,10 +296,15 @@ def _compiled_rosenbrock(sys):
     return native
 
 
+def _segments(schedule, t_end):
+    """Segment boundaries (n_seg + 1,) and coefficients (n_seg, n_u*5 + 1) for the C drivers."""
+    seg_t = np.append(schedule.breaks, t_end)
+    return seg_t, np.hstack([schedule.coef.reshape(schedule.breaks.size, -1), schedule.breaks[:, None]])
+
+
 def _rosenbrock(sys, strategy, t_end, times, schedule, x0, p):
     native = _compiled_rosenbrock(sys)
-    seg_t = np.append(schedule.breaks, t_end)
-    seg_c = np.hstack([schedule.coef.reshape(schedule.breaks.size, -1), schedule.breaks[:, None]])
+    seg_t, seg_c = _segments(schedule, t_end)
     stops = np.append(schedule.jumps(), t_end)
     return native.integrate(x0, p, seg_t, seg_c, stops, times, strategy.rtol, strategy.atol,
                             h0=strategy.initial_step, max_step=strategy.max_step, max_steps=strategy.max_steps)
@@ -424,8 +430,7 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
         from .native import compiler
         native = integrator.compiled if integrator.compiled is not None else compiler() is not None
         if native:
-            seg_t = np.append(schedule.breaks, t_end)
-            seg_c = np.hstack([schedule.coef.reshape(schedule.breaks.size, -1), schedule.breaks[:, None]])
+            seg_t, seg_c = _segments(schedule, t_end)
             X, stats = _compiled_rosenbrock(sys).rk4(x0, p, seg_t, seg_c, times, integrator.step)
         else:
             X, stats = _rk4(sys, integrator, t_end, schedule, x0, p)

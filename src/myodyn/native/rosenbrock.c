@@ -86,6 +86,22 @@ static void jac(ctx_t* k, double t, const double* x, double* J, double* dfdt) {
     myodyn_jac(k->arg, k->res, k->iw, k->w, 0);
 }
 
+/* work arrays for the generated functions (sized for the larger of rhs and jac) and the inputs */
+static void ctx_open(ctx_t* k, int nc, const double* p, int nseg, const double* seg_t, const double* seg_c) {
+    casadi_int sa, sr, siw, sw, sa2, sr2, siw2, sw2;
+    myodyn_rhs_work(&sa, &sr, &siw, &sw);
+    myodyn_jac_work(&sa2, &sr2, &siw2, &sw2);
+    if (sa2 > sa) sa = sa2;
+    if (sr2 > sr) sr = sr2;
+    if (siw2 > siw) siw = siw2;
+    if (sw2 > sw) sw = sw2;
+    k->arg = malloc(sizeof(double*) * (sa + 4)); k->res = malloc(sizeof(double*) * (sr + 2));
+    k->iw = malloc(sizeof(casadi_int) * (siw + 1)); k->w = malloc(sizeof(double) * (sw + 1));
+    k->p = p; k->seg_t = seg_t; k->seg_c = seg_c; k->nseg = nseg; k->nc = nc; k->cursor = 0; k->c = seg_c;
+}
+
+static void ctx_close(ctx_t* k) { free(k->arg); free(k->res); free(k->iw); free(k->w); }
+
 /* LU with partial pivoting of the n x n column-major matrix a; returns 0 if singular */
 static int lu(int n, double* a, int* piv) {
     for (int j = 0; j < n; j++) {
@@ -115,14 +131,8 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
                      int nseg, const double* seg_t, const double* seg_c, int nstop, const double* stops,
                      int nout, const double* tout, double* xout,
                      double rtol, double atol, double h0, double hmax, long max_steps, double* stats) {
-    casadi_int sa, sr, siw, sw, sa2, sr2, siw2, sw2;
-    myodyn_rhs_work(&sa, &sr, &siw, &sw);
-    myodyn_jac_work(&sa2, &sr2, &siw2, &sw2);
-    if (sa2 > sa) sa = sa2; if (sr2 > sr) sr = sr2; if (siw2 > siw) siw = siw2; if (sw2 > sw) sw = sw2;
     ctx_t k;
-    k.arg = malloc(sizeof(double*) * (sa + 4)); k.res = malloc(sizeof(double*) * (sr + 2));
-    k.iw = malloc(sizeof(casadi_int) * (siw + 1)); k.w = malloc(sizeof(double) * (sw + 1));
-    k.p = p; k.seg_t = seg_t; k.seg_c = seg_c; k.nseg = nseg; k.nc = nc; k.cursor = 0; k.c = seg_c;
+    ctx_open(&k, nc, p, nseg, seg_t, seg_c);
     double *x = malloc(sizeof(double) * n * 12), *J = malloc(sizeof(double) * n * n * 2);
     int* piv = malloc(sizeof(int) * n);
     double *f0 = x + n, *dfdt = x + 2 * n, *g1 = x + 3 * n, *g2 = x + 4 * n, *g3 = x + 5 * n, *g4 = x + 6 * n,
@@ -213,7 +223,7 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
         }
     }
     stats[0] = (double)accepted; stats[1] = (double)rejected; stats[2] = (double)nf; stats[3] = (double)nj; stats[4] = t;
-    free(k.arg); free(k.res); free(k.iw); free(k.w); free(x); free(J); free(piv);
+    ctx_close(&k); free(x); free(J); free(piv);
     return status;
 }
 
@@ -222,14 +232,8 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
  * step grid (checked by the caller). Returns 0. stats: [steps, f evaluations]. */
 int myodyn_rk4(int n, int nc, const double* x0, const double* p, int nseg, const double* seg_t,
                const double* seg_c, int nout, const double* tout, double* xout, double h, double* stats) {
-    casadi_int sa, sr, siw, sw, sa2, sr2, siw2, sw2;
-    myodyn_rhs_work(&sa, &sr, &siw, &sw);
-    myodyn_jac_work(&sa2, &sr2, &siw2, &sw2);
-    if (sa2 > sa) sa = sa2; if (sr2 > sr) sr = sr2; if (siw2 > siw) siw = siw2; if (sw2 > sw) sw = sw2;
     ctx_t k;
-    k.arg = malloc(sizeof(double*) * (sa + 4)); k.res = malloc(sizeof(double*) * (sr + 2));
-    k.iw = malloc(sizeof(casadi_int) * (siw + 1)); k.w = malloc(sizeof(double) * (sw + 1));
-    k.p = p; k.seg_t = seg_t; k.seg_c = seg_c; k.nseg = nseg; k.nc = nc; k.cursor = 0; k.c = seg_c;
+    ctx_open(&k, nc, p, nseg, seg_t, seg_c);
     double* x = malloc(sizeof(double) * n * 6);
     double *k1 = x + n, *k2 = x + 2 * n, *k3 = x + 3 * n, *k4 = x + 4 * n, *y = x + 5 * n;
     memcpy(x, x0, sizeof(double) * n);
@@ -252,6 +256,6 @@ int myodyn_rk4(int n, int nc, const double* x0, const double* p, int nseg, const
         while (j_out < nout && tout[j_out] <= t1 + 0.5 * h) { memcpy(xout + (size_t)j_out * n, x, sizeof(double) * n); j_out++; }
     }
     stats[0] = (double)steps; stats[1] = (double)nf;
-    free(k.arg); free(k.res); free(k.iw); free(k.w); free(x);
+    ctx_close(&k); free(x);
     return 0;
 }
