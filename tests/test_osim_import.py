@@ -29,7 +29,7 @@ from myodyn import ModelError
 REF = Path(__file__).parent / "reference" / "osim"
 MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
 VARIANTS = ["conditional", "moving", "moving_pwl", "weld_offsets", "customjoint", "customjoint_legacy", "spring",
-            "locked", "coordinate_defaults", "muscle_defaults"]
+            "locked", "coordinate_defaults", "muscle_defaults", "tilted_frames", "customjoint_axis"]
 MUSCLES = ["flexor", "extensor"]
 EXCITATION = {"flexor": 0.2, "extensor": 0.1}
 Q = "/jointset/elbow/elbow_flexion/value"
@@ -245,8 +245,6 @@ INVALID = [
     ("invalid_expression_force", "ExpressionBasedCoordinateForce", "elbow_expr"),
     ("invalid_ball_joint", "BallJoint", "elbow"),
     ("invalid_path_wrap", "WrapEllipsoid", "elbow_ellipsoid"),
-    ("invalid_nonplanar_frame", "PhysicalOffsetFrame", "ground_offset"),
-    ("invalid_customjoint_axis", "TransformAxis", "rotation1"),
     ("invalid_customjoint_translation", "TransformAxis", "translation1"),
     ("invalid_polynomial_function", "PolynomialFunction", None),
 ]

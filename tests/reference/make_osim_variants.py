@@ -272,10 +272,27 @@ def v_muscle_defaults(root):
     return {}
 
 
+def v_tilted_frames(root):
+    """(g) the joint frames turned out of the x-y plane (ground_offset 0.2 -0.1 0.05 rad, forearm_offset
+    0 0.3 0.1 rad, body-fixed x-y-z): the elbow axis leans away from ground z, so the segment swings in 3D
+    and gravity's moment arm changes."""
+    frame(root, "ground_offset").find("orientation").text = "0.2 -0.1 0.05"
+    frame(root, "forearm_offset").find("orientation").text = "0 0.3 0.1"
+    return {}
+
+
+def v_customjoint_axis(root):
+    """(h) a CustomJoint whose one rotation turns about an oblique axis (0.3, -0.2, 0.93) (OpenSim normalises
+    it; the Arm26 shoulder and elbow are joints like this)."""
+    custom_joint(root, standard_axes(rotation1=("elbow_flexion", (0.3, -0.2, 0.93), None)))
+    return {"joints": ["CustomJoint"]}
+
+
 VALID = {"conditional": v_conditional, "moving": v_moving, "moving_pwl": v_moving_pwl,
          "weld_offsets": v_weld_offsets, "customjoint": v_customjoint,
          "customjoint_legacy": v_customjoint_legacy, "spring": v_spring, "locked": v_locked,
-         "coordinate_defaults": v_coordinate_defaults, "muscle_defaults": v_muscle_defaults}
+         "coordinate_defaults": v_coordinate_defaults, "muscle_defaults": v_muscle_defaults,
+         "tilted_frames": v_tilted_frames, "customjoint_axis": v_customjoint_axis}
 
 
 # -- invalid variants (OpenSim loads them; myodyn must refuse them, naming the element) ----------------
@@ -309,16 +326,6 @@ def i_path_wrap(root):
     return ("WrapEllipsoid", "elbow_ellipsoid")
 
 
-def i_nonplanar_frame(root):
-    frame(root, "ground_offset").find("orientation").text = "0.2 0 0"
-    return ("PhysicalOffsetFrame", "ground_offset")
-
-
-def i_customjoint_axis(root):
-    custom_joint(root, standard_axes(rotation1=("elbow_flexion", (1.0, 0.0, 0.0), None)))
-    return ("TransformAxis", "rotation1")
-
-
 def i_customjoint_translation(root):
     custom_joint(root, standard_axes(translation1=0.05))
     return ("TransformAxis", "translation1")
@@ -345,8 +352,7 @@ def i_chain(root):
 
 
 INVALID = {"invalid_expression_force": i_expression_force, "invalid_ball_joint": i_ball_joint,
-           "invalid_path_wrap": i_path_wrap, "invalid_nonplanar_frame": i_nonplanar_frame,
-           "invalid_customjoint_axis": i_customjoint_axis,
+           "invalid_path_wrap": i_path_wrap,
            "invalid_customjoint_translation": i_customjoint_translation,
            "invalid_polynomial_function": i_polynomial_function, "invalid_chain": i_chain}
 

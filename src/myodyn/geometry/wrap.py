@@ -47,6 +47,7 @@ import numpy as np
 
 from .. import _ops as op
 from ..errors import ModelError
+from ..rotation import body_fixed_xyz, rotation_matrix  # noqa: F401  (re-exported)
 
 # OpenSim's quadrant names (WrapObject::extendFinalizeFromProperties) -> (axis index, sign);
 # sign 0 means unconstrained
@@ -62,24 +63,6 @@ _EPS = float(np.finfo(float).eps)      # SimTK::Eps: WrapMath::NormalizeOrZero
 _ROUNDOFF = 2e-13                      # SimmMacros ROUNDOFF_ERROR: WrapMath::IntersectLines (parallel lines)
 _LINE_EPSILON = 1e-5                   # WrapMath::IntersectLineSegPlane
 NO_WRAP, WRAPPED, MANDATORY = 0, 1, 2  # OpenSim's WrapAction codes (noWrap/insideRadius, wrapped, mandatoryWrap)
-
-
-def rotation_matrix(angles):
-    """Body-fixed x-y-z rotation (SimTK ``setRotationToBodyFixedXYZ``): R = Rx(a) Ry(b) Rz(c), (3, 3)."""
-    a, b, c = (float(v) for v in angles)
-    ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
-    return ((cb * cc, -cb * sc, sb),
-            (ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb),
-            (sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb))
-
-
-def body_fixed_xyz(matrix):
-    """The body-fixed x-y-z angles (3,) rad of a rotation matrix (inverse of :func:`rotation_matrix`)."""
-    m = np.asarray(matrix, dtype=float)
-    b = math.atan2(m[0, 2], math.hypot(m[0, 0], m[0, 1]))
-    if math.hypot(m[0, 0], m[0, 1]) < 1e-12:          # gimbal lock: put the whole z-x rotation in a
-        return (math.atan2(m[2, 1], m[1, 1]), b, 0.0)
-    return (math.atan2(-m[1, 2], m[2, 2]), b, math.atan2(-m[0, 1], m[0, 0]))
 
 
 @dataclass(frozen=True)

@@ -2,8 +2,8 @@
 
 Supported subset (anything else is a ModelError naming the element, its name and its line):
 Ground; Body (mass, mass_center, inertia); PinJoint, CustomJoint with a single rotation about
-z (LinearFunction 1 0), WeldJoint (a body welded to ground becomes part of ground), with
-PhysicalOffsetFrames rotated about z only; Coordinate (default_value, range, clamped, locked);
+any axis (LinearFunction 1 0), WeldJoint to ground (the body becomes part of ground), with
+PhysicalOffsetFrames in any orientation; Coordinate (default_value, range, clamped, locked);
 gravity; GeometryPath with PathPoint, ConditionalPathPoint and MovingPathPoint, and PathWraps over
 WrapCylinders (in the WrapObjectSet of Ground, a Body or a Body's PhysicalOffsetFrame; other wrap
 objects are refused when a path uses them);
@@ -26,7 +26,7 @@ from ..functions import Constant, Linear, PiecewiseLinearFunction
 from ..geometry import ConditionalPathPoint, MovingPathPoint, PathPoint, WrapCylinder
 from ..geometry import Path as MusclePath
 from ..geometry.path import planar_wrap_problem
-from ..geometry.wrap import body_fixed_xyz, rotation_matrix
+from ..rotation import body_fixed_xyz, rotation_matrix
 from ..muscle.activation import FirstOrderActivation, NoActivationDynamics, SmoothActivation
 from ..muscle.curves import DeGroote2016Curves, Thelen2003Curves
 from ..muscle.musculotendon import FiberLength, Muscle, RigidTendon, TendonForce
@@ -69,9 +69,7 @@ def _parse(path):
         raise ModelError(f"{path}: not valid XML: {e}") from None
 
 
-def _rz(angle, x, y):
-    c, s = math.cos(angle), math.sin(angle)
-    return c * x - s * y, s * x + c * y
+_I3 = np.eye(3)
 
 
 class _Importer:
@@ -130,27 +128,24 @@ class _Importer:
 
     # -- frames ----------------------------------------------------------------------------------
     def frame_offset(self, frame_el):
-        """(translation (3,), rotation about z) of a PhysicalOffsetFrame in its parent frame."""
+        """(translation (3,), rotation (3, 3)) of a PhysicalOffsetFrame in its parent frame
+        (``orientation``: body-fixed x-y-z angles)."""
         t = self.numbers(frame_el, "translation", 3, (0, 0, 0))
-        rx, ry, rz = self.numbers(frame_el, "orientation", 3, (0, 0, 0))
-        if abs(rx) > 1e-12 or abs(ry) > 1e-12:
-            self.fail(frame_el, f"orientation {rx:g} {ry:g} {rz:g} rotates out of the x-y plane; myodyn's "
-                                f"skeleton is planar (rotations about z only)")
-        return t, rz
+        return t, np.array(rotation_matrix(self.numbers(frame_el, "orientation", 3, (0, 0, 0))))
 
     def resolve(self, ref, context_el, local_frames=None):
-        """A frame reference -> (body or 'ground', translation (3,), rz) of the frame in that body."""
+        """A frame reference -> (body or 'ground', translation (3,), rotation (3, 3)) of the frame in that body."""
         ref = ref.strip()
         if local_frames and ref in local_frames:
             return local_frames[ref]
         parts = [p for p in ref.split("/") if p]
         if ref in ("/ground", "ground") or parts == ["ground"]:
-            return self.ground_fixed.get("ground", ("ground", (0.0, 0.0, 0.0), 0.0))
+            return self.ground_fixed.get("ground", ("ground", (0.0, 0.0, 0.0), _I3))
         if len(parts) >= 2 and parts[0] == "bodyset":
             body = parts[1]
             if body not in self.body_els:
                 self.fail(context_el, f"frame '{ref}': no body '{body}' in the model")
-            base = self.ground_fixed.get(body, (body, (0.0, 0.0, 0.0), 0.0))
+            base = self.ground_fixed.get(body, (body, (0.0, 0.0, 0.0), _I3))
             if len(parts) == 2:
                 return base
             frame = self.body_frames.get((body, parts[2]))
@@ -158,22 +153,20 @@ class _Importer:
                 self.fail(context_el, f"frame '{ref}': body '{body}' has no frame '{parts[2]}'")
             return self.compose(base, frame)
         if ref in self.body_els:          # OpenSim 3 style: a bare body name
-            return self.ground_fixed.get(ref, (ref, (0.0, 0.0, 0.0), 0.0))
+            return self.ground_fixed.get(ref, (ref, (0.0, 0.0, 0.0), _I3))
         self.fail(context_el, f"frame '{ref}' not understood (expected /ground, /bodyset/BODY or a joint frame)")
 
     @staticmethod
     def compose(base, offset):
-        """Frame ``offset`` (t, rz) given in frame ``base`` (body, t, rz) -> in the body."""
+        """Frame ``offset`` (t, R) given in frame ``base`` (body, t, R) -> in the body."""
         body, tb, rb = base
         to, ro = offset
-        x, y = _rz(rb, to[0], to[1])
-        return body, (tb[0] + x, tb[1] + y, tb[2] + to[2]), rb + ro
+        return body, tuple(np.asarray(tb) + rb @ np.asarray(to)), rb @ ro
 
     def point_in(self, frame, location):
-        """A point given in a frame (body, t, rz) -> (body, location in the body frame)."""
-        body, t, rz = frame
-        x, y = _rz(rz, location[0], location[1])
-        return body, (t[0] + x, t[1] + y, t[2] + location[2])
+        """A point given in a frame (body, t, R) -> (body, location in the body frame)."""
+        body, t, R = frame
+        return body, tuple(float(v) for v in np.asarray(t) + R @ np.asarray(location, dtype=float))
 
     # -- model -----------------------------------------------------------------------------------
     def load(self):
@@ -190,8 +183,6 @@ class _Importer:
                 for o in self.objects(child):
                     self.fail(o, f"{child.tag} entries are not supported (myodyn takes excitations as inputs)")
         gravity = self.numbers(model_el, "gravity", 3, (0, -9.80665, 0))
-        if abs(gravity[2]) > 0:
-            self.fail(model_el.find("gravity"), "gravity must lie in the x-y plane")
 
         self.body_els = {b.get("name"): b for b in self.objects(model_el.find("BodySet"))}
         for b in self.body_els.values():
@@ -266,15 +257,18 @@ class _Importer:
                     self.fail(j, "child frame must belong to the child body")
                 if j.tag == "WeldJoint":
                     # child body fixed in ground: T_ground_child = T_pf * inverse(T_cf)
-                    rz = pf[2] - cf[2]
-                    x, y = _rz(rz, -cf[1][0], -cf[1][1])
-                    self.ground_fixed[child] = ("ground", (pf[1][0] + x, pf[1][1] + y, pf[1][2] - cf[1][2]), rz)
+                    if pf[0] != "ground":
+                        self.fail(j, f"a WeldJoint to the moving body '{pf[0]}' is not supported (welds to ground "
+                                     f"only; merge the bodies)")
+                    R = pf[2] @ cf[2].T
+                    self.ground_fixed[child] = (pf[0], tuple(np.asarray(pf[1]) - R @ np.asarray(cf[1])), R)
                     continue
-                coord = self.pin_coordinate(j)
+                coord, axis = self.pin_coordinate(j)
                 placed.add(child)
                 joints.append(self.build(j, PinJoint, name=j.get("name"), parent=pf[0], child=child,
                                          coordinate=coord, location_in_parent=pf[1], location_in_child=cf[1],
-                                         orientation_in_parent=pf[2], orientation_in_child=cf[2]))
+                                         orientation_in_parent=body_fixed_xyz(pf[2]),
+                                         orientation_in_child=body_fixed_xyz(cf[2]), axis=axis))
             if not rest:
                 return joints
             if len(rest) == len(pending):
@@ -296,17 +290,20 @@ class _Importer:
         self.fail(j, f"frame '{ref}' not understood")
 
     def pin_coordinate(self, j):
+        """The joint's Coordinate and its rotation axis (3,) in the joint frames."""
         coords = self.objects(j.find("coordinates")) if j.find("coordinates") is not None else []
         coords = [c for c in (j.find("coordinates") or [])] if not coords else coords
+        axis = (0.0, 0.0, 1.0)
         if j.tag == "PinJoint":
             if len(coords) != 1:
                 self.fail(j, f"a PinJoint needs exactly one Coordinate, got {len(coords)}")
         elif j.tag == "CustomJoint":
-            self.check_custom_joint(j)
             if len(coords) != 1:
-                self.fail(j, "only single-coordinate CustomJoints (a rotation about z) are supported")
+                self.fail(j, f"only CustomJoints with one Coordinate (a rotation about one axis) are supported; it has "
+                             f"{len(coords)}")
+            axis = self.custom_joint_axis(j)
         else:
-            self.fail(j, "joint type not supported; myodyn imports PinJoint, CustomJoint (one rotation about z) "
+            self.fail(j, "joint type not supported; myodyn imports PinJoint, CustomJoint (one rotation about one axis) "
                          "and WeldJoint")
         c = coords[0]
         if c.tag != "Coordinate":
@@ -315,11 +312,14 @@ class _Importer:
         if mt != "rotational":
             self.fail(c, f"motion_type {mt} not supported (rotational only)")
         # OpenSim 4.6 Coordinate defaults: range [-10, 10], clamped false
-        return self.build(c, Coordinate, name=c.get("name"), default_value=self.number(c, "default_value", 0.0),
-                          range=self.numbers(c, "range", 2, (-10.0, 10.0)),
-                          clamped=self.flag(c, "clamped", False), locked=self.flag(c, "locked", False))
+        coord = self.build(c, Coordinate, name=c.get("name"), default_value=self.number(c, "default_value", 0.0),
+                           range=self.numbers(c, "range", 2, (-10.0, 10.0)),
+                           clamped=self.flag(c, "clamped", False), locked=self.flag(c, "locked", False))
+        return coord, axis
 
-    def check_custom_joint(self, j):
+    def custom_joint_axis(self, j):
+        """The axis of a CustomJoint's one rotational TransformAxis driven by its coordinate
+        (LinearFunction 1 0); every other TransformAxis must be Constant 0."""
         st = j.find("SpatialTransform")
         if st is None:
             self.fail(j, "CustomJoint without SpatialTransform")
@@ -333,21 +333,22 @@ class _Importer:
             else:                                      # OpenSim 4 layout: <LinearFunction name="function">
                 fn_el = next((c for c in ax if c.tag not in ("coordinates", "axis")), None)
             if coords:
-                used.append(ax)
-                ok_axis = ax.get("name", "").startswith("rotation") and np.allclose(axis, (0, 0, 1), atol=1e-12)
+                used.append((ax, axis))
+                if not ax.get("name", "").startswith("rotation"):
+                    self.fail(ax, "a coordinate drives a translation: myodyn's joints rotate (only a rotation "
+                                  "TransformAxis equal to its coordinate, LinearFunction 1 0, is supported)")
                 coef = self.numbers(fn_el, "coefficients", 2, (1, 0)) if fn_el is not None and fn_el.tag == "LinearFunction" else None
-                if not ok_axis:
-                    self.fail(ax, f"rotation axis ({axis[0]:.6g}, {axis[1]:.6g}, {axis[2]:.6g}) is not z: myodyn's "
-                                  f"skeleton is planar (every joint rotates about z); only a rotation about z equal "
-                                  f"to its coordinate (LinearFunction 1 0) is supported")
                 if coef is None or not np.allclose(coef, (1, 0)):
-                    self.fail(ax, "only a rotation about z equal to its coordinate (LinearFunction 1 0) is supported")
+                    self.fail(ax, "only a rotation equal to its coordinate (LinearFunction 1 0) is supported")
+                if not np.linalg.norm(axis) > 0:
+                    self.fail(ax, f"<axis> must be a non-zero vector, got {axis}")
             elif fn_el is not None:
                 value = self.number(fn_el, "value", 0.0) if fn_el.tag == "Constant" else None
                 if value is None or abs(value) > 1e-15:
                     self.fail(ax, "a transform axis without coordinate must be Constant 0")
         if len(used) != 1:
-            self.fail(j, f"CustomJoint must move one rotation about z; it uses {len(used)} axes")
+            self.fail(j, f"CustomJoint must move one rotation; it uses {len(used)} axes")
+        return used[0][1]
 
     # -- wrap objects --------------------------------------------------------------------------------
     def collect_wrap_objects(self, model_el):
@@ -375,17 +376,14 @@ class _Importer:
         return found
 
     def wrap_cylinder(self, w, frame):
-        """A WrapCylinder element in its frame (body, translation (3,), rz) -> WrapCylinder in the body."""
+        """A WrapCylinder element in its frame (body, translation (3,), R) -> WrapCylinder in the body."""
         t = self.numbers(w, "translation", 3, (0, 0, 0))
         rot = self.numbers(w, "xyz_body_rotation", 3, (0, 0, 0))
-        body, tf, rz = frame
-        if rz != 0.0 or any(tf):         # compose with the frame (rotated about z) it is given in
-            x, y = _rz(rz, t[0], t[1])
-            t = (tf[0] + x, tf[1] + y, tf[2] + t[2])
-            if rz != 0.0:
-                c, s_ = math.cos(rz), math.sin(rz)
-                frame_rz = np.array(((c, -s_, 0.0), (s_, c, 0.0), (0.0, 0.0, 1.0)))
-                rot = body_fixed_xyz(frame_rz @ np.array(rotation_matrix(rot)))
+        body, tf, R = frame
+        if not np.array_equal(R, _I3) or any(tf):         # compose with the frame it is given in
+            t = tuple(float(v) for v in np.asarray(tf) + R @ np.asarray(t))
+            if not np.array_equal(R, _I3):
+                rot = body_fixed_xyz(R @ np.array(rotation_matrix(rot)))
         if not self.flag(w, "active", True):
             return _INACTIVE
         return self.build(w, WrapCylinder, name=w.get("name"), body=body, translation=t, rotation=rot,
@@ -448,7 +446,7 @@ class _Importer:
                 points.append(ConditionalPathPoint(p.get("name"), body, loc, coordinate=coord,
                                                    range=self.numbers(p, "range", 2)))
             elif p.tag == "MovingPathPoint":
-                if frame[2] != 0.0 or any(frame[1]):
+                if not np.array_equal(frame[2], _I3) or any(frame[1]):
                     self.fail(p, "a MovingPathPoint must be given in a body frame, not an offset frame")
                 fns, coords = [], []
                 for axis in "xyz":

@@ -1,3 +1,3 @@
-from .planar import Body, Coordinate, PinJoint, Skeleton
+from .tree import Body, Coordinate, PinJoint, Skeleton
 
 __all__ = ["Body", "Coordinate", "PinJoint", "Skeleton"]

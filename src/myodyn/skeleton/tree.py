@@ -1,11 +1,14 @@
-"""Rigid bodies on pin joints rotating about the ground z axis (planar, sagittal plane x-y).
+"""Rigid bodies on pin joints in a tree rooted at ground: kinematics and equations of motion.
 
 One segment (equation 5 of the course):
     I theta'' = M_p(theta, theta') + M_g(theta) + sum_i r_i(theta) F_i + M_ext(t),
 with I the moment of inertia about the joint axis (parallel-axis theorem) and
-M_g = (r_com x m g)_z, r_com the joint-to-centre-of-mass vector in ground.
-Chains of several pin joints are the next step (a mass matrix M(q)); this module keeps the
-interface of one: ``mass_matrix``, ``bias`` and ``gravity`` of the generalised coordinates.
+M_g = (r_com x m g) . n, r_com the joint-to-centre-of-mass vector in ground, n the axis.
+Chains and trees (the course's two connected bodies, OpenSim's arm26):
+    M(q) q'' + c(q, q') = g(q) + tau_passive + R(q)^T F + tau_ext.
+Each joint turns its child about a unit axis fixed in the joint frames (OpenSim's PinJoint: z;
+a CustomJoint with one rotation: any axis), so the skeleton is three-dimensional; planar
+skeletons (every axis along ground z) also print M(q) in closed form.
 """
 from __future__ import annotations
 
@@ -15,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import _ops as op
+from .. import rotation as rot
 from ..errors import ModelError
 
 
@@ -66,13 +70,22 @@ class Coordinate:
         object.__setattr__(self, "range", (lo, hi))
 
 
+def _orientation(owner, name, value):
+    """A frame orientation: a number (rad about z) or body-fixed x-y-z angles (3,) rad."""
+    if isinstance(value, (int, float)):
+        return (0.0, 0.0, float(value))
+    return _vec3(owner, name, value)
+
+
 @dataclass(frozen=True)
 class PinJoint:
-    """Rotation of ``child`` relative to ``parent`` about z by the coordinate's angle.
+    """Rotation of ``child`` relative to ``parent`` by the coordinate's angle about ``axis``.
 
-    The joint centre is ``location_in_parent`` (3,) m in the parent frame and
-    ``location_in_child`` (3,) m in the child frame; ``orientation_in_parent`` and
-    ``orientation_in_child`` rotate the joint frames about z (rad).
+    The joint frame is at ``location_in_parent`` (3,) m in the parent body with orientation
+    ``orientation_in_parent`` (body-fixed x-y-z angles (3,) rad, or one angle about z), and at
+    ``location_in_child`` / ``orientation_in_child`` in the child body. ``axis`` (3,): the unit
+    rotation axis in the joint frame (OpenSim's PinJoint: z, the default; a CustomJoint's one
+    rotational TransformAxis: its axis); it is normalised.
     """
 
     name: str
@@ -81,30 +94,84 @@ class PinJoint:
     coordinate: Coordinate
     location_in_parent: tuple = (0.0, 0.0, 0.0)
     location_in_child: tuple = (0.0, 0.0, 0.0)
-    orientation_in_parent: float = 0.0
-    orientation_in_child: float = 0.0
+    orientation_in_parent: tuple = (0.0, 0.0, 0.0)
+    orientation_in_child: tuple = (0.0, 0.0, 0.0)
+    axis: tuple = (0.0, 0.0, 1.0)
 
     def __post_init__(self):
+        owner = f"joint {self.name}"
         for name in ("location_in_parent", "location_in_child"):
-            object.__setattr__(self, name, _vec3(f"joint {self.name}", name, getattr(self, name)))
+            object.__setattr__(self, name, _vec3(owner, name, getattr(self, name)))
+        for name in ("orientation_in_parent", "orientation_in_child"):
+            object.__setattr__(self, name, _orientation(owner, name, getattr(self, name)))
+        axis = _vec3(owner, "axis", self.axis)
+        norm = math.sqrt(sum(v * v for v in axis))
+        if not norm > 1e-12:
+            raise ModelError(f"{owner}: axis must be a non-zero vector (3,), got {self.axis}")
+        axis = tuple(v / norm for v in axis)
+        for k in range(3):           # an axis along x, y or z exactly (keeps the equations sparse)
+            if abs(abs(axis[k]) - 1.0) < 1e-15:
+                axis = tuple(float(math.copysign(1.0, axis[k])) if i == k else 0.0 for i in range(3))
+        object.__setattr__(self, "axis", axis)
+
+    @property
+    def is_planar(self):
+        """True when the joint turns its child about the parent's z axis."""
+        return (self.axis == (0.0, 0.0, 1.0) and self.orientation_in_parent[:2] == (0.0, 0.0)
+                and self.orientation_in_child[:2] == (0.0, 0.0))
 
 
-def _rotate(angle, x, y):
-    c, s = op.cos(angle), op.sin(angle)
-    return c * x - s * y, s * x + c * y
+class _Kinematics:
+    """Poses, velocities and velocity-product accelerations of every body at one (q, q')."""
+
+    def __init__(self, skeleton, q, qd=None):
+        self.R, self.p, self.axis, self.centre = {"ground": rot.IDENTITY}, {"ground": (0.0, 0.0, 0.0)}, [], []
+        self.w, self.alpha, self.acc = {"ground": (0.0,) * 3}, {"ground": (0.0,) * 3}, {"ground": (0.0,) * 3}
+        for i, j in enumerate(skeleton.joints):
+            Rp, pp = self.R[j.parent], self.p[j.parent]
+            R_frame = rot.matmul(Rp, rot.rotation_matrix(j.orientation_in_parent))
+            n = rot.apply(R_frame, j.axis)                          # the axis in ground
+            o = rot.add(pp, rot.apply(Rp, j.location_in_parent))    # the joint centre in ground
+            R_child = rot.matmul(rot.matmul(R_frame, rot.about_axis(j.axis, q[i])),
+                                 rot.transpose(rot.rotation_matrix(j.orientation_in_child)))
+            self.R[j.child] = R_child
+            self.p[j.child] = rot.sub(o, rot.apply(R_child, j.location_in_child))
+            self.axis.append(n)
+            self.centre.append(o)
+            if qd is None:
+                continue
+            wp, ap = self.w[j.parent], self.alpha[j.parent]
+            w = rot.add(wp, rot.scale(qd[i], n))
+            self.w[j.child] = w
+            self.alpha[j.child] = rot.add(ap, rot.cross(wp, rot.scale(qd[i], n)))   # n turns with the parent
+            acc_o = self.point_acceleration(j.parent, o)
+            self.acc[j.child] = self.point_acceleration(j.child, self.p[j.child], origin_acc=acc_o, origin=o)
+
+    def point(self, body, location):
+        return rot.add(self.p[body], rot.apply(self.R[body], location))
+
+    def point_acceleration(self, body, point, origin_acc=None, origin=None):
+        """Acceleration (3,) at q'' = 0 of a ground point fixed in ``body`` (rigid-body formula
+        a = a_O + alpha x r + w x (w x r) about the body's origin, or about ``origin``)."""
+        a0 = self.acc[body] if origin_acc is None else origin_acc
+        r = rot.sub(point, self.p[body] if origin is None else origin)
+        w = self.w[body]
+        return rot.add(a0, rot.add(rot.cross(self.alpha[body], r), rot.cross(w, rot.cross(w, r))))
 
 
 @dataclass(frozen=True)
 class Skeleton:
-    """Bodies connected by pin joints about z into a tree rooted at ``ground``; gravity (3,) m/s^2.
+    """Bodies connected by pin joints into a tree rooted at ``ground``; gravity (3,) m/s^2.
 
-    Kinematics: a point r on body B is p = c + sum_k R(theta_k) w_k over the bodies k on the path
-    from ground to B (theta_k the body's angle, a sum of coordinates plus frame offsets; w_k fixed
-    vectors), so d p/d q_j = sum_{k below joint j} R'(theta_k) w_k and the velocity-product
-    acceleration is -sum_k R(theta_k) w_k theta_k'^2. Dynamics (Lagrange, planar):
-        M(q) = sum_B m_B J_B^T J_B + I_zz,B j_B^T j_B,   c(q, q') = sum_B m_B J_B^T a_B(q, q'),
-        g(q) = sum_B m_B J_B^T g_vec,                     M q'' = tau + g - c,
-    with J_B the centre-of-mass Jacobian and j_B the 0/1 row of the joints above B.
+    Kinematics by rotation matrices: a child's orientation R_c = R_p R(o_p) R(n, q) R(o_c)^T and
+    origin p_c = p_p + R_p l_p - R_c l_c (o, l: the joint frame's orientation and location in
+    parent and child, n the axis). Dynamics (Newton-Euler projected on the joint axes, which is
+    Lagrange's equation): with J_v, J_w the centre-of-mass and angular Jacobians of body B
+    (column i for each joint above B: n_i x (c_B - o_i) and n_i), I_B = R_B I R_B^T its inertia
+    in ground, and a_B, alpha_B, w_B its accelerations at q'' = 0 and angular velocity,
+        M(q) = sum_B m_B J_v^T J_v + J_w^T I_B J_w,
+        c(q, q') = sum_B m_B J_v^T a_B + J_w^T (I_B alpha_B + w_B x I_B w_B),
+        g(q) = sum_B m_B J_v^T g_vec,                          M q'' = tau + g - c.
     """
 
     bodies: tuple
@@ -112,6 +179,7 @@ class Skeleton:
     gravity: tuple = (0.0, -9.81, 0.0)
     _body_index: dict = field(init=False, repr=False, compare=False)
     _chain: dict = field(init=False, repr=False, compare=False)
+    _memo: list = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "bodies", tuple(self.bodies))
@@ -147,16 +215,22 @@ class Skeleton:
         if len(set(coords)) != len(coords):
             raise ModelError(f"coordinate names must be unique, got {coords}")
         object.__setattr__(self, "_body_index", {b.name: i for i, b in enumerate(self.bodies)})
-        # per body: its parent joint index and the chain of (joint indices above, offset angle)
+        # per body: the joint indices above it (root first) and its own joint
         chain = {}
         for i, j in enumerate(ordered):
             above = (chain[j.parent][0] if j.parent != "ground" else ()) + (i,)
             chain[j.child] = (above, i)
         object.__setattr__(self, "_chain", chain)
+        object.__setattr__(self, "_memo", [None, None])
 
     @property
     def coordinates(self) -> tuple:
         return tuple(j.coordinate for j in self.joints)
+
+    @property
+    def is_planar(self) -> bool:
+        """True when every joint turns about ground z (the sagittal-plane models of the course)."""
+        return all(j.is_planar for j in self.joints)
 
     def coordinate_paths(self) -> list[str]:
         """OpenSim paths of the coordinates, e.g. /jointset/elbow/elbow_flexion."""
@@ -169,17 +243,82 @@ class Skeleton:
         return names.index(name)
 
     # -- kinematics -----------------------------------------------------------------------------
-    def _angle(self, body, q):
-        """Absolute angle of ``body`` (rad) and the joints above it."""
-        above, _ = self._chain[body]
-        theta = 0.0
-        for i in above:
-            j = self.joints[i]
-            theta = theta + j.orientation_in_parent + q[i] - j.orientation_in_child
-        return theta
+    def _kinematics(self, q, qd=None):
+        """The body poses at q (and velocities at q'), reused while called with the same values
+        (the same objects: a model's paths share one symbolic pose per body)."""
+        key = (tuple(map(id, q)), None if qd is None else tuple(map(id, qd)))
+        memo = self._memo
+        if memo[0] is not None and memo[0][0] == key:
+            return memo[1]
+        kin = _Kinematics(self, q, qd)
+        memo[0], memo[1] = (key, tuple(q), None if qd is None else tuple(qd)), kin   # values kept alive: ids stay theirs
+        return kin
 
+    def point_in_ground(self, body, location, q):
+        """Position (3,) in ground, m, of a point fixed in ``body`` at ``location`` (body frame)."""
+        if body == "ground":
+            return tuple(location)
+        if body not in self._body_index:
+            raise ModelError(f"unknown body '{body}'; bodies are ground, {', '.join(self._body_index)}")
+        return self._kinematics(q).point(body, location)
+
+    def _body_terms(self, kin, body):
+        """Centre of mass (3,), its Jacobian columns {joint: (3,)}, inertia about it in ground (3, 3)."""
+        b = self.bodies[self._body_index[body]]
+        c = kin.point(body, b.mass_center)
+        Jv = {i: rot.cross(kin.axis[i], rot.sub(c, kin.centre[i])) for i in self._chain[body][0]}
+        Ixx, Iyy, Izz, Ixy, Ixz, Iyz = b.inertia
+        R = kin.R[body]
+        I_g = rot.matmul(rot.matmul(R, ((Ixx, Ixy, Ixz), (Ixy, Iyy, Iyz), (Ixz, Iyz, Izz))), rot.transpose(R))
+        return b, c, Jv, I_g
+
+    # -- dynamics -------------------------------------------------------------------------------
+    def mass_matrix(self, q):
+        """M(q), (n_q, n_q) kg m^2, as nested lists."""
+        n = len(self.joints)
+        kin = self._kinematics(q)
+        M = [[0.0] * n for _ in range(n)]
+        for body in self._body_index:
+            b, _, Jv, I_g = self._body_terms(kin, body)
+            for r in Jv:
+                for c in Jv:
+                    if c < r:
+                        continue
+                    v = b.mass * rot.dot(Jv[r], Jv[c]) + rot.dot(kin.axis[r], rot.apply(I_g, kin.axis[c]))
+                    M[r][c] = M[r][c] + v
+        for r in range(n):
+            for c in range(r):
+                M[r][c] = M[c][r]
+        return M
+
+    def bias(self, q, qd):
+        """Coriolis and centrifugal generalised forces c(q, q'), (n_q,) N m."""
+        n = len(self.joints)
+        kin = self._kinematics(q, qd)
+        out = [0.0] * n
+        for body in self._body_index:
+            b, c, Jv, I_g = self._body_terms(kin, body)
+            a_c = kin.point_acceleration(body, c)
+            w = kin.w[body]
+            torque = rot.add(rot.apply(I_g, kin.alpha[body]), rot.cross(w, rot.apply(I_g, w)))
+            for r in Jv:
+                out[r] = out[r] + b.mass * rot.dot(Jv[r], a_c) + rot.dot(kin.axis[r], torque)
+        return out
+
+    def gravity_moment(self, q):
+        """Generalised gravity forces g(q) = sum_B m_B J_B^T g, (n_q,) N m."""
+        n = len(self.joints)
+        kin = self._kinematics(q)
+        out = [0.0] * n
+        for body in self._body_index:
+            b, _, Jv, _ = self._body_terms(kin, body)
+            for r in Jv:
+                out[r] = out[r] + b.mass * rot.dot(Jv[r], self.gravity)
+        return out
+
+    # -- closed forms for printing (planar skeletons) ----------------------------------------------
     def _terms(self, body, location):
-        """p = const + sum_k R(theta_k) w_k: list of (body_k, w_k (2,)) and the constant (3,)."""
+        """Planar: p = const + sum_k R(theta_k) w_k: list of (body_k, w_k (2,)) and the constant (2,)."""
         terms, x = [], (location[0], location[1])
         b = body
         while b != "ground":
@@ -190,86 +329,13 @@ class Skeleton:
             b = j.parent
         return terms, (x[0], x[1])
 
-    def point_in_ground(self, body, location, q):
-        """Position (3,) in ground, m, of a point fixed in ``body`` at ``location`` (body frame)."""
-        if body == "ground":
-            return tuple(location)
-        if body not in self._body_index:
-            raise ModelError(f"unknown body '{body}'; bodies are ground, {', '.join(self._body_index)}")
-        terms, const = self._terms(body, location)
-        px, py = const
-        for b, w in terms:
-            x, y = _rotate(self._angle(b, q), w[0], w[1])
-            px, py = px + x, py + y
-        return (px, py, location[2])
-
-    def _jacobian(self, body, location, q):
-        """d p / d q (2 x n_q) of a body point, as nested lists."""
-        n = len(self.joints)
-        jac = [[0.0] * n, [0.0] * n]
-        terms, _ = self._terms(body, location)
-        for b, w in terms:
-            x, y = _rotate(self._angle(b, q), w[0], w[1])     # R w; R' w = (-y, x)
-            for i in self._chain[b][0]:
-                jac[0][i] = jac[0][i] - y
-                jac[1][i] = jac[1][i] + x
-        return jac
-
-    def _velocity_product(self, body, location, q, qd):
-        """Acceleration (2,) of a body point at q'' = 0: -sum_k R(theta_k) w_k theta_k'^2."""
-        ax, ay = 0.0, 0.0
-        terms, _ = self._terms(body, location)
-        for b, w in terms:
-            x, y = _rotate(self._angle(b, q), w[0], w[1])
-            omega = 0.0
-            for i in self._chain[b][0]:
-                omega = omega + qd[i]
-            ax, ay = ax - x * omega * omega, ay - y * omega * omega
-        return ax, ay
-
-    # -- dynamics -------------------------------------------------------------------------------
-    def mass_matrix(self, q):
-        """M(q), (n_q, n_q) kg m^2, as nested lists."""
-        n = len(self.joints)
-        M = [[0.0] * n for _ in range(n)]
-        for b in self.bodies:
-            J = self._jacobian(b.name, b.mass_center, q)
-            above = self._chain[b.name][0]
-            for r in range(n):
-                for c in range(n):
-                    M[r][c] = M[r][c] + b.mass * (J[0][r] * J[0][c] + J[1][r] * J[1][c])
-            for r in above:
-                for c in above:
-                    M[r][c] = M[r][c] + b.inertia[2]
-        return M
-
-    def bias(self, q, qd):
-        """Coriolis and centrifugal generalised forces c(q, q'), (n_q,) N m."""
-        n = len(self.joints)
-        out = [0.0] * n
-        for b in self.bodies:
-            J = self._jacobian(b.name, b.mass_center, q)
-            ax, ay = self._velocity_product(b.name, b.mass_center, q, qd)
-            for r in range(n):
-                out[r] = out[r] + b.mass * (J[0][r] * ax + J[1][r] * ay)
-        return out
-
-    def gravity_moment(self, q):
-        """Generalised gravity forces g(q) = sum_B m_B J_B^T g, (n_q,) N m."""
-        n = len(self.joints)
-        out = [0.0] * n
-        gx, gy = self.gravity[0], self.gravity[1]
-        for b in self.bodies:
-            J = self._jacobian(b.name, b.mass_center, q)
-            for r in range(n):
-                out[r] = out[r] + b.mass * (J[0][r] * gx + J[1][r] * gy)
-        return out
-
     def mass_matrix_terms(self):
-        """M(q) in closed form: for each entry (r, c), a constant and a list of (A, angle) meaning
+        """Planar skeletons: M(q) in closed form: for each entry (r, c), a constant and a list of (A, angle) meaning
         A cos(angle), angle a dict {coordinate index: +-1} plus a constant phase (the course's
         two-link form: M_11 = a + 2 b cos(q2 + phase) ...)."""
         import math as _m
+        if not self.is_planar:
+            raise ModelError("the closed-form mass matrix exists for planar skeletons (every joint about ground z)")
         n = len(self.joints)
         const = [[0.0] * n for _ in range(n)]
         waves = [[{} for _ in range(n)] for _ in range(n)]
@@ -279,7 +345,7 @@ class Skeleton:
             for i in self._chain[body][0]:
                 lin[i] = lin.get(i, 0) + 1
                 j = self.joints[i]
-                phase += j.orientation_in_parent - j.orientation_in_child
+                phase += j.orientation_in_parent[2] - j.orientation_in_child[2]
             return lin, phase
 
         for b in self.bodies:
@@ -347,9 +413,24 @@ class Skeleton:
         if len(names) == 1:
             b, c = self.bodies[0], names[0]
             text = (f"I {c}'' = M_p({c}, {c}') + M_g({c}) + sum_i r_i({c}) F_i + M_ext(t),  I = {self.joint_inertia():.6g} "
-                    f"kg m^2, M_g = (r_com x m g)_z, m = {b.mass:g} kg")
+                    f"kg m^2, M_g = (r_com x m g) . n, m = {b.mass:g} kg")
             latex = (r"I\,\ddot\theta = M_p(\theta,\dot\theta) + M_g(\theta) + \sum_i r_i(\theta) F_i + M_{ext}(t),"
                      r"\quad I = %.6g\ \mathrm{kg\,m^2},\ m = %g\ \mathrm{kg}" % (self.joint_inertia(), b.mass))
+            return text, latex
+        if not self.is_planar:
+            q0 = [c.default_value for c in self.coordinates]
+            M0 = np.array(self.mass_matrix(q0), dtype=float)
+            legend = ", ".join(f"q{i + 1} = {nm}" for i, nm in enumerate(names))
+            rows = "; ".join(" ".join(f"{v:.5g}" for v in row) for row in M0)
+            text = (f"M(q) q'' + c(q, q') = g(q) + tau_passive + R(q)^T F + tau_ext  ({legend}; Newton-Euler on the "
+                    f"joint axes {', '.join(f'{j.name} ({j.axis[0]:.4g}, {j.axis[1]:.4g}, {j.axis[2]:.4g})' for j in self.joints)}, "
+                    f"from the bodies {', '.join(f'{b.name} {b.mass:g} kg' for b in self.bodies)}):\n"
+                    f"    M(q0) = [{rows}] kg m^2 at the default pose (the joint axes are not all parallel, so M(q) "
+                    f"has no short closed form)\n"
+                    f"    c(q, q') = dM/dt q' - 1/2 d(q'^T M q')/dq (Coriolis, centrifugal);  g(q) = sum_B m_B J_B(q)^T g")
+            latex = (r"M(q)\ddot q + c(q,\dot q) = g(q) + \tau_p + R(q)^T F + \tau_{ext},\quad M(q_0) = "
+                     r"\begin{bmatrix}" + r" \\ ".join(" & ".join(f"{v:.5g}" for v in row) for row in M0)
+                     + r"\end{bmatrix}\ \mathrm{kg\,m^2}")
             return text, latex
         rows, legend = self._equation_text()
         text = (f"M(q) q'' + c(q, q') = g(q) + tau_passive + R(q)^T F + tau_ext  ({legend}; Lagrange, from the bodies "
