@@ -1,8 +1,11 @@
-"""Command line: ``myodyn simulate | demo | equations | models``.
+"""Command line: ``myodyn simulate | inverse | demo | equations | models``.
 
     myodyn simulate MODEL --excitations EXC.csv --t-end T [--init elbow_flexion=30deg]...
                     [--dt 0.001] [--rtol R] [--atol A] [--integrator auto|rosenbrock|bdf|adams|rk4] [--step H]
                     [--out OUT.csv|OUT.sto] [--plot OUT.png]
+    myodyn inverse MODEL --motion MOTION.mot|.sto|.csv [--method static|dynamic|id] [--in-degrees]
+                   [--filter butterworth|spline|none] [--cutoff 6] [--exponent 2] [--reserves N_m]
+                   [--out OUT.csv|OUT.sto] [--plot OUT.png]
     myodyn demo [--out-dir DIR]
     myodyn equations MODEL [--latex]
     myodyn inspect MODEL [--points 11]
@@ -97,6 +100,55 @@ def _cmd_demo(a):
     return 0
 
 
+def _parse_reserves(items):
+    """``--reserves 1`` (every free coordinate, N m) or ``--reserves elbow_flexion=10`` (repeatable)."""
+    if not items:
+        return None
+    if len(items) == 1 and "=" not in items[0]:
+        try:
+            return float(items[0])
+        except ValueError:
+            raise InputError(f"--reserves {items[0]!r}: expected an optimal force in N m or COORDINATE=N_m") from None
+    out = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise InputError(f"--reserves {item!r}: expected COORDINATE=OPTIMAL_FORCE (N m)") from None
+    return out
+
+
+def _cmd_inverse(a):
+    import myodyn
+    from .inverse import Butterworth, Interpolate, SmoothingSpline
+
+    model = myodyn.load(a.model)
+    if a.filter == "none":
+        smoothing = Interpolate()
+    elif a.filter == "spline":
+        smoothing = SmoothingSpline(lam=a.spline_lambda)
+    else:
+        smoothing = Butterworth(cutoff=a.cutoff)
+    if a.method == "static":
+        method = myodyn.StaticOptimization(exponent=a.exponent, reserves=_parse_reserves(a.reserves),
+                                           passive_fiber_force=not a.no_passive_fiber_force)
+    elif a.method == "id":
+        method = None
+    else:
+        method = a.method
+    in_degrees = True if a.in_degrees else (False if a.in_radians else None)
+    result = myodyn.inverse(model, a.motion, method=method, smoothing=smoothing, in_degrees=in_degrees)
+    out = Path(a.out) if a.out else Path(f"{model.name}_inverse.csv")
+    result.write(out)
+    print(f"{model.name}: inverse over {result.time[0]:g}..{result.time[-1]:g} s; {result.report}")
+    print(f"wrote {out} ({len(result.time)} rows, {len(result.names) + 1} columns)")
+    if a.plot:
+        result.plot(a.plot)
+        print(f"wrote {a.plot}")
+    return 0 if result.success else 1
+
+
 def _cmd_equations(a):
     import myodyn
     print(myodyn.load(a.model).equations(latex=a.latex))
@@ -173,6 +225,28 @@ def build_parser():
     d = sub.add_parser("demo", help="the elbow through a flexor burst: CSV and figure")
     d.add_argument("--out-dir", default="myodyn-demo", help="folder for the outputs (default ./myodyn-demo)")
     d.set_defaults(func=_cmd_demo)
+    v = sub.add_parser("inverse", help="inverse dynamics and static optimization: motion in, moments and activations out")
+    v.add_argument("model", help="built-in model name, .yaml or .osim file")
+    v.add_argument("--motion", required=True, help="joint angles: .mot/.sto (inDegrees header) or .csv (time + one "
+                                                   "column per coordinate; radians unless '# inDegrees=yes')")
+    v.add_argument("--method", choices=["static", "dynamic", "id"], default="static",
+                   help="static (default): static optimization; dynamic: not yet available; id: inverse dynamics only")
+    unit = v.add_mutually_exclusive_group()
+    unit.add_argument("--in-degrees", action="store_true", help="the motion's angles are in degrees (overrides the file)")
+    unit.add_argument("--in-radians", action="store_true", help="the motion's angles are in radians (overrides the file)")
+    v.add_argument("--filter", choices=["butterworth", "spline", "none"], default="butterworth",
+                   help="smoothing before differentiation: zero-lag Butterworth low-pass (default), cubic smoothing "
+                        "spline, or none (interpolating quintic spline)")
+    v.add_argument("--cutoff", type=float, default=6.0, help="Butterworth cut-off, Hz (default 6, as OpenSim's tools)")
+    v.add_argument("--spline-lambda", type=float, default=None, help="smoothing spline penalty (default: by GCV)")
+    v.add_argument("--exponent", type=float, default=2.0, help="static optimization: minimise sum a^p (default p = 2)")
+    v.add_argument("--reserves", action="append", default=[], metavar="N_m|COORD=N_m",
+                   help="reserve actuators: one optimal force (N m) for every coordinate, or COORD=N_m (repeatable)")
+    v.add_argument("--no-passive-fiber-force", action="store_true",
+                   help="leave the passive fiber force out of the muscle force, as OpenSim's StaticOptimization")
+    v.add_argument("--out", help="output table, .csv or .sto (default MODEL_inverse.csv)")
+    v.add_argument("--plot", help="figure file: moments by source and activations")
+    v.set_defaults(func=_cmd_inverse)
     e = sub.add_parser("equations", help="print the model's state equations")
     e.add_argument("model")
     e.add_argument("--latex", action="store_true", help="LaTeX instead of plain text")

@@ -12,6 +12,7 @@ Built once with CasADi SX from the physics functions; ``rhs``, ``jacobian`` and
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -175,6 +176,82 @@ class System:
         self.jacobian = ca.Function("jac_x", [t, x, u, p], [ca.jacobian(xdot, x)], ["t", "x", "u", "p"], ["df_dx"])
         self.output_names = tuple(names)
         self.outputs = ca.Function("outputs", [t, x, u, p], [ca.vertcat(*outputs)], ["t", "x", "u", "p"], ["y"])
+
+    # -- inverse problems (built on first use) ------------------------------------------------
+    def _symbolic_muscles(self, p):
+        """The model's muscles with their parameters replaced by entries of the symbol p."""
+        out, i_p = [], 0
+        for m0 in self.model.muscles:
+            keys = m0.parameters + tuple(getattr(m0.activation, "parameters", ()))
+            out.append(m0.with_values(**{key: p[i_p + j] for j, key in enumerate(keys)}))
+            i_p += len(keys)
+        return out
+
+    @cached_property
+    def inverse_dynamics(self) -> ca.Function:
+        """``(q, qd, qdd, tau_ext, p) -> (moment, inertial, gravity, passive, external)``, each (n_q,) N m.
+
+        The generalised force the muscles must supply, from the equations of motion
+        M(q) q'' + c(q, q') = g(q) + tau_passive(q, q') + tau_ext + tau_muscle:
+
+            moment = inertial - gravity - passive - external,  inertial = M(q) q'' + c(q, q'),
+
+        gravity = g(q) and passive = the passive joint moments, with the signs of the forward
+        outputs ``|gravity_moment`` and ``|passive_moment`` (a moment that helps positive q is > 0).
+        This is what OpenSim's InverseDynamicsTool reports with ``forces_to_exclude = Muscles``.
+        Inputs: q (n_q,) rad, qd rad/s, qdd rad/s^2, tau_ext N m, p (n_p,).
+        """
+        model, sk, nq = self.model, self.model.skeleton, self.n_q
+        q, qd, qdd = ca.SX.sym("q", nq), ca.SX.sym("qd", nq), ca.SX.sym("qdd", nq)
+        tau_ext, p = ca.SX.sym("tau_ext", nq), ca.SX.sym("p", self.n_p)
+        q_list, qd_list = [q[i] for i in range(nq)], [qd[i] for i in range(nq)]
+        M = sk.mass_matrix(q_list)
+        bias = sk.bias(q_list, qd_list)
+        inertial = [sum((M[r][c] * qdd[c] for c in range(nq)), bias[r]) for r in range(nq)]
+        passive = [0.0] * nq
+        for f in model.passive_forces:
+            j = model.coordinate_names.index(f.coordinate)
+            passive[j] = passive[j] + f.moment(q[j], qd[j])
+        gravity = sk.gravity_moment(q_list)
+        moment = [inertial[j] - gravity[j] - passive[j] - tau_ext[j] for j in range(nq)]
+        parts = [ca.vertcat(*v) for v in (moment, inertial, gravity, passive)] + [tau_ext]
+        return ca.Function("inverse_dynamics", [q, qd, qdd, tau_ext, p], parts,
+                           ["q", "qd", "qdd", "tau_ext", "p"],
+                           ["moment", "inertial_moment", "gravity_moment", "passive_moment", "external_moment"])
+
+    @cached_property
+    def rigid_tendon_forces(self) -> ca.Function:
+        """``(q, qd, p) -> (R, F_active, F_passive)``: what static optimization needs per instant.
+
+        R (n_q, n_muscles) moment arms -dl_MT/dq, m. With the tendon taken as rigid (l_T = l_T_slack,
+        fiber velocity v_MT cos(alpha); the muscle's own rigid-tendon formulation if it has one),
+        F_active (n_muscles,) N is the active fiber force along the tendon at full activation,
+        F_M0 f_L f_V cos(alpha) (f_V of the Thelen 2003 curves with the maximum velocity at a = 1),
+        and F_passive = F_M0 f_PE cos(alpha). A muscle's force at activation a is then
+        a F_active + F_passive, linear in a (OpenSim's StaticOptimizationTarget: a times
+        ``calcInextensibleTendonActiveFiberForce(s, 1)``; it leaves F_passive out).
+        """
+        from .muscle.musculotendon import RigidTendon
+
+        sk, nq = self.model.skeleton, self.n_q
+        q, qd, p = ca.SX.sym("q", nq), ca.SX.sym("qd", nq), ca.SX.sym("p", self.n_p)
+        q_list = [q[i] for i in range(nq)]
+        arms, active, passive = [], [], []
+        for m in self._symbolic_muscles(p):
+            l_MT = m.path.length(sk, q_list)
+            dl_dq = _path_jacobian(m.path, sk, q, l_MT)
+            v_MT = ca.mtimes(dl_dq, qd)
+            rigid = m.formulation if isinstance(m.formulation, RigidTendon) else RigidTendon()
+            info = rigid.compute(m, 1.0, l_MT, v_MT)
+            f_pas = m.max_isometric_force * info.passive_force_length * info.cos_pennation
+            arms.append(-dl_dq.T)
+            active.append(info.tendon_force - f_pas)
+            passive.append(f_pas)
+        R = ca.horzcat(*arms) if arms else ca.SX(nq, 0)
+        return ca.Function("rigid_tendon_forces", [q, qd, p],
+                           [R, ca.vertcat(*active) if active else ca.SX(0, 1),
+                            ca.vertcat(*passive) if passive else ca.SX(0, 1)],
+                           ["q", "qd", "p"], ["moment_arms", "active_force", "passive_force"])
 
     def __repr__(self):
         return f"System({self.model.name}: n_x={self.n_x}, n_u={self.n_u}, n_p={self.n_p})"
