@@ -384,3 +384,90 @@ def test_external_moment_enters_its_own_row(coord, row):
     np.testing.assert_array_equal(ext, tau * np.eye(2)[row])
     np.testing.assert_array_equal([r["/jointset/shoulder/shoulder|external_moment"][0],
                                    r["/jointset/elbow/elbow|external_moment"][0]], ext)
+
+
+# ---------------------------------------------------------------------------------------------
+# Three dimensions: oblique joint axes, tilted joint frames, full inertia tensors
+# ---------------------------------------------------------------------------------------------
+B1 = dict(mass=1.1, mass_center=(0.02, -0.21, 0.015), inertia=(0.011, 0.003, 0.012, 0.0004, -0.0003, 0.0006))
+B2 = dict(mass=0.8, mass_center=(-0.01, -0.17, 0.02), inertia=(0.009, 0.002, 0.008, -0.0002, 0.0001, 0.0003))
+K1 = dict(location_in_parent=(0.0, 0.0, 0.0), location_in_child=(0.01, 0.02, -0.005),
+          orientation_in_parent=(0.2, -0.1, 0.05), orientation_in_child=(0.0, 0.3, 0.1), axis=(0.3, -0.2, 0.93))
+K2 = dict(location_in_parent=(0.006, -0.29, -0.012), location_in_child=(0.0, 0.0, 0.0),
+          orientation_in_parent=(-0.15, 0.0, 0.2), orientation_in_child=(0.05, 0.05, 0.0), axis=(0.049, 0.037, 0.998))
+
+
+def spatial_pendulum(gravity=(0.0, -G, 0.0)):
+    joints = (PinJoint("k1", "ground", "upper", Coordinate("q1", 0.0, (-50.0, 50.0)), **K1),
+              PinJoint("k2", "upper", "lower", Coordinate("q2", 0.0, (-50.0, 50.0)), **K2))
+    return Model("spatial_pendulum", Skeleton((Body("upper", **B1), Body("lower", **B2)), joints, gravity), ())
+
+
+def spatial_energy(q1, q2, w1, w2, gravity):
+    """Kinetic and potential energy of spatial_pendulum() from scipy's rotations (body-fixed XYZ
+    frames, rotation vectors about the normalised axes), independent of myodyn's kinematics."""
+    from scipy.spatial.transform import Rotation as Rot
+
+    def pose(R_parent, p_parent, J, q):
+        n = np.asarray(J["axis"]) / np.linalg.norm(J["axis"])
+        R_frame = R_parent * Rot.from_euler("XYZ", J["orientation_in_parent"])
+        R = R_frame * Rot.from_rotvec(q * n) * Rot.from_euler("XYZ", J["orientation_in_child"]).inv()
+        o = p_parent + R_parent.apply(J["location_in_parent"])
+        return R, o - R.apply(J["location_in_child"]), R_frame.apply(n), o
+
+    R1, p1, n1, o1 = pose(Rot.identity(), np.zeros(3), K1, q1)
+    R2, p2, n2, o2 = pose(R1, p1, K2, q2)
+    c1, c2 = p1 + R1.apply(B1["mass_center"]), p2 + R2.apply(B2["mass_center"])
+    om1, om2 = n1 * w1, n1 * w1 + n2 * w2
+    v1 = np.cross(om1, c1 - o1)
+    v2 = np.cross(om1, o2 - o1) + np.cross(om2, c2 - o2)
+
+    def inertia(B, R):
+        xx, yy, zz, xy_, xz, yz = B["inertia"]
+        m = R.as_matrix()
+        return m @ np.array([[xx, xy_, xz], [xy_, yy, yz], [xz, yz, zz]]) @ m.T
+
+    kin = 0.5 * (B1["mass"] * v1 @ v1 + om1 @ inertia(B1, R1) @ om1 + B2["mass"] * v2 @ v2 + om2 @ inertia(B2, R2) @ om2)
+    g = np.asarray(gravity)
+    return kin, -B1["mass"] * g @ c1 - B2["mass"] * g @ c2
+
+
+def test_spatial_pendulum_conserves_energy():
+    """Two bodies on oblique, non-parallel axes with tilted joint frames and products of inertia:
+    the energy computed from scipy's rotations stays constant over 2 s of a large passive swing
+    (M, c and g consistent in 3D; drift at the integrator's tolerance)."""
+    gravity = (0.4, -G, 0.7)
+    r = myodyn.simulate(spatial_pendulum(gravity), t_end=2.0,
+                        initial={"q1": 1.2, "q2": -0.8, "q1/speed": 3.0, "q2/speed": -5.0},
+                        output_dt=0.002, integrator=myodyn.Adaptive(rtol=1e-12, atol=1e-13))
+    assert r.report.success
+    kin, pot = np.array([spatial_energy(*s, gravity) for s in zip(r["q1"], r["q2"], r["q1/speed"], r["q2/speed"])]).T
+    assert np.ptp(r["q2"]) > math.pi and np.ptp(kin) > 0.5 * kin.max()
+    assert np.max(np.abs(kin + pot - (kin + pot)[0])) / kin.max() < 1e-9
+
+
+def test_spatial_mass_matrix_is_the_kinetic_energy_hessian():
+    """q'^T M(q) q' / 2 equals the kinetic energy from scipy's rotations at random states."""
+    sk = spatial_pendulum().skeleton
+    rng = np.random.default_rng(3)
+    for q1, q2, w1, w2 in rng.uniform(-3, 3, size=(10, 4)):
+        M = np.array(sk.mass_matrix([q1, q2]), dtype=float)
+        w = np.array([w1, w2])
+        assert 0.5 * w @ M @ w == pytest.approx(spatial_energy(q1, q2, w1, w2, (0, 0, 0))[0], rel=1e-12)
+        assert np.allclose(M, M.T) and np.all(np.linalg.eigvalsh(M) > 0)
+
+
+def test_planar_skeleton_equals_its_closed_form_in_3d_code():
+    """The planar double pendulum through the general (3D) equations: the printed closed form
+    M(q) of mass_matrix_terms equals mass_matrix at random poses."""
+    sk = double_pendulum().skeleton
+    assert sk.is_planar and not spatial_pendulum().skeleton.is_planar
+    const, waves = sk.mass_matrix_terms()
+    rng = np.random.default_rng(4)
+    for q in rng.uniform(-3, 3, size=(10, 2)):
+        M = np.array(sk.mass_matrix(list(q)), dtype=float)
+        for r_ in range(2):
+            for c in range(r_, 2):
+                v = const[r_][c] + sum(amp * math.cos(sum(k * q[i] for i, k in lin) + ph)
+                                       for (lin, ph), amp in waves[r_][c].items())
+                assert v == pytest.approx(M[r_, c], abs=1e-13)

@@ -112,6 +112,59 @@ def test_arm_lengths_and_moment_arms_over_a_pose_grid():
                 assert arms[j] == pytest.approx(row[f"/forceset/{m.name}|moment_arm_{c}"], abs=1e-9), (m.name, c, q)
 
 
+# -- Arm26: OpenSim's own arm (3D joint axes, wraps over cylinders) ---------------------------------
+ARM26_SUPPORTED = ["TRIlat", "TRImed", "BICshort", "BRA"]      # TRIlong, BIClong wrap over ellipsoids
+
+
+def _arm26():
+    p = MODELS / "arm26.osim"
+    if not p.exists():
+        pytest.skip(f"{p} not found")
+    if "arm26" not in _models:
+        _models["arm26"] = myodyn.load(p, skip_unsupported=True)
+    return _models["arm26"]
+
+
+def test_arm26_lengths_and_moment_arms_over_a_pose_grid():
+    """Every arm26 muscle myodyn supports: OpenSim's getLength and computeMomentArm, 49 poses
+    (tilted shoulder and elbow axes; TRIlat, TRImed and BRA wrap over the cylinder TRI)."""
+    grid = pd.read_csv(REF / "opensim" / "arm26_pose_grid.csv")
+    model = _arm26()
+    assert model.muscle_names == ARM26_SUPPORTED
+    f, par, names = model.system.muscle_functions, model.parameter_values, model.coordinate_names
+    for _, row in grid.iterrows():
+        q = [row[c] for c in names]
+        for m in ARM26_SUPPORTED:
+            assert float(f[m].length(q, par)) == pytest.approx(row[f"/forceset/{m}|length"], abs=1e-10), (m, q)
+            arms = np.array(f[m].moment_arms(q, par)).ravel()
+            for j, c in enumerate(names):
+                assert arms[j] == pytest.approx(row[f"/forceset/{m}|moment_arm_{c}"], abs=1e-10), (m, c, q)
+
+
+@pytest.mark.parametrize("case", ["arm_bursts", "arm_sines"])
+def test_arm26_forward_matches_opensim(case):
+    """arm26 with the four supported muscles (OpenSim's reference has TRIlong and BIClong switched
+    off): both joints, activations, tendon forces and moment arms over 2 s, 10x tighter than issue 4."""
+    ref = pd.read_csv(REF / "opensim" / f"arm26_four_muscles__{case}.csv")
+    model = _arm26()
+    exc = read_excitations(REF / "excitations" / f"{case}.csv", model)       # TRIlong, BIClong columns ignored
+    r = myodyn.simulate(model, exc, t_end=2.0, initial={"r_shoulder_elev": math.radians(10),
+                                                         "r_elbow_flex": math.radians(30)},
+                        output_dt=0.02, rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(r.time, ref["time"], atol=1e-9)
+    for c in ("/jointset/r_shoulder/r_shoulder_elev/value", "/jointset/r_elbow/r_elbow_flex/value"):
+        err = np.degrees(np.max(np.abs(r[c] - ref[c])))
+        assert err < 0.05, f"{c} differs by {err:.3g} deg"
+        assert np.degrees(np.ptp(ref[c])) > 20
+    for m in model.muscles:
+        p = f"/forceset/{m.name}"
+        assert np.max(np.abs(r[f"{p}/activation"] - ref[f"{p}/activation"])) < 1e-4
+        f_err = np.max(np.abs(r[f"{p}|tendon_force"] - ref[f"{p}|tendon_force"]))
+        assert f_err < 0.001 * m.max_isometric_force, f"{m.name} tendon force differs by {f_err:.3g} N"
+        for c in model.coordinate_names:
+            assert np.max(np.abs(r[f"{p}|moment_arm_{c}"] - ref[f"{p}|moment_arm_{c}"])) < 1e-5
+
+
 def test_builtin_arm2_is_arm2dof():
     """The built-in arm2 (YAML) is the arm2dof Thelen model: the same motion as OpenSim's."""
     ref = pd.read_csv(REF / "opensim" / "arm2dof_Thelen2003Muscle__arm_bursts.csv")
@@ -139,7 +192,7 @@ def test_stored_references_are_what_opensim_computes(tmp_path):
                           "--excitations-out", str(tmp_path / "excitations")], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     stored = sorted((REF / "opensim").glob("*__*.csv"))
-    assert len(stored) == len(CLASSES) * (len(CASES) + len(ARM_CASES))
+    assert len(stored) == len(CLASSES) * (len(CASES) + len(ARM_CASES)) + 2       # + arm26 (two cases)
     for case in CASES + ARM_CASES:
         assert (tmp_path / "excitations" / f"{case}.csv").read_text() == (REF / "excitations" / f"{case}.csv").read_text()
     for p in stored:

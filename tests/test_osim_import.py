@@ -324,12 +324,37 @@ def test_a_chain_of_joints_loads():
     assert [j.parent for j in model.skeleton.joints] == ["ground", "forearm"]
 
 
-def test_arm26_says_exactly_what_is_missing():
-    """OpenSim's Arm26: its shoulder axis is tilted out of the plane; the error names the joint
-    axis, the line and the rule (the wraps over ellipsoids come next, see the closing notes)."""
+def _arm26_path():
     p = Path(__file__).resolve().parents[2] / "shared" / "models" / "arm26.osim"
     if not p.exists():
         pytest.skip(f"{p} not found")
-    with pytest.raises(myodyn.ModelError, match=r"arm26\.osim: line \d+: TransformAxis 'rotation1': rotation axis "
-                                                r"\(-0\.058898, 0\.0023, 0\.998261\) is not z: myodyn's skeleton is planar"):
+    return p
+
+
+def test_arm26_says_exactly_what_is_missing():
+    """OpenSim's Arm26 loads but for two muscles; the error names each, the wrap object, its line
+    and the rule, and says how to load the rest."""
+    p = _arm26_path()
+    with pytest.raises(myodyn.ModelError) as info:
         myodyn.load(p)
+    text = str(info.value)
+    assert text.startswith(f"{p}: 2 of 6 muscles have paths myodyn cannot reproduce:")
+    lines = text.splitlines()
+    assert re.match(r"  TRIlong: line \d+: GeometryPath 'geometrypath': line 184: WrapEllipsoid 'TRIlonghh' "
+                    r"\(PathWrap 'TRIlong-wrap-ellipsoid'\): wrap object type not supported: myodyn wraps paths over "
+                    r"WrapCylinder only; PathWraps 'TRIlong-wrap-cylinder1', 'TRIlong-wrap-ellipsoid', "
+                    r"'TRIlong-wrap-cylinder2' share path segments: OpenSim then iterates", lines[1])
+    assert re.match(r"  BIClong: line \d+: GeometryPath 'geometrypath': line 196: WrapEllipsoid 'BIClonghh'", lines[2])
+    assert "the other muscles (TRIlat, TRImed, BICshort, BRA) are supported" in lines[3]
+    assert "skip_unsupported=True" in lines[3] and "--skip-unsupported" in lines[3]
+
+
+def test_arm26_skip_unsupported_leaves_out_exactly_those_muscles():
+    model = myodyn.load(_arm26_path(), skip_unsupported=True)
+    assert model.muscle_names == ["TRIlat", "TRImed", "BICshort", "BRA"]
+    assert list(model.omitted) == ["TRIlong", "BIClong"]
+    assert "WrapEllipsoid 'BIClonghh'" in model.omitted["BIClong"]
+    axes = {j.name: j.axis for j in model.skeleton.joints}          # the tilted axes, normalised
+    assert axes["r_shoulder"] == pytest.approx((-0.05889802, 0.0023, 0.99826136), abs=1e-8)
+    assert axes["r_elbow"] == pytest.approx((0.04940001, 0.03660001, 0.99810825), abs=1e-8)
+    assert not model.skeleton.is_planar

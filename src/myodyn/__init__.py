@@ -31,8 +31,11 @@ def builtin_models() -> list[str]:
     return sorted(p.name[:-5] for p in resources.files("myodyn.models").iterdir() if p.name.endswith(".yaml"))
 
 
-def load(name_or_path) -> Model:
-    """A built-in model by name (``"elbow"``), a model file (``.yaml``/``.yml``) or an OpenSim ``.osim`` file."""
+def load(name_or_path, skip_unsupported=False) -> Model:
+    """A built-in model by name (``"elbow"``), a model file (``.yaml``/``.yml``) or an OpenSim ``.osim`` file.
+
+    ``skip_unsupported`` (.osim): leave out the muscles whose paths myodyn cannot reproduce
+    (listed with the reason in ``model.omitted``) instead of raising the error that lists them."""
     from .io.model_file import load_model_file
 
     text = str(name_or_path)
@@ -46,7 +49,7 @@ def load(name_or_path) -> Model:
         return load_model_file(path)
     if path.suffix.lower() == ".osim":
         from .io.osim import load_osim
-        return load_osim(path)
+        return load_osim(path, skip_unsupported=skip_unsupported)
     raise ModelError(f"{text}: unknown model file type '{path.suffix}'; myodyn reads .yaml model files and "
                      f"OpenSim .osim files")
 

@@ -43,7 +43,7 @@ def _cmd_simulate(a):
     import myodyn
     from .io.excitations import read_excitations
 
-    model = myodyn.load(a.model)
+    model = _load(a)
     exc = read_excitations(a.excitations, model) if a.excitations else None
     initial = _parse_init(a.init, model)
     if a.integrator == "auto":
@@ -100,6 +100,15 @@ def _cmd_demo(a):
     return 0
 
 
+def _load(a):
+    """The command's model; muscles left out with --skip-unsupported are reported on stderr."""
+    import myodyn
+    model = myodyn.load(a.model, skip_unsupported=getattr(a, "skip_unsupported", False))
+    for name, why in model.omitted.items():
+        print(f"myodyn: left out muscle {name}: {why}", file=sys.stderr)
+    return model
+
+
 def _parse_reserves(items):
     """``--reserves 1`` (every free coordinate, N m) or ``--reserves elbow_flexion=10`` (repeatable)."""
     if not items:
@@ -151,7 +160,7 @@ def _cmd_inverse(a):
 
 def _cmd_equations(a):
     import myodyn
-    print(myodyn.load(a.model).equations(latex=a.latex))
+    print(_load(a).equations(latex=a.latex))
     return 0
 
 
@@ -160,7 +169,7 @@ def _cmd_inspect(a):
 
     import myodyn
 
-    model = myodyn.load(a.model)
+    model = _load(a)
     sk, sys_, p = model.skeleton, model.system, model.parameter_values
     print(f"{model!r}\nsource: {model.source}\ngravity: {' '.join(f'{g:g}' for g in sk.gravity)} m/s^2")
     print("\nbodies:")
@@ -179,6 +188,8 @@ def _cmd_inspect(a):
               f"{m.formulation.kind}, activation {m.activation.kind}; {len(m.path.points)} path points")
     for f in model.passive_forces:
         print(f"passive: {f.name} on {f.coordinate}: {f.equation()[0]}")
+    for name in model.omitted:
+        print(f"left out (--skip-unsupported): {name}")
     for j, c in enumerate(sk.coordinates):
         grid = np.linspace(c.range[0], c.range[1], a.points)
         print(f"\nover {c.name} (others at their defaults): musculotendon length l_MT (m) and moment arm r (cm)")
@@ -222,6 +233,9 @@ def build_parser():
     s.add_argument("--out", help="output table, .csv or .sto (default MODEL_simulation.csv)")
     s.add_argument("--plot", help="figure file, e.g. out.png")
     s.set_defaults(func=_cmd_simulate)
+    skip = dict(action="store_true", help=".osim: leave out the muscles whose paths myodyn cannot reproduce "
+                                          "(each is named, with the reason, on stderr)")
+    s.add_argument("--skip-unsupported", **skip)
     d = sub.add_parser("demo", help="the elbow through a flexor burst: CSV and figure")
     d.add_argument("--out-dir", default="myodyn-demo", help="folder for the outputs (default ./myodyn-demo)")
     d.set_defaults(func=_cmd_demo)
@@ -250,10 +264,12 @@ def build_parser():
     e = sub.add_parser("equations", help="print the model's state equations")
     e.add_argument("model")
     e.add_argument("--latex", action="store_true", help="LaTeX instead of plain text")
+    e.add_argument("--skip-unsupported", **skip)
     e.set_defaults(func=_cmd_equations)
     i = sub.add_parser("inspect", help="bodies, coordinates, muscles and a table of lengths and moment arms")
     i.add_argument("model", help="built-in model name, .yaml or .osim file")
     i.add_argument("--points", type=int, default=11, help="poses in the table per coordinate (default 11)")
+    i.add_argument("--skip-unsupported", **skip)
     i.set_defaults(func=_cmd_inspect)
     m = sub.add_parser("models", help="list the built-in models")
     m.set_defaults(func=_cmd_models)

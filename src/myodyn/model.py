@@ -41,7 +41,8 @@ class Model:
 
     ``skeleton``: :class:`myodyn.skeleton.Skeleton`; ``muscles``: tuple of
     :class:`myodyn.muscle.Muscle`; ``passive_forces``: joint moments M_p(q, q');
-    ``source``: the file it came from (named in error messages).
+    ``source``: the file it came from (named in error messages); ``omitted``: muscles of that
+    file left out on request because myodyn cannot reproduce their paths, {name: reason}.
     """
 
     name: str
@@ -49,6 +50,7 @@ class Model:
     muscles: tuple
     passive_forces: tuple = ()
     source: str = "<python>"
+    omitted: dict = field(default_factory=dict)
 
     def __post_init__(self):
         object.__setattr__(self, "muscles", tuple(self.muscles))

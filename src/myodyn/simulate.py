@@ -101,6 +101,8 @@ def _input_signals(model, excitations, external, source=None):
     given = {}
     for key, value in excitations.items():
         name = key[len("/forceset/"):] if str(key).startswith("/forceset/") else str(key)
+        if name in model.omitted:         # left out at load (skip_unsupported): its input goes nowhere
+            continue
         if name not in model.muscle_names:
             raise InputError(f"{source or 'excitations'}: unknown muscle '{key}'; the model's muscles are "
                              f"{', '.join(model.muscle_names)}")

@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
-"""OpenSim 4.6's musculotendon lengths and moment arms of arm2dof over a grid of poses.
+"""OpenSim 4.6's musculotendon lengths and moment arms of arm2dof and arm26 over a grid of poses.
 
-    python tests/reference/make_pose_grid.py     (imports OpenSim only; writes opensim/arm2dof_pose_grid.csv)
+    python tests/reference/make_pose_grid.py     (imports OpenSim only; writes opensim/arm2dof_pose_grid.csv
+                                                  and opensim/arm26_pose_grid.csv)
 
-Poses: shoulder_elevation and elbow_flexion each on 7 values across their ranges; per muscle
+Poses: the two coordinates (shoulder, elbow) each on 7 values across their ranges; per muscle
 Muscle.getLength and computeMomentArm for both coordinates (the geometry is the same in the
-four arm2dof files; the Thelen one is used).
+four arm2dof files; the Thelen one is used). arm26: every muscle, including those whose paths
+myodyn does not reproduce yet (their columns wait for it).
 """
 from pathlib import Path
 
@@ -13,12 +15,18 @@ import numpy as np
 import opensim as osim
 
 HERE = Path(__file__).resolve().parent
-MODEL = HERE.parents[2] / "shared" / "models" / "arm2dof_Thelen2003Muscle.osim"
+MODELS = HERE.parents[2] / "shared" / "models"
+GRIDS = {"arm2dof_pose_grid.csv": MODELS / "arm2dof_Thelen2003Muscle.osim", "arm26_pose_grid.csv": MODELS / "arm26.osim"}
 
 
 def main():
     osim.Logger.setLevelString("error")
-    model = osim.Model(str(MODEL))
+    for name, path in GRIDS.items():
+        write_grid(path, HERE / "opensim" / name)
+
+
+def write_grid(path, out):
+    model = osim.Model(str(path))
     state = model.initSystem()
     coords = [model.getCoordinateSet().get(i) for i in range(model.getCoordinateSet().getSize())]
     muscles = [model.getMuscles().get(i) for i in range(model.getMuscles().getSize())]
@@ -36,7 +44,6 @@ def main():
             for m in muscles:
                 row += [m.getLength(state)] + [m.computeMomentArm(state, c) for c in coords]
             rows.append(row)
-    out = HERE / "opensim" / "arm2dof_pose_grid.csv"
     np.savetxt(out, np.array(rows), delimiter=",", header=",".join(header), comments="", fmt="%.12g")
     print(f"wrote {out} ({len(rows)} poses)")
 

@@ -10,6 +10,9 @@ arm cases), at integrator accuracy 1e-8, from elbow_flexion = 30 deg (and should
 10 deg) at rest, activation = excitation(0), muscles equilibrated; output every 10 ms (20 ms for
 the arm) over 2 s, 8 significant digits.
 Writes excitations/CASE.csv and opensim/MODEL__CASE.csv.
+arm26: OpenSim's Arm26 with the two muscles myodyn cannot reproduce yet (TRIlong, BIClong: wraps
+over ellipsoids) switched off (appliesForce false), from r_shoulder_elev = 10 deg and
+r_elbow_flex = 30 deg: opensim/arm26_four_muscles__CASE.csv.
 """
 import argparse
 import subprocess
@@ -87,6 +90,22 @@ def write_excitations(folder):
     return paths
 
 
+ARM26_OFF = ("TRIlong", "BIClong")
+
+
+def arm26_four_muscles(folder):
+    """A temporary copy of arm26.osim with TRIlong and BIClong switched off (appliesForce false)."""
+    import tempfile
+    import xml.etree.ElementTree as ET
+    tree = ET.parse(SHARED / "models" / "arm26.osim")
+    for m in tree.getroot().find("Model/ForceSet/objects"):
+        if m.get("name") in ARM26_OFF:
+            m.find("appliesForce").text = "false"
+    path = Path(tempfile.mkdtemp()) / "arm26_four_muscles.osim"
+    tree.write(path)
+    return path
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default=str(HERE / "opensim"))
@@ -100,12 +119,16 @@ def main(argv=None):
     jobs = [(m, exc, ["elbow_flexion=30deg"]) for m in sorted((SHARED / "models").glob("elbow1dof_*.osim"))]
     jobs += [(m, arm_exc, ["shoulder_elevation=10deg", "elbow_flexion=30deg"])
              for m in sorted((SHARED / "models").glob("arm2dof_*.osim"))]
+    jobs += [(arm26_four_muscles(out), {k: v for k, v in arm_exc.items() if k != "arm_ramps"},
+              ["r_shoulder_elev=10deg", "r_elbow_flex=30deg"])]
     for model, cases_, init in jobs:
         if a.only not in model.name:
             continue
         for case, path in cases_.items():
             target = out / f"{model.stem}__{case}.csv"
             dt = "0.01" if model.name.startswith("elbow1dof") else "0.02"      # keep the arm files small
+            if model.name.startswith("arm26"):
+                target = out / f"arm26_four_muscles__{case}.csv"
             cmd = [sys.executable, str(SHARED / "tools" / "osim_forward.py"), str(model), "--excitations", str(path),
                    "--t-end", str(T_END), "--accuracy", "1e-8", "--dt", dt, "--out", str(target)]
             for item in init:
@@ -118,7 +141,8 @@ def main(argv=None):
             # and for the arm no fiber lengths at all (the tests compare angles, activations, forces, arms)
             table = pd.read_csv(target)
             drop = [c for c in table.columns if c.endswith("|normalized_fiber_length")
-                    or (model.name.startswith("arm2dof") and c.endswith("|fiber_length"))]
+                    or (model.name.startswith("arm2") and c.endswith("|fiber_length"))
+                    or (model.name.startswith("arm26") and any(c.startswith(f"/forceset/{m}") for m in ARM26_OFF))]
             table.drop(columns=drop).to_csv(target, index=False, float_format="%.8g")
             print(f"{target.name}: {run.stdout.strip()}")
 

@@ -72,10 +72,15 @@ def _parse(path):
 _I3 = np.eye(3)
 
 
+class UnsupportedPath(ModelError):
+    """A muscle path uses geometry myodyn does not reproduce (the muscle can be left out)."""
+
+
 class _Importer:
-    def __init__(self, path):
+    def __init__(self, path, skip_unsupported=False):
         self.path = Path(path)
         self.source = str(path)
+        self.skip_unsupported = skip_unsupported
         self.lines = {}
 
     # -- reading helpers -------------------------------------------------------------------------
@@ -210,12 +215,15 @@ class _Importer:
         self.coordinates = {c.name: c for c in skeleton.coordinates}
         self.wrap_objects = self.collect_wrap_objects(model_el)
 
-        muscles, passive = [], []
+        muscles, passive, unsupported = [], [], {}
         for f in self.objects(model_el.find("ForceSet")):
             if not self.flag(f, "appliesForce", True):
                 continue
             if f.tag in MUSCLES:
-                muscles.append(self.muscle(f))
+                try:
+                    muscles.append(self.muscle(f))
+                except UnsupportedPath as e:
+                    unsupported[f.get("name")] = str(e)
             elif f.tag == "CoordinateLimitForce":
                 passive.append(self.limit_force(f))
             elif f.tag == "SpringGeneralizedForce":
@@ -223,8 +231,16 @@ class _Importer:
             else:
                 self.fail(f, f"force type not supported; myodyn imports {', '.join(MUSCLES)}, "
                              f"CoordinateLimitForce and SpringGeneralizedForce")
+        if unsupported and not self.skip_unsupported:
+            raise UnsupportedPath(
+                f"{self.source}: {len(unsupported)} of {len(unsupported) + len(muscles)} muscles have paths myodyn "
+                f"cannot reproduce:\n" + "\n".join(f"  {name}: {why.removeprefix(self.source + ': ')}"
+                                               for name, why in unsupported.items())
+                + f"\nthe other muscles ({', '.join(m.name for m in muscles) or 'none'}) are supported; load with "
+                  f"myodyn.load(path, skip_unsupported=True) (command line: --skip-unsupported) to leave these out")
         return self.build(model_el, Model, name=model_el.get("name") or self.path.stem, skeleton=skeleton,
-                          muscles=tuple(muscles), passive_forces=tuple(passive), source=self.source)
+                          muscles=tuple(muscles), passive_forces=tuple(passive), source=self.source,
+                          omitted=unsupported)
 
     def build(self, el, fn, **kwargs):
         try:
@@ -393,6 +409,7 @@ class _Importer:
     def path_wraps(self, gp, points):
         """The GeometryPath's PathWrapSet -> ((WrapCylinder, range), ...) for the active wrap objects."""
         wraps, pws, n_points = [], self.objects(gp.find("PathWrapSet")), len(points)
+        problems, spans = [], []
         for pw in pws:
             if pw.tag != "PathWrap":
                 self.fail(pw, "only PathWrap entries are supported in a PathWrapSet")
@@ -414,18 +431,29 @@ class _Importer:
             w, cyl = self.wrap_objects[target]
             if w.tag != "WrapCylinder":
                 kind = "wrap object type" if w.tag in WRAP_OBJECTS else "element"
-                self.fail(w, f"{kind} not supported (used by PathWrap '{pw.get('name')}'): myodyn wraps paths over "
-                             f"WrapCylinder only")
+                problems.append(f"line {self.lines.get(id(w), '?')}: {w.tag} '{target}' (PathWrap '{pw.get('name')}'): "
+                                f"{kind} not supported: myodyn wraps paths over WrapCylinder only")
+                spans.append((pw.get("name"), lo, hi))
+                continue
             if cyl is _INACTIVE:            # OpenSim skips wrap objects with active = false
                 continue
+            spans.append((pw.get("name"), lo, hi))
             wraps.append((cyl, (first, last)))
+        shared = sorted({n for i, (n, a, b) in enumerate(spans) for (m, c, d) in spans[:i] + spans[i + 1:]
+                         if max(a, c) < min(b, d)}, key=[n for n, _, _ in spans].index)
+        if shared:
+            problems.append(f"PathWraps {', '.join(repr(n) for n in shared)} share path segments: OpenSim then iterates "
+                            f"the wraps against each other (up to 8 passes, GeometryPath::applyWrapObjects), which "
+                            f"myodyn does not reproduce")
+        if problems:
+            raise UnsupportedPath(f"{self.where(gp)}: " + "; ".join(problems))
         if len(pws) > 1 and len(wraps) == 1:
             cyl, (first, last) = wraps[0]
             span = (first - 1 if first >= 1 else 0, last - 1 if last >= 1 else len(points) - 1)
             problem = planar_wrap_problem(points, cyl, span)
             if problem:
-                self.fail(gp, f"{problem} (the path has {len(pws)} PathWraps: OpenSim treats it as several wraps "
-                              f"even when only one of the wrap objects is active)")
+                raise UnsupportedPath(f"{self.where(gp)}: {problem} (the path has {len(pws)} PathWraps: OpenSim "
+                                      f"treats it as several wraps even when only one of the wrap objects is active)")
         return tuple(wraps)
 
     # -- paths -----------------------------------------------------------------------------------
@@ -466,7 +494,10 @@ class _Importer:
         if len(points) < 2:
             self.fail(gp, f"a path needs at least 2 points, got {len(points)}")
         wraps = self.path_wraps(gp, points)
-        return self.build(gp, MusclePath, points=tuple(points), wraps=wraps)
+        try:
+            return MusclePath(points=tuple(points), wraps=wraps)
+        except ModelError as e:           # several wraps OpenSim iterates against each other
+            raise UnsupportedPath(f"{self.where(gp)}: {e}") from None
 
     def known_coordinate(self, el, name):
         if name not in self.coordinates:
@@ -629,6 +660,11 @@ class _Importer:
                           formulation=formulation, activation=activation, **params)
 
 
-def load_osim(path):
-    """Read an OpenSim .osim file into a :class:`myodyn.model.Model` (no OpenSim needed)."""
-    return _Importer(path).load()
+def load_osim(path, skip_unsupported=False):
+    """Read an OpenSim .osim file into a :class:`myodyn.model.Model` (no OpenSim needed).
+
+    A muscle whose path myodyn cannot reproduce (a wrap object type it lacks, wraps OpenSim
+    iterates against each other) is an :class:`UnsupportedPath` error listing every such muscle
+    and why; with ``skip_unsupported=True`` those muscles are left out and listed in
+    ``model.omitted`` {name: reason}."""
+    return _Importer(path, skip_unsupported).load()

@@ -365,15 +365,17 @@ class Skeleton:
                     diff = {i: lk.get(i, 0) - ll.get(i, 0) for i in set(lk) | set(ll)}
                     diff = {i: v for i, v in diff.items() if v}
                     phase = pk - pl + _m.atan2(wk[1], wk[0]) - _m.atan2(wl[1], wl[0])
+                    key = None
+                    if diff:
+                        lin = tuple(sorted(diff.items()))
+                        if lin[0][1] < 0:        # cos is even: first coefficient positive
+                            lin, phase = tuple((i, -v) for i, v in lin), -phase
+                        key = (lin, round(phase, 12))
                     for r in self._chain[bk][0]:
                         for c in self._chain[bl][0]:
-                            if not diff:
+                            if key is None:
                                 const[r][c] += amp * _m.cos(phase)
                             else:
-                                lin = tuple(sorted(diff.items()))
-                                if lin[0][1] < 0:        # cos is even: first coefficient positive
-                                    lin, phase = tuple((i, -v) for i, v in lin), -phase
-                                key = (lin, round(phase, 12))
                                 waves[r][c][key] = waves[r][c].get(key, 0.0) + amp
         return const, waves
 
