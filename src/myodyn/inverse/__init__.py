@@ -34,11 +34,13 @@ METHODS = {"static": StaticOptimization}
 class InverseResult(Result):
     """Result of :func:`inverse`: the motion used, the inverse-dynamics moments and the muscle
     distribution as named columns (see :func:`inverse`), ``report``, ``reserve_use``
-    {coordinate: max |reserve moment| N m}; ``plot(path)`` draws moments by source and activations."""
+    {coordinate: max |reserve moment| N m}, ``failed_times`` (s) where the distribution has no
+    solution; ``plot(path)`` draws moments by source and activations."""
 
-    def __init__(self, *args, reserve_use=None, motion=None, **kw):
+    def __init__(self, *args, reserve_use=None, failed_times=(), motion=None, **kw):
         super().__init__(*args, **kw)
         self.reserve_use = dict(reserve_use or {})
+        self.failed_times = np.asarray(failed_times, dtype=float)
         self.motion = motion
 
     def plot(self, path=None, title=None):
@@ -91,20 +93,20 @@ def inverse(model, motion, method="static", *, times=None, smoothing=Butterworth
         for key in PARTS:
             cols[f"{cp}|{key}"] = parts[key][:, j]
     notes = [f"motion {mot.source}: {mot.method}"] + list(mot.notes)
-    reserve_use = {}
+    reserve_use, failed = {}, ()
     if strategy is None:
         report = SolverReport(True, "; ".join(["inverse dynamics"] + notes), "inverse-dynamics",
                               _time.perf_counter() - wall0)
     else:
         dist, sub, extra = strategy.solve(model, mot, p, parts)
         cols.update(dist)
-        reserve_use = extra.get("reserve_use", {})
+        reserve_use, failed = extra.get("reserve_use", {}), extra.get("failed_times", ())
         report = SolverReport(sub.success, "; ".join([sub.message] + notes), sub.method,
                               _time.perf_counter() - wall0, dict(sub.stats, distribution_wall_time=sub.wall_time))
     names = list(cols)
     values = np.column_stack([cols[n] for n in names]) if names else np.zeros((mot.time.size, 0))
     return InverseResult(mot.time, names, values, report, model=model, source=mot.source,
-                         reserve_use=reserve_use, motion=mot)
+                         reserve_use=reserve_use, failed_times=failed, motion=mot)
 
 
 __all__ = ["inverse", "InverseResult", "Motion", "read_motion", "motion_from_function", "as_motion", "Butterworth",

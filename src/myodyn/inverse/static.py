@@ -101,6 +101,7 @@ def _instant_functions(n_m, n_r, n_c, exponent):
 
 def _ipopt_options(strategy, linear_quadratic):
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": strategy.tol,
+            "ipopt.constr_viol_tol": 1e-9,
             "ipopt.max_iter": strategy.max_iter, "ipopt.mu_strategy": "adaptive"}
     if linear_quadratic:
         opts.update({"ipopt.hessian_constant": "yes", "ipopt.jac_c_constant": "yes", "ipopt.jac_d_constant": "yes"})
