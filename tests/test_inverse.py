@@ -342,3 +342,10 @@ def test_result_api(tmp_path, elbow):
     assert fig is not None and (tmp_path / "r.png").exists()
     assert "excitation = activation" in r.report.message
     assert r["elbow_flexion"][0] == pytest.approx(1.0)
+
+
+def test_inverse_module_doctest():
+    import doctest
+    import importlib
+    failed, attempted = doctest.testmod(importlib.import_module("myodyn.inverse"), verbose=False)
+    assert attempted >= 3 and failed == 0

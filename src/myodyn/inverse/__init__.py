@@ -13,7 +13,7 @@ inverse dynamics (net moments split by source), then a muscle distribution metho
 >>> model = myodyn.load("elbow")
 >>> r = myodyn.inverse(model, lambda t: 1.0 + 0.5 * t, times=[0.0, 0.5, 1.0], method=None)
 >>> round(float(r["/jointset/elbow/elbow_flexion|moment"][0]), 4)   # gravity only: 1.5*9.81*0.16*cos(1)
-1.2716
+1.2721
 """
 from __future__ import annotations
 
