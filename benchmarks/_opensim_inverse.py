@@ -22,6 +22,7 @@ import make_inverse_references as refs  # noqa: E402
 def main():
     import opensim as osim
     model, mot, repeats = sys.argv[1], Path(sys.argv[2]), int(sys.argv[3])
+    osim.Logger.removeFileSink()           # no opensim.log in the working directory
     osim.Logger.setLevelString("error")
     out = {}
     for key, run in (("id_s", refs.run_id), ("so_s", refs.run_so)):

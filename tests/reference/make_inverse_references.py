@@ -136,6 +136,7 @@ def main(argv=None):
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    osim.Logger.removeFileSink()           # no opensim.log in the working directory
     osim.Logger.setLevelString("error")
     for family, (fn, mot_name) in motions().items():
         mot = out / mot_name

@@ -5,9 +5,16 @@ inverse dynamics (net moments split by source), then a muscle distribution metho
 
 * ``"static"`` / :class:`StaticOptimization` -- per instant, least activation effort;
 * ``"dynamic"`` -- activation dynamics and tendon compliance over the whole motion (not yet
-  available; a strategy object with ``name = "dynamic"`` and a ``solve(model, motion, p, parts)``
-  method registered in :data:`METHODS` plugs in here);
+  available: an InputError says so until a strategy is registered in :data:`METHODS`);
 * ``None`` -- inverse dynamics only.
+
+A distribution strategy is a small frozen object with a ``name`` and
+``solve(model, motion, p, parts) -> (columns, report, extra)``: ``motion`` a :class:`Motion`,
+``p`` (n_p,) the parameter vector, ``parts`` {key in :data:`PARTS`: (n_t, n_q) N m} the inverse
+dynamics; ``columns`` {output name: (n_t,) array} (``/forceset/NAME`` excitation,
+``/forceset/NAME/activation``, ``/forceset/NAME|tendon_force``, ``/jointset/J/C|muscle_moment``,
+``|reserve_moment``), ``report`` a :class:`myodyn.SolverReport`, ``extra`` {"reserve_use":
+{coordinate: N m}, "failed_times": s} (either may be absent).
 
 >>> import math, myodyn
 >>> model = myodyn.load("elbow")
