@@ -155,6 +155,19 @@ def test_round_trip_recovers_the_muscle_moment(tmp_path, elbow):
         assert err < 1e-3, f"moment from sampled angles differs by {err:.3g} N m"   # 2e-4: .sto keeps 10 digits
 
 
+def test_round_trip_on_a_chain():
+    """arm2 (shoulder and elbow, biarticular muscles): the coupled M(q) q'' + c(q, q') inverse gives back
+    each coordinate's forward |muscle_moment|."""
+    arm = myodyn.load("arm2")
+    exc = {m: myodyn.Sine(0.2, 0.1, 1.0 + 0.2 * k) for k, m in enumerate(arm.muscle_names)}
+    fwd = myodyn.simulate(arm, exc, t_end=0.5, initial={"shoulder_elevation": 0.3, "elbow_flexion": 1.0},
+                          output_dt=0.005, rtol=1e-10, atol=1e-10)
+    r = myodyn.inverse(arm, _motion_of(fwd, arm), method=None)
+    for cp in arm.skeleton.coordinate_paths():
+        assert np.ptp(fwd[f"{cp}|acceleration"]) > 1.0
+        np.testing.assert_allclose(r[f"{cp}|moment"], fwd[f"{cp}|muscle_moment"], atol=1e-8)
+
+
 def _one_muscle_model():
     """One flexor (rigid tendon, activation = excitation, De Groote curves) on the forearm, with limits."""
     m = muscle("flexor", formulation=RigidTendon(), activation=NoActivationDynamics(), curves=DeGroote2016Curves())

@@ -171,7 +171,8 @@ def _check_range(model, q, t, where, columns, in_degrees):
             i = int(out[0])
             hint = ""
             if not in_degrees and np.max(np.abs(v)) > 2 * math.pi and np.all((np.radians(v) >= lo) & (np.radians(v) <= hi)):
-                hint = " (the values look like degrees: say inDegrees=yes in the file or pass in_degrees=True)"
+                hint = (" (the values look like degrees: say so with a line '# inDegrees=yes' in a CSV, "
+                        "inDegrees=yes in a .mot header, in_degrees=True or --in-degrees)")
             raise InputError(f"{where}: column '{columns[j]}', t = {t[i]:g} s: {c.name} = {math.degrees(v[i]):.6g} deg "
                              f"is outside its range [{math.degrees(lo):.6g}, {math.degrees(hi):.6g}] deg{hint}")
 
