@@ -99,6 +99,27 @@ def test_static_optimization_matches_opensim(family, cls):
         np.testing.assert_allclose(r[f"{cp}|muscle_moment"], r[f"{cp}|moment"], atol=1e-6)
 
 
+def test_default_low_pass_is_opensims():
+    """On a noisy motion, the default smoothing (zero-lag Butterworth, 6 Hz, order 3) gives OpenSim's
+    ID and SO with lowpass_cutoff_frequency_for_coordinates = 6: moments within 1e-5 N m, activations
+    within 1e-5 inside (0.004 N m / 5e-4 at the first and last samples, where the two filters start
+    differently); the noise itself would move the moment by far more."""
+    model = _model("elbow1dof", "Thelen2003Muscle")
+    ref_id = pd.read_csv(INV / "ID6__elbow1dof.csv")
+    ref_so = pd.read_csv(INV / "SO6__elbow1dof_Thelen2003Muscle.csv")
+    mot = INV / "elbow_noisy_motion.mot"
+    r = myodyn.inverse(model, mot, method=myodyn.StaticOptimization(passive_fiber_force=False))
+    assert "Butterworth low-pass, 6 Hz, order 3" in r.report.message
+    inside = _interior(r.time)
+    err = np.max(np.abs(r[f"{Q}|moment"] - ref_id[f"{Q}|moment"])[inside])
+    assert err < 1e-5, f"filtered inverse dynamics differs from OpenSim's by {err:.3g} N m"
+    for m in model.muscle_names:
+        a_err = np.max(np.abs(r[f"/forceset/{m}/activation"] - ref_so[f"/forceset/{m}/activation"])[inside])
+        assert a_err < 1e-5, f"{m}: activation differs from OpenSim's by {a_err:.3g}"
+    raw = myodyn.inverse(model, mot, method=None, smoothing=Interpolate())
+    assert np.max(np.abs(raw[f"{Q}|moment"] - ref_id[f"{Q}|moment"])[inside]) > 1.0
+
+
 @pytest.mark.skipif(not opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
 def test_stored_inverse_references_are_what_opensim_computes(tmp_path):
     """Regenerate the references with OpenSim (in its own process) and compare with the stored ones."""
@@ -108,7 +129,7 @@ def test_stored_inverse_references_are_what_opensim_computes(tmp_path):
                          capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     stored = sorted(INV.glob("*.csv")) + sorted(INV.glob("*.mot"))
-    assert len(stored) == 2 + 2 * len(CLASSES) + 2
+    assert len(stored) == (2 + 2 * len(CLASSES) + 2) + 3          # ID, SO, the 6 Hz pair; three motions
     for p in stored:
         if p.suffix == ".mot":
             assert (tmp_path / p.name).read_text() == p.read_text()

@@ -18,6 +18,9 @@ tools fit quintic GCV splines to the coordinates and differentiate them):
 * AnalyzeTool + StaticOptimization (activation exponent 2, use_muscle_physiology true, model
   force set, convergence 1e-8): ``SO__MODEL.csv`` with ``time, /forceset/M/activation,
   /forceset/M|tendon_force`` (the actuation a F_opt) for the four muscle classes of both families.
+* the same two on ``elbow_noisy_motion.mot`` (the elbow motion plus 0.3 deg of 17-43 Hz sines)
+  with ``lowpass_cutoff_frequency_for_coordinates = 6`` (Hz): ``ID6__elbow1dof.csv`` and
+  ``SO6__elbow1dof_Thelen2003Muscle.csv``.
 8 significant digits.
 """
 import argparse
@@ -47,6 +50,15 @@ def arm_motion(t):
             "elbow_flexion": (m2 + a2 * np.sin(s2), a2 * w2 * np.cos(s2), -a2 * w2 * w2 * np.sin(s2))}
 
 
+def noisy_elbow_motion(t):
+    """The elbow motion plus 0.3 deg of deterministic "noise" (sines at 17, 29 and 43 Hz), for the
+    6 Hz low-pass comparison (derivatives: those of the smooth part only)."""
+    (q, qd, qdd), = elbow_motion(t).values()
+    noise = math.radians(0.1) * (np.sin(2 * np.pi * 17 * t) + np.sin(2 * np.pi * 29 * t + 1.0)
+                                 + np.sin(2 * np.pi * 43 * t + 2.0))
+    return {"elbow_flexion": (q + noise, qd, qdd)}
+
+
 def motions():
     """{family: (motion function, .mot file name)}."""
     return {"elbow1dof": (elbow_motion, "elbow_motion.mot"), "arm2dof": (arm_motion, "arm_motion.mot")}
@@ -71,12 +83,12 @@ def _read_sto(path):
     return pd.DataFrame(data, columns=[n.strip() for n in names])
 
 
-def run_id(osim, model_path, mot, work):
+def run_id(osim, model_path, mot, work, cutoff=-1.0):
     model = osim.Model(str(model_path))
     tool = osim.InverseDynamicsTool()
     tool.setModel(model)
     tool.setCoordinatesFileName(str(mot))
-    tool.setLowpassCutoffFrequency(-1)
+    tool.setLowpassCutoffFrequency(cutoff)
     excluded = osim.ArrayStr()
     excluded.append("Muscles")
     tool.setExcludedForces(excluded)
@@ -94,14 +106,14 @@ def run_id(osim, model_path, mot, work):
     return out
 
 
-def run_so(osim, model_path, mot, work):
+def run_so(osim, model_path, mot, work, cutoff=-1.0):
     model = osim.Model(str(model_path))
     model.initSystem()
     tool = osim.AnalyzeTool()
     tool.setModel(model)
     tool.setName("so")
     tool.setCoordinatesFileName(str(mot))
-    tool.setLowpassCutoffFrequency(-1)
+    tool.setLowpassCutoffFrequency(cutoff)
     tool.setInitialTime(float(TIMES[0]))
     tool.setFinalTime(float(TIMES[-1]))
     tool.setResultsDir(str(work))
@@ -149,6 +161,17 @@ def main(argv=None):
                 table = run_so(osim, SHARED / "models" / f"{family}_{cls}.osim", mot, work)
             pd.DataFrame(table).to_csv(out / f"SO__{family}_{cls}.csv", index=False, float_format="%.8g")
             print(f"{family}_{cls}: done")
+    # the 6 Hz low-pass filter of both tools, on a noisy elbow motion
+    mot = out / "elbow_noisy_motion.mot"
+    write_mot(mot, noisy_elbow_motion)
+    model = SHARED / "models" / "elbow1dof_Thelen2003Muscle.osim"
+    with tempfile.TemporaryDirectory() as work:
+        table = run_id(osim, model, mot, work, cutoff=6.0)
+    pd.DataFrame(table).to_csv(out / "ID6__elbow1dof.csv", index=False, float_format="%.8g")
+    with tempfile.TemporaryDirectory() as work:
+        table = run_so(osim, model, mot, work, cutoff=6.0)
+    pd.DataFrame(table).to_csv(out / "SO6__elbow1dof_Thelen2003Muscle.csv", index=False, float_format="%.8g")
+    print("elbow1dof noisy, 6 Hz: done")
 
 
 if __name__ == "__main__":
