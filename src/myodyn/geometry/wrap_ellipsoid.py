@@ -93,6 +93,11 @@ _NEWTON = 64                           # closest-point Newton iterations (OpenSi
 _LM_OUTER = 50                         # calcTangentPoint maxit
 _LM_DAMP = 6                           # our cap on the damping loop (OpenSim: 1000)
 _LM_DOUBLE = 24                        # our cap on the step-doubling loop (OpenSim: 1000)
+# in CasADi, blocks of iterations skipped once the iterate is frozen (typically 5-19 Newton and 3-8
+# tangent-point iterations are needed)
+_NEWTON_BLOCKS = (8, 8, 16, 32)
+_LM_BLOCKS = (2, 2, 2, 2, 2, 4, 4, 8, 8, 16)
+assert sum(_NEWTON_BLOCKS) == _NEWTON and sum(_LM_BLOCKS) == _LM_OUTER
 
 
 # -- small helpers: components are floats, numpy arrays or CasADi SX (elementwise) -------------------
@@ -180,6 +185,44 @@ def _all(c):
     return (not op.is_symbolic(c)) and bool(np.all(c))
 
 
+def _switch(name, cases, default):
+    """``casadi.Function.conditional`` behind an MX Function that is never inlined: called on SX it stays one
+    call node and evaluates only the selected case (an SX Switch would be expanded into all cases)."""
+    sw = ca.Function.conditional(f"{name}_cases", cases, default)
+    args = [ca.MX.sym(f"a{i}", sw.size1_in(i), sw.size2_in(i)) for i in range(sw.n_in())]
+    return ca.Function(name, args, sw(*args), {"never_inline": True})
+
+
+def _loop(step, state, params, blocks, name):
+    """``state = step(state, params)`` sum(blocks) times; ``state[0]`` is the "finished" flag, and a finished
+    state is a fixed point of ``step`` (OpenSim's loop has stopped: the iterate is frozen).
+
+    On numbers the loop stops as soon as every entry is finished. On symbols each block of iterations is
+    a ``casadi.Function`` behind a ``Switch`` that skips it (identity) when the state is finished: the
+    result is the same, only the work is OpenSim's (call this only inside a cached Function builder: it
+    makes new Functions)."""
+    if not op.is_symbolic(*state, *params):
+        for _ in range(sum(blocks)):
+            if _all(state[0]):
+                break
+            state = step(state, params)
+        return state
+    xs = [ca.SX.sym(f"s{i}") for i in range(len(state))]
+    ps = [ca.SX.sym(f"p{i}") for i in range(len(params))]
+    same = ca.Function(f"{name}_done", xs + ps, [x * 1.0 for x in xs])
+    switches = {}
+    for size in sorted(set(blocks)):
+        ys = tuple(xs)
+        for _ in range(size):
+            ys = step(ys, ps)
+        body = ca.Function(f"{name}_block{size}", xs + ps, [y * 1.0 for y in ys])
+        switches[size] = _switch(f"{name}_skip{size}", [body], same)
+    state = tuple(x * 1.0 for x in state)
+    for size in blocks:
+        state = tuple(switches[size](state[0], *state, *params))
+    return state
+
+
 # -- closest point on the ellipse / ellipsoid (Eberly, Graphics Gems IV, as OpenSim) --------------------
 def _closest_on_ellipse(a, b, u, v):
     """WrapEllipsoid::closestPointToEllipse: the point (x, y) of (x/a)^2 + (y/b)^2 = 1 closest to (u, v)
@@ -206,18 +249,19 @@ def _closest_on_ellipse(a, b, u, v):
     # general: Newton on the quartic in t from the outside (or from t = 0 inside)
     inside = (u / a) * (u / a) + (v / b) * (v / b) < 1.0
     t = op.where(inside, 0.0, max(a, b) * op.sqrt(u * u + v * v))
-    done = _or(near_x, near_y)                     # those do not iterate
-    P = Q = None
-    for _ in range(_NEWTON):
-        P = t + a2
-        Q = t + b2
+
+    def newton(state, params):
+        done, t, _, _ = state
+        a2u2, b2v2 = params
+        P, Q = t + a2, t + b2
         P2, Q2 = P * P, Q * Q
         f = P2 * Q2 - a2u2 * Q2 - b2v2 * P2
         done = _or(done, _abs(f) < 1e-09)
         fp = 2.0 * (P * Q * (P + Q) - a2u2 * Q - b2v2 * P)
-        t = op.where(done, t, t - f / _safe(_not(done), fp))
-        if _all(done):
-            break
+        return done, op.where(done, t, t - f / _safe(_not(done), fp)), P, Q
+
+    done = _or(near_x, near_y)                     # those do not iterate
+    done, _, P, Q = _loop(newton, (done, t, t + a2, t + b2), (a2u2, b2v2), _NEWTON_BLOCKS, "ellipse_newton")
     xg, yg = a2 * u / P, b2 * v / Q
     x = op.where(near_x, op.where(near_y, xb, xu), op.where(near_y, xv, xg))
     y = op.where(near_x, op.where(near_y, yb, yu), op.where(near_y, yv, yg))
@@ -231,19 +275,36 @@ def _closest_general(A, u, v, w):
     a2u2, b2v2, c2w2 = a2 * (u * u), b2 * (v * v), c2 * (w * w)
     inside = (u / a) * (u / a) + (v / b) * (v / b) + (w / c) * (w / c) < 1.0
     t = op.where(inside, 0.0, max(a, b, c) * op.sqrt(u * u + v * v + w * w))
-    done = inside < 0                               # all False, elementwise
-    P = Q = R = None
-    for _ in range(_NEWTON):
+
+    def newton(state, params):
+        done, t, _, _, _ = state
+        a2u2, b2v2, c2w2 = params
         P, Q, R = t + a2, t + b2, t + c2
         P2, Q2, R2 = P * P, Q * Q, R * R
         f = P2 * Q2 * R2 - a2u2 * Q2 * R2 - b2v2 * P2 * R2 - c2w2 * P2 * Q2
         done = _or(done, _abs(f) < 1e-09)
         PQ, PR, QR, PQR = P * Q, P * R, Q * R, P * Q * R
         fp = 2.0 * (PQR * (QR + PR + PQ) - a2u2 * QR * (Q + R) - b2v2 * PR * (P + R) - c2w2 * PQ * (P + Q))
-        t = op.where(done, t, t - f / _safe(_not(done), fp))
-        if _all(done):
-            break
+        return done, op.where(done, t, t - f / _safe(_not(done), fp)), P, Q, R
+
+    done = inside < 0                               # all False, elementwise
+    done, _, P, Q, R = _loop(newton, (done, t, t + a2, t + b2, t + c2), (a2u2, b2v2, c2w2), _NEWTON_BLOCKS,
+                             "ellipsoid_newton")
     return a2 * u / P, b2 * v / Q, c2 * w / R, done
+
+
+def _special_axis(sums, u, v, w):
+    """findClosestPoint's choice of coordinate plane: of the coordinates within 2e-13 of 0, the one whose
+    ellipse has the least sum of semi-axes (the first on ties); three exclusive flags (none: general)."""
+    near = [_abs(s) <= _ROUNDOFF for s in (u, v, w)]
+    chosen = []
+    for i in range(3):
+        flag = near[i]
+        for j in range(3):
+            if j != i and (sums[j] < sums[i] or (sums[j] == sums[i] and j < i)):
+                flag = _and(flag, _not(near[j]))
+        chosen.append(flag)
+    return chosen
 
 
 def _closest_point(A, sums, u, v, w, axis=-1):
@@ -262,19 +323,7 @@ def _closest_point(A, sums, u, v, w, axis=-1):
     if axis == 2:
         x, y, ok = _closest_on_ellipse(a, b, u, v)
         return x, y, w, ok
-    near = [_abs(s) <= _ROUNDOFF for s in (u, v, w)]
-    # the special-case axis: first near-zero coordinate with the least sum (strict comparisons)
-    best = None                                    # list of (condition) per axis
-    chosen = []
-    for i in range(3):
-        beats = near[i]
-        for j in range(3):
-            if j == i:
-                continue
-            if sums[j] < sums[i] or (sums[j] == sums[i] and j < i):
-                beats = _and(beats, _not(near[j]))
-        chosen.append(beats)
-    del best
+    chosen = _special_axis(sums, u, v, w)
     gx, gy, gz, gok = _closest_general(A, u, v, w)
     out = [gx, gy, gz]
     ok = gok
@@ -287,9 +336,18 @@ def _closest_point(A, sums, u, v, w, axis=-1):
 
 @functools.lru_cache(maxsize=None)
 def _closest_function(A, sums, axis):
-    """The closest point as a casadi.Function (u, v, w) -> (x, y, z, converged), a call node in SX."""
+    """The closest point as a casadi.Function (u, v, w) -> (x, y, z, converged), a call node in SX. For
+    axis -1 a Switch evaluates only the branch OpenSim takes (general or one coordinate plane)."""
     u, v, w = (ca.SX.sym(n) for n in "uvw")
-    x, y, z, ok = _closest_point(A, sums, u, v, w, axis)
+    if axis >= 0:
+        x, y, z, ok = _closest_point(A, sums, u, v, w, axis)
+    else:
+        g = ca.Function("ellipsoid_closest_general", [u, v, w], [e * 1.0 for e in _closest_general(A, u, v, w)])
+        planes = [_closest_function(A, sums, i) for i in range(3)]
+        switch = _switch("ellipsoid_closest_branch", planes, g)
+        chosen = _special_axis(sums, u, v, w)
+        index = op.where(chosen[0], 0.0, op.where(chosen[1], 1.0, op.where(chosen[2], 2.0, 3.0)))
+        x, y, z, ok = switch(index, u, v, w)
     return ca.Function(f"ellipsoid_closest_{axis % 4}", [u, v, w], [x, y, z, ok * 1.0], ["u", "v", "w"],
                        ["x", "y", "z", "converged"], {"never_inline": True})
 
@@ -333,7 +391,7 @@ def _tangent_point(A, pe, r, p, vs, vs4):
     reached 1e-8, ``capped`` one of our fixed loop caps stopped a loop OpenSim would have continued."""
     inv_a2 = tuple(1.0 / (x * x) for x in A)
 
-    def residual(r, d):
+    def residual(r, d, p, vs, vs4):
         nr = tuple(2.0 * r[i] * inv_a2[i] for i in range(3))
         e1 = -1.0
         for i in range(3):
@@ -341,27 +399,21 @@ def _tangent_point(A, pe, r, p, vs, vs4):
         ee = (_dot(vs, r) + vs4, e1, _dot(nr, r) + d, _dot(nr, p) + d)
         return ee, ee[0] * ee[0] + ee[1] * ee[1] + ee[2] * ee[2] + ee[3] * ee[3]
 
-    surface = _abs(pe) < _ON_SURFACE
-    nr = tuple(2.0 * r[i] * inv_a2[i] for i in range(3))
-    d = -_dot(nr, r)
-    ee, ssq = residual(r, d)
-    ssqo = ssq
-    alpha = 0.01
-    capped = surface > 1.0                          # False
-    active = _not(surface)
-    pm = _unit(p)
-    for _ in range(_LM_OUTER):
-        active = _and(active, ssq > _TINY)
-        if not op.is_symbolic(active) and not bool(active):
-            break
+    def outer(state, params):
+        """One iteration of calcTangentPoint's outer loop (a finished state is returned unchanged)."""
+        finished, r0, r1, r2, d, e0, e1, e2, e3, ssq, ssqo, alpha, capped = state
+        r, ee = (r0, r1, r2), (e0, e1, e2, e3)
+        p, vs, vs4 = tuple(params[0:3]), tuple(params[3:6]), params[6]
+        active = _and(_not(finished), ssq > _TINY)
         J = [(vs[i], 2.0 * r[i] * inv_a2[i], 2.0 * (2.0 * r[i]) * inv_a2[i], 2.0 * p[i] * inv_a2[i]) for i in range(3)]
         J.append((0.0, 0.0, 1.0, 1.0))
-        pcos = _dot(_unit(_sub(p, r)), pm)
+        pcos = _dot(_unit(_sub(p, r)), _unit(p))
         dd = op.where(pcos > 0.1, 1.0 - op.fmax(pcos, 0.1) ** 100, 1.0)
         v = [-(J[i][0] * ee[0] + J[i][1] * ee[1] + J[i][2] * ee[2] + J[i][3] * ee[3]) for i in range(4)]
         JJ = [[J[i][0] * J[j][0] + J[i][1] * J[j][1] + J[i][2] * J[j][2] + J[i][3] * J[j][3] for j in range(4)]
               for i in range(4)]
         diag = [JJ[i][i] for i in range(4)]
+        # damping loop: steps (accumulated, as OpenSim) until the sum of squares decreases
         go = active                                 # ssq >= ssqo holds on entry (ssqo = ssq)
         vt = (0.0, 0.0, 0.0, 0.0)
         for _k in range(_LM_DAMP):
@@ -370,17 +422,17 @@ def _tangent_point(A, pe, r, p, vs, vs4):
                 break
             M = [[JJ[i][j] if i != j else diag[i] * (1.0 + alpha) for j in range(4)] for i in range(4)]
             x = _solve4(M, v)
-            step = tuple(dd * x[i] / 16.0 for i in range(4))
-            vt = tuple(op.where(go, step[i], vt[i]) for i in range(4))
+            vt = tuple(op.where(go, dd * x[i] / 16.0, vt[i]) for i in range(4))
             r = tuple(op.where(go, r[i] + vt[i], r[i]) for i in range(3))
             d = op.where(go, d + vt[3], d)
-            ee_n, ssq_n = residual(r, d)
+            ee_n, ssq_n = residual(r, d, p, vs, vs4)
             ee = tuple(op.where(go, n, o) for n, o in zip(ee_n, ee))
             ssqo = op.where(go, ssq, ssqo)
             ssq = op.where(go, ssq_n, ssq)
             alpha = op.where(go, alpha * 4.0, alpha)
         capped = _or(capped, _and(go, ssq >= ssqo))
         alpha = op.where(active, alpha / 8.0, alpha)
+        # line search: double the step while the sum of squares does not increase, then undo the last
         fakt = 0.5
         go = active
         for _k in range(_LM_DOUBLE):
@@ -390,19 +442,30 @@ def _tangent_point(A, pe, r, p, vs, vs4):
             fakt = op.where(go, fakt * 2.0, fakt)
             r = tuple(op.where(go, r[i] + vt[i] * fakt, r[i]) for i in range(3))
             d = op.where(go, d + vt[3] * fakt, d)
-            ee_n, ssq_n = residual(r, d)
+            ee_n, ssq_n = residual(r, d, p, vs, vs4)
             ee = tuple(op.where(go, n, o) for n, o in zip(ee_n, ee))
             ssqo = op.where(go, ssq, ssqo)
             ssq = op.where(go, ssq_n, ssq)
         capped = _or(capped, _and(go, ssq <= ssqo))
         r = tuple(op.where(active, r[i] - vt[i] * fakt, r[i]) for i in range(3))
         d = op.where(active, d - vt[3] * fakt, d)
-        ee_n, ssq_n = residual(r, d)
+        ee_n, ssq_n = residual(r, d, p, vs, vs4)
         ee = tuple(op.where(active, n, o) for n, o in zip(ee_n, ee))
         ssq = op.where(active, ssq_n, ssq)
         ssqo = op.where(active, ssq, ssqo)
+        finished = _not(_and(active, ssq > _TINY))
+        return (finished, *r, d, *ee, ssq, ssqo, alpha, capped)
+
+    surface = _abs(pe) < _ON_SURFACE
+    nr = tuple(2.0 * r[i] * inv_a2[i] for i in range(3))
+    d = -_dot(nr, r)
+    ee, ssq = residual(r, d, p, vs, vs4)
+    finished = _or(surface, ssq <= _TINY)
+    state = (finished, *r, d, *ee, ssq, ssq, 0.01 + 0.0 * ssq, surface > 1.0)
+    state = _loop(outer, state, (*p, *vs, vs4), _LM_BLOCKS, "ellipsoid_tangent")
+    r, ssq, capped = state[1:4], state[9], state[12]
     converged = _or(surface, ssq <= _TINY)
-    return _pick(surface, p, r), converged, capped
+    return _pick(surface, p, r), converged, capped > 0.5
 
 
 @functools.lru_cache(maxsize=None)
