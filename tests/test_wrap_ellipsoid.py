@@ -133,8 +133,8 @@ def test_every_iteration_met_opensims_tolerance_within_our_loop_caps(name):
 
 
 def test_opensims_length_jumps_where_the_polyline_gains_a_segment():
-    """OpenSim's surface path has N = floor(chord / 1 mm) segments: the length jumps (by ~1e-8 m here) where N
-    changes, and myodyn jumps with it (all_fine: 0.25 deg steps)."""
+    """OpenSim's surface path has N = floor(chord / 1 mm) segments: the length jumps (by 6e-8 to 1e-7 m here)
+    where N changes, and myodyn jumps with it (all_fine: 0.25 deg steps)."""
     ref, got = reference("all_fine"), sweep("all_fine")
     segs = np.array([r["segments"] for r in got])
     wrapped = (ref["path_points"] > 2).to_numpy()
@@ -299,7 +299,8 @@ def test_casadi_derivative_matches_central_differences(name):
 
 # -- validation -----------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("kw, match", [
-    (dict(dimensions=(0.03, 0.0, 0.02)), r"wrap ellipsoid hh: dimensions must be 3 numbers > 0 m, got \(0.03, 0.0, 0.02\)"),
+    (dict(dimensions=(0.03, 0.0, 0.02)),
+     r"wrap ellipsoid hh: dimensions must be 3 numbers > 0 m, got \(0.03, 0.0, 0.02\)"),
     (dict(dimensions=(0.03, 0.02)), r"wrap ellipsoid hh: dimensions must be 3 numbers > 0 m"),
     (dict(translation=(0.0, math.nan, 0.0)), r"wrap ellipsoid hh: translation must be 3 finite numbers"),
     (dict(rotation="abc"), r"wrap ellipsoid hh: rotation must be 3 finite numbers"),

@@ -29,7 +29,8 @@ import opensim as osim
 import pandas as pd
 
 HERE = Path(__file__).resolve().parent
-GRID = sorted({float(d) for d in range(-180, 180, 6)} | {float(d) for d in range(-110, 31)})   # deg: 1 deg where the paths wrap
+# deg: every 6 deg round the circle, every 1 deg where the paths wrap
+GRID = sorted({float(d) for d in range(-180, 180, 6)} | {float(d) for d in range(-110, 31)})
 FINE = [-30.0 + 0.25 * k for k in range(241)]          # -30 .. 30 deg
 
 # name: geometry (lengths in m, angles in rad); "frame": the body that holds the ellipsoid

@@ -32,15 +32,16 @@ semi-axes ``a, b, c``; centre m = 0):
    dd (J J^T + alpha diag)^-1 (-J e), dd = 1 - pcos^100 when pcos = cos(P - r, P - m) > 0.1,
    alpha = 0.01 x4 on a failed step, /8 after; then a line search that doubles the step while
    the sum of squares does not increase and undoes the last one. Stops when the sum of squares
-   is <= 1e-8 (residuals ~1e-4 in scaled units: OpenSim's tangent points are only that exact,
-   which is why its lengths are accurate to ~1e-6 m, and we reproduce them, not the exact
-   geometry) or after 50 iterations. A point within |p_e| < 1e-4 of the surface is its own
-   tangent point.
+   is <= 1e-8 (residuals ~1e-4 in scaled units: OpenSim's tangent points lie ~1e-7 m off the
+   surface in our references; we reproduce them, not the exact geometry) or after 50 iterations.
+   A point within |p_e| < 1e-4 of the surface is its own tangent point.
 5. **Surface path**: a polyline of N = min(floor(|r1 - r2| / 1 mm), 499) segments (the chord in
    metres, whatever the model's scale) from r1 to r2, its interior points cast from a0 (the
    point where the plane crosses the coordinate axis most normal to it) along rays at equal angle
    steps phi0 / N in the plane, phi0 = angle(r1 - a0, r2 - a0); the straight chord when
-   |r1 - r2| < 1 mm. The length therefore jumps (~1e-7 m) where N changes, as OpenSim's does.
+   |r1 - r2| < 1 mm. The length therefore jumps (1e-7 to 1e-6 m in our references) where N
+   changes, as OpenSim's does, and the polygon is shorter than the surface curve (R theta^3 / 24 N^2
+   on a sphere, ~1e-6 m).
    With a quadrant, when the first or last polyline segment turns back towards P1 or P2
    ((P1 - r1) . (w1 - r1) > 0 or (P2 - r2) . (w_{N-1} - r2) > 0, N >= 2) the path goes the far
    way round: angle steps -(2 pi - phi0) / N.
@@ -49,10 +50,19 @@ The wrapped length is |P1 - r1| + arc + |r2 - P2|. Fixed loop counts: the closes
 iterations 64 (OpenSim's own cap; |f| < 1e-9 freezes), the tangent-point search 50 outer
 iterations (OpenSim's cap), 6 damping increases and 24 step doublings per iteration (OpenSim
 allows 1000 each; :func:`ellipsoid_wrap_details` reports whether a capped loop was still
-running). OpenSim's hybrid method does not use the previous wrap's result, so the length is a
-function of the pose. In CasADi the closest-point and tangent-point routines are
-``casadi.Function`` call nodes (their inlined expressions would be ~10^6 nodes); derivatives pass
-through them.
+running: never in the reference sweeps). OpenSim's hybrid method does not use the previous
+wrap's result, so the length is a function of the pose; ``midpoint`` and ``axial`` (history
+dependent) are not reproduced.
+
+On numbers the loops stop as soon as every iterate is frozen (the fan's 298 closest points are one
+numpy vector). In CasADi the closest-point and tangent-point routines are never-inlined
+``casadi.Function`` call nodes (inlined, the fan alone would be ~10^6 nodes), their iterations are
+grouped in blocks behind ``Switch`` functions that skip a block once the iterate is frozen, and the
+closest point evaluates only the branch OpenSim takes; derivatives pass through all of them. One
+wrap: ~90k SX instructions, ~2 ms to evaluate, 7-11 ms with dl/dq (CasADi's VM).
+
+Agreement with OpenSim 4.6 (``tests/test_wrap_ellipsoid.py``, 14 models, 2,500 poses): length,
+tangent points and surface path to <= 3e-16 m.
 
 Departures (where OpenSim's arithmetic gives NaN or garbage): guarded divisions (a zero Newton
 slope, the chord's parameter along an axis it does not cross) and acos of a dot product rounded
