@@ -244,7 +244,6 @@ def test_variant_structure():
 INVALID = [
     ("invalid_expression_force", "ExpressionBasedCoordinateForce", "elbow_expr"),
     ("invalid_ball_joint", "BallJoint", "elbow"),
-    ("invalid_path_wrap", "WrapEllipsoid", "elbow_ellipsoid"),
     ("invalid_customjoint_translation", "TransformAxis", "translation1"),
     ("invalid_polynomial_function", "PolynomialFunction", None),
 ]

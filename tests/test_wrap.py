@@ -454,37 +454,46 @@ def test_imported_wrap_objects():
     assert tilted.body == "ground" and tilted.rotation == pytest.approx((0.35, -0.25, 0.6), abs=1e-15)
 
 
-INVALID = [
-    ("invalid_ellipsoid", "WrapEllipsoid", "elbow_ellipsoid", "wrap object type not supported"),
-    ("invalid_sphere", "WrapSphere", "elbow_sphere", "wrap object type not supported"),
-    ("invalid_torus", "WrapTorus", "elbow_torus", "wrap object type not supported"),
-    ("invalid_shared", "GeometryPath", None, "path wraps over elbow_cyl and second_cyl share path segments"),
+INVALID = [   # variant, element, its name, what is wrong, the muscle (the other one is supported)
+    ("invalid_ellipsoid", "WrapEllipsoid", "elbow_ellipsoid", "(PathWrap 'extensor_wrap'): wrap object type not supported",
+     "extensor"),
+    ("invalid_sphere", "WrapSphere", "elbow_sphere", "(PathWrap 'extensor_wrap'): wrap object type not supported",
+     "extensor"),
+    ("invalid_torus", "WrapTorus", "elbow_torus", "(PathWrap 'flexor_wrap'): wrap object type not supported", "flexor"),
+    ("invalid_shared", "GeometryPath", None, "PathWraps 'extensor_wrap', 'second_wrap' share path segments", "extensor"),
 ]
 
 
 def _line_of(path, tag, name):
-    start = f'<{tag} name="{name}"' if name else f"<{tag}"
+    start = f'<{tag} name="{name}"' if name and tag != "GeometryPath" else f"<{tag}"
     lines = [i for i, text in enumerate(path.read_text().splitlines(), 1) if text.strip().startswith(start)]
-    if tag == "GeometryPath":          # the extensor's (the second muscle's) path
-        return lines[1]
+    if tag == "GeometryPath":          # the muscle's path: (flexor, extensor)[index]
+        return lines[name]
     assert len(lines) == 1, (path.name, start, lines)
     return lines[0]
 
 
-@pytest.mark.parametrize("variant, tag, name, what", INVALID, ids=[c[0] for c in INVALID])
-def test_unsupported_wrapping_names_the_element_and_its_line(variant, tag, name, what):
+@pytest.mark.parametrize("variant, tag, name, what, muscle", INVALID, ids=[c[0] for c in INVALID])
+def test_unsupported_wrapping_names_the_muscle_the_element_and_its_line(variant, tag, name, what, muscle):
+    """The error lists the muscle (the other one is supported), its path's line, the unsupported
+    element and its line, and what is wrong; skip_unsupported loads the other muscle."""
     path = REF / f"wrap_{variant}.osim"
-    line = _line_of(path, tag, name)
-    expected = rf"{re.escape(path.name)}: line {line}: {tag}" + (rf" '{name}'" if name else r" '\w+'") + ": " + re.escape(what)
-    with pytest.raises(ModelError, match=expected):
+    other = {"flexor": "extensor", "extensor": "flexor"}[muscle]
+    gp = _line_of(path, "GeometryPath", ["flexor", "extensor"].index(muscle))
+    element = (rf"line {_line_of(path, tag, name)}: {tag} '{name}' " if name else "")
+    expected = (rf"{re.escape(str(path))}: 1 of 2 muscles have paths myodyn cannot reproduce:\n  {muscle}: line {gp}: "
+                rf"GeometryPath 'path': {element}{re.escape(what)}")
+    with pytest.raises(ModelError, match=expected) as info:
         myodyn.load(path)
+    assert f"the other muscles ({other}) are supported" in str(info.value)
+    model = myodyn.load(path, skip_unsupported=True)
+    assert model.muscle_names == [other] and list(model.omitted) == [muscle]
 
 
 def test_unsupported_wrap_object_message_names_the_path_wrap():
-    with pytest.raises(ModelError, match=r"WrapEllipsoid 'elbow_ellipsoid': wrap object type not supported \(used by "
-                                         r"PathWrap 'extensor_wrap'\): myodyn wraps paths over WrapCylinder only"):
-        myodyn.load(REF / "wrap_invalid_ellipsoid.osim")
-
+    with pytest.raises(ModelError, match=r"WrapSphere 'elbow_sphere' \(PathWrap 'extensor_wrap'\): wrap object type "
+                                         r"not supported: myodyn wraps paths over WrapCylinder"):
+        myodyn.load(REF / "wrap_invalid_sphere.osim")
 
 
 @pytest.mark.skipif(not opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
