@@ -4,7 +4,8 @@
 with OpenSim in its own process; these tests need no OpenSim): 14 small models, one body on a pin joint
 about z, a two-point path over an ellipsoid in ground or on the body (quadrants all, x, -y, +y, z; planar
 and 3D points; spheres; rotated and translated ellipsoids, arm26's two ellipsoids' shapes and
-orientations; far-side wraps; a point inside), 177 or 241 poses each. Tolerance 1e-12 m on the length,
+orientations; far-side wraps; a point inside), 177 or 241 poses each; and arm26.osim's BIClong and
+TRIlong over its ellipsoids BIClonghh and TRIlonghh. Tolerance 1e-12 m on the length,
 the tangent points and the surface path: myodyn repeats OpenSim's iterations (same stopping rules, same
 loop caps), so only rounding separates the two (measured <= 3e-16 m). That is far tighter than
 OpenSim's own accuracy: its tangent-point search stops at a sum of squared residuals of 1e-8 (about
@@ -142,6 +143,27 @@ def test_opensims_length_jumps_where_the_polyline_gains_a_segment():
     assert len(change) >= 5
     lengths = np.array([r["length"] for r in got])
     np.testing.assert_allclose(lengths, ref["length"], rtol=0, atol=TOL)
+
+
+@pytest.mark.parametrize("muscle, dims, quadrant", [("BIClong", (0.025, 0.02, 0.02), "-y"),
+                                                     ("TRIlong", (0.035, 0.02, 0.02), "z")])
+def test_arm26_ellipsoids_match_opensim(muscle, dims, quadrant):
+    """arm26.osim's own ellipsoids with its muscles' path points (TRIlong's two cylinders switched off, so the
+    ellipsoid is its only wrap), over r_shoulder_elev -90..180 deg and r_elbow_flex 0..130 deg: the segment's
+    ends in the ellipsoid frame as OpenSim places them, our wrap against OpenSim's tangent points and arc."""
+    ref = pd.read_csv(REF / f"arm26_{muscle}.csv")
+    assert ref["wrapped"].sum() > 80
+    for _, row in ref.iterrows():
+        p1, p2 = (row[[f"{k}_x", f"{k}_y", f"{k}_z"]].to_numpy(float) for k in ("p1", "p2"))
+        d = ellipsoid_wrap_details(p1, p2, dims, quadrant)
+        w = d["wrap"]
+        assert int(w.status) == (MANDATORY if row["wrapped"] else NO_WRAP)
+        if row["wrapped"]:
+            for key in ("r1", "r2"):
+                ours = np.array([float(x) for x in getattr(w, key)])
+                assert np.abs(ours - row[[f"{key}_x", f"{key}_y", f"{key}_z"]].to_numpy(float)).max() <= TOL
+            assert abs(float(w.arc) - row["arc"]) <= TOL
+            assert d["converged"] and not d["capped"]
 
 
 # -- (b) closed forms -------------------------------------------------------------------------------------
@@ -337,7 +359,8 @@ def test_stored_references_are_what_opensim_computes(tmp_path):
                          capture_output=True, text=True, cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     assert (tmp_path / "variants.json").read_text() == (REF / "variants.json").read_text()
-    for name in VARIANTS:
+    names = VARIANTS + [f"arm26_{m}" for m in ("BIClong", "TRIlong") if (tmp_path / f"arm26_{m}.csv").exists()]
+    for name in names:
         new, old = pd.read_csv(tmp_path / f"{name}.csv"), pd.read_csv(REF / f"{name}.csv")
         assert list(new.columns) == list(old.columns)
         np.testing.assert_allclose(new.to_numpy(), old.to_numpy(), rtol=0, atol=1e-15, equal_nan=True, err_msg=name)

@@ -18,7 +18,14 @@ Writes into tests/reference/ellipsoid/ (default), per variant NAME:
   (``length``), the number of points of getCurrentPath (``path_points``: 4 when wrapped, 2 when not),
   the two PathWrapPoints in ground (``r1_x`` ... ``r2_z``, NaN when not wrapped) and the second
   point's wrap length (``arc``, the surface path between them, NaN when not wrapped);
-* variants.json: every variant's geometry, so the tests build the same configurations.
+* variants.json: every variant's geometry, so the tests build the same configurations;
+* arm26_BIClong.csv, arm26_TRIlong.csv: arm26.osim (its own ellipsoids BIClonghh, quadrant -y, and
+  TRIlonghh, quadrant z, on r_humerus) over a grid of r_shoulder_elev and r_elbow_flex (``shoulder``,
+  ``elbow``, rad), TRIlong's two cylinders (TRI, TRIlongglen) made inactive so that its ellipsoid is
+  its only wrap: whether the ellipsoid wraps, the ends of the segment it wraps (``p1_*``, ``p2_*``:
+  the current path's neighbours of the ellipsoid's wrap points; for BIClong, whose PathWrap has
+  range 2 3, points 2 and 3 when it does not wrap; TRIlong rows only where it wraps), its tangent
+  points (``r1_*``, ``r2_*``) and ``arc``, all in the ellipsoid's frame (m), and the muscle's length.
 """
 import argparse
 import json
@@ -29,6 +36,7 @@ import opensim as osim
 import pandas as pd
 
 HERE = Path(__file__).resolve().parent
+ARM26 = HERE.parents[2] / "shared" / "models" / "arm26.osim"
 # deg: every 6 deg round the circle, every 1 deg where the paths wrap
 GRID = sorted({float(d) for d in range(-180, 180, 6)} | {float(d) for d in range(-110, 31)})
 FINE = [-30.0 + 0.25 * k for k in range(241)]          # -30 .. 30 deg
@@ -129,10 +137,70 @@ def sweep(spec):
     return pd.DataFrame(rows)
 
 
+def _local(s, wrap, point_in_ground):
+    """A ground point in the wrap object's frame (its body's frame, then the object's pose in it)."""
+    X = wrap.getFrame().getTransformInGround(s)
+    R, o = X.R(), X.p()
+    pb = [sum(R.get(k, i) * (point_in_ground[k] - o[k]) for k in range(3)) for i in range(3)]
+    pose = wrap.getTransform()
+    Rw, t = pose.R(), pose.p()
+    return [sum(Rw.get(k, i) * (pb[k] - t[k]) for k in range(3)) for i in range(3)]
+
+
+def arm26(path):
+    """arm26's BIClong and TRIlong over their ellipsoids (see the module docstring)."""
+    out = {}
+    for muscle, wrap_name in (("BIClong", "BIClonghh"), ("TRIlong", "TRIlonghh")):
+        m = osim.Model(str(path))
+        for body in ("base", "r_humerus"):
+            wos = m.getBodySet().get(body).getWrapObjectSet()
+            for i in range(wos.getSize()):
+                if wos.get(i).getName() in ("TRI", "TRIlongglen"):
+                    wos.get(i).set_active(False)          # TRIlong over its ellipsoid alone
+        s = m.initSystem()
+        shoulder, elbow = (m.getCoordinateSet().get(n) for n in ("r_shoulder_elev", "r_elbow_flex"))
+        mus = m.getMuscles().get(muscle)
+        gp = mus.getGeometryPath()
+        wrap = m.getBodySet().get("r_humerus").getWrapObjectSet().get(wrap_name)
+        rows = []
+        for sh in range(-90, 181, 5):
+            for el in range(0, 131, 26):
+                shoulder.setValue(s, math.radians(sh), False)
+                elbow.setValue(s, math.radians(el), False)
+                m.assemble(s)
+                m.realizePosition(s)
+                cp = gp.getCurrentPath(s)
+                pts = [cp.get(i) for i in range(cp.getSize())]
+                ours = [i for i, p in enumerate(pts) if osim.PathWrapPoint.safeDownCast(p)
+                        and osim.PathWrapPoint.safeDownCast(p).getWrapObject().getName() == wrap_name]
+                r = {"shoulder": math.radians(sh), "elbow": math.radians(el), "wrapped": int(bool(ours)),
+                     "length": mus.getLength(s)}
+                if ours:
+                    ends, tangents = (pts[ours[0] - 1], pts[ours[1] + 1]), (pts[ours[0]], pts[ours[1]])
+                    r["arc"] = osim.PathWrapPoint.safeDownCast(tangents[1]).getWrapLength(s)
+                elif muscle == "BIClong":
+                    pps = gp.getPathPointSet()
+                    ends, tangents = (pps.get(1), pps.get(2)), None
+                    r["arc"] = float("nan")
+                else:
+                    continue
+                for key, p in zip(("p1", "p2"), ends):
+                    for ax, v in zip("xyz", _local(s, wrap, p.getLocationInGround(s))):
+                        r[f"{key}_{ax}"] = v
+                for key, k in (("r1", 0), ("r2", 1)):
+                    loc = _local(s, wrap, tangents[k].getLocationInGround(s)) if tangents else [float("nan")] * 3
+                    for ax, v in zip("xyz", loc):
+                        r[f"{key}_{ax}"] = v
+                rows.append(r)
+        out[muscle] = pd.DataFrame(rows)
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default=str(HERE / "ellipsoid"))
     ap.add_argument("--only", nargs="*")
+    ap.add_argument("--arm26", default=str(ARM26))
     a = ap.parse_args(argv)
     osim.Logger.setLevelString("error")
     out = Path(a.out)
@@ -143,6 +211,12 @@ def main(argv=None):
         df = sweep(spec)
         df.to_csv(out / f"{name}.csv", index=False, float_format="%.17g")
         print(f"{name}: wrapped at {int((df['path_points'] > 2).sum())} of {len(df)} poses")
+    if (not a.only or "arm26" in a.only) and not Path(a.arm26).exists():
+        print(f"{a.arm26} not found: arm26 references not written")
+    elif not a.only or "arm26" in a.only:
+        for muscle, df in arm26(a.arm26).items():
+            df.to_csv(out / f"arm26_{muscle}.csv", index=False, float_format="%.17g")
+            print(f"arm26 {muscle}: ellipsoid wraps at {int(df['wrapped'].sum())} of {len(df)} poses")
     meta = {n: {k: v for k, v in s.items() if k != "grid"} for n, s in VARIANTS.items()}
     (out / "variants.json").write_text(json.dumps(meta, indent=1) + "\n")
 
