@@ -6,7 +6,8 @@ about z, a two-point path over an ellipsoid in ground or on the body (quadrants 
 and 3D points; spheres; rotated and translated ellipsoids, arm26's two ellipsoids' shapes and
 orientations; far-side wraps; a point inside), 177 or 241 poses each; and arm26.osim's BIClong and
 TRIlong over its ellipsoids BIClonghh and TRIlonghh. Tolerance 1e-12 m on the length,
-the tangent points and the surface path: myodyn repeats OpenSim's iterations (same stopping rules, same
+the tangent points, the surface path and the moment arm (GeometryPath.computeMomentArm: the tangent
+points frozen in the ellipsoid's body; it is not -dl/dq over an ellipsoid): myodyn repeats OpenSim's iterations (same stopping rules, same
 loop caps), so only rounding separates the two (measured <= 3e-16 m). That is far tighter than
 OpenSim's own accuracy: its tangent-point search stops at a sum of squared residuals of 1e-8 (about
 1e-7 m here) and its surface path is a polyline of 1 mm segments.
@@ -131,6 +132,47 @@ def test_every_iteration_met_opensims_tolerance_within_our_loop_caps(name):
     for r, w in zip(sweep(name), wrapped):
         if w:
             assert r["converged"] and not r["capped"], name
+
+
+def _frozen_moment_arm(name, q):
+    """OpenSim's computeMomentArm for the path: unit tension along the current path, the tangent points fixed
+    in the ellipsoid's body (r1 -> r2 is internal to it), so r = -d/dq (|P1 - r1| + |r2 - P2|) with r1, r2
+    frozen in that body; d/dq of a point fixed in the arm is z x p."""
+    obj, frame, d = details(name, q)
+    w = d["wrap"]
+    ez = np.array([0.0, 0.0, 1.0])
+    p1, p2 = (np.array(p, dtype=float) for p in points(name, q))
+    dp2 = np.cross(ez, p2)
+    if int(w.status) == NO_WRAP:
+        return -(p2 - p1) @ dp2 / np.linalg.norm(p2 - p1)
+    r1, r2 = (np.array(obj.to_ground(frame, tuple(float(x) for x in r))) for r in (w.r1, w.r2))
+    moving = META[name]["frame"] == "arm"
+    dr1, dr2 = (np.cross(ez, r) if moving else 0 * r for r in (r1, r2))
+    return -((p1 - r1) @ (-dr1) / np.linalg.norm(p1 - r1) + (r2 - p2) @ (dr2 - dp2) / np.linalg.norm(r2 - p2))
+
+
+@pytest.mark.parametrize("name", VARIANTS)
+def test_moment_arms_with_frozen_tangent_points_match_opensim(name):
+    ref = reference(name)
+    arms = np.array([_frozen_moment_arm(name, q) for q in ref["q"]])
+    err = np.abs(arms - ref["moment_arm"].to_numpy())
+    assert err.max() <= TOL, f"{name}: moment arm differs by up to {err.max():.3g} m"
+
+
+def test_opensims_moment_arm_is_not_minus_dl_dq_over_an_ellipsoid():
+    """The hybrid method's wrapping plane (through c1) is a heuristic, not the geodesic's: the length is not
+    stationary in it, and c1 moves fast where the fan decides it, so OpenSim's length is rough (tri_z: up
+    by 1.3 mm from -11 to -10 deg, down by 2.2 mm to -9 deg) while its computeMomentArm (frozen tangent
+    points) stays near -0.027 .. 0.009 m. -dl/dq (CasADi) differs from it by up to 0.5 m there; a model
+    that follows OpenSim's dynamics needs the frozen-tangent moment arm (as for WrapCylinder)."""
+    ref = reference("tri_z")
+    q = ca.SX.sym("q")
+    obj = ellipsoid("tri_z")
+    w = obj.wrap(SKELETON, [q], *points("tri_z", q))
+    dl = ca.Function("dl", [q], [ca.jacobian(w.length, q)])
+    wrapped = (ref["path_points"] > 2).to_numpy()
+    gap = np.array([abs(-float(dl(qq)) - ma) for qq, ma in zip(ref["q"][wrapped], ref["moment_arm"][wrapped])])
+    assert np.median(gap) > 1e-4 and gap.max() > 0.1
 
 
 def test_opensims_length_jumps_where_the_polyline_gains_a_segment():

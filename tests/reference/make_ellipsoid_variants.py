@@ -15,7 +15,8 @@ arm and used by one PathWrap (method hybrid, range -1 -1). OpenSim runs without 
 Writes into tests/reference/ellipsoid/ (default), per variant NAME:
 
 * NAME.csv: at Q (degrees in the column ``q_deg``, radians in ``q``): GeometryPath.getLength
-  (``length``), the number of points of getCurrentPath (``path_points``: 4 when wrapped, 2 when not),
+  (``length``), GeometryPath.computeMomentArm about q (``moment_arm``, m), the number of points of
+  getCurrentPath (``path_points``: 4 when wrapped, 2 when not),
   the two PathWrapPoints in ground (``r1_x`` ... ``r2_z``, NaN when not wrapped) and the second
   point's wrap length (``arc``, the surface path between them, NaN when not wrapped);
 * variants.json: every variant's geometry, so the tests build the same configurations;
@@ -125,7 +126,8 @@ def sweep(spec):
         coord.setValue(s, q)
         m.realizePosition(s)
         cp = path.getCurrentPath(s)
-        r = {"q_deg": deg, "q": q, "length": path.getLength(s), "path_points": cp.getSize()}
+        r = {"q_deg": deg, "q": q, "length": path.getLength(s), "path_points": cp.getSize(),
+             "moment_arm": path.computeMomentArm(s, coord)}
         wraps = [cp.get(i) for i in range(cp.getSize()) if osim.PathWrapPoint.safeDownCast(cp.get(i))]
         nan = float("nan")
         for k, key in enumerate(("r1", "r2")):

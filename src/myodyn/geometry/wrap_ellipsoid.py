@@ -61,8 +61,13 @@ grouped in blocks behind ``Switch`` functions that skip a block once the iterate
 closest point evaluates only the branch OpenSim takes; derivatives pass through all of them. One
 wrap: ~90k SX instructions, ~2 ms to evaluate, 7-11 ms with dl/dq (CasADi's VM).
 
-Agreement with OpenSim 4.6 (``tests/test_wrap_ellipsoid.py``, 14 models, 2,500 poses): length,
-tangent points and surface path to <= 3e-16 m.
+Agreement with OpenSim 4.6 (``tests/test_wrap_ellipsoid.py``, 14 models, 2,500 poses, arm26's
+BIClong and TRIlong): length, tangent points and surface path to <= 3e-16 m.
+
+Moment arms: OpenSim's ``computeMomentArm`` holds r1 and r2 fixed in the ellipsoid's body; that is
+not -dl/dq here (the wrapping plane is a heuristic, so the length is not stationary in it, and it
+moves fast where the fan sets c1: differences ~1e-5 to 1e-3 m, up to 0.5 m). Use the tangent
+points frozen in the body, as for :class:`~myodyn.geometry.wrap.WrapCylinder`.
 
 Departures (where OpenSim's arithmetic gives NaN or garbage): guarded divisions (a zero Newton
 slope, the chord's parameter along an axis it does not cross) and acos of a dot product rounded
