@@ -339,10 +339,16 @@ def _closest_point(A, sums, u, v, w, axis=-1):
         x, y, ok = _closest_on_ellipse(a, b, u, v)
         return x, y, w, ok
     chosen = _special_axis(sums, u, v, w)
-    gx, gy, gz, gok = _closest_general(A, u, v, w)
-    out = [gx, gy, gz]
-    ok = gok
+    numeric = not op.is_symbolic(u, v, w)
+    special = _or(*chosen)
+    if numeric and np.all(special):               # (on numbers, branches no entry takes are skipped)
+        out, ok = [u * 0.0, v * 0.0, w * 0.0], special
+    else:
+        gx, gy, gz, ok = _closest_general(A, u, v, w)
+        out = [gx, gy, gz]
     for i in (2, 1, 0):
+        if numeric and not np.any(chosen[i]):
+            continue
         x, y, z, oki = _closest_point(A, sums, u, v, w, i)
         out = [op.where(chosen[i], n, o) for n, o in zip((x, y, z), out)]
         ok = op.where(chosen[i], oki, ok)
@@ -562,11 +568,12 @@ class EllipsoidWrap(NamedTuple):
     """The wrap of one segment over an ellipsoid (fields are floats or CasADi expressions).
 
     ``length``: the segment's length, m (wrapped when ``status`` is MANDATORY, else straight);
-    ``straight``: |P2 - P1|, m; ``wrapped``: |P1 - r1| + arc + |r2 - P2|, m, had it wrapped;
-    ``status``: NO_WRAP 0 or MANDATORY 2 (OpenSim's ellipsoid never returns WRAPPED 1);
-    ``r1``, ``r2``: the tangent points (3,) in the ellipsoid frame, m; ``theta``: the angle the
-    surface path turns about a0, rad (negative for a far-side wrap, -(2 pi - phi0)); ``arc``: the
-    length of OpenSim's surface polyline from r1 to r2, m."""
+    ``straight``: |P2 - P1|, m; ``wrapped``: |P1 - r1| + arc + |r2 - P2|, m (equal to ``length``:
+    the ellipsoid has no optional wrap); ``status``: NO_WRAP 0 or MANDATORY 2 (OpenSim's ellipsoid
+    never returns WRAPPED 1); ``r1``, ``r2``: the tangent points (3,) in the ellipsoid frame, m;
+    ``theta``: the angle the surface path turns about a0, rad (negative for a far-side wrap,
+    -(2 pi - phi0)); ``arc``: the length of OpenSim's surface polyline from r1 to r2, m. Without
+    a wrap: r1 = P1, r2 = P2, theta = arc = 0."""
 
     length: object
     straight: object
@@ -580,7 +587,7 @@ class EllipsoidWrap(NamedTuple):
 
 def ellipsoid_wrap_details(p1, p2, semi_axes, quadrant="all"):
     """:func:`wrap_ellipsoid` and the intermediate values, as a dict: ``wrap`` (the EllipsoidWrap),
-    ``c1`` (scaled), ``segments`` N, ``far_side``, ``frans_weight`` (1 Frans, 0 fan),
+    ``wraps``, ``segments`` N (0 without a wrap), ``far_side``, ``frans_weight`` (1 Frans, 0 fan),
     ``converged`` (every Newton and tangent-point iteration met OpenSim's tolerance) and ``capped``
     (one of our loop caps stopped a loop that OpenSim would have continued: then the result may
     differ from OpenSim's)."""
@@ -617,6 +624,10 @@ def ellipsoid_wrap_details(p1, p2, semi_axes, quadrant="all"):
     l2 = (-bb - sq) / a2
     crosses = _and(meets, l1 > 0.0, l1 < 1.0, l2 > 0.0, l2 < 1.0)
     wraps = _and(_not(inside), _not(collinear), crosses)
+    p1m, p2m = tuple(p1), tuple(p2)
+    straight = _norm(_sub(p2m, p1m))
+    if not op.is_symbolic(wraps) and not bool(wraps):           # (on numbers: nothing else to compute)
+        return _no_wrap(p1m, p2m, straight)
     # a crossing chord for the geometry below even where the segment does not wrap (values unused)
     l1 = op.where(wraps, l1, 0.75)
     l2 = op.where(wraps, l2, 0.25)
@@ -702,16 +713,22 @@ def ellipsoid_wrap_details(p1, p2, semi_axes, quadrant="all"):
         arc = op.where(far, arc_far, arc)
         theta = op.where(far, -(2.0 * math.pi - phi0), phi0)
 
-    R1 = _scale(1.0 / factor, r1)
-    R2 = _scale(1.0 / factor, r2)
-    p1m, p2m = tuple(p1), tuple(p2)
-    arc_m = arc / factor
-    wrapped = _norm(_sub(p1m, R1)) + arc_m + _norm(_sub(R2, p2m))
-    straight = _norm(_sub(p2m, p1m))
+    R1 = _pick(wraps, _scale(1.0 / factor, r1), p1m)
+    R2 = _pick(wraps, _scale(1.0 / factor, r2), p2m)
+    arc_m = op.where(wraps, arc / factor, 0.0)
+    wrapped = op.where(wraps, _norm(_sub(p1m, R1)) + arc_m + _norm(_sub(R2, p2m)), straight)
     status = op.where(wraps, MANDATORY, NO_WRAP)
-    result = EllipsoidWrap(op.where(wraps, wrapped, straight), straight, wrapped, status, R1, R2, theta, arc_m)
-    return dict(wrap=result, c1=c1, segments=n_seg, far_side=far, frans_weight=op.where(use_fan, 1.0 - fan_weight, 1.0),
-                converged=converged, capped=capped, wraps=wraps)
+    result = EllipsoidWrap(wrapped, straight, wrapped, status, R1, R2, op.where(wraps, theta, 0.0), arc_m)
+    return dict(wrap=result, segments=op.where(wraps, n_seg, 0.0), far_side=_and(wraps, far),
+                frans_weight=op.where(wraps, op.where(use_fan, 1.0 - fan_weight, 1.0), 1.0),
+                converged=_or(_not(wraps), converged), capped=_and(wraps, capped), wraps=wraps)
+
+
+def _no_wrap(p1, p2, straight):
+    """The details of a segment that does not wrap: the straight line (r1 = P1, r2 = P2, no arc)."""
+    result = EllipsoidWrap(straight, straight, straight, NO_WRAP, p1, p2, 0.0, 0.0)
+    return dict(wrap=result, segments=0.0, far_side=False, frans_weight=1.0, converged=True, capped=False,
+                wraps=False)
 
 
 def _all_or(ok, used):
