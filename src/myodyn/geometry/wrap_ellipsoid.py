@@ -54,12 +54,15 @@ running: never in the reference sweeps). OpenSim's hybrid method does not use th
 wrap's result, so the length is a function of the pose; ``midpoint`` and ``axial`` (history
 dependent) are not reproduced.
 
-On numbers the loops stop as soon as every iterate is frozen (the fan's 298 closest points are one
-numpy vector). In CasADi the closest-point and tangent-point routines are never-inlined
-``casadi.Function`` call nodes (inlined, the fan alone would be ~10^6 nodes), their iterations are
-grouped in blocks behind ``Switch`` functions that skip a block once the iterate is frozen, and the
-closest point evaluates only the branch OpenSim takes; derivatives pass through all of them. One
-wrap: ~90k SX instructions, ~2 ms to evaluate, 7-11 ms with dl/dq (CasADi's VM).
+On numbers a segment that does not wrap returns at once and the loops stop as soon as every iterate
+is frozen (the fan's 298 closest points are one numpy vector). In CasADi the whole wrap is one
+never-inlined call behind a ``Switch`` on "wraps" (a segment that does not wrap costs ~20 us with
+its derivative); inside, the closest-point and tangent-point routines are ``casadi.Function`` call
+nodes (inlined, the fan alone would be ~10^6 nodes), their iterations are grouped in blocks behind
+Switches that skip a block once the iterate is frozen, and the closest point evaluates only the
+branch OpenSim takes; derivatives pass through all of them. One wrap: ~200 SX instructions in the
+caller's expression; a wrapping segment takes ~2-3 ms to evaluate and 8-12 ms with dl/dq (CasADi's
+virtual machine, no code generation).
 
 Agreement with OpenSim 4.6 (``tests/test_wrap_ellipsoid.py``, 14 models, 2,500 poses, arm26's
 BIClong and TRIlong): length, tangent points and surface path to <= 3e-16 m.
@@ -205,7 +208,8 @@ def _switch(name, cases, default):
     call node and evaluates only the selected case (an SX Switch would be expanded into all cases)."""
     sw = ca.Function.conditional(f"{name}_cases", cases, default)
     args = [ca.MX.sym(f"a{i}", sw.size1_in(i), sw.size2_in(i)) for i in range(sw.n_in())]
-    return ca.Function(name, args, sw(*args), {"never_inline": True})
+    outs = sw(*args)
+    return ca.Function(name, args, [outs] if isinstance(outs, ca.MX) else list(outs), {"never_inline": True})
 
 
 def _loop(step, state, params, blocks, name):
@@ -585,26 +589,27 @@ class EllipsoidWrap(NamedTuple):
     arc: object
 
 
-def ellipsoid_wrap_details(p1, p2, semi_axes, quadrant="all"):
-    """:func:`wrap_ellipsoid` and the intermediate values, as a dict: ``wrap`` (the EllipsoidWrap),
-    ``wraps``, ``segments`` N (0 without a wrap), ``far_side``, ``frans_weight`` (1 Frans, 0 fan),
-    ``converged`` (every Newton and tangent-point iteration met OpenSim's tolerance) and ``capped``
-    (one of our loop caps stopped a loop that OpenSim would have continued: then the result may
-    differ from OpenSim's)."""
+def _setup(semi_axes, quadrant):
+    """Checked constants: (dims, factor, scaled semi-axes A, plane sums, quadrant axis, sign)."""
     q = _QUADRANT_SPELLINGS.get(str(quadrant).strip())
     if q is None:
         raise ModelError(f"wrap_ellipsoid: quadrant must be one of all, x, -x, y, -y, z, -z (or +x, X ...), "
                          f"got {quadrant!r}")
     axis, sign = QUADRANTS[q]
-    dims = tuple(float(x) for x in semi_axes)
+    try:
+        dims = tuple(float(x) for x in semi_axes)
+    except (TypeError, ValueError):
+        dims = ()
     if len(dims) != 3 or not all(math.isfinite(x) and x > 0 for x in dims):
         raise ModelError(f"wrap_ellipsoid: semi_axes must be 3 numbers > 0 m, got {semi_axes}")
     factor = 3.0 / (dims[0] + dims[1] + dims[2])
     A = tuple(x * factor for x in dims)
     sums = (dims[1] + dims[2], dims[0] + dims[2], dims[0] + dims[1])
-    P1 = tuple(x * factor for x in p1)
-    P2 = tuple(x * factor for x in p2)
+    return dims, factor, A, sums, axis, sign
 
+
+def _aborts(A, P1, P2):
+    """OpenSim's checks before wrapping (scaled P1, P2): (p1e, p2e, wraps, l1, l2)."""
     p1e = (P1[0] / A[0]) ** 2 + (P1[1] / A[1]) ** 2 + (P1[2] / A[2]) ** 2 - 1.0
     p2e = (P2[0] / A[0]) ** 2 + (P2[1] / A[1]) ** 2 + (P2[2] / A[2]) ** 2 - 1.0
     inside = _or(p1e < _INSIDE, p2e < _INSIDE)
@@ -624,10 +629,14 @@ def ellipsoid_wrap_details(p1, p2, semi_axes, quadrant="all"):
     l2 = (-bb - sq) / a2
     crosses = _and(meets, l1 > 0.0, l1 < 1.0, l2 > 0.0, l2 < 1.0)
     wraps = _and(_not(inside), _not(collinear), crosses)
-    p1m, p2m = tuple(p1), tuple(p2)
-    straight = _norm(_sub(p2m, p1m))
-    if not op.is_symbolic(wraps) and not bool(wraps):           # (on numbers: nothing else to compute)
-        return _no_wrap(p1m, p2m, straight)
+    return p1e, p2e, wraps, l1, l2
+
+
+def _geometry(A, sums, factor, axis, sign, P1, P2):
+    """The wrap of a segment that wraps (scaled P1, P2): (r1, r2 (scaled), theta, arc (scaled), N, far side,
+    Frans weight, converged, capped)."""
+    p1e, p2e, wraps, l1, l2 = _aborts(A, P1, P2)
+    p1p2 = _sub(P1, P2)
     # a crossing chord for the geometry below even where the segment does not wrap (values unused)
     l1 = op.where(wraps, l1, 0.75)
     l2 = op.where(wraps, l2, 0.25)
@@ -713,6 +722,48 @@ def ellipsoid_wrap_details(p1, p2, semi_axes, quadrant="all"):
         arc = op.where(far, arc_far, arc)
         theta = op.where(far, -(2.0 * math.pi - phi0), phi0)
 
+    frans = op.where(use_fan, 1.0 - fan_weight, 1.0)
+    return r1, r2, theta, arc, n_seg, far, frans, converged, capped
+
+
+_GEOMETRY_OUT = 13
+
+
+@functools.lru_cache(maxsize=None)
+def _geometry_function(dims, quadrant):
+    """:func:`_geometry` behind a Switch on "wraps" (a segment that does not wrap costs nothing), as one
+    never-inlined call: (wraps, P1 (3,), P2 (3,)) scaled -> the 13 outputs, stacked."""
+    _, factor, A, sums, axis, sign = _setup(dims, quadrant)
+    P1, P2 = ca.SX.sym("P1", 3), ca.SX.sym("P2", 3)
+    p1, p2 = tuple(P1[i] for i in range(3)), tuple(P2[i] for i in range(3))
+    r1, r2, theta, arc, n_seg, far, frans, ok, capped = _geometry(A, sums, factor, axis, sign, p1, p2)
+    out = ca.vertcat(*r1, *r2, theta, arc, n_seg, far * 1.0, frans, ok * 1.0, capped * 1.0)
+    geometry = ca.Function("ellipsoid_wrap_geometry", [P1, P2], [out])
+    none = ca.Function("ellipsoid_no_wrap", [P1, P2], [ca.vertcat(P1, P2, 0, 0, 0, 0, 1, 1, 0)])
+    return _switch("ellipsoid_wrap", [none], geometry)
+
+
+def ellipsoid_wrap_details(p1, p2, semi_axes, quadrant="all"):
+    """:func:`wrap_ellipsoid` and the intermediate values, as a dict: ``wrap`` (the EllipsoidWrap),
+    ``wraps``, ``segments`` N (0 without a wrap), ``far_side``, ``frans_weight`` (1 Frans, 0 fan),
+    ``converged`` (every Newton and tangent-point iteration met OpenSim's tolerance) and ``capped``
+    (one of our loop caps stopped a loop that OpenSim would have continued: then the result may
+    differ from OpenSim's)."""
+    dims, factor, A, sums, axis, sign = _setup(semi_axes, quadrant)
+    P1 = tuple(x * factor for x in p1)
+    P2 = tuple(x * factor for x in p2)
+    _, _, wraps, _, _ = _aborts(A, P1, P2)
+    p1m, p2m = tuple(p1), tuple(p2)
+    straight = _norm(_sub(p2m, p1m))
+    if op.is_symbolic(wraps, *P1, *P2):
+        out = _geometry_function(dims, quadrant)(wraps * 1.0, ca.vertcat(*P1), ca.vertcat(*P2))
+        o = [out[i] for i in range(_GEOMETRY_OUT)]
+        r1, r2, theta, arc, n_seg = tuple(o[0:3]), tuple(o[3:6]), o[6], o[7], o[8]
+        far, frans, converged, capped = o[9] > 0.5, o[10], o[11] > 0.5, o[12] > 0.5
+    elif not bool(wraps):                                      # (on numbers: nothing else to compute)
+        return _no_wrap(p1m, p2m, straight)
+    else:
+        r1, r2, theta, arc, n_seg, far, frans, converged, capped = _geometry(A, sums, factor, axis, sign, P1, P2)
     R1 = _pick(wraps, _scale(1.0 / factor, r1), p1m)
     R2 = _pick(wraps, _scale(1.0 / factor, r2), p2m)
     arc_m = op.where(wraps, arc / factor, 0.0)
@@ -720,8 +771,8 @@ def ellipsoid_wrap_details(p1, p2, semi_axes, quadrant="all"):
     status = op.where(wraps, MANDATORY, NO_WRAP)
     result = EllipsoidWrap(wrapped, straight, wrapped, status, R1, R2, op.where(wraps, theta, 0.0), arc_m)
     return dict(wrap=result, segments=op.where(wraps, n_seg, 0.0), far_side=_and(wraps, far),
-                frans_weight=op.where(wraps, op.where(use_fan, 1.0 - fan_weight, 1.0), 1.0),
-                converged=_or(_not(wraps), converged), capped=_and(wraps, capped), wraps=wraps)
+                frans_weight=op.where(wraps, frans, 1.0), converged=_or(_not(wraps), converged),
+                capped=_and(wraps, capped), wraps=wraps)
 
 
 def _no_wrap(p1, p2, straight):
