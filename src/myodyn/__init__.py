@@ -16,8 +16,8 @@ from pathlib import Path
 
 from .errors import InputError, ModelError, MyodynError, SolverError
 from .inputs import Constant, PiecewiseLinear, PulseTrain, Ramp, Sine, Step
-from .inverse import (Butterworth, Interpolate, InverseResult, Motion, SmoothingSpline, StaticOptimization,
-                      motion_from_function, read_motion)
+from .inverse import (Butterworth, DynamicOptimization, Interpolate, InverseResult, Motion, SmoothingSpline,
+                      StaticOptimization, motion_from_function, read_motion)
 from .inverse import inverse
 from .model import Model
 from .results import Result, SolverReport
@@ -57,5 +57,5 @@ def load(name_or_path, skip_unsupported=False) -> Model:
 __all__ = ["load", "builtin_models", "simulate", "initial_state", "Adaptive", "Rosenbrock", "RK4", "Model", "Result",
            "SolverReport", "Constant", "Step", "Ramp", "PulseTrain", "Sine", "PiecewiseLinear",
            "MyodynError", "ModelError", "InputError", "SolverError",
-           "inverse", "InverseResult", "StaticOptimization", "Motion", "read_motion", "motion_from_function",
+           "inverse", "InverseResult", "StaticOptimization", "DynamicOptimization", "Motion", "read_motion", "motion_from_function",
            "Butterworth", "SmoothingSpline", "Interpolate"]

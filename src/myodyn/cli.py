@@ -132,7 +132,7 @@ def _cmd_inverse(a):
     import myodyn
     from .inverse import Butterworth, Interpolate, SmoothingSpline
 
-    model = myodyn.load(a.model)
+    model = _load(a)
     if a.filter == "none":
         smoothing = Interpolate()
     elif a.filter == "spline":
@@ -145,7 +145,7 @@ def _cmd_inverse(a):
     elif a.method == "id":
         method = None
     else:
-        method = a.method
+        method = myodyn.DynamicOptimization(reserves=_parse_reserves(a.reserves))
     in_degrees = True if a.in_degrees else (False if a.in_radians else None)
     result = myodyn.inverse(model, a.motion, method=method, smoothing=smoothing, in_degrees=in_degrees)
     out = Path(a.out) if a.out else Path(f"{model.name}_inverse.csv")
@@ -244,7 +244,8 @@ def build_parser():
     v.add_argument("--motion", required=True, help="joint angles: .mot/.sto (inDegrees header) or .csv (time + one "
                                                    "column per coordinate; radians unless '# inDegrees=yes')")
     v.add_argument("--method", choices=["static", "dynamic", "id"], default="static",
-                   help="static (default): static optimization; dynamic: not yet available; id: inverse dynamics only")
+                   help="static (default): static optimization; dynamic: excitations by direct collocation with activation "
+                        "and tendon dynamics (replayed forward, error reported); id: inverse dynamics only")
     unit = v.add_mutually_exclusive_group()
     unit.add_argument("--in-degrees", action="store_true", help="the motion's angles are in degrees (overrides the file)")
     unit.add_argument("--in-radians", action="store_true", help="the motion's angles are in radians (overrides the file)")
@@ -260,6 +261,7 @@ def build_parser():
                    help="leave the passive fiber force out of the muscle force, as OpenSim's StaticOptimization")
     v.add_argument("--out", help="output table, .csv or .sto (default MODEL_inverse.csv)")
     v.add_argument("--plot", help="figure file: moments by source and activations")
+    v.add_argument("--skip-unsupported", **skip)
     v.set_defaults(func=_cmd_inverse)
     e = sub.add_parser("equations", help="print the model's state equations")
     e.add_argument("model")

@@ -192,6 +192,33 @@ class PiecewiseLinear(Signal):
         return np.interp(np.asarray(t, dtype=float), self.times, self.values)
 
 
+@dataclass(frozen=True)
+class PiecewiseConstant(Signal):
+    """``values[k]`` held on [times[k], times[k+1]) (a zero-order hold; times strictly
+    increasing, s; one more time than values: the last time ends the last interval, after which
+    the last value holds on)."""
+
+    times: tuple
+    values: tuple
+    source: str = "piecewise-constant signal"
+
+    def __post_init__(self):
+        t = np.asarray(self.times, dtype=float).ravel()
+        v = np.asarray(self.values, dtype=float).ravel()
+        if v.size == 0 or t.size != v.size + 1:
+            raise InputError(f"{self.source}: need one more time than values (>= 1 value), got {t.size} times, "
+                             f"{v.size} values")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+            raise InputError(f"{self.source}: times and values must be finite numbers")
+        if np.any(np.diff(t) <= 0):
+            raise InputError(f"{self.source}: times must increase strictly")
+        object.__setattr__(self, "times", tuple(t))
+        object.__setattr__(self, "values", tuple(v))
+
+    def segments(self):
+        return [(-math.inf, _lin(self.values[0]))] + [(t, _lin(v)) for t, v in zip(self.times, self.values)]
+
+
 def as_signal(value, name="input") -> Signal:
     """A number becomes a :class:`Constant`; a Signal stays; a callable is rejected with advice."""
     if isinstance(value, Signal):

@@ -4,8 +4,8 @@
 inverse dynamics (net moments split by source), then a muscle distribution method:
 
 * ``"static"`` / :class:`StaticOptimization` -- per instant, least activation effort;
-* ``"dynamic"`` -- activation dynamics and tendon compliance over the whole motion (not yet
-  available: an InputError says so until a strategy is registered in :data:`METHODS`);
+* ``"dynamic"`` / :class:`DynamicOptimization` -- activation dynamics and tendon compliance over
+  the whole motion, by direct collocation (De Groote 2016), excitations that replay the motion;
 * ``None`` -- inverse dynamics only.
 
 A distribution strategy is a small frozen object with a ``name`` and
@@ -32,10 +32,11 @@ from ..errors import InputError
 from ..results import Result, SolverReport
 from .dynamics import PARTS, external_moments, inverse_dynamics
 from .motion import Butterworth, Interpolate, Motion, SmoothingSpline, as_motion, motion_from_function, read_motion
+from .dynamic import DynamicOptimization
 from .static import StaticOptimization
 
 #: distribution methods by name: a class whose instances have ``name`` and ``solve``
-METHODS = {"static": StaticOptimization}
+METHODS = {"static": StaticOptimization, "dynamic": DynamicOptimization}
 
 
 class InverseResult(Result):
@@ -58,9 +59,6 @@ class InverseResult(Result):
 def _strategy(method):
     if method is None or hasattr(method, "solve"):
         return method
-    if method == "dynamic" and "dynamic" not in METHODS:
-        raise InputError("method 'dynamic' (activation dynamics and tendon compliance over the whole motion) is not "
-                         "yet available; use method='static'")
     if isinstance(method, str) and method in METHODS:
         return METHODS[method]()
     raise InputError(f"method must be one of {', '.join(sorted(set(METHODS) | {'dynamic'}))}, None (inverse dynamics "
@@ -117,4 +115,4 @@ def inverse(model, motion, method="static", *, times=None, smoothing=Butterworth
 
 
 __all__ = ["inverse", "InverseResult", "Motion", "read_motion", "motion_from_function", "as_motion", "Butterworth",
-           "SmoothingSpline", "Interpolate", "StaticOptimization", "METHODS", "PARTS"]
+           "SmoothingSpline", "Interpolate", "StaticOptimization", "DynamicOptimization", "METHODS", "PARTS"]

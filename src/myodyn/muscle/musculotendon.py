@@ -205,6 +205,18 @@ class FiberLength:
                                    op.where(clamped, 1.0, f_V))
         return _info(m, a, l_M, cos_a, l_T, v_M, v_M_tilde, f_L, f_PE, f_V, F_T_tilde, (v_M,))
 
+    def implicit(self, m, a, l_MT, v_MT, s, v_M_tilde):
+        """Implicit form (De Groote 2016) with the normalised fiber velocity given: the state
+        derivative (d l_M/dt,), the force imbalance F_T~ - fiber force along the tendon (zero on
+        the explicit dynamics), and F_T~."""
+        (l_M,) = s
+        h = pennation.fiber_width(m.optimal_fiber_length, m.pennation_angle_at_optimal)
+        x = op.fmax(pennation.projected_fiber_length(l_M, h), MIN_PROJECTION * m.optimal_fiber_length)
+        cos_a = x / l_M
+        F_T_tilde = m.curves.tendon_force_length((l_MT - x) / m.tendon_slack_length)
+        fiber = _muscle_forces(m, a, l_M, cos_a, v_M_tilde)[3] + self.fiber_damping * v_M_tilde * cos_a
+        return (v_M_tilde * _velocity_unit(m, a),), F_T_tilde - fiber, F_T_tilde
+
     def state_from_projection(self, m, l_MT, x):
         return (_fiber_from_projection(m, x)[0],)
 
@@ -235,6 +247,17 @@ class TendonForce:
         v_T = v_MT - v_M / cos_a
         dF = c.tendon_stiffness(l_T_tilde) * v_T / m.tendon_slack_length
         return _info(m, a, l_M, cos_a, l_T, v_M, v_M_tilde, f_L, f_PE, f_V, F_T_tilde, (dF,))
+
+    def implicit(self, m, a, l_MT, v_MT, s, v_M_tilde):
+        """Implicit form (De Groote 2016) with the normalised fiber velocity given: (dF_T~/dt,),
+        the force imbalance F_T~ - fiber force along the tendon, and F_T~."""
+        (F_T_tilde,) = s
+        c = m.curves
+        l_T_tilde = c.tendon_force_length_inverse(F_T_tilde)
+        l_M, cos_a = _fiber_from_projection(m, l_MT - l_T_tilde * m.tendon_slack_length)
+        v_M = v_M_tilde * _velocity_unit(m, a)
+        dF = c.tendon_stiffness(l_T_tilde) * (v_MT - v_M / cos_a) / m.tendon_slack_length
+        return (dF,), F_T_tilde - _muscle_forces(m, a, l_M, cos_a, v_M_tilde)[3], F_T_tilde
 
     def state_from_projection(self, m, l_MT, x):
         return (m.curves.tendon_force_length((l_MT - x) / m.tendon_slack_length),)
