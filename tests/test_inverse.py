@@ -319,7 +319,7 @@ def test_bad_inverse_arguments(tmp_path, elbow):
     (tmp_path / "m.txt").write_text("x")
     with pytest.raises(myodyn.InputError, match=r"unknown motion file type '.txt'"):
         myodyn.inverse(elbow, tmp_path / "m.txt")
-    with pytest.raises(myodyn.InputError, match="'dynamic'.*not yet available"):
+    with pytest.raises(myodyn.InputError, match="dynamic optimization needs at least 3 time nodes, the motion has 2"):
         myodyn.inverse(elbow, lambda t: 1.0, times=[0, 1], method="dynamic")
     with pytest.raises(myodyn.InputError, match="method must be one of"):
         myodyn.inverse(elbow, lambda t: 1.0, times=[0, 1], method="magic")
