@@ -6,6 +6,9 @@
     myodyn inverse MODEL --motion MOTION.mot|.sto|.csv [--method static|dynamic|id] [--in-degrees]
                    [--filter butterworth|spline|none] [--cutoff 6] [--exponent 2] [--reserves N_m]
                    [--out OUT.csv|OUT.sto] [--plot OUT.png]
+    myodyn track MODEL --target TARGET.csv|.sto [--problem PROBLEM.yaml]
+                 [--method collocation|shooting|pattern|cmaes] [--mesh 50] [--scheme hermite-simpson|trapezoidal]
+                 [--out SOL.csv|SOL.sto] [--report REPORT.json] [--plot OUT.png] [--quiet]
     myodyn demo [--out-dir DIR]
     myodyn equations MODEL [--latex]
     myodyn inspect MODEL [--points 11]
@@ -158,6 +161,32 @@ def _cmd_inverse(a):
     return 0 if result.success else 1
 
 
+def _cmd_track(a):
+    from dataclasses import replace
+
+    from .tracking import TrackingProblem, load_problem, read_target, track
+
+    model = _load(a)
+    target = read_target(a.target) if a.target else None
+    problem = load_problem(a.problem, target=target) if a.problem else TrackingProblem(target=target)
+    changes = {k: v for k, v in (("mesh", a.mesh), ("scheme", a.scheme)) if v is not None}
+    problem = replace(problem, **changes) if changes else problem
+    options = {"solver": a.solver} if a.method == "shooting" and a.solver else {}
+    r = track(model, problem, method=a.method, progress=not a.quiet, **options)
+    print(f"{model.name}: {r.report}")
+    out = Path(a.out) if a.out else Path(f"{model.name}_tracking.csv")
+    r.write(out)
+    print(f"wrote {out} ({r.time.size} rows; replay: myodyn simulate {a.model} --excitations {out} "
+          f"--t-end {r.time[-1] - r.time[0]:g} --init ...)")
+    if a.report:
+        r.write_report(a.report)
+        print(f"wrote {a.report}")
+    if a.plot:
+        r.plot(a.plot)
+        print(f"wrote {a.plot}")
+    return 0 if r.success else 1
+
+
 def _cmd_equations(a):
     import myodyn
     print(_load(a).equations(latex=a.latex))
@@ -263,6 +292,24 @@ def build_parser():
     v.add_argument("--plot", help="figure file: moments by source and activations")
     v.add_argument("--skip-unsupported", **skip)
     v.set_defaults(func=_cmd_inverse)
+    k = sub.add_parser("track", help="tracking: find the excitations that make the model follow a desired motion")
+    k.add_argument("model", help="built-in model name, .yaml or .osim file")
+    k.add_argument("--target", help="desired motion: CSV or .sto, a 'time' column and /jointset/J/C/value columns (rad); "
+                                    "required unless the problem file names one")
+    k.add_argument("--problem", help="YAML problem file (weights, bounds, initial/final conditions, force caps, solver); "
+                                     "default: the reference problem (effort 0.01 sum e^2, e in [0.01, 1], Hermite-Simpson)")
+    k.add_argument("--method", choices=["collocation", "shooting", "pattern", "cmaes"], default="collocation",
+                   help="collocation (default, IPOPT), shooting (single shooting, exact gradients), pattern (pattern "
+                        "search) or cmaes (CMA-ES)")
+    k.add_argument("--solver", choices=["ipopt", "slsqp"], help="shooting: IPOPT (default) or scipy SLSQP")
+    k.add_argument("--mesh", type=int, help="collocation mesh intervals (default 50, or the problem file's)")
+    k.add_argument("--scheme", choices=["hermite-simpson", "trapezoidal"], help="collocation scheme")
+    k.add_argument("--out", help="solution table, .csv or .sto (default MODEL_tracking.csv)")
+    k.add_argument("--report", help="report as JSON (converged, iterations, objective, errors, wall time)")
+    k.add_argument("--plot", help="figure: desired vs achieved angle, excitations, activations, forces")
+    k.add_argument("--quiet", action="store_true", help="no solver progress lines")
+    k.add_argument("--skip-unsupported", **skip)
+    k.set_defaults(func=_cmd_track)
     e = sub.add_parser("equations", help="print the model's state equations")
     e.add_argument("model")
     e.add_argument("--latex", action="store_true", help="LaTeX instead of plain text")

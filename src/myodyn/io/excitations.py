@@ -74,6 +74,8 @@ def read_excitations(path, model=None) -> ExcitationFile:
         muscle = col[len("/forceset/"):] if col.startswith("/forceset/") else col
         if model is not None and muscle in model.omitted:     # left out at load (skip_unsupported)
             continue
+        if model is not None and (col in model.states.names or "|" in col or col in model.inputs.names[len(model.muscles):]):
+            continue          # a state or an output (a solution table written by myodyn): not an excitation
         if model is not None and muscle not in model.muscle_names:
             raise InputError(f"{path}: column '{col}' is not a muscle of model {model.name}; "
                              f"muscles are {', '.join(model.muscle_names)}")

@@ -1,0 +1,47 @@
+"""Tracking: find the excitations that make a model follow a desired motion (issue 6).
+
+>>> import math, myodyn
+>>> from myodyn.tracking import REPORT_KEYS, TrackingProblem, minimum_jerk, track
+>>> problem = TrackingProblem(target=minimum_jerk("elbow_flexion", math.radians(30), math.radians(90)), mesh=10)
+>>> r = track(myodyn.load("elbow"), problem)        # direct collocation, Hermite-Simpson
+>>> set(REPORT_KEYS) <= set(r.stats)                # converged, iterations, objective, errors, wall time
+True
+
+Methods (``method=``): ``"collocation"`` (:mod:`.collocation`), ``"shooting"`` (:mod:`.shooting`,
+``solver="ipopt"`` or ``"slsqp"``), ``"pattern"`` and ``"cmaes"`` (:mod:`.derivative_free`).
+"""
+from __future__ import annotations
+
+from .problem import Target, TrackingProblem, load_problem, minimum_jerk, read_target
+from .result import REPORT_KEYS, TrackingResult
+
+METHODS = ("collocation", "shooting", "pattern", "cmaes")
+
+
+def track(model, problem, method="collocation", *, progress=False, replay=True, **options) -> TrackingResult:
+    """Solve ``problem`` (a :class:`TrackingProblem`) on ``model`` by ``method`` (see :data:`METHODS`).
+
+    ``progress``: print the solver's iterations while it runs. ``replay``: simulate the solution's
+    excitations forward from its initial state and report the error (``replay_rms_error_deg``).
+    ``options`` go to the method (shooting: ``solver``; derivative-free: ``max_evaluations``, ``seed``)."""
+    from ..errors import InputError
+
+    if isinstance(problem, Target):
+        problem = TrackingProblem(target=problem)
+    if not isinstance(problem, TrackingProblem):
+        raise InputError(f"track: problem must be a TrackingProblem or a Target, got {type(problem).__name__}")
+    resolved = problem.resolve(model)
+    if method == "collocation":
+        from .collocation import solve_collocation
+        return solve_collocation(resolved, progress=progress, replay=replay, **options)
+    if method == "shooting":
+        from .shooting import solve_shooting
+        return solve_shooting(resolved, progress=progress, replay=replay, **options)
+    if method in ("pattern", "cmaes"):
+        from .derivative_free import solve_derivative_free
+        return solve_derivative_free(resolved, method, progress=progress, replay=replay, **options)
+    raise InputError(f"track: method must be one of {', '.join(METHODS)}, got {method!r}")
+
+
+__all__ = ["track", "TrackingProblem", "Target", "TrackingResult", "load_problem", "read_target", "minimum_jerk",
+           "METHODS", "REPORT_KEYS"]

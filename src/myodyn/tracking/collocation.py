@@ -1,0 +1,264 @@
+"""Direct collocation of the tracking problem on CasADi + IPOPT (exact sparse derivatives).
+
+Full state x = (q, q', muscle states), implicit in both the skeleton and the muscles (De Groote
+et al. 2016, Ann Biomed Eng 44:2922): at every collocation point the accelerations q'' and the
+normalised fiber velocities v~ of the elastic-tendon muscles are decision variables, and
+
+    ID(q, q', q'') - sum_i r_i(q) F_i = 0          (inverse dynamics, ``System.inverse_dynamics``)
+    F_T~ - (a f_L f_V(v~) + f_PE) cos(alpha) = 0  (force balance, ``formulation.implicit``)
+
+are path equalities; the state derivatives x' = (q', q'', a'(a, e), s'(v~)) enter the defects. No
+inverse force-velocity curve is evaluated, so the NLP stays smooth.
+
+Schemes on N mesh intervals of width h (t_k = t0 + k h):
+
+* ``hermite-simpson`` (separated form, Moco's default): 2N + 1 points (mesh points and midpoints,
+  every variable at each), defects per interval x_m - (x_k + x_k+1)/2 - h/8 (f_k - f_k+1) = 0 and
+  x_k+1 - x_k - h/6 (f_k + 4 f_m + f_k+1) = 0; integrals by Simpson's rule. The midpoint excitations
+  are the mean of their interval's ends (as Moco): excitations are then linear over each interval,
+  which the forward replay reproduces exactly. Left free, they exploit the within-interval freedom
+  the scheme does not resolve (measured on the reference problem: replay error 16 deg instead of 0.12);
+* ``trapezoidal``: N + 1 points, x_k+1 - x_k - h/2 (f_k + f_k+1) = 0; the excitation e_k of a muscle
+  with activation dynamics is held over interval k (both ends' activation rates use it; e_N = e_N-1),
+  which keeps node-to-node ringing out; integrals of held excitations h e_k^2, the rest trapezoidal.
+
+Decision vector (column-major blocks over the n_t points)::
+
+    z = [ vec X (n_x, n_t) | vec E (n_m, n_t) | vec V (n_v, n_t) | vec A (n_q, n_t) ]
+
+X states in ``model.states`` order, E excitations, V normalised fiber velocities (elastic-tendon
+muscles, in muscle order), A accelerations q''. Constraints g, in order: defects (n_x per interval,
+twice for Hermite-Simpson), path equalities at every point (n_v force balances, then one inverse
+dynamics row per free coordinate), initial activation = excitation, initial static equilibrium
+(tendon velocity 0: ``equilibrium_residual``), trapezoidal holds, then tendon force caps
+F_i(t) <= cap_i at every point (inequalities). Bounds hold the initial and final conditions.
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+
+import casadi as ca
+import numpy as np
+
+from ..errors import InputError
+from .result import finish
+
+#: Hermite-Simpson: constrain the midpoint excitations to the mean of their interval's ends
+INTERPOLATE_MIDPOINT_CONTROLS = True
+#: expand the MX graph to SX before IPOPT: faster iterations, but a 1 s longer set-up on the reference problem
+EXPAND = False
+
+
+def node_function(model):
+    """``(x, e_rate, e, v, qdd, p) -> (xdot, res, F, eq)`` at one collocation point.
+
+    x (n_x,), e_rate (n_m,) the excitations the activation rates use, e (n_m,) those that are the
+    activation of muscles without activation dynamics, v (n_v,) normalised fiber velocities, qdd
+    (n_q,) rad/s^2; xdot (n_x,); res (n_v + n_free,) force balances and inverse dynamics rows (N m);
+    F (n_m,) tendon forces N; eq (n_v,) static-equilibrium residuals (tendon velocity 0)."""
+    from ..muscle import pennation
+    from ..muscle.musculotendon import TendonForce, equilibrium_residual
+
+    sys_, sk = model.system, model.skeleton
+    nq, n_x, n_m = sys_.n_q, sys_.n_x, len(model.muscles)
+    x = ca.SX.sym("x", n_x)
+    e_rate, e = ca.SX.sym("e_rate", n_m), ca.SX.sym("e", n_m)
+    n_v = sum(1 for m in model.muscles if m.formulation.states)
+    v, qdd, p = ca.SX.sym("v", n_v), ca.SX.sym("qdd", nq), ca.SX.sym("p", sys_.n_p)
+    q, qd = x[:nq], x[nq:2 * nq]
+    xdot = [qd, qdd]
+    res, eq, forces = [], [], []
+    tau = ca.SX.zeros(nq)
+    i_x, i_v = 2 * nq, 0
+    for k, m in enumerate(sys_._symbolic_muscles(p)):
+        f = sys_.muscle_functions[m.name]
+        l_MT, v_MT, r = f.length(q, p), f.speed(q, qd, p), f.moment_arms(q, p)
+        if m.activation.states:
+            a_state = x[i_x]
+            a = m.activation.effective(a_state)
+            xdot.append(m.activation.rate(a_state, e_rate[k]))
+            i_x += 1
+        else:
+            a = e[k]
+        if m.formulation.states:
+            s = x[i_x]
+            (ds,), imbalance, F_T_tilde = m.formulation.implicit(m, a, l_MT, v_MT, (s,), v[i_v])
+            xdot.append(ds)
+            res.append(imbalance)
+            F = F_T_tilde * m.max_isometric_force
+            if isinstance(m.formulation, TendonForce):
+                proj = l_MT - m.curves.tendon_force_length_inverse(s) * m.tendon_slack_length
+            else:
+                h = pennation.fiber_width(m.optimal_fiber_length, m.pennation_angle_at_optimal)
+                proj = pennation.projected_fiber_length(s, h)
+            eq.append(equilibrium_residual(m, a, l_MT, v_MT, proj))
+            i_x += 1
+            i_v += 1
+        else:
+            F = m.formulation.compute(m, a, l_MT, v_MT).tendon_force
+        forces.append(F)
+        tau = tau + r * F
+    moment = sys_.inverse_dynamics(q, qd, qdd, ca.SX.zeros(nq), p)[0]
+    free = [j for j, c in enumerate(sk.coordinates) if not c.locked]
+    res += [moment[j] - tau[j] for j in free]
+    cat = lambda items: ca.vertcat(*items) if items else ca.SX(0, 1)      # noqa: E731
+    return ca.Function("tracking_node", [x, e_rate, e, v, qdd, p], [cat(xdot), cat(res), cat(forces), cat(eq)],
+                       ["x", "e_rate", "e", "v", "qdd", "p"], ["xdot", "res", "F", "eq"])
+
+
+def _guess(resolved, times, E0=0.1):
+    """(X, E, V, A) on the points: the target's coordinates and their finite-difference speeds and
+    accelerations, excitation = activation = E0, muscles in static equilibrium, v~ of the explicit model."""
+    from ..simulate import initial_state
+
+    model = resolved.model
+    sys_ = model.system
+    nq, n_t, n_m = sys_.n_q, times.size, len(model.muscles)
+    Q = np.array([c.default_value for c in model.skeleton.coordinates])[:, None].repeat(n_t, axis=1)
+    q_hat = resolved.q_hat(times)
+    for i, j in enumerate(resolved.tracked):
+        Q[j] = q_hat[:, i]
+    Q = np.clip(Q, resolved.lo[:nq, None], resolved.hi[:nq, None])
+    QD = np.gradient(Q, times, axis=1)
+    A = np.gradient(QD, times, axis=1)
+    E = np.full((n_m, n_t), min(max(E0, resolved.problem.excitation_bounds[0]), resolved.problem.excitation_bounds[1]))
+    X = np.zeros((sys_.n_x, n_t))
+    names = model.states.names
+    for k in range(n_t):
+        init = {names[j]: Q[j, k] for j in range(nq)}
+        init.update({names[nq + j]: QD[j, k] for j in range(nq)})
+        X[:, k] = initial_state(model, init, excitation0=E[:, k], parameters=resolved.p)
+    U = np.vstack([E, np.zeros((nq, n_t))])
+    Y = np.array(sys_.outputs.map(n_t)(times[None, :], X, U, resolved.p))
+    V = np.array([Y[sys_.output_names.index(f"/forceset/{m.name}|normalized_fiber_velocity")]
+                  for m in model.muscles if m.formulation.states]).reshape(-1, n_t)
+    return X, E, np.clip(V, -1.0, 1.0), A
+
+
+def solve_collocation(resolved, progress=False, replay=True, guess=None):
+    """Solve by direct collocation; returns a :class:`TrackingResult` (see the module docstring)."""
+    wall0 = _time.perf_counter()
+    pr, model = resolved.problem, resolved.model
+    sys_ = model.system
+    nq, n_x, n_m = sys_.n_q, sys_.n_x, len(model.muscles)
+    n_v = sum(1 for m in model.muscles if m.formulation.states)
+    N = pr.mesh
+    t0, t1 = resolved.span
+    h = (t1 - t0) / N
+    hs = pr.scheme == "hermite-simpson"
+    n_t = 2 * N + 1 if hs else N + 1
+    times = np.linspace(t0, t1, n_t)
+    p = ca.DM(resolved.p)
+
+    X = ca.MX.sym("X", n_x, n_t)
+    E = ca.MX.sym("E", n_m, n_t)
+    V = ca.MX.sym("V", n_v, n_t)
+    A = ca.MX.sym("A", nq, n_t)
+    node = node_function(model)
+    act = resolved.activation_rows()
+    act_m = [k for k, _ in act]
+    if hs:
+        F_all, R_all, T_all, EQ = node.map(n_t)(X, E, E, V, A, p)
+        i, mid, j = slice(0, n_t - 2, 2), slice(1, n_t - 1, 2), slice(2, n_t, 2)
+        defects = [ca.vec(X[:, mid] - (X[:, i] + X[:, j]) / 2 - h / 8 * (F_all[:, i] - F_all[:, j])),
+                   ca.vec(X[:, j] - X[:, i] - h / 6 * (F_all[:, i] + 4 * F_all[:, mid] + F_all[:, j]))]
+        w = np.zeros(n_t)
+        w[0:-2:2] += h / 6
+        w[1:-1:2] += 4 * h / 6
+        w[2::2] += h / 6
+        w_effort = np.tile(w, (n_m, 1))
+        holds = []
+    else:
+        # held excitations: the activation rates at both ends of interval k use e_k
+        e_held = ca.horzcat(E[:, :-1], E[:, -2])
+        F0, R_all, T_all, EQ = node.map(n_t)(X, e_held, E, V, A, p)
+        F1 = node.map(N)(X[:, 1:], E[:, :-1], E[:, 1:], V[:, 1:], A[:, 1:], p)[0]
+        defects = [ca.vec(X[:, 1:] - X[:, :-1] - h / 2 * (F0[:, :-1] + F1))]
+        w = np.full(n_t, h)
+        w[[0, -1]] = h / 2
+        w_effort = np.tile(w, (n_m, 1))
+        for k in act_m:
+            w_effort[k] = h
+            w_effort[k, -1] = 0.0
+        holds = [E[act_m, -1] - E[act_m, -2]] if act_m else []
+    q_hat = resolved.q_hat(times)                                         # (n_t, n_c)
+    track = 0
+    for c, jq in enumerate(resolved.tracked):
+        track = track + resolved.weights[c] * ca.dot(ca.DM(w), ((X[jq, :] - ca.DM(q_hat[:, c]).T) ** 2).T)
+    if pr.effort_of == "excitation":
+        effort_var = E
+    else:                        # activation: the state where there is one, else the excitation
+        a_row = dict(act)
+        effort_var = ca.vertcat(*[X[a_row[k], :] if k in a_row else E[k, :] for k in range(n_m)])
+    effort = pr.effort_weight * ca.sum2(ca.sum1(ca.DM(w_effort) * effort_var ** 2))
+    J = track + effort
+
+    g, lbg, ubg = [], [], []
+
+    def add(expr, lo=0.0, hi=0.0):
+        g.append(expr)
+        lbg.append(np.full(expr.numel(), lo))
+        ubg.append(np.full(expr.numel(), hi))
+
+    for d in defects:
+        add(d)
+    add(ca.vec(R_all))
+    if pr.initial_activation == "excitation" and act:
+        add(ca.vertcat(*[X[s, 0] - E[k, 0] for k, s in act]))
+    if pr.initial_equilibrium and n_v:
+        add(EQ[:, 0])
+    for hd in holds:
+        add(hd)
+    if hs and INTERPOLATE_MIDPOINT_CONTROLS:          # e_m = (e_k + e_k+1)/2 (Moco's default)
+        add(ca.vec(E[:, 1:-1:2] - (E[:, 0:-2:2] + E[:, 2::2]) / 2))
+    for k, cap in resolved.caps.items():
+        add(ca.vec(T_all[k, :]) / cap, -np.inf, 1.0)
+    gg = ca.vertcat(*g)
+    z = ca.vertcat(ca.vec(X), ca.vec(E), ca.vec(V), ca.vec(A))
+
+    # bounds: states over all points, initial and final conditions at the ends
+    xlo = np.tile(resolved.lo[:, None], (1, n_t))
+    xhi = np.tile(resolved.hi[:, None], (1, n_t))
+    fixed = np.isfinite(resolved.x0_fixed)
+    xlo[fixed, 0] = xhi[fixed, 0] = resolved.x0_fixed[fixed]
+    for s, v in resolved.final.items():
+        xlo[s, -1] = xhi[s, -1] = v
+    e_lo, e_hi = pr.excitation_bounds
+    lbz = np.concatenate([xlo.ravel(order="F"), np.full(n_m * n_t, e_lo), np.full(n_v * n_t, -1.0),
+                          np.full(nq * n_t, -np.inf)])
+    ubz = np.concatenate([xhi.ravel(order="F"), np.full(n_m * n_t, e_hi), np.full(n_v * n_t, 1.0),
+                          np.full(nq * n_t, np.inf)])
+    Xg, Eg, Vg, Ag = guess if guess is not None else _guess(resolved, times)
+    z0 = np.clip(np.concatenate([Xg.ravel(order="F"), Eg.ravel(order="F"), Vg.ravel(order="F"), Ag.ravel(order="F")]),
+                 lbz, ubz)
+    opts = {"expand": EXPAND, "print_time": False,
+            "ipopt": {"tol": pr.tol, "constr_viol_tol": pr.tol, "max_iter": pr.max_iter, "mu_strategy": "adaptive",
+                      "print_level": 5 if progress else 0, "sb": "yes"}}
+    solver = ca.nlpsol("tracking_collocation", "ipopt", {"x": z, "f": J, "g": gg}, opts)
+    lbg, ubg = np.concatenate(lbg), np.concatenate(ubg)
+    setup = _time.perf_counter() - wall0
+    if progress:
+        print(f"direct collocation ({pr.scheme}, {N} intervals): {z.numel()} variables, {gg.numel()} constraints; "
+              f"set up in {setup:.2f} s; IPOPT iterations:", flush=True)
+    ts = _time.perf_counter()
+    sol = solver(x0=z0, lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+    solve_wall = _time.perf_counter() - ts
+    st = solver.stats()
+    zs = np.array(sol["x"]).ravel()
+    sizes = np.cumsum([0, n_x * n_t, n_m * n_t, n_v * n_t, nq * n_t])
+    Xs, Es, Vs, As = (zs[sizes[k]:sizes[k + 1]].reshape((n, n_t), order="F") for k, n in enumerate((n_x, n_m, n_v, nq)))
+    Es = np.clip(Es, e_lo, e_hi)                 # IPOPT may step 1e-8 past a bound (bound_relax_factor)
+    gv = np.array(sol["g"]).ravel()
+    viol = max(float(np.max(np.maximum(lbg - gv, gv - ubg), initial=0.0)),
+               float(np.max(np.maximum(lbz - zs, zs - ubz), initial=0.0)))
+    terms_f = ca.Function("terms", [z], [track, effort])
+    tr, ef = (float(v) for v in terms_f(zs))
+    status = st.get("return_status", "?")
+    notes = [f"direct collocation ({pr.scheme}, {N} mesh intervals, implicit skeleton and muscles), IPOPT"]
+    extra = {"scheme": pr.scheme, "mesh": N, "n_variables": int(z.numel()), "n_constraints": int(gg.numel()),
+             "setup_time_s": setup, "solve_time_s": solve_wall}
+    return finish(resolved, f"collocation ({pr.scheme}, ipopt)", times, Xs, Es, bool(st.get("success", False)), status,
+                  st.get("iter_count", -1), float(sol["f"]), {"tracking": tr, "effort": ef}, viol,
+                  _time.perf_counter() - wall0, notes, hold=not hs and bool(act_m) and len(act_m) == n_m,
+                  do_replay=replay, extra=extra)

@@ -1,0 +1,537 @@
+"""The tracking problem: what every method (collocation, shooting, pattern search, CMA-ES) solves.
+
+Find excitations e(t) in [e_min, e_max] on [t0, t1] minimising
+
+    J = sum_c w_c int (q_c(t) - q_hat_c(t))^2 dt  +  w_e int sum_i e_i(t)^2 dt        (rad^2 s, s)
+
+(the effort term on activations instead with ``effort_of="activation"``), subject to the model's
+dynamics x' = f(t, x, u, p), bounds on the states, an initial state (coordinates from the target's
+first row, speeds 0, activation = excitation, muscle static equilibrium: the defaults), optional
+terminal conditions x_i(t1) = value, and optional path constraints (tendon force caps, N).
+This is the course's equation 10 and Moco's elbow tracking problem (MocoStateTrackingGoal weight 1,
+MocoControlGoal weight 0.01).
+
+Defaults are the issue's reference problem. In Python::
+
+    problem = TrackingProblem(target=minimum_jerk("elbow_flexion", 30deg, 90deg, 0, 1))
+
+or in a YAML problem file (:func:`load_problem`; every key optional except ``target`` when the
+caller gives none; angles in SI or with a ``deg`` suffix)::
+
+    target: target.csv            # or {function: minimum_jerk, coordinate: elbow_flexion,
+                                  #     start: 30deg, end: 90deg, t_start: 0, t_end: 1}
+    time: [0, 1]                  # s; default the target's span
+    tracking: {elbow_flexion: 1}  # weights per tracked coordinate (default 1 each)
+    effort: {weight: 0.01, of: excitation}
+    excitation_bounds: [0.01, 1]
+    state_bounds: {/jointset/elbow/elbow_flexion/speed: [-20, 20]}
+    initial: {coordinates: target, speeds: 0, activation: excitation, equilibrium: true}
+    final: {/jointset/elbow/elbow_flexion/speed: 0}
+    path: {max_tendon_force: {flexor: 150}}
+    solver: {scheme: hermite-simpson, mesh: 50, tol: 1e-6, max_iter: 1000, nodes: 21}
+    parameters: {flexor/max_isometric_force: 300}
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+SCHEMES = ("hermite-simpson", "trapezoidal")
+#: default speed bounds, rad/s (as Moco's reference script)
+SPEED_BOUND = 20.0
+#: default bounds on a normalised tendon force state (Moco's reference script)
+TENDON_FORCE_BOUNDS = (0.0, 2.0)
+#: YAML key of each TrackingProblem field (named in error messages)
+YAML_KEYS = {"target": "target", "time": "time", "weights": "tracking", "effort_weight": "effort.weight",
+             "effort_of": "effort.of", "excitation_bounds": "excitation_bounds", "state_bounds": "state_bounds",
+             "initial_coordinates": "initial.coordinates", "initial_speeds": "initial.speeds",
+             "initial_activation": "initial.activation", "initial_equilibrium": "initial.equilibrium",
+             "final": "final", "max_tendon_force": "path.max_tendon_force", "scheme": "solver.scheme",
+             "mesh": "solver.mesh", "tol": "solver.tol", "max_iter": "solver.max_iter", "nodes": "solver.nodes",
+             "parameters": "parameters"}
+
+
+# -- targets ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Target:
+    """Desired coordinate values q_hat(t), rad.
+
+    ``coordinates``: names as the file gave them (``elbow_flexion``, ``/jointset/elbow/elbow_flexion``
+    or ``.../value``); either samples ``times`` (n_t,) s and ``values`` (n_t, n_c) rad, interpolated
+    by a not-a-knot cubic spline (linear below 4 samples), or ``function`` t (n,) -> (n, n_c) rad on
+    [t_start, t_end].
+    """
+
+    coordinates: tuple
+    times: np.ndarray | None = None
+    values: np.ndarray | None = None
+    function: object = None
+    t_start: float = 0.0
+    t_end: float = 1.0
+    source: str = "target"
+
+    def __post_init__(self):
+        object.__setattr__(self, "coordinates", tuple(self.coordinates))
+        if self.function is None:
+            t = np.asarray(self.times, dtype=float).ravel()
+            v = np.asarray(self.values, dtype=float).reshape(t.size, -1)
+            if t.size < 2:
+                raise InputError(f"{self.source}: a target needs at least 2 rows, got {t.size}")
+            if v.shape[1] != len(self.coordinates):
+                raise InputError(f"{self.source}: {v.shape[1]} value columns for {len(self.coordinates)} coordinates")
+            if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+                raise InputError(f"{self.source}: target values must be finite numbers")
+            bad = np.nonzero(~(np.diff(t) > 0))[0]
+            if bad.size:
+                raise InputError(f"{self.source}: column 'time' must increase strictly (row {int(bad[0]) + 3})")
+            object.__setattr__(self, "times", t)
+            object.__setattr__(self, "values", v)
+            object.__setattr__(self, "t_start", float(t[0]))
+            object.__setattr__(self, "t_end", float(t[-1]))
+        elif not callable(self.function):
+            raise InputError(f"{self.source}: function must be callable t -> q_hat(t)")
+        if not self.t_end > self.t_start:
+            raise InputError(f"{self.source}: the target's time span must be positive, got "
+                             f"[{self.t_start}, {self.t_end}] s")
+
+    def __call__(self, t) -> np.ndarray:
+        """q_hat at times t (n,) s: (n, n_c) rad."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.function is not None:
+            return np.asarray(self.function(t), dtype=float).reshape(t.size, len(self.coordinates))
+        if self.times.size >= 4:
+            from scipy.interpolate import CubicSpline
+            return CubicSpline(self.times, self.values, axis=0)(np.clip(t, self.t_start, self.t_end))
+        return np.column_stack([np.interp(t, self.times, self.values[:, j]) for j in range(self.values.shape[1])])
+
+
+def minimum_jerk(coordinate, start, end, t_start=0.0, t_end=1.0) -> Target:
+    """q_hat = start + (end - start)(10 s^3 - 15 s^4 + 6 s^5), s = (t - t_start)/(t_end - t_start)
+    (Flash & Hogan 1985); start, end rad, times s."""
+    start, end, t_start, t_end = float(start), float(end), float(t_start), float(t_end)
+
+    def q_hat(t):
+        s = np.clip((t - t_start) / (t_end - t_start), 0.0, 1.0)
+        return (start + (end - start) * (10 * s**3 - 15 * s**4 + 6 * s**5))[:, None]
+
+    return Target((coordinate,), function=q_hat, t_start=t_start, t_end=t_end,
+                  source=f"minimum_jerk({coordinate}, {math.degrees(start):g} deg -> {math.degrees(end):g} deg)")
+
+
+def read_target(path) -> Target:
+    """A target file: CSV (``time`` + one column per coordinate; lines starting with # skipped) or
+    .sto/.mot (``inDegrees=yes`` converts to rad). Columns ``/jointset/J/C/value``, ``/jointset/J/C`` or
+    ``C``, radians; columns of speeds (``.../speed``) are ignored."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: target file not found")
+    in_degrees = False
+    if path.suffix.lower() in (".sto", ".mot"):
+        from ..io.sto import read_sto
+        header, names, data = read_sto(path)
+        in_degrees = header.get("inDegrees", "no").strip().lower() == "yes"
+    else:
+        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+        if not lines:
+            raise InputError(f"{path}: empty target file; expected a header 'time,/jointset/J/C/value,...'")
+        names = [s.strip() for s in lines[0].split(",")]
+        rows = []
+        for n, line in enumerate(lines[1:], start=2):
+            parts = [s.strip() for s in line.split(",")]
+            if len(parts) != len(names):
+                raise InputError(f"{path}: row {n}: {len(parts)} values for {len(names)} columns")
+            try:
+                rows.append([float(x) for x in parts])
+            except ValueError:
+                raise InputError(f"{path}: row {n}: not all values are numbers: {line[:60]!r}") from None
+        data = np.array(rows, dtype=float).reshape(-1, len(names))
+    if "time" not in names:
+        raise InputError(f"{path}: no 'time' column; columns are {names}")
+    cols = [j for j, n in enumerate(names) if n != "time" and not n.endswith("/speed")]
+    if not cols:
+        raise InputError(f"{path}: no coordinate columns besides 'time' (expected /jointset/J/C/value)")
+    values = data[:, cols]
+    if in_degrees:
+        values = np.radians(values)
+    return Target(tuple(names[j] for j in cols), data[:, names.index("time")], values, source=str(path))
+
+
+def coordinate_index(model, name, where="target") -> int:
+    """Index of a coordinate named ``C``, ``/jointset/J/C`` or ``/jointset/J/C/value``."""
+    paths = model.skeleton.coordinate_paths()
+    for j, (c, p) in enumerate(zip(model.coordinate_names, paths)):
+        if name in (c, p, p + "/value"):
+            return j
+    raise InputError(f"{where}: '{name}' is not a coordinate of model {model.name}; coordinates are "
+                     f"{', '.join(p + '/value' for p in paths)}")
+
+
+# -- the problem --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrackingProblem:
+    """One tracking problem, shared by every method (fields: see the module docstring; SI units).
+
+    ``time``: (t0, t1) s or None for the target's span. ``weights``: {coordinate: w} (missing: 1).
+    ``effort_of``: ``"excitation"`` or ``"activation"``. ``state_bounds``: {state path: (lo, hi)}
+    overriding the defaults (coordinate range, speeds +-20 rad/s, activation in the excitation
+    bounds, normalised tendon force [0, 2]). ``initial_coordinates``: ``"target"``, ``"free"`` or
+    {coordinate: rad}; ``initial_speeds``: a number (rad/s) or ``"free"``; ``initial_activation``:
+    ``"excitation"`` or ``"free"``; ``final``: {state path: value}. ``max_tendon_force``:
+    {muscle: N}. ``scheme``, ``mesh``: collocation; ``nodes``: excitation nodes of shooting and the
+    derivative-free methods; ``tol``, ``max_iter``: solver tolerance and iteration cap.
+    """
+
+    target: Target | None = None
+    time: tuple | None = None
+    weights: dict = field(default_factory=dict)
+    effort_weight: float = 0.01
+    effort_of: str = "excitation"
+    excitation_bounds: tuple = (0.01, 1.0)
+    state_bounds: dict = field(default_factory=dict)
+    initial_coordinates: object = "target"
+    initial_speeds: object = 0.0
+    initial_activation: str = "excitation"
+    initial_equilibrium: bool = True
+    final: dict = field(default_factory=dict)
+    max_tendon_force: dict = field(default_factory=dict)
+    scheme: str = "hermite-simpson"
+    mesh: int = 50
+    tol: float = 1e-6
+    max_iter: int = 1000
+    nodes: int = 21
+    parameters: dict = field(default_factory=dict)
+    source: str = "tracking problem"
+
+    def _bad(self, name, rule, value):
+        key = YAML_KEYS.get(name, name)
+        return InputError(f"{self.source}: field '{key}' {rule}, got {value!r}")
+
+    def __post_init__(self):
+        if self.target is not None and not isinstance(self.target, Target):
+            raise self._bad("target", "must be a Target (read_target, minimum_jerk or Target(...))", self.target)
+        if self.time is not None:
+            t = self.time
+            if not (isinstance(t, (tuple, list)) and len(t) == 2 and all(_is_num(v) for v in t) and t[1] > t[0]):
+                raise self._bad("time", "must be [t_start, t_end] in s with t_end > t_start", t)
+            object.__setattr__(self, "time", (float(t[0]), float(t[1])))
+        for name in ("weights", "state_bounds", "final", "max_tendon_force", "parameters"):
+            if not isinstance(getattr(self, name), dict):
+                raise self._bad(name, "must be a mapping", getattr(self, name))
+        for c, w in self.weights.items():
+            if not (_is_num(w) and w >= 0):
+                raise self._bad("weights", f"weight of {c} must be a number >= 0", w)
+        if not (_is_num(self.effort_weight) and self.effort_weight >= 0):
+            raise self._bad("effort_weight", "must be a number >= 0", self.effort_weight)
+        if self.effort_of not in ("excitation", "activation"):
+            raise self._bad("effort_of", "must be 'excitation' or 'activation'", self.effort_of)
+        lo_hi = self.excitation_bounds
+        if not (isinstance(lo_hi, (tuple, list)) and len(lo_hi) == 2 and all(_is_num(v) for v in lo_hi)
+                and 0.0 <= lo_hi[0] < lo_hi[1] <= 1.0):
+            raise self._bad("excitation_bounds", "must be [lo, hi] with 0 <= lo < hi <= 1", lo_hi)
+        object.__setattr__(self, "excitation_bounds", (float(lo_hi[0]), float(lo_hi[1])))
+        for s, b in self.state_bounds.items():
+            if not (isinstance(b, (tuple, list)) and len(b) == 2 and all(_is_num(v) for v in b) and b[0] <= b[1]):
+                raise self._bad("state_bounds", f"entry {s} must be [lo, hi] with lo <= hi", b)
+        ic = self.initial_coordinates
+        if not (ic in ("target", "free") or (isinstance(ic, dict) and all(_is_num(v) for v in ic.values()))):
+            raise self._bad("initial_coordinates", "must be 'target', 'free' or {coordinate: rad}", ic)
+        if not (self.initial_speeds == "free" or _is_num(self.initial_speeds)):
+            raise self._bad("initial_speeds", "must be a number (rad/s) or 'free'", self.initial_speeds)
+        if self.initial_activation not in ("excitation", "free"):
+            raise self._bad("initial_activation", "must be 'excitation' or 'free'", self.initial_activation)
+        if not isinstance(self.initial_equilibrium, bool):
+            raise self._bad("initial_equilibrium", "must be true or false", self.initial_equilibrium)
+        for s, v in self.final.items():
+            if not _is_num(v):
+                raise self._bad("final", f"value of {s} must be a number (SI)", v)
+        for m, v in self.max_tendon_force.items():
+            if not (_is_num(v) and v > 0):
+                raise self._bad("max_tendon_force", f"cap of {m} must be a force > 0 N", v)
+        if self.scheme not in SCHEMES:
+            raise self._bad("scheme", f"must be one of {', '.join(SCHEMES)}", self.scheme)
+        for name, lo, hi in (("mesh", 2, 2000), ("max_iter", 1, 10**6), ("nodes", 2, 500)):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi):
+                raise self._bad(name, f"must be an integer in [{lo}, {hi}]", v)
+        if not (_is_num(self.tol) and 0 < self.tol < 1):
+            raise self._bad("tol", "must be a number in (0, 1)", self.tol)
+
+    def with_target(self, target) -> "TrackingProblem":
+        return replace(self, target=target)
+
+    # -- resolution against a model (names checked, defaults filled) -----------------------------
+    def span(self) -> tuple:
+        if self.time is not None:
+            return self.time
+        if self.target is None:
+            raise InputError(f"{self.source}: no target given (field 'target', or --target on the command line)")
+        return (self.target.t_start, self.target.t_end)
+
+    def resolve(self, model) -> "Resolved":
+        """Check every name against ``model`` and return the numbers the methods use."""
+        if self.target is None:
+            raise InputError(f"{self.source}: no target given (field 'target', or --target on the command line)")
+        if not model.muscles:
+            raise InputError(f"{model.source}: tracking needs muscles; model {model.name} has none")
+        t0, t1 = self.span()
+        if self.target.function is None and (t0 < self.target.t_start - 1e-12 or t1 > self.target.t_end + 1e-12):
+            raise InputError(f"{self.source}: field 'time' [{t0:g}, {t1:g}] s lies outside the target's samples "
+                             f"[{self.target.t_start:g}, {self.target.t_end:g}] s ({self.target.source})")
+        sys_, nq = model.system, model.system.n_q
+        tracked = [coordinate_index(model, c, self.target.source) for c in self.target.coordinates]
+        if len(set(tracked)) != len(tracked):
+            raise InputError(f"{self.target.source}: a coordinate has two columns")
+        w = np.zeros(len(tracked))
+        for i, j in enumerate(tracked):
+            w[i] = 1.0
+        for c, v in self.weights.items():
+            j = coordinate_index(model, c, f"{self.source}: field 'tracking'")
+            if j not in tracked:
+                raise InputError(f"{self.source}: field 'tracking' weights {c}, which the target does not have")
+            w[tracked.index(j)] = float(v)
+        e_lo, e_hi = self.excitation_bounds
+        lo, hi = _default_state_bounds(model, e_lo, e_hi)
+        for s, (a, b) in self.state_bounds.items():
+            i = _state_index(model, s, f"{self.source}: field 'state_bounds'")
+            lo[i], hi[i] = float(a), float(b)
+        x0_fixed = np.full(sys_.n_x, np.nan)
+        q_hat0 = self.target(np.array([t0]))[0]
+        coords = model.skeleton.coordinates
+        for j, c in enumerate(coords):
+            if c.locked:
+                x0_fixed[j] = c.default_value
+        ic = self.initial_coordinates
+        if ic == "target":
+            for i, j in enumerate(tracked):
+                x0_fixed[j] = q_hat0[i]
+        elif isinstance(ic, dict):
+            for c, v in ic.items():
+                x0_fixed[coordinate_index(model, c, f"{self.source}: field 'initial.coordinates'")] = float(v)
+        if self.initial_speeds != "free":
+            x0_fixed[nq:2 * nq] = float(self.initial_speeds)
+        for j, c in enumerate(coords):
+            if c.locked:
+                x0_fixed[nq + j] = 0.0
+                lo[j] = hi[j] = c.default_value
+                lo[nq + j] = hi[nq + j] = 0.0
+        for i in np.nonzero(np.isfinite(x0_fixed))[0]:
+            if not lo[i] - 1e-12 <= x0_fixed[i] <= hi[i] + 1e-12:
+                raise InputError(f"{self.source}: the initial {model.states.names[i]} = {x0_fixed[i]:.6g} lies outside "
+                                 f"its bounds [{lo[i]:.6g}, {hi[i]:.6g}] (field 'state_bounds' or the coordinate range)")
+        final = {}
+        for s, v in self.final.items():
+            i = _state_index(model, s, f"{self.source}: field 'final'")
+            if not lo[i] <= v <= hi[i]:
+                raise InputError(f"{self.source}: field 'final': {s} = {v:g} is outside its bounds [{lo[i]:g}, {hi[i]:g}]")
+            final[i] = float(v)
+        caps = {}
+        for m, v in self.max_tendon_force.items():
+            if m not in model.muscle_names:
+                raise InputError(f"{self.source}: field 'path.max_tendon_force': '{m}' is not a muscle of {model.name}; "
+                                 f"muscles are {', '.join(model.muscle_names)}")
+            caps[model.muscle_names.index(m)] = float(v)
+        try:
+            p = model.parameter_vector(self.parameters)
+        except InputError as e:
+            raise InputError(f"{self.source}: field 'parameters': {e}") from None
+        return Resolved(self, model, (t0, t1), tracked, w, lo, hi, x0_fixed, final, caps, p)
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """A problem checked against a model. ``tracked`` coordinate indices (n_c,), ``weights`` (n_c,),
+    state bounds ``lo``/``hi`` (n_x,), ``x0_fixed`` (n_x,) with NaN where free, ``final`` {state
+    index: value}, ``caps`` {muscle index: N}, ``p`` (n_p,)."""
+
+    problem: TrackingProblem
+    model: object
+    span: tuple
+    tracked: list
+    weights: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    x0_fixed: np.ndarray
+    final: dict
+    caps: dict
+    p: np.ndarray
+
+    def q_hat(self, t) -> np.ndarray:
+        """Target at times t (n,): (n, n_c) rad."""
+        return self.problem.target(t)
+
+    def activation_rows(self):
+        """[(muscle index, state index of its activation)] for the muscles with activation dynamics."""
+        names, out = self.model.states.names, []
+        for k, m in enumerate(self.model.muscles):
+            key = f"/forceset/{m.name}/activation"
+            if m.activation.states and key in names:
+                out.append((k, names.index(key)))
+        return out
+
+
+def _state_index(model, name, where):
+    try:
+        return model.states.index(name, "state")
+    except InputError as e:
+        raise InputError(f"{where}: {e}") from None
+
+
+def _default_state_bounds(model, e_lo, e_hi):
+    """(lo, hi) (n_x,): coordinates in their range, speeds +-SPEED_BOUND, activations in the excitation
+    bounds, normalised tendon force in TENDON_FORCE_BOUNDS, fiber length in [minimum, 3 l_opt]."""
+    from ..muscle.musculotendon import MIN_PROJECTION
+    nq = model.system.n_q
+    lo, hi = np.full(model.system.n_x, -np.inf), np.full(model.system.n_x, np.inf)
+    for j, c in enumerate(model.skeleton.coordinates):
+        lo[j], hi[j] = c.range
+        lo[nq + j], hi[nq + j] = -SPEED_BOUND, SPEED_BOUND
+    for m in model.muscles:
+        for s in m.states:
+            i = model.states.names.index(f"/forceset/{m.name}/{s}")
+            if s == "activation":
+                lo[i], hi[i] = e_lo, e_hi
+            elif s == "normalized_tendon_force":
+                lo[i], hi[i] = TENDON_FORCE_BOUNDS
+            elif s == "fiber_length":
+                l_opt = m.optimal_fiber_length
+                lo[i] = max(MIN_PROJECTION, getattr(m.formulation, "minimum_normalized_fiber_length", 0.0)) * l_opt
+                hi[i] = 3.0 * l_opt
+    return lo, hi
+
+
+def _is_num(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+# -- YAML problem files -------------------------------------------------------------------------
+_ANGLE = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg|rad|deg/s|rad/s)?\s*")
+
+
+def _value(v, where):
+    """A number, or a string '30deg' / '1.2 rad/s' converted to SI."""
+    if isinstance(v, str):
+        m = _ANGLE.fullmatch(v)
+        if not m:
+            raise InputError(f"{where} must be a number, optionally with deg, rad, deg/s or rad/s, got {v!r}")
+        x = float(m.group(1))
+        return math.radians(x) if m.group(2) in ("deg", "deg/s") else x
+    return v
+
+
+def load_problem(path, target=None) -> TrackingProblem:
+    """Read a YAML problem file (see the module docstring). ``target`` (a :class:`Target`) replaces
+    the file's. Errors name the file, the field and what is allowed."""
+    import yaml
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: problem file not found")
+    try:
+        raw = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise InputError(f"{path}: not valid YAML ({e})") from None
+    if not isinstance(raw, dict):
+        raise InputError(f"{path}: a problem file is a mapping of fields (target, effort, solver, ...)")
+    src = str(path)
+    known = {"model", "target", "time", "tracking", "effort", "excitation_bounds", "state_bounds", "initial",
+             "final", "path", "solver", "parameters"}
+    unknown = set(raw) - known
+    if unknown:
+        raise InputError(f"{src}: unknown field(s) {', '.join(sorted(unknown))}; allowed: {', '.join(sorted(known))}")
+
+    def sub(key, allowed):
+        d = raw.get(key) or {}
+        if not isinstance(d, dict):
+            raise InputError(f"{src}: field '{key}' must be a mapping, got {d!r}")
+        bad = set(d) - set(allowed)
+        if bad:
+            raise InputError(f"{src}: unknown field(s) {', '.join(f'{key}.{b}' for b in sorted(bad))}; allowed: "
+                             f"{', '.join(f'{key}.{a}' for a in allowed)}")
+        return d
+
+    kw = {"source": src}
+    if target is None and raw.get("target") is not None:
+        kw["target"] = _target_field(raw["target"], path)
+    elif target is not None:
+        kw["target"] = target
+    if "time" in raw:
+        kw["time"] = raw["time"]
+    if "tracking" in raw:
+        kw["weights"] = raw["tracking"]
+    eff = sub("effort", ("weight", "of"))
+    if "weight" in eff:
+        kw["effort_weight"] = eff["weight"]
+    if "of" in eff:
+        kw["effort_of"] = eff["of"]
+    if "excitation_bounds" in raw:
+        kw["excitation_bounds"] = raw["excitation_bounds"]
+    if "state_bounds" in raw:
+        sb = raw["state_bounds"]
+        if not isinstance(sb, dict):
+            raise InputError(f"{src}: field 'state_bounds' must be a mapping {{state path: [lo, hi]}}, got {sb!r}")
+        kw["state_bounds"] = {k: [_value(x, f"{src}: field 'state_bounds.{k}'") for x in v] if isinstance(v, list) else v
+                              for k, v in sb.items()}
+    ini = sub("initial", ("coordinates", "speeds", "activation", "equilibrium"))
+    if "coordinates" in ini:
+        c = ini["coordinates"]
+        kw["initial_coordinates"] = ({k: _value(v, f"{src}: field 'initial.coordinates.{k}'") for k, v in c.items()}
+                                     if isinstance(c, dict) else c)
+    if "speeds" in ini:
+        kw["initial_speeds"] = ini["speeds"] if ini["speeds"] == "free" else _value(ini["speeds"], f"{src}: field 'initial.speeds'")
+    if "activation" in ini:
+        kw["initial_activation"] = ini["activation"]
+    if "equilibrium" in ini:
+        kw["initial_equilibrium"] = ini["equilibrium"]
+    if "final" in raw:
+        fin = raw["final"]
+        if not isinstance(fin, dict):
+            raise InputError(f"{src}: field 'final' must be a mapping {{state path: value}}, got {fin!r}")
+        kw["final"] = {k: _value(v, f"{src}: field 'final.{k}'") for k, v in fin.items()}
+    pth = sub("path", ("max_tendon_force",))
+    if "max_tendon_force" in pth:
+        kw["max_tendon_force"] = pth["max_tendon_force"]
+    sol = sub("solver", ("scheme", "mesh", "tol", "max_iter", "nodes"))
+    for k in ("scheme", "mesh", "tol", "max_iter", "nodes"):
+        if k in sol:
+            kw[k] = sol[k]
+    if "parameters" in raw:
+        kw["parameters"] = raw["parameters"]
+    return TrackingProblem(**kw)
+
+
+def _target_field(spec, path):
+    src = f"{path}: field 'target'"
+    if isinstance(spec, str):
+        p = Path(spec)
+        return read_target(p if p.is_absolute() else path.parent / p)
+    if isinstance(spec, dict):
+        if spec.get("function") != "minimum_jerk":
+            raise InputError(f"{src}: 'function' must be minimum_jerk (or give a file name), got {spec.get('function')!r}")
+        need = ("coordinate", "start", "end")
+        missing = [k for k in need if k not in spec]
+        if missing:
+            raise InputError(f"{src}: minimum_jerk needs {', '.join(need)} (and optional t_start, t_end); missing "
+                             f"{', '.join(missing)}")
+        bad = set(spec) - {"function", "coordinate", "start", "end", "t_start", "t_end"}
+        if bad:
+            raise InputError(f"{src}: unknown key(s) {', '.join(sorted(bad))}")
+        vals = {k: _value(spec[k], f"{src}.{k}") for k in ("start", "end", "t_start", "t_end") if k in spec}
+        for k, v in vals.items():
+            if not _is_num(v):
+                raise InputError(f"{src}.{k} must be a number, got {v!r}")
+        if not vals.get("t_end", 1.0) > vals.get("t_start", 0.0):
+            raise InputError(f"{src}: t_end must be > t_start")
+        return minimum_jerk(spec["coordinate"], vals["start"], vals["end"], vals.get("t_start", 0.0),
+                            vals.get("t_end", 1.0))
+    raise InputError(f"{src} must be a file name or {{function: minimum_jerk, ...}}, got {spec!r}")
+
+
+def problem_fields():
+    """Names of the :class:`TrackingProblem` fields."""
+    return [f.name for f in fields(TrackingProblem)]

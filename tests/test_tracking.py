@@ -1,0 +1,203 @@
+"""Tracking (issue 6): the problem description, direct collocation, shooting, derivative-free search, CLI.
+
+The reference problem is Moco's elbow tracking on elbow1dof_DeGrooteFregly2016Muscle.osim; Moco's
+solution is stored in tests/reference/tracking (``python tests/reference/make_tracking_reference.py``).
+"""
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import myodyn
+from myodyn.errors import InputError
+from myodyn.tracking import Target, TrackingProblem, load_problem, minimum_jerk, read_target, track
+
+ROOT = Path(__file__).resolve().parents[1]
+DGF = ROOT.parent / "shared" / "models" / "elbow1dof_DeGrooteFregly2016Muscle.osim"
+REF = ROOT / "tests" / "reference" / "tracking"
+Q = "/jointset/elbow/elbow_flexion/value"
+SPEED = "/jointset/elbow/elbow_flexion/speed"
+
+
+@pytest.fixture(scope="module")
+def dgf():
+    return myodyn.load(DGF)
+
+
+@pytest.fixture(scope="module")
+def reference_target():
+    return minimum_jerk("elbow_flexion", math.radians(30), math.radians(90), 0.0, 1.0)
+
+
+@pytest.fixture(scope="module")
+def known(dgf):
+    """A reachable target: the forward simulation of known excitations from the problem's own initial
+    state (30 deg, at rest, activation = excitation, muscles in equilibrium)."""
+    exc = {"flexor": myodyn.PiecewiseLinear((0, 0.3, 0.6, 1.0), (0.1, 0.2, 0.05, 0.05)),
+           "extensor": myodyn.PiecewiseLinear((0, 0.5, 1.0), (0.02, 0.05, 0.1))}
+    r = myodyn.simulate(dgf, exc, t_end=1.0, initial={"elbow_flexion": math.radians(30)}, output_dt=0.005,
+                        rtol=1e-10, atol=1e-12)
+    return Target((Q,), r.time, r[Q][:, None], source="forward simulation"), exc
+
+
+@pytest.fixture(scope="module")
+def reference_solution(dgf, reference_target):
+    return track(dgf, TrackingProblem(target=reference_target))
+
+
+# -- direct collocation ------------------------------------------------------------------------
+def test_collocation_recovers_known_excitations(dgf, known):
+    """With a negligible effort weight the optimum is the simulation that made the target: tracking
+    error ~0 and the excitations recovered (to the scheme's resolution of 20 ms intervals)."""
+    target, exc = known
+    r = track(dgf, TrackingProblem(target=target, effort_weight=1e-6))
+    assert r.success, r.report
+    assert r.stats["rms_error_deg"] < 0.01 and r.stats["max_error_deg"] < 0.05
+    E_true = np.array([exc[m](r.time) for m in dgf.muscle_names])
+    assert np.sqrt(np.mean((r.excitations - E_true) ** 2)) < 0.03
+    # dynamically consistent: the forward replay of its excitations stays on its trajectory (this open-loop
+    # motion is unstable, e^{3.7 t}: small differences grow)
+    assert r.stats["replay_max_error_deg"] < 0.5
+
+
+def test_collocation_reference_problem_matches_moco(reference_solution):
+    """The issue's reference problem against Moco 4.6 (same problem, 50 Hermite-Simpson intervals)."""
+    r = reference_solution
+    moco = json.loads((REF / "moco_elbow_dgf.json").read_text())
+    ref = np.genfromtxt(REF / "moco_elbow_dgf.csv", delimiter=",", names=True)
+    assert r.success and r.stats["iterations"] < 100, r.report
+    assert r.stats["max_constraint_violation"] < 1e-6
+    # same optimum: objective within 0.5 % (ours 5.069e-5, Moco 5.070e-5), trajectories close
+    assert abs(r.stats["objective"] - moco["objective"]) < 5e-3 * moco["objective"]
+    assert r.stats["rms_error_deg"] < 0.04 and moco["rms_error_deg"] < 0.04
+    assert np.allclose(r.time, ref["time"], atol=1e-9)
+    assert np.max(np.abs(np.degrees(r[Q] - ref["jointsetelbowelbow_flexionvalue"]))) < 0.05
+    for m in ("flexor", "extensor"):
+        assert np.max(np.abs(r[f"/forceset/{m}/activation"] - ref[f"forceset{m}activation"])) < 0.01
+        assert np.max(np.abs(r[f"/forceset/{m}"] - ref[f"forceset{m}"])) < 0.02
+    # dynamically consistent; Moco's own solution replays in myodyn to the same 0.12 deg
+    assert r.stats["replay_max_error_deg"] < 0.2 and r.stats["replay_rms_error_deg"] < 0.06
+
+
+def test_collocation_trapezoidal(dgf, reference_target):
+    r = track(dgf, TrackingProblem(target=reference_target, scheme="trapezoidal"))
+    assert r.success and r.stats["rms_error_deg"] < 0.05
+    assert r.hold and r.stats["replay_max_error_deg"] < 0.6          # excitations held per interval
+
+
+def test_initial_conditions_hold(reference_solution, dgf):
+    r = reference_solution
+    assert r[Q][0] == pytest.approx(math.radians(30), abs=1e-12) and r[SPEED][0] == 0.0
+    for m in dgf.muscle_names:
+        assert r[f"/forceset/{m}/activation"][0] == pytest.approx(r[f"/forceset/{m}"][0], abs=1e-7)
+    x0 = myodyn.initial_state(dgf, {"elbow_flexion": math.radians(30)}, r.excitations[:, 0])
+    assert np.allclose(r.states[:, 0], x0, atol=1e-6)                  # muscle equilibrium at t = 0
+    assert np.all(r.excitations >= 0.01) and np.all(r.excitations <= 1.0)
+
+
+def test_active_constraints_hold(dgf, reference_solution):
+    """A final speed of 0 and a tendon force cap below the unconstrained peak, both active."""
+    cap = 0.8 * float(np.max(reference_solution["extensor|tendon_force"]))       # the extensor's peak is late
+    r = track(dgf, TrackingProblem(target=minimum_jerk("elbow_flexion", math.radians(30), math.radians(90)),
+                                   final={SPEED: 0.0}, max_tendon_force={"extensor": cap}))
+    assert r.success, r.report
+    assert r[SPEED][-1] == 0.0
+    F = r["extensor|tendon_force"]
+    assert np.max(F) <= cap * (1 + 1e-6) and np.max(F) > cap * (1 - 1e-3)     # active and held
+    assert r.stats["max_constraint_violation"] < 1e-6
+
+
+def test_infeasible_problem_is_reported(dgf, reference_target):
+    """A flexor capped at 20 N cannot hold the forearm up: IPOPT says so, the report does not claim success."""
+    r = track(dgf, TrackingProblem(target=reference_target, max_tendon_force={"flexor": 20.0}, max_iter=200),
+              replay=False)
+    assert not r.success and not r.stats["converged"]
+    assert r.stats["status"] != "Solve_Succeeded"
+
+
+# -- problem description and files ---------------------------------------------------------------
+def test_target_file_and_function_agree(tmp_path, dgf, reference_target):
+    t = np.linspace(0, 1, 201)
+    q = reference_target(t)[:, 0]
+    (tmp_path / "t.csv").write_text("time," + Q + "\n" + "\n".join(f"{a:.12g},{b:.12g}" for a, b in zip(t, q)))
+    tf = read_target(tmp_path / "t.csv")
+    assert np.max(np.abs(tf(np.linspace(0, 1, 77)) - reference_target(np.linspace(0, 1, 77)))) < 1e-6
+    r = TrackingProblem(target=tf).resolve(dgf)
+    assert r.x0_fixed[0] == pytest.approx(math.radians(30)) and r.x0_fixed[1] == 0.0
+
+
+def test_problem_file_round_trip(tmp_path, dgf):
+    (tmp_path / "p.yaml").write_text(
+        "target: {function: minimum_jerk, coordinate: elbow_flexion, start: 30deg, end: 80deg}\n"
+        "effort: {weight: 0.02}\nfinal: {" + SPEED + ": 0}\npath: {max_tendon_force: {flexor: 150}}\n"
+        "solver: {scheme: trapezoidal, mesh: 30}\n")
+    p = load_problem(tmp_path / "p.yaml")
+    assert p.effort_weight == 0.02 and p.scheme == "trapezoidal" and p.mesh == 30
+    assert p.target(np.array([1.0]))[0, 0] == pytest.approx(math.radians(80))
+    res = p.resolve(dgf)
+    assert res.final == {1: 0.0} and res.caps == {0: 150.0}
+
+
+@pytest.mark.parametrize("text, match", [
+    ("effort: {weight: -1}\n", r"p\.yaml: field 'effort\.weight' must be a number >= 0, got -1"),
+    ("excitation_bounds: [0.5, 0.2]\n", r"p\.yaml: field 'excitation_bounds' must be \[lo, hi\] with 0 <= lo < hi <= 1"),
+    ("solver: {mesh: 1}\n", r"p\.yaml: field 'solver\.mesh' must be an integer in \[2, 2000\], got 1"),
+    ("solver: {scheme: euler}\n", r"field 'solver\.scheme' must be one of hermite-simpson, trapezoidal, got 'euler'"),
+    ("solver: {meshes: 3}\n", r"unknown field\(s\) solver\.meshes; allowed: solver\.scheme"),
+    ("efort: {weight: 1}\n", r"unknown field\(s\) efort; allowed:"),
+    ("initial: {speeds: fast}\n", r"field 'initial\.speeds' must be a number, optionally with deg"),
+    ("path: {max_tendon_force: {flexor: 0}}\n", r"field 'path\.max_tendon_force' cap of flexor must be a force > 0 N"),
+])
+def test_bad_problem_file(tmp_path, text, match):
+    (tmp_path / "p.yaml").write_text(text)
+    with pytest.raises(InputError, match=match):
+        load_problem(tmp_path / "p.yaml", target=minimum_jerk("elbow_flexion", 0.5, 1.0))
+
+
+def test_bad_names_against_model(tmp_path, dgf, reference_target):
+    with pytest.raises(InputError, match=r"field 'path\.max_tendon_force': 'biceps' is not a muscle .*flexor, extensor"):
+        TrackingProblem(target=reference_target, max_tendon_force={"biceps": 100.0}).resolve(dgf)
+    with pytest.raises(InputError, match=r"field 'final': unknown state '/jointset/elbow/knee/speed'"):
+        TrackingProblem(target=reference_target, final={"/jointset/elbow/knee/speed": 0.0}).resolve(dgf)
+    (tmp_path / "t.csv").write_text("time,/jointset/knee/knee_angle/value\n0,0.1\n1,0.2\n")
+    with pytest.raises(InputError, match=r"t\.csv: '/jointset/knee/knee_angle/value' is not a coordinate"):
+        TrackingProblem(target=read_target(tmp_path / "t.csv")).resolve(dgf)
+    with pytest.raises(InputError, match=r"initial .*value = 3\.49.* outside its bounds"):
+        TrackingProblem(target=minimum_jerk("elbow_flexion", math.radians(200), 1.0)).resolve(dgf)
+
+
+# -- command line --------------------------------------------------------------------------------
+def test_cli_track_writes_solution_and_report_and_simulate_replays_it(tmp_path, reference_target):
+    from myodyn.cli import main
+
+    t = np.linspace(0, 1, 101)
+    (tmp_path / "target.csv").write_text("time," + Q + "\n" + "\n".join(
+        f"{a:.12g},{b:.12g}" for a, b in zip(t, reference_target(t)[:, 0])))
+    sol, rep, fig = tmp_path / "sol.csv", tmp_path / "report.json", tmp_path / "sol.png"
+    assert main(["track", str(DGF), "--target", str(tmp_path / "target.csv"), "--mesh", "40", "--out", str(sol),
+                 "--report", str(rep), "--plot", str(fig), "--quiet"]) == 0
+    report = json.loads(rep.read_text())
+    for key in myodyn.tracking.REPORT_KEYS:
+        assert key in report
+    assert report["converged"] and report["rms_error_deg"] < 0.1 and report["replay_rms_error_deg"] < 0.1
+    assert fig.stat().st_size > 10_000
+    header = sol.read_text().splitlines()[0].split(",")
+    assert header[0] == "time" and Q in header and "/forceset/flexor" in header
+    assert "/forceset/flexor/normalized_tendon_force" in header
+    out = tmp_path / "replay.csv"
+    assert main(["simulate", str(DGF), "--excitations", str(sol), "--t-end", "1", "--init", "elbow_flexion=30deg",
+                 "--out", str(out)]) == 0
+    rows = np.genfromtxt(out, delimiter=",", names=True)
+    s = np.genfromtxt(sol, delimiter=",", names=True)
+    q_replay = np.interp(s["time"], rows["time"], rows["jointsetelbowelbow_flexionvalue"])
+    assert np.max(np.abs(np.degrees(q_replay - s["jointsetelbowelbow_flexionvalue"]))) < 0.3
+
+
+def test_cli_bad_problem_file(tmp_path, capsys):
+    from myodyn.cli import main
+    (tmp_path / "p.yaml").write_text("effort: {of: force}\n")
+    (tmp_path / "t.csv").write_text("time," + Q + "\n0,0.5\n1,0.6\n")
+    assert main(["track", str(DGF), "--target", str(tmp_path / "t.csv"), "--problem", str(tmp_path / "p.yaml")]) == 2
+    assert "p.yaml: field 'effort.of' must be 'excitation' or 'activation'" in capsys.readouterr().err
