@@ -62,7 +62,8 @@ nodes (inlined, the fan alone would be ~10^6 nodes), their iterations are groupe
 Switches that skip a block once the iterate is frozen, and the closest point evaluates only the
 branch OpenSim takes; derivatives pass through all of them. One wrap: ~200 SX instructions in the
 caller's expression; a wrapping segment takes ~2-3 ms to evaluate and 8-12 ms with dl/dq (CasADi's
-virtual machine, no code generation).
+virtual machine). Generated C (length and dl/dq) gives the same numbers in 2.1 ms, but is 17 MB and
+takes ~12 min to compile with gcc -O1.
 
 Agreement with OpenSim 4.6 (``tests/test_wrap_ellipsoid.py``, 14 models, 2,500 poses, arm26's
 BIClong and TRIlong): length, tangent points and surface path to <= 3e-16 m.
