@@ -456,3 +456,232 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
     data = lambda: np.vstack([X, U, outputs(times, X, U, p).full()]).T   # noqa: E731  (evaluated on first use)
     return Result(times, names, data, report, model=model, source=source)
+
+
+# ------------------------------------------------------------------------------------------------
+def initial_states(model, initial=None, excitation0=None, parameters=None):
+    """x0 for many parameter vectors at once: ``parameters`` (n_case, n_p) -> X0 (n_case, n_x).
+
+    The same rule as :func:`initial_state` (coordinates and given states shared by all cases,
+    muscle states from static equilibrium per case), with the equilibrium's sign-change scan and
+    Newton refinement evaluated for all cases in one mapped CasADi call. A case whose scan or
+    Newton step is not clean is solved by :func:`initial_state` itself (so its error, e.g. no
+    equilibrium, is raised there); returns (X0, errors) with errors {case index: message}.
+    """
+    from .muscle.musculotendon import MIN_PROJECTION
+    from .system import EQUILIBRIUM_GRID
+    P = np.atleast_2d(np.asarray(parameters, dtype=float))
+    n_case = P.shape[0]
+    sys = model.system
+    # shared part (coordinates, speeds, given states, activations): the first case's rule
+    nq = sys.n_q
+    base = np.zeros(sys.n_x)
+    for j, c in enumerate(model.skeleton.coordinates):
+        base[j] = c.default_value
+    given = set()
+    for key, value in (initial or {}).items():
+        i = model.states.index(key, "state")
+        base[i] = float(value)
+        given.add(i)
+    X0 = np.tile(base, (n_case, 1))
+    u0 = np.zeros(len(model.muscles)) if excitation0 is None else np.asarray(excitation0, dtype=float)
+    q, qd = base[:nq], base[nq:2 * nq]
+    slow = set()
+    i = 2 * nq
+    for k, m in enumerate(model.muscles):
+        n_act = len(m.activation.states)
+        if n_act and i not in given:
+            X0[:, i] = u0[k]
+        a = float(m.activation.effective(X0[0, i])) if n_act else float(u0[k])
+        j = i + n_act
+        if m.formulation.states and j not in given:
+            f = _equilibrium_functions(sys, m.name)
+            l_MT = f["length"](q, P.T)[0].ravel()
+            v_MT = f["speed"](q, qd, P.T)[0].ravel()
+            l_opt = P[:, model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]
+            lo, hi = MIN_PROJECTION * l_opt, l_MT
+            ok = hi > lo
+            grid = np.linspace(lo, np.where(ok, hi, lo + 1.0), EQUILIBRIUM_GRID)      # (grid, case)
+            r = f["residual"](grid.T.reshape(1, -1), a, np.repeat(l_MT, EQUILIBRIUM_GRID),
+                              np.repeat(v_MT, EQUILIBRIUM_GRID), np.repeat(P, EQUILIBRIUM_GRID, axis=0).T)[0]
+            r = r.reshape(n_case, EQUILIBRIUM_GRID)
+            change = np.sign(r[:, :-1]) * np.sign(r[:, 1:]) <= 0
+            ok &= np.all(np.isfinite(r), axis=1) & change.any(axis=1)
+            kk = EQUILIBRIUM_GRID - 2 - np.argmax(change[:, ::-1], axis=1)          # the last sign change
+            rows = np.arange(n_case)
+            g_lo, g_hi = grid[kk, rows], grid[kk + 1, rows]
+            r_lo, r_hi = r[rows, kk], r[rows, kk + 1]
+            strict = r_lo * r_hi < 0
+            with np.errstate(divide="ignore", invalid="ignore"):
+                guess = np.where(strict, g_lo + (g_hi - g_lo) * r_lo / (r_lo - r_hi), g_lo)
+            x_new, r_new = (v.ravel() for v in f["newton"](guess, a, l_MT, v_MT, P.T))
+            newton_ok = (g_lo <= x_new) & (x_new <= g_hi) & (np.abs(r_new) < 1e-12)
+            x_eq = np.where(strict, x_new, np.where(r_lo != 0, g_hi, g_lo))
+            redo = np.nonzero(strict & ~newton_ok & ok)[0]
+            if redo.size:            # Newton left the bracket: a bracketing root finder, all cases at once
+                x_b, conv = _bracketed_roots(f["residual"], a, l_MT[redo], v_MT[redo], P[redo], g_lo[redo],
+                                             g_hi[redo], r_lo[redo], r_hi[redo])
+                x_eq[redo] = x_b
+                ok[redo[~conv]] = False
+            states = f["state_from_projection"](x_eq, l_MT, P.T)[0].T                 # (case, n_states)
+            X0[:, j:j + len(m.formulation.states)] = states
+            slow |= set(np.nonzero(~ok)[0].tolist())
+        i += len(m.states)
+    errors = {}
+    for c in sorted(slow):               # the scalar path: bisection fallback, or the error it raises
+        try:
+            X0[c] = initial_state(model, initial, u0, P[c])
+        except (ModelError, InputError) as e:
+            X0[c] = np.nan
+            errors[c] = str(e)
+    return X0, errors
+
+
+def _equilibrium_functions(sys, muscle):
+    """The muscle's equilibrium helpers evaluated over many columns: compiled C where a compiler
+    exists (:func:`myodyn.native.compiled_functions`, ~50x faster), else CasADi maps. Each takes
+    inputs of shape (rows, n_col) or (rows,) and returns a list of (rows, n_col) arrays."""
+    cache = _cache(sys)
+    key = ("equilibrium", muscle)
+    if key not in cache:
+        f = sys.muscle_functions[muscle]
+        fns = {k: getattr(f, k) for k in ("length", "speed", "residual", "newton", "state_from_projection")}
+        try:
+            from .native import compiled_functions
+            cache[key] = compiled_functions(fns)
+        except SolverError:
+            def mapped(fn):
+                def call(*args):
+                    n = max(np.atleast_2d(np.asarray(a, dtype=float)).shape[1] if np.ndim(a) == 2 else
+                            (np.size(a) if fn.numel_in(k) == 1 else 1) for k, a in enumerate(args))
+                    return [np.asarray(o) for o in fn.map(n)(*args)]
+                return call
+            cache[key] = {k: mapped(fn) for k, fn in fns.items()}
+    return cache[key]
+
+
+def _bracketed_roots(residual, a, l_MT, v_MT, P, lo, hi, r_lo, r_hi, xtol=1e-14, max_iter=200):
+    """Roots of the equilibrium residual in [lo, hi] (opposite signs at the ends), one per case,
+    by the Illinois variant of regula falsi with a bisection step whenever it stalls; converged
+    when the bracket is below ``xtol`` (m, as the scalar path's ``brentq``) or a residual is 0.
+    Returns (x (n,), converged (n,) bool)."""
+    n = lo.size
+    lo, hi, r_lo, r_hi = lo.copy(), hi.copy(), r_lo.copy(), r_hi.copy()
+    x = 0.5 * (lo + hi)
+    done = np.zeros(n, dtype=bool)
+    side = np.zeros(n, dtype=int)
+    for it in range(max_iter):
+        act = np.nonzero(~done)[0]
+        if act.size == 0:
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xs = (lo * r_hi - hi * r_lo) / (r_hi - r_lo)
+        bis = ~np.isfinite(xs) | (xs <= lo) | (xs >= hi) | (it % 8 == 7)
+        x = np.where(bis, 0.5 * (lo + hi), xs)
+        r = residual(x[act], a, l_MT[act], v_MT[act], P[act].T)[0].ravel()
+        r_all = np.zeros(n)
+        r_all[act] = r
+        left = np.zeros(n, dtype=bool)
+        left[act] = np.sign(r) == np.sign(r_lo[act])      # the root is to the right of x
+        right = np.zeros(n, dtype=bool)
+        right[act] = ~left[act]
+        # Illinois: halve the kept end's residual when the same end is kept twice
+        r_hi = np.where(left & (side == 1), 0.5 * r_hi, r_hi)
+        r_lo = np.where(right & (side == -1), 0.5 * r_lo, r_lo)
+        lo, r_lo = np.where(left, x, lo), np.where(left, r_all, r_lo)
+        hi, r_hi = np.where(right, x, hi), np.where(right, r_all, r_hi)
+        side = np.where(left, 1, np.where(right, -1, side))
+        zero = np.zeros(n, dtype=bool)
+        zero[act] = r == 0
+        done |= zero | (hi - lo <= xtol) | ~np.isfinite(x)
+    finite = np.isfinite(x)
+    return x, done & finite
+
+
+@dataclass
+class BatchResult:
+    """States of many simulations on one time grid.
+
+    ``time`` (n_t,) s; ``states`` (n_case, n_t, n_x) in ``names`` order (the model's states);
+    ``status`` (n_case,) "ok" or the reason the case failed; ``stats`` (n_case, 5): steps,
+    rejected steps, f evaluations, jacobians, the last time reached (s); ``wall_time`` s.
+    """
+
+    time: np.ndarray
+    names: tuple
+    states: np.ndarray
+    status: list
+    stats: np.ndarray
+    wall_time: float
+
+    def column(self, name, model=None):
+        """(n_case, n_t) of one state, by full or short name (with ``model``)."""
+        key = model.states.aliases.get(name, name) if model is not None else name
+        return self.states[:, :, self.names.index(key)]
+
+
+def simulate_batch(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, *, parameters=None,
+                   integrator=None, threads=1, external=None) -> BatchResult:
+    """Many forward simulations of one model under the same excitations, one C call.
+
+    ``parameters``: (n_case, n_p) parameter vectors, or a list of {name: value} overrides.
+    Initial states per case as :func:`simulate` (equilibrium for each parameter vector,
+    :func:`initial_states`). ``integrator``: a :class:`Rosenbrock` (default, tolerances as
+    :func:`simulate`'s default); ``threads``: how many threads share the cases. Each case gives
+    the same states as ``simulate(model, ..., parameters=...)`` with the same integrator.
+    """
+    integrator = Rosenbrock() if integrator is None else integrator
+    if not isinstance(integrator, Rosenbrock):
+        raise InputError(f"simulate_batch runs the compiled Rosenbrock integrator only, got {integrator!r}")
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+        raise InputError(f"t_end must be a positive number of seconds, got {t_end!r}")
+    if not (isinstance(output_dt, (int, float)) and 0 < output_dt <= t_end):
+        raise InputError(f"output_dt must be in (0, t_end = {t_end}] s, got {output_dt!r}")
+    if parameters is None:
+        P = model.parameter_values[None, :]
+    elif isinstance(parameters, (list, tuple)) and (not parameters or isinstance(parameters[0], dict)):
+        P = np.array([model.parameter_vector(d) for d in parameters]).reshape(-1, len(model.parameters))
+    else:
+        P = np.atleast_2d(np.asarray(parameters, dtype=float))
+    if P.shape[1] != len(model.parameters):
+        raise InputError(f"parameters: expected (n_case, {len(model.parameters)}) values, got {P.shape}")
+    sys = model.system
+    source = getattr(excitations, "source", None)
+    if isinstance(excitations, (str, bytes)) or hasattr(excitations, "__fspath__"):
+        from .io.excitations import read_excitations
+        excitations = read_excitations(excitations, model)
+        source = excitations.source
+    signals, _ = _input_signals(model, getattr(excitations, "signals", excitations), external, source)
+    _check_excitation_bounds(model, signals, t_end)
+    schedule = Schedule.build(signals, t_end)
+    u0 = schedule(0.0)[: model.n_excitations, 0]
+    X0, errors = initial_states(model, initial, u0, P)
+    times = _output_times(t_end, output_dt)
+    native = _compiled_rosenbrock(sys)
+    seg_t, seg_c = _segments(schedule, t_end)
+    stops = np.append(schedule.jumps(), t_end)
+    good = np.array([c not in errors for c in range(P.shape[0])], dtype=bool)
+    states = np.full((P.shape[0], times.size, sys.n_x), np.nan)
+    stats = np.zeros((P.shape[0], 5))
+    code = np.zeros(P.shape[0], dtype=int)
+    wall0 = _time.perf_counter()
+    if good.any():
+        Xg, code_g, stats_g = native.integrate_batch(X0[good], P[good], seg_t, seg_c, stops, times, integrator.rtol,
+                                                     integrator.atol, h0=integrator.initial_step,
+                                                     max_step=integrator.max_step, max_steps=integrator.max_steps,
+                                                     threads=threads)
+        states[good], code[good], stats[good] = Xg, code_g, stats_g
+    wall = _time.perf_counter() - wall0
+    from .native import STATUS_MESSAGES
+    status = []
+    for c in range(P.shape[0]):
+        if c in errors:
+            status.append(errors[c])
+        elif code[c]:
+            status.append(f"Rosenbrock integration stopped at t = {stats[c, 4]:.6g} s: "
+                          f"{STATUS_MESSAGES.get(int(code[c]), int(code[c]))}")
+        elif not np.all(np.isfinite(states[c])):
+            status.append("non-finite values in the solution")
+        else:
+            status.append("ok")
+    return BatchResult(times, tuple(model.states.names), states, status, stats, wall)

@@ -32,6 +32,120 @@ def cache_dir() -> Path:
     return Path(os.environ.get("MYODYN_CACHE", Path.home() / ".cache" / "myodyn"))
 
 
+def _build(code: str, name: str, extra_sources=()) -> Path:
+    """Compile C ``code`` (plus ``extra_sources``: [(file name, text)]) into a shared library in
+    the cache folder keyed by the sources, compiler and flags; returns its path (built once)."""
+    cc = compiler()
+    if cc is None:
+        raise SolverError("compiled functions need a C compiler (cc, gcc or clang) on the PATH")
+    flags = ["-O2", "-shared", "-fPIC"]
+    key = hashlib.sha1((code + "".join(t for _, t in extra_sources) + cc + " ".join(flags)).encode()).hexdigest()[:20]
+    folder = cache_dir() / key
+    lib = folder / f"{name}.so"
+    if lib.exists():
+        return lib
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:            # no writable cache: build in the temp folder
+        import tempfile
+        folder = Path(tempfile.gettempdir()) / "myodyn-cache" / key
+        lib = folder / f"{name}.so"
+        folder.mkdir(parents=True, exist_ok=True)
+        if lib.exists():
+            return lib
+    (folder / f"{name}.c").write_text(code)
+    for fname, text in extra_sources:
+        (folder / fname).write_text(text)
+    tmp = folder / f"{name}.{os.getpid()}.so"
+    cmd = [cc, *flags, "-o", str(tmp), str(folder / f"{name}.c"), *(str(folder / f) for f, _ in extra_sources), "-lm"]
+    run = subprocess.run(cmd, capture_output=True, text=True)
+    if run.returncode != 0:
+        raise SolverError(f"compiling {name} failed ({' '.join(cmd)}): {run.stderr.strip()[-500:]}")
+    os.replace(tmp, lib)
+    return lib
+
+
+_MAP_LOOP = """
+int %(name)s_map(long long ncol, const double** in, const long long* stride, double** out, const long long* ostride) {
+    casadi_int sz_arg, sz_res, sz_iw, sz_w;
+    %(name)s_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    const double** arg = malloc(sizeof(double*) * (sz_arg + 1));
+    double** res = malloc(sizeof(double*) * (sz_res + 1));
+    casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw + 1));
+    double* w = malloc(sizeof(double) * (sz_w + 1));
+    for (long long j = 0; j < ncol; j++) {
+        for (int k = 0; k < %(n_in)d; k++) arg[k] = in[k] + j * stride[k];
+        for (int k = 0; k < %(n_out)d; k++) res[k] = out[k] + j * ostride[k];
+        %(name)s(arg, res, iw, w, 0);
+    }
+    free(arg); free(res); free(iw); free(w);
+    return 0;
+}
+"""
+
+
+class MappedFunction:
+    """A CasADi function compiled to C with a loop over columns: ``f(*inputs)`` with input k of
+    shape (rows_k, n_col) or (rows_k,) (the same for every column) returns the outputs as
+    (rows, n_col) arrays; no per-column Python or CasADi overhead."""
+
+    def __init__(self, lib, name, f):
+        self.name, self._fn = name, getattr(lib, f"{name}_map")
+        self._fn.restype = ctypes.c_int
+        self.rows_in = [f.numel_in(k) for k in range(f.n_in())]
+        self.rows_out = [f.numel_out(k) for k in range(f.n_out())]
+
+    def __call__(self, *inputs):
+        if len(inputs) != len(self.rows_in):
+            raise ValueError(f"{self.name}: expected {len(self.rows_in)} inputs, got {len(inputs)}")
+        arrays, ncol = [], 1
+        for k, (a, rows) in enumerate(zip(inputs, self.rows_in)):
+            a = np.asarray(a, dtype=float)
+            if a.ndim == 0 or (a.ndim == 1 and rows != 1) or (a.ndim == 2 and a.shape[1] == 1):
+                a = a.reshape(rows, 1)
+            elif a.ndim == 1:
+                a = a.reshape(1, -1)
+            if a.shape[0] != rows:
+                raise ValueError(f"{self.name}: input {k} must have {rows} rows, got {a.shape}")
+            arrays.append(np.ascontiguousarray(a.T))      # column j is contiguous
+            ncol = max(ncol, a.shape[1])
+        outs = [np.zeros((ncol, rows)) for rows in self.rows_out]
+        dpp = ctypes.POINTER(ctypes.c_double)
+        in_ptr = (dpp * len(arrays))(*[a.ctypes.data_as(dpp) for a in arrays])
+        stride = (ctypes.c_longlong * len(arrays))(*[rows if a.shape[0] > 1 else 0
+                                                     for a, rows in zip(arrays, self.rows_in)])
+        out_ptr = (dpp * max(1, len(outs)))(*[o.ctypes.data_as(dpp) for o in outs])
+        ostride = (ctypes.c_longlong * max(1, len(outs)))(*self.rows_out)
+        for a in arrays:
+            if a.shape[0] not in (1, ncol):
+                raise ValueError(f"{self.name}: inputs have {a.shape[0]} and {ncol} columns")
+        self._fn(ctypes.c_longlong(ncol), in_ptr, stride, out_ptr, ostride)
+        return [o.T for o in outs]
+
+
+def compiled_functions(functions: dict) -> dict:
+    """CasADi functions as generated C with a column loop, compiled once (cached on disk):
+    {name: casadi.Function} in, {name: :class:`MappedFunction`} out (same inputs and outputs,
+    evaluated over many columns at once)."""
+    renamed = {}
+    for i, (k, f) in enumerate(functions.items()):
+        args = f.sx_in() if f.is_a("SXFunction") else f.mx_in()
+        renamed[k] = ca.Function(f"myodyn_f{i}", args, f.call(args))
+    cg = ca.CodeGenerator("functions.c", {"with_header": False, "casadi_real": "double",
+                                          "casadi_int": "long long int"})
+    for f in renamed.values():
+        cg.add(f)
+    code = cg.dump() + "#include <stdlib.h>\n" + "".join(
+        _MAP_LOOP % {"name": f.name(), "n_in": f.n_in(), "n_out": f.n_out()} for f in renamed.values())
+    lib = ctypes.CDLL(str(_build(code, "functions")))
+    return {k: MappedFunction(lib, f.name(), f) for k, f in renamed.items()}
+
+
+#: reasons for a nonzero status of the C integrators
+STATUS_MESSAGES = {1: "too many steps", 2: "step size fell below 1e-14 s", 3: "singular iteration matrix",
+                   4: "non-finite state"}
+
+
 class CompiledRosenbrock:
     """Compiled drivers bound to one system: ``integrate`` (adaptive Rosenbrock) and ``rk4``."""
 
@@ -80,7 +194,12 @@ class CompiledRosenbrock:
         rk.argtypes = [ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp,
                        ctypes.c_double, dp]
         rk.restype = ctypes.c_int
-        self._fn, self._rk4, self.n_x, self.n_c, self.path = fn, rk, n_x, n_c, lib
+        bt = self.lib.myodyn_integrate_batch
+        bt.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp,
+                       ctypes.c_int, dp, ctypes.c_int, dp, dp, ctypes.c_double, ctypes.c_double, ctypes.c_double,
+                       ctypes.c_double, ctypes.c_long, dp, ctypes.POINTER(ctypes.c_int)]
+        bt.restype = ctypes.c_int
+        self._fn, self._rk4, self._batch, self.n_x, self.n_c, self.path = fn, rk, bt, n_x, n_c, lib
 
     def integrate(self, x0, p, seg_t, seg_c, stops, tout, rtol, atol, h0=1e-4, max_step=np.inf, max_steps=10_000_000):
         """States at ``tout`` (n_x, n_out) and stats. Segments: boundaries (n_seg + 1,) and
@@ -104,6 +223,48 @@ class CompiledRosenbrock:
         if status:
             raise SolverError(f"Rosenbrock integration stopped at t = {stats[4]:.6g} s: {messages.get(status, status)}")
         return xout.T, info
+
+    def integrate_batch(self, X0, P, seg_t, seg_c, stops, tout, rtol, atol, h0=1e-4, max_step=np.inf,
+                        max_steps=10_000_000, threads=1):
+        """Many cases of :meth:`integrate` in one C call: X0 (n_case, n_x), P (n_case, n_p), shared
+        inputs, stops and output times. Returns states (n_case, n_out, n_x), status (n_case,) int
+        (0 ok, else the reason in :data:`STATUS_MESSAGES`) and stats (n_case, 5): steps, rejected,
+        f evaluations, jacobians, last t (s). ``threads`` > 1 splits the cases over that many threads
+        (ctypes releases the GIL during the call, and the C loop keeps its work arrays per case)."""
+        def ptr(a):
+            return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        X0 = np.ascontiguousarray(np.atleast_2d(X0), dtype=float)
+        P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
+        if X0.shape[0] != P.shape[0] or X0.shape[1] != self.n_x:
+            raise ValueError(f"integrate_batch: X0 must be (n_case, {self.n_x}) and P (n_case, n_p) with the same "
+                             f"n_case, got {X0.shape} and {P.shape}")
+        seg_t = np.ascontiguousarray(seg_t, dtype=float)
+        seg_c = np.ascontiguousarray(seg_c, dtype=float)
+        tout = np.ascontiguousarray(tout, dtype=float)
+        stops = np.ascontiguousarray(stops, dtype=float)
+        n_case, n_p = P.shape
+        xout = np.full((n_case, tout.size, self.n_x), np.nan)
+        stats = np.zeros((n_case, 5))
+        status = np.zeros(n_case, dtype=np.intc)
+
+        def run(a, b):
+            if b <= a:
+                return
+            self._batch(b - a, self.n_x, self.n_c, n_p, ptr(X0[a:]), ptr(P[a:]), seg_t.size - 1, ptr(seg_t),
+                        ptr(seg_c), stops.size, ptr(stops), tout.size, ptr(tout), ptr(xout[a:]), rtol, atol,
+                        min(h0, max_step), max_step, max_steps, ptr(stats[a:]),
+                        status[a:].ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
+
+        threads = max(1, min(int(threads), n_case))
+        if threads == 1:
+            run(0, n_case)
+        else:
+            from concurrent.futures import ThreadPoolExecutor
+            # interleaved blocks balance cases of unequal cost between the threads
+            edges = np.linspace(0, n_case, 8 * threads + 1).astype(int)
+            with ThreadPoolExecutor(threads) as pool:
+                list(pool.map(lambda ab: run(*ab), zip(edges[:-1], edges[1:])))
+        return xout, status, stats
 
     def rk4(self, x0, p, seg_t, seg_c, tout, h):
         """Fixed-step RK4 from seg_t[0] with step h; states at ``tout`` (on the step grid)."""

@@ -259,3 +259,24 @@ int myodyn_rk4(int n, int nc, const double* x0, const double* p, int nseg, const
     ctx_close(&k); free(x);
     return 0;
 }
+
+/* Many integrations of the same system in one call: case i starts from X0[i*n..] with parameters
+ * P[i*np..] and shares the inputs, stops and output times; its outputs go to XOUT[i*nout*n..]
+ * (row-major (nout, n) per case), its stats to STATS[5*i..] and its status (as myodyn_integrate)
+ * to STATUS[i]. A failed case does not stop the others. Returns the number of failed cases.
+ * Thread-safe: every case has its own work arrays, so callers may run disjoint ranges of cases
+ * in parallel threads. */
+int myodyn_integrate_batch(int ncase, int n, int nc, int np, const double* X0, const double* P,
+                           int nseg, const double* seg_t, const double* seg_c, int nstop, const double* stops,
+                           int nout, const double* tout, double* XOUT,
+                           double rtol, double atol, double h0, double hmax, long max_steps,
+                           double* STATS, int* STATUS) {
+    int failed = 0;
+    for (int i = 0; i < ncase; i++) {
+        STATUS[i] = myodyn_integrate(n, nc, X0 + (size_t)i * n, P + (size_t)i * np, nseg, seg_t, seg_c, nstop, stops,
+                                     nout, tout, XOUT + (size_t)i * nout * n, rtol, atol, h0, hmax, max_steps,
+                                     STATS + (size_t)i * 5);
+        failed += STATUS[i] != 0;
+    }
+    return failed;
+}
