@@ -356,7 +356,7 @@ def test_cli_and_result_outputs(tmp_path):
             assert col in df.columns
     assert df["time"].iloc[-1] == pytest.approx(2.0)
     assert png.stat().st_size > 10_000
-    assert main(["inverse", model, "--motion", str(mot), "--method", "dynamic"]) == 2
+    assert main(["inverse", model, "--motion", str(mot), "--method", "dynamic", "--reserves", "-1"]) == 2   # bad input
     assert main(["inverse", model, "--motion", str(mot), "--method", "id", "--filter", "none",
                  "--out", str(tmp_path / "id.sto")]) == 0
     from myodyn.io.sto import read_sto

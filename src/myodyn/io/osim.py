@@ -443,8 +443,9 @@ class _Importer:
                          if max(a, c) < min(b, d)}, key=[n for n, _, _ in spans].index)
         if shared:
             problems.append(f"PathWraps {', '.join(repr(n) for n in shared)} share path segments: OpenSim then iterates "
-                            f"the wraps against each other (up to 8 passes, GeometryPath::applyWrapObjects), which "
-                            f"myodyn does not reproduce")
+                            f"the wraps against each other (GeometryPath::applyWrapObjects: up to 8 passes, stopping when "
+                            f"the length changes by less than 0.5 mm; on such paths WrapCylinder also moves its "
+                            f"tangent points along a spiral sampled every 2 mm), which myodyn does not reproduce")
         if problems:
             raise UnsupportedPath(f"{self.where(gp)}: " + "; ".join(problems))
         if len(pws) > 1 and len(wraps) == 1:
