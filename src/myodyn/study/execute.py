@@ -1,0 +1,412 @@
+"""Running a study's cases: local worker processes or a Dask cluster, a journal that makes a
+killed study resumable, a progress line.
+
+The journal ``DIR/journal.jsonl`` holds one JSON line per finished case (its status and
+outcomes), appended and flushed to disk as each case completes, after its trajectory (if kept)
+is written to ``DIR/trajectories/case=ID/part-0.parquet``. Its first line names the study's
+fingerprint: a journal of a different study is refused. A restarted study reads the journal,
+skips the cases it holds (a torn last line from a kill is ignored) and runs only the others, so
+no case is lost or computed twice; the results table is always built from the journal.
+
+Cases go to workers in chunks (a chunk of a forward-simulation study is one batched C call);
+a worker process that dies is replaced and its cases run again (up to three times, then each
+is recorded as failed with that reason).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, MyodynError
+from .outcomes import evaluate_all
+from .spec import DELAY
+from .tasks import CaseInput, TaskOutput, task_factory
+
+JOURNAL = "journal.jsonl"
+TRAJECTORIES = "trajectories"
+
+
+# -- worker side -----------------------------------------------------------------------------------
+_WORKER_CACHE = {}
+
+
+def _variant(study, structural: tuple):
+    """The study's model with passive-force fields replaced (cached per process)."""
+    key = (study.fingerprint, structural)
+    model = _WORKER_CACHE.get(key)
+    if model is None:
+        model = study.model
+        if structural:
+            forces = []
+            for f in model.passive_forces:
+                changes = {path.rsplit("/", 1)[1]: v for path, v in structural if path.split("/")[2] == f.name}
+                forces.append(dataclasses.replace(f, **changes) if changes else f)
+            model = dataclasses.replace(model, passive_forces=tuple(forces))
+        _WORKER_CACHE[key] = model
+    return model
+
+
+def _task(study):
+    key = ("task", study.fingerprint)
+    if key not in _WORKER_CACHE:
+        _WORKER_CACHE[key] = task_factory(study.task_kind, study.source)(study)
+    return _WORKER_CACHE[key]
+
+
+def _needs(study):
+    needs = set()
+    for o in study.outcomes:
+        needs |= o.needs()
+    return needs
+
+
+def run_cases(study, cases, keep=(), baseline=None) -> list:
+    """Run ``cases`` (a list of :class:`Case`) and return one record per case:
+    {"case", "status", "outcomes": {column: value}, "wall": s, "trajectory": table or None}.
+    ``keep``: ids whose trajectories are returned; ``baseline``: the baseline trajectory (for
+    ``rms_vs_baseline``). Never raises for a failing case."""
+    from ..model import Model  # noqa: F401  (the import keeps worker start-up errors visible here)
+    task = _task(study)
+    needs = _needs(study)
+    kinds = _kinds(study)
+    groups = {}
+    for c in cases:
+        structural = tuple(sorted((p, v) for p, v in c.values.items() if kinds.get(p) == "structural"))
+        groups.setdefault(structural, []).append(c)
+    records = {}
+    for structural, group in groups.items():
+        t0 = time.perf_counter()
+        try:
+            model = _variant(study, structural)
+            inputs = []
+            for c in group:
+                system = {p: v for p, v in c.values.items() if kinds.get(p) == "system"}
+                inputs.append(CaseInput(c.id, model.parameter_vector(system),
+                                        {p: v for p, v in c.values.items() if kinds.get(p) == "task"}, c.id in keep))
+            outs = task.run(model, inputs, needs)
+        except MyodynError as e:
+            outs = [TaskOutput(f"{type(e).__name__}: {e}") for _ in group]
+        wall = (time.perf_counter() - t0) / max(1, len(group))
+        for c, o in zip(group, outs):
+            values, status = {}, o.status
+            if status == "ok":
+                try:
+                    o.trajectory.report = o.report
+                    values = evaluate_all(study.outcomes, o.trajectory, baseline)
+                except Exception as e:           # an outcome that cannot be computed fails its case only
+                    status = f"outcome failed: {type(e).__name__}: {e}"
+            traj = o.trajectory.to_table() if (o.trajectory is not None and c.id in keep) else None
+            records[c.id] = {"case": c.id, "status": status, "outcomes": values, "wall": wall, "trajectory": traj}
+    return [records[c.id] for c in cases]
+
+
+def _kinds(study):
+    from .spec import ParameterSpace
+    key = ("kinds", study.fingerprint)
+    if key not in _WORKER_CACHE:
+        _WORKER_CACHE[key] = ParameterSpace(study.model).kind
+    return _WORKER_CACHE[key]
+
+
+def _worker_run(study, cases, keep, baseline):
+    """The function a worker process or Dask worker runs for one chunk."""
+    return run_cases(study, cases, set(keep), baseline)
+
+
+def _worker_pid():
+    return os.getpid()
+
+
+# -- journal ---------------------------------------------------------------------------------------
+class Journal:
+    """Append-only record of finished cases, ``DIR/journal.jsonl``."""
+
+    def __init__(self, folder: Path, fingerprint: str):
+        self.path = folder / JOURNAL
+        self.records = {}
+        if self.path.exists():
+            lines = self.path.read_text().splitlines()
+            head = _loads(lines[0]) if lines else None
+            if head is None or head.get("study") != fingerprint:
+                raise InputError(f"{self.path}: this folder holds the journal of another study "
+                                 f"(fingerprint {head.get('study') if head else '?'}, this study {fingerprint}); "
+                                 f"use another --out folder or delete the journal to start again")
+            for line in lines[1:]:
+                rec = _loads(line)
+                if rec is not None and "case" in rec and rec["case"] not in self.records:
+                    self.records[rec["case"]] = rec
+            self._fh = open(self.path, "a")
+            if lines and not self.path.read_text().endswith("\n"):
+                self._fh.write("\n")          # a torn last line (killed mid-write) stays on its own line
+        else:
+            folder.mkdir(parents=True, exist_ok=True)
+            self._fh = open(self.path, "a")
+            self._write({"study": fingerprint, "version": 1})
+
+    def _write(self, obj):
+        self._fh.write(json.dumps(obj, allow_nan=True) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def add(self, record):
+        rec = {k: v for k, v in record.items() if k != "trajectory"}
+        if rec["case"] in self.records:
+            return
+        self._write(rec)
+        self.records[rec["case"]] = rec
+
+    def close(self):
+        self._fh.close()
+
+
+def _loads(line):
+    try:
+        return json.loads(line)
+    except (json.JSONDecodeError, ValueError):
+        return None
+
+
+def write_trajectory(folder: Path, case_id: str, table: dict):
+    """``folder/trajectories/case=ID/part-0.parquet`` (a Hive-partitioned Parquet dataset)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    d = folder / TRAJECTORIES / f"case={case_id}"
+    d.mkdir(parents=True, exist_ok=True)
+    tmp = d / f".part-0.{os.getpid()}.parquet"
+    pq.write_table(pa.table({k: np.asarray(v, dtype=float) for k, v in table.items()}), tmp)
+    os.replace(tmp, d / "part-0.parquet")
+
+
+def read_trajectory(folder, case_id):
+    """A kept trajectory as a DataFrame (time and series by OpenSim path), or None."""
+    import pandas as pd
+    p = Path(folder) / TRAJECTORIES / f"case={case_id}" / "part-0.parquet"
+    return pd.read_parquet(p) if p.exists() else None
+
+
+# -- progress --------------------------------------------------------------------------------------
+class Progress:
+    """``[####------] 120/200 cases, 3 failed, 12 s left`` on stderr, at most 5 times a second."""
+
+    def __init__(self, total, done=0, failed=0, enabled=True, stream=None):
+        self.total, self.done, self.failed, self.start_done = total, done, failed, done
+        self.enabled, self.stream = enabled, stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self.last = 0.0
+        self.show(force=True)
+
+    def update(self, ok: bool):
+        self.done += 1
+        self.failed += not ok
+        self.show()
+
+    def show(self, force=False):
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if not force and now - self.last < 0.2 and self.done < self.total:
+            return
+        self.last = now
+        new = self.done - self.start_done
+        rate = new / (now - self.t0) if new else 0.0
+        left = (self.total - self.done) / rate if rate > 0 else math.nan
+        width = 30
+        fill = int(width * self.done / max(1, self.total))
+        eta = f"{left:.0f} s left" if math.isfinite(left) else "time left: estimating"
+        self.stream.write(f"\r[{'#' * fill}{'-' * (width - fill)}] {self.done}/{self.total} cases, "
+                          f"{self.failed} failed, {eta}   ")
+        self.stream.flush()
+
+    def close(self):
+        if self.enabled:
+            self.show(force=True)
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+# -- executors -------------------------------------------------------------------------------------
+def _chunks(study, cases, workers):
+    """Chunks of cases for the workers: many cases per chunk for batched forward simulation
+    (one C call each), few for optimizations; about 4 chunks per worker or more."""
+    if not cases:
+        return []
+    per = 1 if study.task_kind != "simulate" else max(1, min(250, math.ceil(len(cases) / (4 * max(1, workers)))))
+    per = int(study.options.get("chunk_size", per))
+    return [cases[i:i + per] for i in range(0, len(cases), per)]
+
+
+def _run_local(study, chunks, keep, baseline, workers, on_record):
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    from concurrent.futures.process import BrokenProcessPool
+
+    if workers <= 1:
+        for ch in chunks:
+            for rec in run_cases(study, ch, set(keep), baseline):
+                on_record(rec)
+        return
+    ctx = mp.get_context("spawn")           # fresh interpreters: no CasADi state copied by fork
+    pending = list(chunks)
+    attempts = {}
+    restarts = 0
+    while pending:
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futures = {pool.submit(_worker_run, study, ch, [c.id for c in ch if c.id in keep], baseline): ch
+                       for ch in pending}
+            pending = []
+            broken = False
+            for fut in cf.as_completed(futures):
+                ch = futures[fut]
+                try:
+                    recs = fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    pending.append(ch)
+                    continue
+                except Exception as e:           # an unexpected error in a worker: the chunk's cases fail
+                    recs = [{"case": c.id, "status": f"worker error: {type(e).__name__}: {e}", "outcomes": {},
+                             "wall": 0.0, "trajectory": None} for c in ch]
+                for rec in recs:
+                    on_record(rec)
+        if broken:
+            restarts += 1
+            retry = []
+            for ch in pending:                  # run again one case per chunk, so one bad case cannot sink others
+                for c in ch:
+                    attempts[c.id] = attempts.get(c.id, 0) + 1
+                    if attempts[c.id] >= 3:
+                        on_record({"case": c.id, "status": "worker process died 3 times running this case",
+                                   "outcomes": {}, "wall": 0.0, "trajectory": None})
+                    else:
+                        retry.append([c])
+            pending = retry
+
+
+def _run_dask(study, chunks, keep, baseline, scheduler, on_record):
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise InputError("--scheduler needs dask and distributed: pip install 'myodyn[dask]'") from None
+    client = scheduler if hasattr(scheduler, "submit") else Client(scheduler)
+    try:
+        study = client.scatter(study, broadcast=True)
+        futures = [client.submit(_worker_run, study, ch, [c.id for c in ch if c.id in keep], baseline, pure=False)
+                   for ch in chunks]
+        index = {f.key: ch for f, ch in zip(futures, chunks)}
+        for fut in as_completed(futures):
+            ch = index[fut.key]
+            try:
+                recs = fut.result()
+            except Exception as e:              # a lost worker or an error: record, go on
+                recs = [{"case": c.id, "status": f"dask worker error: {type(e).__name__}: {e}", "outcomes": {},
+                         "wall": 0.0, "trajectory": None} for c in ch]
+            for rec in recs:
+                on_record(rec)
+            fut.release()
+    finally:
+        if client is not scheduler:
+            client.close()
+
+
+def check_pyarrow():
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        raise InputError("myodyn study writes results.parquet and trajectories with pyarrow, which is not installed: "
+                         "pip install 'myodyn[study]'") from None
+
+
+def run_study(study, out, workers=None, scheduler=None, trajectories=False, progress=True):
+    """Run every case of ``study`` not yet in ``out``'s journal; returns the results table
+    (a DataFrame, also written to ``out/results.csv`` and ``out/results.parquet``).
+
+    ``workers``: local worker processes (default: the CPU count; 1 runs in this process);
+    ``scheduler``: a Dask scheduler address (``tcp://host:8786``) or a ``distributed.Client``,
+    instead of local processes; ``trajectories``: keep every case's trajectory (the baseline's
+    and the named scenarios' are always kept, for the report)."""
+    check_pyarrow()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    journal = Journal(out, study.fingerprint)
+    try:
+        keep = {c.id for c in study.cases if trajectories or c.group in ("baseline", "scenario")}
+        todo = [c for c in study.cases if c.id not in journal.records]
+        baseline = None
+        if any(o.kind == "rms_vs_baseline" for o in study.outcomes):
+            baseline = baseline_trajectory(study, out)
+        failed = sum(r["status"] != "ok" for r in journal.records.values())
+        bar = Progress(len(study.cases), len(journal.records), failed, enabled=progress)
+
+        def on_record(rec):
+            if rec["case"] in journal.records:
+                return
+            if rec.get("trajectory") is not None:
+                write_trajectory(out, rec["case"], rec["trajectory"])
+            journal.add(rec)
+            bar.update(rec["status"] == "ok")
+
+        workers = (os.cpu_count() or 1) if workers is None else int(workers)
+        chunks = _chunks(study, todo, 1 if scheduler is not None else workers)
+        shipped = study.light()          # what workers receive: no case list, no compiled model
+        if scheduler is not None:
+            _run_dask(shipped, chunks, keep, baseline, scheduler, on_record)
+        else:
+            _run_local(shipped, chunks, keep, baseline, workers, on_record)
+        bar.close()
+    finally:
+        journal.close()
+    table = results_table(study, journal.records)
+    write_table(table, out)
+    return table
+
+
+def baseline_trajectory(study, out=None):
+    """The baseline case's trajectory (computed here; read back from ``out`` when kept there)."""
+    from .outcomes import Trajectory
+    if out is not None:
+        df = read_trajectory(out, "baseline")
+        if df is not None:
+            return Trajectory(df["time"].to_numpy(), {k: df[k].to_numpy() for k in df.columns if k != "time"})
+    base = next(c for c in study.cases if c.id == "baseline")
+    task = _task(study)
+    model = study.model
+    o = task.run(model, [CaseInput("baseline", model.parameter_vector(), {}, True)], _needs(study))[0]
+    if o.status != "ok":
+        raise InputError(f"{study.source}: the baseline case failed ({o.status}); rms_vs_baseline needs it")
+    del base
+    return o.trajectory
+
+
+def results_table(study, records):
+    """The tidy table: one row per case in study order: ``case``, ``group``, one column per varied
+    parameter path (its actual value, SI), ``status``, one column per outcome."""
+    import pandas as pd
+    from .spec import ParameterSpace
+    space = ParameterSpace(study.model)
+    columns = [c for o in study.outcomes for c in o.columns]
+    rows = []
+    for c in study.cases:
+        rec = records.get(c.id)
+        if rec is None:
+            continue
+        row = {"case": c.id, "group": c.group}
+        for p in study.varied:
+            row[p] = float(c.values.get(p, space.default[p]))
+        row["status"] = rec["status"]
+        for col in columns:
+            row[col] = float(rec["outcomes"].get(col, math.nan))
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["case", "group", *study.varied, "status", *columns])
+
+
+def write_table(table, out):
+    out = Path(out)
+    table.to_csv(out / "results.csv", index=False)
+    table.to_parquet(out / "results.parquet", index=False)
