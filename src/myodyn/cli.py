@@ -10,6 +10,7 @@
                  [--method collocation|shooting|pattern|cmaes] [--mesh 50] [--scheme hermite-simpson|trapezoidal]
                  [--out SOL.csv|SOL.sto] [--report REPORT.json] [--plot OUT.png] [--quiet]
     myodyn demo [--out-dir DIR]
+    myodyn study STUDY.yaml --out DIR [--workers N] [--scheduler tcp://HOST:8786] [--trajectories]
     myodyn equations MODEL [--latex]
     myodyn inspect MODEL [--points 11]
 """
@@ -235,6 +236,17 @@ def _cmd_inspect(a):
     return 0
 
 
+def _cmd_study(a):
+    from .study import read_study, run
+    study = read_study(a.study)
+    table = run(study, a.out, workers=a.workers, scheduler=a.scheduler, trajectories=a.trajectories,
+                progress=not a.quiet, report=not a.no_report)
+    failed = int((table["status"] != "ok").sum())
+    print(f"{study.name}: {len(table)} cases ({failed} failed); wrote {Path(a.out) / 'results.csv'}"
+          + ("" if a.no_report else f" and {Path(a.out) / 'summary.md'}"))
+    return 0
+
+
 def _cmd_models(a):
     import myodyn
     for name in myodyn.builtin_models():
@@ -310,6 +322,17 @@ def build_parser():
     k.add_argument("--quiet", action="store_true", help="no solver progress lines")
     k.add_argument("--skip-unsupported", **skip)
     k.set_defaults(func=_cmd_track)
+    st = sub.add_parser("study", help="what-ifs, sweeps and Monte Carlo samples over model parameters, with a report")
+    st.add_argument("study", help="study file (YAML): model, task, vary, outcomes")
+    st.add_argument("--out", required=True, help="output folder: results.csv/.parquet, journal, figures, summary.md; "
+                                                 "running again resumes a killed study")
+    st.add_argument("--workers", type=int, help="local worker processes (default: the CPU count)")
+    st.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786 (pip install 'myodyn[dask]')")
+    st.add_argument("--trajectories", action="store_true",
+                    help="keep every case's trajectory in OUT/trajectories (Parquet dataset)")
+    st.add_argument("--no-report", action="store_true", help="tables only: no sensitivities, figures or summary")
+    st.add_argument("--quiet", action="store_true", help="no progress bar")
+    st.set_defaults(func=_cmd_study)
     e = sub.add_parser("equations", help="print the model's state equations")
     e.add_argument("model")
     e.add_argument("--latex", action="store_true", help="LaTeX instead of plain text")
