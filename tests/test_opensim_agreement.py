@@ -113,7 +113,8 @@ def test_arm_lengths_and_moment_arms_over_a_pose_grid():
 
 
 # -- Arm26: OpenSim's own arm (3D joint axes, wraps over cylinders) ---------------------------------
-ARM26_SUPPORTED = ["TRIlat", "TRImed", "BICshort", "BRA"]      # TRIlong, BIClong wrap over ellipsoids
+ARM26_SUPPORTED = ["TRIlat", "TRImed", "BIClong", "BICshort", "BRA"]   # TRIlong: three wraps OpenSim iterates
+ARM26_FORWARD = ["TRIlat", "TRImed", "BICshort", "BRA"]      # BIClong (ellipsoid) is slow in forward dynamics
 
 
 def _arm26():
@@ -127,7 +128,8 @@ def _arm26():
 
 def test_arm26_lengths_and_moment_arms_over_a_pose_grid():
     """Every arm26 muscle myodyn supports: OpenSim's getLength and computeMomentArm, 49 poses
-    (tilted shoulder and elbow axes; TRIlat, TRImed and BRA wrap over the cylinder TRI)."""
+    (tilted shoulder and elbow axes; TRIlat, TRImed and BRA wrap over the cylinder TRI, BIClong over
+    the ellipsoid BIClonghh)."""
     grid = pd.read_csv(REF / "opensim" / "arm26_pose_grid.csv")
     model = _arm26()
     assert model.muscle_names == ARM26_SUPPORTED
@@ -143,10 +145,17 @@ def test_arm26_lengths_and_moment_arms_over_a_pose_grid():
 
 @pytest.mark.parametrize("case", ["arm_bursts", "arm_sines"])
 def test_arm26_forward_matches_opensim(case):
-    """arm26 with the four supported muscles (OpenSim's reference has TRIlong and BIClong switched
-    off): both joints, activations, tendon forces and moment arms over 2 s, 10x tighter than issue 4."""
+    """arm26 with four muscles (OpenSim's reference has TRIlong and BIClong switched off; BIClong's
+    ellipsoid wrap costs ~10 ms per evaluation in CasADi's VM, too slow for a test of forward
+    dynamics): both joints, activations, tendon forces and moment arms over 2 s, 10x tighter than issue 4."""
+    import dataclasses
     ref = pd.read_csv(REF / "opensim" / f"arm26_four_muscles__{case}.csv")
-    model = _arm26()
+    full = _arm26()
+    if "arm26_forward" not in _models:
+        _models["arm26_forward"] = dataclasses.replace(
+            full, muscles=tuple(m for m in full.muscles if m.name in ARM26_FORWARD),
+            omitted={**full.omitted, "BIClong": "left out of this test"})
+    model = _models["arm26_forward"]
     exc = read_excitations(REF / "excitations" / f"{case}.csv", model)       # TRIlong, BIClong columns ignored
     r = myodyn.simulate(model, exc, t_end=2.0, initial={"r_shoulder_elev": math.radians(10),
                                                          "r_elbow_flex": math.radians(30)},

@@ -331,28 +331,29 @@ def _arm26_path():
 
 
 def test_arm26_says_exactly_what_is_missing():
-    """OpenSim's Arm26 loads but for two muscles; the error names each, the wrap object, its line
-    and the rule, and says how to load the rest."""
+    """OpenSim's Arm26 loads but for one muscle; the error names it, its wraps and OpenSim's rule,
+    and says how to load the rest."""
     p = _arm26_path()
     with pytest.raises(myodyn.ModelError) as info:
         myodyn.load(p)
     text = str(info.value)
-    assert text.startswith(f"{p}: 2 of 6 muscles have paths myodyn cannot reproduce:")
+    assert text.startswith(f"{p}: 1 of 6 muscles have paths myodyn cannot reproduce:")
     lines = text.splitlines()
-    assert re.match(r"  TRIlong: line \d+: GeometryPath 'geometrypath': line 184: WrapEllipsoid 'TRIlonghh' "
-                    r"\(PathWrap 'TRIlong-wrap-ellipsoid'\): wrap object type not supported: myodyn wraps paths over "
-                    r"WrapCylinder only; PathWraps 'TRIlong-wrap-cylinder1', 'TRIlong-wrap-ellipsoid', "
-                    r"'TRIlong-wrap-cylinder2' share path segments: OpenSim then iterates", lines[1])
-    assert re.match(r"  BIClong: line \d+: GeometryPath 'geometrypath': line 196: WrapEllipsoid 'BIClonghh'", lines[2])
-    assert "the other muscles (TRIlat, TRImed, BICshort, BRA) are supported" in lines[3]
-    assert "skip_unsupported=True" in lines[3] and "--skip-unsupported" in lines[3]
+    assert re.match(r"  TRIlong: line \d+: GeometryPath 'geometrypath': PathWraps 'TRIlong-wrap-cylinder1', "
+                    r"'TRIlong-wrap-ellipsoid', 'TRIlong-wrap-cylinder2' share path segments: OpenSim then iterates "
+                    r"the wraps against each other \(GeometryPath::applyWrapObjects: up to 8 passes", lines[1])
+    assert "the other muscles (TRIlat, TRImed, BIClong, BICshort, BRA) are supported" in lines[2]
+    assert "skip_unsupported=True" in lines[2] and "--skip-unsupported" in lines[2]
 
 
-def test_arm26_skip_unsupported_leaves_out_exactly_those_muscles():
+def test_arm26_skip_unsupported_leaves_out_exactly_that_muscle():
     model = myodyn.load(_arm26_path(), skip_unsupported=True)
-    assert model.muscle_names == ["TRIlat", "TRImed", "BICshort", "BRA"]
-    assert list(model.omitted) == ["TRIlong", "BIClong"]
-    assert "WrapEllipsoid 'BIClonghh'" in model.omitted["BIClong"]
+    assert model.muscle_names == ["TRIlat", "TRImed", "BIClong", "BICshort", "BRA"]
+    assert list(model.omitted) == ["TRIlong"]
+    (wrap, rng), = {m.name: m.path.wraps for m in model.muscles}["BIClong"]
+    assert (type(wrap).__name__, wrap.name, wrap.quadrant, rng) == ("WrapEllipsoid", "BIClonghh", "-y", (2, 3))
+    assert wrap.dimensions == pytest.approx((0.025, 0.02, 0.02))
+    assert "wrap over ellipsoids" in model.slow_to_compile
     axes = {j.name: j.axis for j in model.skeleton.joints}          # the tilted axes, normalised
     assert axes["r_shoulder"] == pytest.approx((-0.05889802, 0.0023, 0.99826136), abs=1e-8)
     assert axes["r_elbow"] == pytest.approx((0.04940001, 0.03660001, 0.99810825), abs=1e-8)

@@ -241,7 +241,7 @@ def test_path_validates_its_wraps():
     pts = _points((-0.1, 0.0), (0.0, 0.05), (0.1, 0.0))
     with pytest.raises(ModelError, match=r"range \(1, 4\) must be point numbers 1..3"):
         MusclePath(pts, ((cyl, (1, 4)),))
-    with pytest.raises(ModelError, match=r"wraps must be \(WrapCylinder, \(first, last\)\)"):
+    with pytest.raises(ModelError, match=r"wraps must be \(WrapCylinder or WrapEllipsoid, \(first, last\)\)"):
         MusclePath(pts, ((cyl, (1.5, 2)),))
     with pytest.raises(ModelError, match=r"cyl and other share path segments"):
         MusclePath(pts, ((cyl, (-1, -1)), (WrapCylinder("other", "ground", radius=R), (2, 3))))
@@ -278,7 +278,7 @@ def test_path_picks_the_segment_like_opensim():
 
 # -- (b) OpenSim's answers -----------------------------------------------------------------------------
 VARIANTS = ["ground_all", "ground_neg_y", "ground_neg_x", "ground_x", "ground_y", "forearm", "helix", "tilted",
-            "via_neg_y", "via_y", "via_range", "conditional", "moving", "two"]
+            "via_neg_y", "via_y", "via_range", "conditional", "moving", "two", "ellipsoid"]
 MUSCLES = ["flexor", "extensor"]
 FORWARD = ["ground_neg_x", "forearm"]
 # the variants' wrapping muscles and how many path points OpenSim's current path has without wrapping
@@ -286,7 +286,8 @@ WRAPPING = {"ground_all": {"extensor": 2}, "ground_neg_y": {"extensor": 2}, "gro
             "ground_x": {"extensor": 2}, "ground_y": {"extensor": 2, "flexor": 2},
             "forearm": {"extensor": 2, "flexor": 2}, "helix": {"extensor": 2}, "tilted": {"extensor": 2},
             "via_neg_y": {"extensor": 3}, "via_y": {"extensor": 3}, "via_range": {"extensor": 3},
-            "conditional": {"extensor": 2}, "moving": {"extensor": 2}, "two": {"extensor": 3}}
+            "conditional": {"extensor": 2}, "moving": {"extensor": 2}, "two": {"extensor": 3},
+            "ellipsoid": {"extensor": 2}}
 KNOWN = {}     # (variant, test) -> reason with numbers; none so far
 
 
@@ -455,8 +456,6 @@ def test_imported_wrap_objects():
 
 
 INVALID = [   # variant, element, its name, what is wrong, the muscle (the other one is supported)
-    ("invalid_ellipsoid", "WrapEllipsoid", "elbow_ellipsoid", "(PathWrap 'extensor_wrap'): wrap object type not supported",
-     "extensor"),
     ("invalid_sphere", "WrapSphere", "elbow_sphere", "(PathWrap 'extensor_wrap'): wrap object type not supported",
      "extensor"),
     ("invalid_torus", "WrapTorus", "elbow_torus", "(PathWrap 'flexor_wrap'): wrap object type not supported", "flexor"),

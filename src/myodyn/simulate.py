@@ -372,8 +372,14 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     if not (isinstance(output_dt, (int, float)) and 0 < output_dt <= t_end):
         raise InputError(f"output_dt must be in (0, t_end = {t_end}] s, got {output_dt!r}")
     defaulted = integrator is None
+    slow_note = None
     if defaulted:
         integrator = default_integrator(1e-6 if rtol is None else rtol, 1e-8 if atol is None else atol)
+        if isinstance(integrator, Rosenbrock) and model.slow_to_compile:
+            # generated C for a WrapEllipsoid is ~17 MB and takes minutes to compile: CVODES in CasADi's VM
+            integrator = Adaptive(rtol=integrator.rtol, atol=integrator.atol)
+            slow_note = (f"CVODES in CasADi's virtual machine, not the compiled Rosenbrock: {model.slow_to_compile} "
+                         f"(pass integrator=myodyn.Rosenbrock() to compile anyway)")
     elif rtol is not None or atol is not None:
         raise InputError("give rtol/atol either in the integrator object or as arguments, not both")
     sys = model.system
@@ -455,7 +461,8 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
                           stats={k: v for k, v in dict(stats).items() if isinstance(v, (int, float, bool, str))})
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
     data = lambda: np.vstack([X, U, outputs(times, X, U, p).full()]).T   # noqa: E731  (evaluated on first use)
-    return Result(times, names, data, report, model=model, source=source)
+    result = Result(times, names, data, report, model=model, source=source)
+    return _with_note(result, slow_note) if slow_note else result
 
 
 # ------------------------------------------------------------------------------------------------

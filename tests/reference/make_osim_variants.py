@@ -314,18 +314,6 @@ def i_ball_joint(root):
     return ("BallJoint", "elbow")
 
 
-def i_path_wrap(root):
-    """The flexor wraps over a WrapEllipsoid (WrapCylinder is supported: see make_wrap_variants.py)."""
-    forearm = model_el(root).find("BodySet/objects/Body[@name='forearm']")
-    forearm.append(el("WrapObjectSet", children=[el("objects", children=[
-        el("WrapEllipsoid", "elbow_ellipsoid", xyz_body_rotation=(0.0, 0.0, 0.0), translation=(0.0, 0.0, 0.0),
-           quadrant="+y", dimensions=(0.015, 0.02, 0.1))])]))
-    gp = force(root, "flexor").find("GeometryPath")
-    gp.append(el("PathWrapSet", children=[el("objects", children=[
-        el("PathWrap", "flexor_wrap", wrap_object="elbow_ellipsoid", method="hybrid", range="-1 -1")])]))
-    return ("WrapEllipsoid", "elbow_ellipsoid")
-
-
 def i_customjoint_translation(root):
     custom_joint(root, standard_axes(translation1=0.05))
     return ("TransformAxis", "translation1")
@@ -352,7 +340,6 @@ def i_chain(root):
 
 
 INVALID = {"invalid_expression_force": i_expression_force, "invalid_ball_joint": i_ball_joint,
-           "invalid_path_wrap": i_path_wrap,
            "invalid_customjoint_translation": i_customjoint_translation,
            "invalid_polynomial_function": i_polynomial_function, "invalid_chain": i_chain}
 

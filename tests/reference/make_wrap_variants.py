@@ -217,19 +217,22 @@ def w_two(root):
     return {"extensor": ["WrapCylinder", "WrapCylinder", "WrapCylinder"]}
 
 
-VALID = {"ground_all": w_ground_all, "ground_neg_y": w_ground_neg_y, "ground_neg_x": w_ground_neg_x, "ground_x": w_ground_x, "ground_y": w_ground_y,
-         "forearm": w_forearm, "helix": w_helix, "tilted": w_tilted, "via_neg_y": w_via_neg_y, "via_y": w_via_y,
-         "via_range": w_via_range, "conditional": w_conditional, "moving": w_moving, "two": w_two}
-
-
-# -- invalid variants (OpenSim loads them; myodyn must refuse them, naming the element) ----------------
-def i_ellipsoid(root):
+def w_ellipsoid(root):
+    """The extensor over an ellipsoid on the forearm (semi-axes 0.02 0.03 0.04 m, quadrant -y; method
+    hybrid), the whole path."""
     add_wrap_objects(forearm(root), el("WrapEllipsoid", "elbow_ellipsoid", xyz_body_rotation=(0.0, 0.0, 0.0),
                                        translation=(0.0, 0.0, 0.0), quadrant="-y", dimensions=(0.02, 0.03, 0.04)))
     path_wraps(root, "extensor", ("extensor_wrap", "elbow_ellipsoid", (-1, -1)))
-    return ("WrapEllipsoid", "elbow_ellipsoid")
+    return {"extensor": ["WrapEllipsoid"]}
 
 
+VALID = {"ground_all": w_ground_all, "ground_neg_y": w_ground_neg_y, "ground_neg_x": w_ground_neg_x, "ground_x": w_ground_x, "ground_y": w_ground_y,
+         "forearm": w_forearm, "helix": w_helix, "tilted": w_tilted, "via_neg_y": w_via_neg_y, "via_y": w_via_y,
+         "via_range": w_via_range, "conditional": w_conditional, "moving": w_moving, "two": w_two,
+         "ellipsoid": w_ellipsoid}
+
+
+# -- invalid variants (OpenSim loads them; myodyn must refuse them, naming the element) ----------------
 def i_sphere(root):
     add_wrap_objects(ground(root), el("WrapSphere", "elbow_sphere", xyz_body_rotation=(0.0, 0.0, 0.0),
                                       translation=(0.0, 0.0, 0.0), quadrant="all", radius="0.02"))
@@ -253,7 +256,7 @@ def i_shared(root):
     return ("GeometryPath", None)
 
 
-INVALID = {"invalid_ellipsoid": i_ellipsoid, "invalid_sphere": i_sphere, "invalid_torus": i_torus,
+INVALID = {"invalid_sphere": i_sphere, "invalid_torus": i_torus,
            "invalid_shared": i_shared}
 
 

@@ -4,8 +4,9 @@ Points are fixed in their body (:class:`PathPoint`), present only while a coordi
 range (:class:`ConditionalPathPoint`, OpenSim's via points that switch on and off), or move
 in their body as functions of a coordinate (:class:`MovingPathPoint`).
 
-A path may wrap over cylinders (:class:`~myodyn.geometry.wrap.WrapCylinder`, OpenSim's
-PathWrap): see :class:`Path` for how the wrapped segment is chosen.
+A path may wrap over cylinders (:class:`~myodyn.geometry.wrap.WrapCylinder`) and ellipsoids
+(:class:`~myodyn.geometry.wrap_ellipsoid.WrapEllipsoid`), OpenSim's PathWrap: see :class:`Path`
+for how the wrapped segment is chosen.
 
 ``length`` is a pure function of the generalised coordinates q; the lengthening speed
 v_MT = (dl_MT/dq) q' and the moment arms r(q) = -dl_MT/dq come from its exact derivative
@@ -20,6 +21,7 @@ import numpy as np
 from .. import _ops as op
 from ..errors import ModelError
 from .wrap import MANDATORY, WRAPPED, WrapCylinder
+from .wrap_ellipsoid import WrapEllipsoid
 
 _NO_CHANGE_YET = 1e300     # OpenSim's initial min_length_change (Infinity), finite for generated C
 
@@ -85,6 +87,10 @@ def planar_wrap_problem(points, cylinder, span):
     planes normal to its axis (axis along ground z on a planar skeleton, the points at one z);
     else the message saying why several wraps on such a path are not supported."""
     a, b = span
+    if not isinstance(cylinder, WrapCylinder):
+        return (f"path wrap over {cylinder.name}: a {type(cylinder).__name__} on a path with several wraps (OpenSim "
+                f"iterates the wraps against each other; myodyn reproduces several wraps only for cylinders that "
+                f"wrap in planes normal to their axes)")
     zs = {p.location[2] for p in points[a:b + 1]}
     moving_z = any(isinstance(p, MovingPathPoint) and p.functions[2] is not None for p in points[a:b + 1])
     if cylinder.is_axis_along_ground_z() and len(zs) == 1 and not moving_z:
@@ -127,10 +133,10 @@ class Path:
                 if any(float(v) != int(v) for v in rng):
                     raise ValueError
             except (TypeError, ValueError):
-                raise ModelError(f"path wraps must be (WrapCylinder, (first, last)) with integer point numbers, "
+                raise ModelError(f"path wraps must be (WrapCylinder or WrapEllipsoid, (first, last)) with integer point numbers, "
                                  f"got {item!r}") from None
-            if not isinstance(cyl, WrapCylinder):
-                raise ModelError(f"path wrap {item!r}: only WrapCylinder objects are supported")
+            if not isinstance(cyl, (WrapCylinder, WrapEllipsoid)):
+                raise ModelError(f"path wrap {item!r}: only WrapCylinder and WrapEllipsoid objects are supported")
             lo, hi = (first if first >= 1 else 1), (last if last >= 1 else n)
             if not (1 <= lo <= n and 1 <= hi <= n and lo <= hi):
                 raise ModelError(f"wrap over {cyl.name}: range ({first}, {last}) must be point numbers 1..{n} "

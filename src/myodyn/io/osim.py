@@ -5,8 +5,9 @@ Ground; Body (mass, mass_center, inertia); PinJoint, CustomJoint with a single r
 any axis (LinearFunction 1 0), WeldJoint to ground (the body becomes part of ground), with
 PhysicalOffsetFrames in any orientation; Coordinate (default_value, range, clamped, locked);
 gravity; GeometryPath with PathPoint, ConditionalPathPoint and MovingPathPoint, and PathWraps over
-WrapCylinders (in the WrapObjectSet of Ground, a Body or a Body's PhysicalOffsetFrame; other wrap
-objects are refused when a path uses them);
+WrapCylinders and WrapEllipsoids (method hybrid; in the WrapObjectSet of Ground, a Body or a Body's
+PhysicalOffsetFrame; a path using another wrap object, or several wraps that OpenSim iterates
+against each other, is an UnsupportedPath error: ``skip_unsupported`` leaves that muscle out);
 CoordinateLimitForce and SpringGeneralizedForce; muscles Thelen2003Muscle,
 Millard2012EquilibriumMuscle, DeGrooteFregly2016Muscle and RigidTendonMuscle, each with
 OpenSim 4.6's defaults for the properties the file leaves out (see docs/opensim-formulas.md).
@@ -23,7 +24,7 @@ import numpy as np
 from ..errors import ModelError
 from ..forces import CoordinateLimitForce, SpringGeneralizedForce
 from ..functions import Constant, Linear, PiecewiseLinearFunction
-from ..geometry import ConditionalPathPoint, MovingPathPoint, PathPoint, WrapCylinder
+from ..geometry import ConditionalPathPoint, MovingPathPoint, PathPoint, WrapCylinder, WrapEllipsoid
 from ..geometry import Path as MusclePath
 from ..geometry.path import planar_wrap_problem
 from ..rotation import body_fixed_xyz, rotation_matrix
@@ -387,19 +388,34 @@ class _Importer:
                 if name in found:
                     self.fail(w, f"a second wrap object named '{name}' (the first is at "
                                  f"line {self.lines.get(id(found[name][0]), '?')})")
-                cyl = self.wrap_cylinder(w, self.resolve(ref, w)) if w.tag == "WrapCylinder" else None
+                cyl = (self.wrap_cylinder(w, self.resolve(ref, w)) if w.tag == "WrapCylinder" else
+                       self.wrap_ellipsoid(w, self.resolve(ref, w)) if w.tag == "WrapEllipsoid" else None)
                 found[name] = (w, cyl)
         return found
 
-    def wrap_cylinder(self, w, frame):
-        """A WrapCylinder element in its frame (body, translation (3,), R) -> WrapCylinder in the body."""
+    def placed(self, w, frame):
+        """A wrap object's translation and xyz_body_rotation composed with the frame it is given in."""
         t = self.numbers(w, "translation", 3, (0, 0, 0))
         rot = self.numbers(w, "xyz_body_rotation", 3, (0, 0, 0))
         body, tf, R = frame
-        if not np.array_equal(R, _I3) or any(tf):         # compose with the frame it is given in
+        if not np.array_equal(R, _I3) or any(tf):
             t = tuple(float(v) for v in np.asarray(tf) + R @ np.asarray(t))
             if not np.array_equal(R, _I3):
                 rot = body_fixed_xyz(R @ np.array(rotation_matrix(rot)))
+        return body, t, rot
+
+    def wrap_ellipsoid(self, w, frame):
+        """A WrapEllipsoid element in its frame -> WrapEllipsoid in the body (or _INACTIVE)."""
+        body, t, rot = self.placed(w, frame)
+        if not self.flag(w, "active", True):
+            return _INACTIVE
+        return self.build(w, WrapEllipsoid, name=w.get("name"), body=body, translation=t, rotation=rot,
+                          dimensions=self.numbers(w, "dimensions", 3, (0.05, 0.05, 0.05)),
+                          quadrant=self.text(w, "quadrant", "Unassigned"))
+
+    def wrap_cylinder(self, w, frame):
+        """A WrapCylinder element in its frame (body, translation (3,), R) -> WrapCylinder in the body."""
+        body, t, rot = self.placed(w, frame)
         if not self.flag(w, "active", True):
             return _INACTIVE
         return self.build(w, WrapCylinder, name=w.get("name"), body=body, translation=t, rotation=rot,
@@ -429,10 +445,16 @@ class _Importer:
                 self.fail(pw, f"wrap object '{target}' not found in the WrapObjectSets of Ground, the bodies and "
                               f"their frames")
             w, cyl = self.wrap_objects[target]
-            if w.tag != "WrapCylinder":
+            if w.tag == "WrapEllipsoid" and method != "hybrid" and cyl is not _INACTIVE:
+                problems.append(f"PathWrap '{pw.get('name')}': method {method} over WrapEllipsoid '{target}' is not "
+                                f"supported (hybrid only; OpenSim's midpoint and axial methods reuse the previous "
+                                f"wrap's tangent points, so their length depends on the path's history)")
+                spans.append((pw.get("name"), lo, hi))
+                continue
+            if w.tag not in ("WrapCylinder", "WrapEllipsoid"):
                 kind = "wrap object type" if w.tag in WRAP_OBJECTS else "element"
                 problems.append(f"line {self.lines.get(id(w), '?')}: {w.tag} '{target}' (PathWrap '{pw.get('name')}'): "
-                                f"{kind} not supported: myodyn wraps paths over WrapCylinder only")
+                                f"{kind} not supported: myodyn wraps paths over WrapCylinder and WrapEllipsoid")
                 spans.append((pw.get("name"), lo, hi))
                 continue
             if cyl is _INACTIVE:            # OpenSim skips wrap objects with active = false
