@@ -147,3 +147,14 @@ def test_printed_mass_matrix_is_the_one_simulated():
                 assert v == pytest.approx(M[r][c], abs=1e-14)
     text = sk.equation()[0]
     assert "M11 = 0.24339 + 0.1392 cos(q2)" in text and "M22 = 0.0534" in text
+
+
+def test_printed_paths_name_the_coordinates_each_muscle_crosses():
+    text = myodyn.load("arm2").equations()
+    lines = {ln.split(":")[0].split()[-1]: ln for ln in text.splitlines() if ln.startswith("Muscle ")}
+    paths = [ln for ln in text.splitlines() if ln.strip().startswith("path")]
+    assert len(paths) == 6 and len(lines) == 6
+    biarticular = [p for p in paths if p.strip().startswith("path  l_MT(shoulder_elevation, elbow_flexion)")]
+    shoulder_only = [p for p in paths if p.strip().startswith("path  l_MT(shoulder_elevation)")]
+    elbow_only = [p for p in paths if p.strip().startswith("path  l_MT(elbow_flexion)")]
+    assert (len(biarticular), len(shoulder_only), len(elbow_only)) == (2, 0, 4)   # TRIlong, BIClong cross both

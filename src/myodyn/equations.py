@@ -8,6 +8,14 @@ def _short(name):
     return name.replace("/jointset/", "").replace("/forceset/", "")
 
 
+def _crossed(sk, muscle):
+    """The coordinates whose joints the muscle's path crosses (joints above some of its bodies but
+    not all of them), in the skeleton's order."""
+    chains = [set(sk._chain[b][0]) if b != "ground" else set() for b in muscle.path.bodies()]
+    crossed = set().union(*chains) - set.intersection(*chains) if chains else set()
+    return [c.name for i, c in enumerate(sk.coordinates) if i in crossed]
+
+
 def describe(model, latex: bool = False) -> str:
     sk = model.skeleton
     k = 1 if latex else 0
@@ -38,8 +46,12 @@ def describe(model, latex: bool = False) -> str:
             lines.append(f"Muscle {m.name}: F_M0 = {m.max_isometric_force:g} N, l_M_opt = {m.optimal_fiber_length:g} m, "
                          f"l_T_slack = {m.tendon_slack_length:g} m, v_M_max = {m.max_contraction_velocity:g} l_M_opt/s, "
                          f"alpha_0 = {math.degrees(m.pennation_angle_at_optimal):g} deg; curves {m.curves.name}")
-            lines.append(f"  path  l_MT({c}) = sum |P_i+1 - P_i| over {pts};  v_MT = (dl_MT/d{c}) {c}';  "
-                         f"r({c}) = -dl_MT/d{c};  M = r F")
+            cs = _crossed(sk, m) or [c]
+            q = ", ".join(cs)
+            v = " + ".join(f"(dl_MT/d{x}) {x}'" for x in cs)
+            r = ", ".join(f"r_{x} = -dl_MT/d{x}" for x in cs) if len(cs) > 1 else f"r({q}) = -dl_MT/d{q}"
+            lines.append(f"  path  l_MT({q}) = sum |P_i+1 - P_i| over {pts};  v_MT = {v};  {r};  "
+                         f"M = r F" + (" (each coordinate)" if len(cs) > 1 else ""))
             if act:
                 lines.append("  " + act)
             lines.append("  " + mt)
