@@ -157,4 +157,4 @@ def test_printed_paths_name_the_coordinates_each_muscle_crosses():
     biarticular = [p for p in paths if p.strip().startswith("path  l_MT(shoulder_elevation, elbow_flexion)")]
     shoulder_only = [p for p in paths if p.strip().startswith("path  l_MT(shoulder_elevation)")]
     elbow_only = [p for p in paths if p.strip().startswith("path  l_MT(elbow_flexion)")]
-    assert (len(biarticular), len(shoulder_only), len(elbow_only)) == (2, 0, 4)   # TRIlong, BIClong cross both
+    assert (len(biarticular), len(shoulder_only), len(elbow_only)) == (3, 0, 3)   # TRIlong, BIClong, BICshort: both
