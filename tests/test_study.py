@@ -1,0 +1,273 @@
+"""Studies (issue 7): checked study files, outcomes, resumable execution (a killed worker, a killed
+parent), Dask on a LocalCluster, sensitivities, and the batched native integration."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import myodyn
+from myodyn.study import read_study, run_study, study_from_dict
+from myodyn.study.sensitivity import first_order_index
+
+pytest.importorskip("pyarrow")
+
+EXC = {"flexor": {"step": {"time": 0.1, "before": 0.01, "after": 0.5}}, "extensor": 0.01}
+
+
+def _write_study(folder: Path, n=120, chunk=1, rtol=1e-6, extra_outcomes=()):
+    """A study file with scenarios, a grid and a seeded sample (n cases); its path."""
+    text = f"""
+model: elbow
+task:
+  simulate: {{excitations: exc.csv, t_end: 1.0, initial: {{elbow_flexion: 30deg}}, rtol: {rtol}, atol: {rtol * 1e-2}}}
+vary:
+  scenarios:
+    weak_flexor: {{/forceset/flexor/max_isometric_force: {{scale: 0.4}}}}
+    stiff_tendon: "flexor.tendon_slack_length *= 0.97"
+    delay: "excitation delay 0.05 s"
+  grid:
+    /forceset/flexor/max_isometric_force: {{scale: [0.6, 0.8, 1.0]}}
+  sample:
+    n: {n}
+    seed: 1
+    params:
+      /forceset/flexor/max_isometric_force: {{scale: {{uniform: [0.5, 1.0]}}}}
+      /forceset/extensor/max_isometric_force: {{scale: {{normal: {{mean: 1.0, sd: 0.1, bounds: [0.7, 1.3]}}}}}}
+outcomes: [peak_angle, final_angle, peak_tendon_force, effort{''.join(', ' + o for o in extra_outcomes)}]
+options: {{chunk_size: {chunk}}}
+"""
+    t = np.round(np.arange(0, 1.0001, 0.01), 10)
+    flex = np.where(t >= 0.1, 0.5, 0.01)
+    pd.DataFrame({"time": t, "flexor": flex, "extensor": 0.01}).to_csv(folder / "exc.csv", index=False)
+    path = folder / "study.yaml"
+    path.write_text(text)
+    return path
+
+
+def _cli(args, **kw):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.Popen([sys.executable, "-m", "myodyn.cli", "study", *map(str, args)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, **kw)
+
+
+def _journal_cases(out: Path):
+    p = out / "journal.jsonl"
+    if not p.exists():
+        return []
+    cases = []
+    for line in p.read_text().splitlines()[1:]:
+        try:
+            cases.append(json.loads(line)["case"])
+        except (json.JSONDecodeError, KeyError):
+            pass
+    return cases
+
+
+def _wait_for(out, count, proc, timeout=60):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if len(_journal_cases(out)) >= count:
+            return True
+        if proc.poll() is not None:
+            return False
+        time.sleep(0.01)
+    return False
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The uninterrupted run (in this process, one worker) that the interrupted ones must match."""
+    folder = tmp_path_factory.mktemp("study_ref")
+    path = _write_study(folder)
+    study = read_study(path)
+    table = run_study(study, folder / "out", workers=1, progress=False)
+    return path, study, table
+
+
+def test_study_file_cases_and_modifiers(tmp_path):
+    path = _write_study(tmp_path, n=5)
+    s = read_study(path)
+    ids = [c.id for c in s.cases]
+    assert ids[:4] == ["baseline", "weak_flexor", "stiff_tendon", "delay"]        # the baseline always comes first
+    assert len(ids) == 4 + 3 + 5
+    c = {c.id: c for c in s.cases}
+    assert c["weak_flexor"].values == {"/forceset/flexor/max_isometric_force": pytest.approx(240.0)}
+    assert c["stiff_tendon"].values["/forceset/flexor/tendon_slack_length"] == pytest.approx(0.14 * 0.97)
+    assert c["delay"].values == {"excitation_delay": pytest.approx(0.05)}
+    assert [c[f"grid-{i:04d}"].values["/forceset/flexor/max_isometric_force"] for i in range(3)] == \
+        pytest.approx([360.0, 480.0, 600.0])
+    draws = [c[f"sample-{i:04d}"].values for i in range(5)]
+    again = [x.values for x in read_study(path).cases if x.group == "sample"]
+    assert draws == again                                                         # seeded: the same cases
+    for d in draws:
+        assert 300.0 <= d["/forceset/flexor/max_isometric_force"] <= 600.0
+        assert 560.0 <= d["/forceset/extensor/max_isometric_force"] <= 1040.0     # normal, truncated to the bounds
+    s2 = study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.5}},
+                          "vary": {"scenarios": {"contracture": {"elbow_limit.upper_limit": {"set": "100 deg"}},
+                                                 "weaker": {"flexor/max_isometric_force": {"add": -100}}}}})
+    v = {c.id: c.values for c in s2.cases}
+    assert v["contracture"] == {"/forceset/elbow_limit/upper_limit": pytest.approx(math.radians(100))}
+    assert v["weaker"] == {"/forceset/flexor/max_isometric_force": pytest.approx(500.0)}
+
+
+def test_bad_parameter_path_rejected_before_any_case(tmp_path):
+    path = _write_study(tmp_path, n=3)
+    path.write_text(path.read_text().replace("/forceset/flexor/max_isometric_force: {scale: 0.4}",
+                                             "/forceset/flexr/max_isometric_forc: {scale: 0.4}"))
+    with pytest.raises(myodyn.InputError, match=r"weak_flexor.*'/forceset/flexr/max_isometric_forc'.*nearest valid "
+                                                r"names: /forceset/flexor/max_isometric_force"):
+        read_study(path)
+    proc = _cli([path, "--out", tmp_path / "out", "--workers", "1"])
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert "/forceset/flexr/max_isometric_forc" in err.decode() and "/forceset/flexor/max_isometric_force" in err.decode()
+    assert not (tmp_path / "out").exists()                                     # nothing ran, nothing written
+    with pytest.raises(myodyn.InputError, match="unknown outcome 'peak_angel'; did you mean peak_angle"):
+        study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.5}}, "outcomes": ["peak_angel"]})
+
+
+def test_weak_flexor_flexes_the_elbow_less(reference):
+    path, _, table = reference
+    t = table.set_index("case")
+    assert (table["status"] == "ok").all()
+    assert t.loc["weak_flexor", "peak_angle"] < t.loc["baseline", "peak_angle"] - 20.0     # deg
+    assert t.loc["weak_flexor", "peak_tendon_force.flexor"] < t.loc["baseline", "peak_tendon_force.flexor"]
+    # and the sweep is monotone: a stronger flexor never flexes less
+    grid = table[table["group"] == "grid"].sort_values("/forceset/flexor/max_isometric_force")
+    assert np.all(np.diff(grid["peak_angle"].to_numpy()) >= -1e-6)
+    # the table is tidy: case, group, one column per varied path, status, outcomes (angles in degrees)
+    assert list(table.columns[:2]) == ["case", "group"]
+    assert {"/forceset/flexor/max_isometric_force", "excitation_delay", "status", "peak_tendon_force.extensor"} \
+        <= set(table.columns)
+    r = myodyn.simulate(myodyn.load("elbow"), Path(path).parent / "exc.csv", 1.0, {"elbow_flexion": math.radians(30)}, 0.01)
+    assert t.loc["baseline", "peak_angle"] == pytest.approx(math.degrees(r["elbow_flexion"].max()), abs=1e-6)
+
+
+def test_study_resumes_after_the_parent_is_killed(reference, tmp_path):
+    path, study, ref = reference
+    out = tmp_path / "out"
+    proc = _cli([path, "--out", out, "--workers", "2", "--no-report", "--quiet"], cwd=tmp_path)
+    reached = _wait_for(out, 15, proc)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = _journal_cases(out)
+    assert reached and 15 <= len(done) < len(study.cases), f"kill came at {len(done)} of {len(study.cases)} cases"
+    proc = _cli([path, "--out", out, "--workers", "2", "--no-report", "--quiet"], cwd=tmp_path)
+    proc.communicate(timeout=120)
+    assert proc.returncode == 0
+    cases = _journal_cases(out)
+    assert sorted(cases) == sorted(c.id for c in study.cases)                   # none lost, none twice
+    pd.testing.assert_frame_equal(pd.read_csv(out / "results.csv"), pd.read_csv(Path(path).parent / "out" / "results.csv"))
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), ref)
+
+
+def _children(pid):
+    kids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+                ppid = int(stat.rsplit(")", 1)[1].split()[1])
+                cmd = (d / "cmdline").read_bytes().decode(errors="replace")
+            except (OSError, ValueError, IndexError):
+                continue
+            if ppid == pid:
+                kids.append((int(d.name), cmd))
+    return kids
+
+
+def test_study_survives_a_killed_worker(reference, tmp_path):
+    path, study, ref = reference
+    out = tmp_path / "out"
+    proc = _cli([path, "--out", out, "--workers", "2", "--no-report", "--quiet"], cwd=tmp_path)
+    assert _wait_for(out, 10, proc)
+    workers = [pid for pid, cmd in _children(proc.pid) if "spawn_main" in cmd or "multiprocessing.spawn" in cmd]
+    assert workers, _children(proc.pid)
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err.decode()[-2000:]
+    cases = _journal_cases(out)
+    assert sorted(cases) == sorted(c.id for c in study.cases)
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), ref)
+
+
+def test_dask_local_cluster_gives_the_same_table(reference, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    path, study, ref = reference
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        table = run_study(read_study(path), tmp_path / "out", scheduler=client, progress=False)
+    pd.testing.assert_frame_equal(table, ref)
+
+
+def test_batched_native_integration_matches_simulate():
+    from myodyn.simulate import simulate_batch
+    model = myodyn.load("elbow")
+    exc = {"flexor": myodyn.Step(0.1, 0.01, 0.5),
+           "extensor": myodyn.PulseTrain(start=0.5, width=0.2, period=1.0, amplitude=0.2, baseline=0.01)}
+    overrides = [{}, {"flexor/max_isometric_force": 250.0}, {"flexor/tendon_slack_length": 0.135,
+                                                              "extensor/optimal_fiber_length": 0.11}]
+    integ = myodyn.Rosenbrock(rtol=1e-6, atol=1e-8)
+    b = simulate_batch(model, exc, 1.0, {"elbow_flexion": 0.5}, 0.01, parameters=overrides, integrator=integ, threads=2)
+    assert b.status == ["ok"] * 3
+    for k, ov in enumerate(overrides):
+        # the initial equilibria, solved for all cases at once, agree with the scalar solver to round-off
+        x0 = myodyn.initial_state(model, {"elbow_flexion": 0.5}, [0.01, 0.01], model.parameter_vector(ov))
+        assert np.max(np.abs(b.states[k, 0] - x0)) < 1e-13
+        # from the same initial state, the batched C loop gives simulate's numbers exactly
+        same = dict(zip(model.states.names, b.states[k, 0]))
+        r = myodyn.simulate(model, exc, 1.0, same, 0.01, parameters=ov, integrator=integ)
+        X = np.column_stack([r[n] for n in model.states.names])
+        assert np.max(np.abs(b.states[k] - X)) == 0.0
+        # and from simulate's own equilibrium, within the integration tolerance
+        r = myodyn.simulate(model, exc, 1.0, {"elbow_flexion": 0.5}, 0.01, parameters=ov, integrator=integ)
+        X = np.column_stack([r[n] for n in model.states.names])
+        assert np.max(np.abs(b.states[k] - X) / (1e-6 * np.abs(X) + 1e-8)) < 100
+
+
+def test_local_and_global_sensitivities(reference, tmp_path):
+    from myodyn.study.sensitivity import global_indices, local_sensitivities
+    _, study, table = reference
+    g = global_indices(study, table).set_index(["parameter", "outcome"])
+    # the flexor's strength, not the extensor's, decides the flexor's peak force
+    assert g.loc[("/forceset/flexor/max_isometric_force", "peak_tendon_force.flexor"), "first_order_index"] > 0.8
+    assert g.loc[("/forceset/extensor/max_isometric_force", "peak_tendon_force.flexor"), "first_order_index"] < 0.2
+    loc = local_sensitivities(study).set_index(["parameter", "outcome"])
+    assert loc.loc[("/forceset/flexor/max_isometric_force", "peak_tendon_force.flexor"), "derivative"] > 0
+    # the estimator on a function with known indices: y = x1 + x2 / 2, x uniform: S1 = 0.8, S2 = 0.2
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1, 1, (3, 4000))
+    y = x[0] + 0.5 * x[1]
+    assert first_order_index(x[0], y) == pytest.approx(0.8, abs=0.03)
+    assert first_order_index(x[1], y) == pytest.approx(0.2, abs=0.03)
+    assert first_order_index(x[2], y) < 0.03
+
+
+def test_report_and_trajectories(tmp_path):
+    from myodyn.study import read_trajectory, run
+    path = _write_study(tmp_path, n=8, chunk=4, extra_outcomes=("rms_vs_baseline", "{time_to_target: {angle: 90 deg}}"))
+    table = run(path, tmp_path / "out", workers=1, trajectories=True, progress=False)
+    out = tmp_path / "out"
+    for f in ("results.csv", "results.parquet", "summary.md", "fig_peak_angle.png", "fig_scenarios.png",
+              "sensitivity_local.csv", "sensitivity_global.csv"):
+        assert (out / f).exists(), f
+    text = (out / "summary.md").read_text()
+    assert "weak_flexor" in text and "flexor max isometric force 600 -> 240 N (-60 %)" in text
+    t = table.set_index("case")
+    assert t.loc["baseline", "rms_vs_baseline"] == 0.0
+    assert t.loc["delay", "time_to_target"] > t.loc["baseline", "time_to_target"]    # a late excitation, a late arrival
+    traj = pd.read_parquet(out / "trajectories")
+    assert set(traj["case"].astype(str)) == set(table["case"])
+    d = read_trajectory(out, "delay")
+    assert {"time", "/jointset/elbow/elbow_flexion/value", "/forceset/flexor|tendon_force", "/forceset/flexor"} <= set(d.columns)
+    assert d["/forceset/flexor"][d["time"] < 0.149].max() < 0.02 and d["/forceset/flexor"].iloc[-1] == 0.5
