@@ -45,6 +45,8 @@ from ...errors import ModelError
 
 TINY_NUMBER = 1e-7         # OpenSim SimmMacros.h: smallest interval length used in the fit
 ROUNDOFF_ERROR = 2e-13     # OpenSim SimmMacros.h: "equal to an end point" tolerance
+#: splines with at least this many intervals evaluate through a Switch on symbols (one cubic, not all)
+SWITCH_MIN_INTERVALS = 3
 INVERSE_ITERATIONS = 8     # unrolled safeguarded Newton steps in SimmSpline.inverse (myodyn's choice)
 
 
@@ -184,16 +186,39 @@ class SimmSpline:
         """Number of points n."""
         return len(self.x)
 
-    def _by_interval(self, t, piece):
+    def _by_interval(self, t, piece, kind="value"):
         """``piece(k, t - x[k])`` on the interval k that contains t (the first or last one
-        for t outside the data range; those results are replaced by the callers)."""
+        for t outside the data range; those results are replaced by the callers).
+
+        On CasADi symbols with 3 or more intervals: one call node that evaluates only the
+        interval's cubic (a ``Switch`` on k = the number of knots at or left of t, behind a
+        never-inlined function, also in generated C); the same arithmetic as the numeric path."""
         x = self.x
         n = len(x)
+        if op.is_symbolic(t) and n - 1 >= SWITCH_MIN_INTERVALS:
+            k = 0.0
+            for j in range(1, n - 1):          # the interval index, with OpenSim's choice at a knot
+                k = k + ((t > x[j]) if self.knot_left[j - 1] else (t >= x[j]))
+            return self._switch(kind, piece)(k, t)
         out = piece(n - 2, t - x[n - 2])
         for k in range(n - 3, -1, -1):
             left = (t <= x[k + 1]) if self.knot_left[k] else (t < x[k + 1])
             out = op.where(left, piece(k, t - x[k]), out)
         return out
+
+    def _switch(self, kind, piece):
+        """The never-inlined Switch over the intervals' ``piece`` (built once per spline and kind)."""
+        import casadi as ca
+
+        cache = self.__dict__.setdefault("_switches", {})
+        if kind not in cache:
+            tag = f"simm{abs(hash((self.x, self.y))) % 10**12}_{kind}"
+            s = ca.SX.sym("t")
+            cases = [ca.Function(f"{tag}_{k}", [s], [piece(k, s - self.x[k])]) for k in range(len(self.x) - 1)]
+            sw = ca.Function.conditional(f"{tag}_cases", cases, cases[-1])
+            k_mx, t_mx = ca.MX.sym("k"), ca.MX.sym("t")
+            cache[kind] = ca.Function(tag, [k_mx, t_mx], [sw(k_mx, t_mx)], {"never_inline": True})
+        return cache[kind]
 
     def value(self, t):
         """f(t), as OpenSim's ``SimmSpline::calcValue``."""
@@ -214,10 +239,10 @@ class SimmSpline:
         x, b, c, d = self.x, self.b, self.c, self.d
         n = len(x)
         if order == 1:
-            inside = self._by_interval(t, lambda k, dx: b[k] + dx * (2.0 * c[k] + 3.0 * dx * d[k]))
+            inside = self._by_interval(t, lambda k, dx: b[k] + dx * (2.0 * c[k] + 3.0 * dx * d[k]), "slope")
             at_start, at_end, before, after = b[0], b[n - 1], b[0], b[n - 1]
         elif order == 2:
-            inside = self._by_interval(t, lambda k, dx: 2.0 * c[k] + 6.0 * dx * d[k])
+            inside = self._by_interval(t, lambda k, dx: 2.0 * c[k] + 6.0 * dx * d[k], "curvature")
             at_start, at_end, before, after = 2.0 * c[0], 2.0 * c[n - 1], 0.0, 0.0
         else:
             raise ModelError(f"SimmSpline: derivative order must be 1 or 2 (as OpenSim), got {order!r}")
