@@ -158,7 +158,7 @@ class CompiledRosenbrock:
                                                      ("p", (rhs.size1_in(3),))))
         f = rhs(t, x, c, p)
         f_rhs = ca.Function("myodyn_rhs", [t, x, c, p], [f])
-        f_jac = ca.Function("myodyn_jac", [t, x, c, p], [ca.densify(ca.jacobian(f, x)), ca.densify(ca.jacobian(f, t))])
+        f_jac = ca.Function("myodyn_jac", [t, x, c, p], [ca.densify(ca.jacobian(f, x)), ca.densify(ca.jacobian(f, t)), f])
         cg = ca.CodeGenerator("model.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
         cg.add(f_rhs)
         cg.add(f_jac)

@@ -10,7 +10,7 @@
  * error control. Outputs between steps come from cubic Hermite interpolation of (x, f) at the
  * step's ends (error O(h^4), the order of the method).
  * The model functions are CasADi-generated C (rhs: t, x, c, p -> f; jac: t, x, c, p -> dense
- * df/dx column-major, df/dt).
+ * df/dx column-major, df/dt, and f at the same point, which shares their subexpressions).
  */
 #include <math.h>
 #include <string.h>
@@ -80,9 +80,10 @@ static void rhs(ctx_t* k, double t, const double* x, double* f) {
     myodyn_rhs(k->arg, k->res, k->iw, k->w, 0);
 }
 
-static void jac(ctx_t* k, double t, const double* x, double* J, double* dfdt) {
+/* the Jacobians and, in the same evaluation (shared subexpressions), f itself */
+static void jac(ctx_t* k, double t, const double* x, double* J, double* dfdt, double* f) {
     k->arg[0] = &t; k->arg[1] = x; k->arg[2] = k->c; k->arg[3] = k->p;
-    k->res[0] = J; k->res[1] = dfdt;
+    k->res[0] = J; k->res[1] = dfdt; k->res[2] = f;
     myodyn_jac(k->arg, k->res, k->iw, k->w, 0);
 }
 
@@ -153,8 +154,7 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
             double h_natural = h;
             if (t + h >= stop - 1e-13 * (1.0 + fabs(stop))) { h = stop - t; last = 1; }
             pick_segment(&k, t, 0);
-            jac(&k, t, x, J, dfdt); nj++;
-            rhs(&k, t, x, f0); nf++;
+            jac(&k, t, x, J, dfdt, f0); nj++; nf++;
             for (;;) {
                 if (accepted + rejected >= max_steps) { status = 1; break; }
                 if (h < 1e-14 * (1.0 + fabs(t))) { status = 2; break; }

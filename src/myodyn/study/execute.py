@@ -2,7 +2,7 @@
 killed study resumable, a progress line.
 
 The journal ``DIR/journal.jsonl`` holds one JSON line per finished case (its status and
-outcomes), appended and flushed to disk as each case completes, after its trajectory (if kept)
+outcomes), appended and forced to disk (fsync) as each chunk of cases completes, after their trajectories (if kept)
 is written to ``DIR/trajectories/case=ID/part-0.parquet``. Its first line names the study's
 fingerprint: a journal of a different study is refused. A restarted study reads the journal,
 skips the cases it holds (a torn last line from a kill is ignored) and runs only the others, so
@@ -150,17 +150,23 @@ class Journal:
             self._fh = open(self.path, "a")
             self._write({"study": fingerprint, "version": 1})
 
-    def _write(self, obj):
-        self._fh.write(json.dumps(obj, allow_nan=True) + "\n")
+    def _write(self, *objs):
+        """Append lines and force them to disk (one fsync for the lot: a chunk's cases finish together)."""
+        self._fh.write("".join(json.dumps(o, allow_nan=True) + "\n" for o in objs))
         self._fh.flush()
         os.fsync(self._fh.fileno())
 
-    def add(self, record):
-        rec = {k: v for k, v in record.items() if k != "trajectory"}
-        if rec["case"] in self.records:
-            return
-        self._write(rec)
-        self.records[rec["case"]] = rec
+    def add(self, records):
+        """Journal finished cases (records without their trajectories); ones already there are skipped."""
+        new = []
+        for record in records:
+            rec = {k: v for k, v in record.items() if k != "trajectory"}
+            if rec["case"] not in self.records:
+                self.records[rec["case"]] = rec
+                new.append(rec)
+        if new:
+            self._write(*new)
+        return new
 
     def close(self):
         self._fh.close()
@@ -242,15 +248,14 @@ def _chunks(study, cases, workers):
     return [cases[i:i + per] for i in range(0, len(cases), per)]
 
 
-def _run_local(study, chunks, keep, baseline, workers, on_record):
+def _run_local(study, chunks, keep, baseline, workers, on_records):
     import concurrent.futures as cf
     import multiprocessing as mp
     from concurrent.futures.process import BrokenProcessPool
 
     if workers <= 1:
         for ch in chunks:
-            for rec in run_cases(study, ch, set(keep), baseline):
-                on_record(rec)
+            on_records(run_cases(study, ch, set(keep), baseline))
         return
     ctx = mp.get_context("spawn")           # fresh interpreters: no CasADi state copied by fork
     pending = list(chunks)
@@ -273,8 +278,7 @@ def _run_local(study, chunks, keep, baseline, workers, on_record):
                 except Exception as e:           # an unexpected error in a worker: the chunk's cases fail
                     recs = [{"case": c.id, "status": f"worker error: {type(e).__name__}: {e}", "outcomes": {},
                              "wall": 0.0, "trajectory": None} for c in ch]
-                for rec in recs:
-                    on_record(rec)
+                on_records(recs)
         if broken:
             restarts += 1
             retry = []
@@ -282,14 +286,14 @@ def _run_local(study, chunks, keep, baseline, workers, on_record):
                 for c in ch:
                     attempts[c.id] = attempts.get(c.id, 0) + 1
                     if attempts[c.id] >= 3:
-                        on_record({"case": c.id, "status": "worker process died 3 times running this case",
-                                   "outcomes": {}, "wall": 0.0, "trajectory": None})
+                        on_records([{"case": c.id, "status": "worker process died 3 times running this case",
+                                     "outcomes": {}, "wall": 0.0, "trajectory": None}])
                     else:
                         retry.append([c])
             pending = retry
 
 
-def _run_dask(study, chunks, keep, baseline, scheduler, on_record):
+def _run_dask(study, chunks, keep, baseline, scheduler, on_records):
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -307,8 +311,7 @@ def _run_dask(study, chunks, keep, baseline, scheduler, on_record):
             except Exception as e:              # a lost worker or an error: record, go on
                 recs = [{"case": c.id, "status": f"dask worker error: {type(e).__name__}: {e}", "outcomes": {},
                          "wall": 0.0, "trajectory": None} for c in ch]
-            for rec in recs:
-                on_record(rec)
+            on_records(recs)
             fut.release()
     finally:
         if client is not scheduler:
@@ -344,21 +347,21 @@ def run_study(study, out, workers=None, scheduler=None, trajectories=False, prog
         failed = sum(r["status"] != "ok" for r in journal.records.values())
         bar = Progress(len(study.cases), len(journal.records), failed, enabled=progress)
 
-        def on_record(rec):
-            if rec["case"] in journal.records:
-                return
-            if rec.get("trajectory") is not None:
-                write_trajectory(out, rec["case"], rec["trajectory"])
-            journal.add(rec)
-            bar.update(rec["status"] == "ok")
+        def on_records(recs):
+            recs = [r for r in recs if r["case"] not in journal.records]
+            for rec in recs:                     # trajectories first: a journaled case always has its file
+                if rec.get("trajectory") is not None:
+                    write_trajectory(out, rec["case"], rec["trajectory"])
+            for rec in journal.add(recs):
+                bar.update(rec["status"] == "ok")
 
         workers = (os.cpu_count() or 1) if workers is None else int(workers)
         chunks = _chunks(study, todo, 1 if scheduler is not None else workers)
         shipped = study.light()          # what workers receive: no case list, no compiled model
         if scheduler is not None:
-            _run_dask(shipped, chunks, keep, baseline, scheduler, on_record)
+            _run_dask(shipped, chunks, keep, baseline, scheduler, on_records)
         else:
-            _run_local(shipped, chunks, keep, baseline, workers, on_record)
+            _run_local(shipped, chunks, keep, baseline, workers, on_records)
         bar.close()
     finally:
         journal.close()
