@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import platform
 import shutil
 import sys
@@ -51,9 +52,12 @@ def main():
               progress=False)
 
     out = Path(tempfile.mkdtemp(prefix="myodyn-bench-"))
+    cpu0 = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
     t0 = time.perf_counter()
     table = run_study(study, out, workers=a.workers, progress=False)
     t_study = time.perf_counter() - t0
+    cpu1 = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+    cpu = [(b.ru_utime + b.ru_stime) - (c.ru_utime + c.ru_stime) for b, c in zip(cpu1, cpu0)]
     ok = int((table["status"] == "ok").sum())
     shutil.rmtree(out, ignore_errors=True)
 
@@ -92,6 +96,8 @@ def main():
         f"whole study (myodyn.study.run_study, {a.workers} worker processes, outcomes + journal + tables): "
         f"{t_study:.2f} s for {len(study.cases)} cases ({a.n} samples + the baseline; {ok} ok), "
         f"{1e3 * t_study / a.n:.3f} ms per case   <- target < 10 s",
+        f"  CPU time of that run: workers {cpu[1]:.2f} s, parent {cpu[0]:.2f} s, total {sum(cpu):.2f} s "
+        f"(= {sum(cpu) / a.workers:.2f} s of wall time on {a.workers} otherwise idle cores)",
         f"accuracy at this tolerance (200 cases against rtol 1e-9): peak_angle within {err_peak:.2g} deg, "
         f"final_angle within {err_final:.2g} deg",
         f"batched integration in one process, 1 thread: {times[1][0]:.2f} s "

@@ -22,6 +22,7 @@ from .inverse import inverse
 from .model import Model
 from .results import Result, SolverReport
 from .simulate import RK4, Adaptive, Rosenbrock, initial_state, simulate
+from . import study   # noqa: E402  (myodyn.study.run, read_study: what-ifs, sweeps, Monte Carlo)
 from .tracking import TrackingProblem, TrackingResult, track
 
 __version__ = "0.1.0"
@@ -59,4 +60,4 @@ __all__ = ["load", "builtin_models", "simulate", "initial_state", "Adaptive", "R
            "SolverReport", "Constant", "Step", "Ramp", "PulseTrain", "Sine", "PiecewiseLinear",
            "MyodynError", "ModelError", "InputError", "SolverError",
            "inverse", "InverseResult", "StaticOptimization", "DynamicOptimization", "Motion", "read_motion", "motion_from_function",
-           "Butterworth", "SmoothingSpline", "Interpolate", "track", "TrackingProblem", "TrackingResult"]
+           "Butterworth", "SmoothingSpline", "Interpolate", "track", "TrackingProblem", "TrackingResult", "study"]

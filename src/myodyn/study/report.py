@@ -160,7 +160,8 @@ def summary(study, table, loc, glob, figs, scen_fig) -> str:
     if b is not None and b["status"] == "ok":
         lines += ["## Baseline (the unchanged model)", ""]
         for o, c in cols:
-            lines.append(f"- {o.describe(c)}: **{_fmt(b[c])} {o.unit if o.unit != '-' else ''}**".rstrip())
+            unit = f" {o.unit}" if o.unit not in ("", "-") else ""
+            lines.append(f"- {o.describe(c)}: **{_fmt(b[c])}{unit}**")
         lines.append("")
     scen = table[table["group"] == "scenario"]
     if len(scen):
@@ -187,7 +188,8 @@ def summary(study, table, loc, glob, figs, scen_fig) -> str:
         for o, c in cols:
             v = g[c].dropna()
             if len(v):
-                lines.append(f"- {o.describe(c)}: from {_fmt(v.min())} to {_fmt(v.max())} {o.unit if o.unit != '-' else ''}"
+                unit = f" {o.unit}" if o.unit not in ("", "-") else ""
+                lines.append(f"- {o.describe(c)}: from {_fmt(v.min())} to {_fmt(v.max())}{unit}"
                              + (f" (median {_fmt(v.median())})" if group == "sample" else ""))
         lines.append("")
     if glob is not None and len(glob):
