@@ -96,12 +96,13 @@ def run_cases(study, cases, keep=(), baseline=None) -> list:
         wall = (time.perf_counter() - t0) / max(1, len(group))
         for c, o in zip(group, outs):
             values, status = {}, o.status
-            if status == "ok":
+            if o.trajectory is not None:         # also for a failed solve (optimizer not converged): it says how far it got
                 try:
                     o.trajectory.report = o.report
                     values = evaluate_all(study.outcomes, o.trajectory, baseline)
                 except Exception as e:           # an outcome that cannot be computed fails its case only
-                    status = f"outcome failed: {type(e).__name__}: {e}"
+                    if status == "ok":
+                        status = f"outcome failed: {type(e).__name__}: {e}"
             traj = o.trajectory.to_table() if (o.trajectory is not None and c.id in keep) else None
             records[c.id] = {"case": c.id, "status": status, "outcomes": values, "wall": wall, "trajectory": traj}
     return [records[c.id] for c in cases]

@@ -80,7 +80,8 @@ def outcome_figures(study, table, out):
                 ax.set_xlabel(f"{_label(p)}" + (f" ({unit})" if unit else ""))
                 ax.set_ylabel(f"{col}" + (f" ({o.unit})" if o.unit and o.unit != "-" else ""))
                 ax.grid(alpha=0.3)
-            axes[0][0].legend(fontsize=7)
+            if axes[0][0].get_legend_handles_labels()[1]:
+                axes[0][0].legend(fontsize=7)
             fig.suptitle(f"{study.name}: {o.describe(col)}", fontsize=10)
             fig.tight_layout()
             f = out / f"fig_{col.replace('/', '_').replace('|', '_')}.png"

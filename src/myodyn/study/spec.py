@@ -378,7 +378,13 @@ class Study:
         """A hash of everything that decides the cases' results (the journal is tied to it)."""
         if "_fingerprint" in self.__dict__:
             return self.__dict__["_fingerprint"]
+        files = {}                      # the content of the files the task reads (excitations, motion, problem)
+        for v in self.task_spec.values():
+            p = Path(self.base_dir) / v if isinstance(v, str) else None
+            if p is not None and p.is_file():
+                files[v] = hashlib.sha1(p.read_bytes()).hexdigest()
         payload = json.dumps({"model": self.model_ref, "model_text": self.model_text, "task": self.task_kind,
+                              "files": files,
                               "spec": self.task_spec, "outcomes": [o.column_names_key for o in self.outcomes],
                               "cases": [(c.id, sorted(c.values.items())) for c in self.cases]},
                              sort_keys=True, default=str)
