@@ -132,6 +132,17 @@ class Journal:
     def __init__(self, folder: Path, fingerprint: str):
         self.path = folder / JOURNAL
         self.records = {}
+        folder.mkdir(parents=True, exist_ok=True)
+        self._lock = open(folder / ".lock", "w")
+        try:                              # one run per folder; the OS drops the lock if the run is killed
+            import fcntl
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except ImportError:               # pragma: no cover (not POSIX)
+            pass
+        except OSError:
+            self._lock.close()
+            raise InputError(f"{folder}: another myodyn study is running in this folder; wait for it or use "
+                             f"another --out") from None
         if self.path.exists():
             lines = self.path.read_text().splitlines()
             head = _loads(lines[0]) if lines else None
@@ -171,6 +182,7 @@ class Journal:
 
     def close(self):
         self._fh.close()
+        self._lock.close()
 
 
 def _loads(line):

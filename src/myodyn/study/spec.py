@@ -34,6 +34,9 @@ hi]}``, ``{normal: {mean: m, sd: s, bounds: [lo, hi]}}`` (truncated to the bound
 ``{lognormal: {median: m, sigma: s}}``, ``{triangular: [lo, mode, hi]}``, ``{choice: [..]}``.
 Samples are drawn with ``numpy.random.default_rng(seed)`` by inverse CDF from one (n, k)
 uniform matrix, so a study file always gives the same cases.
+
+``options: {chunk_size: N}`` sets how many cases a worker runs per call (default: about a
+quarter of the cases per worker, at most 250, for forward simulations; 1 for optimizations).
 """
 from __future__ import annotations
 
