@@ -43,6 +43,7 @@ vary:
     params:
       /forceset/flexor/max_isometric_force: {{scale: {{uniform: [0.5, 1.0]}}}}
       /forceset/extensor/max_isometric_force: {{scale: {{normal: {{mean: 1.0, sd: 0.1, bounds: [0.7, 1.3]}}}}}}
+      flexor.tendon_slack_length: {{scale: {{uniform: [0.94, 1.06]}}}}
 outcomes: [peak_angle, final_angle, peak_tendon_force, effort{''.join(', ' + o for o in extra_outcomes)}]
 options: {{chunk_size: {chunk}}}
 """
@@ -90,6 +91,7 @@ def reference(tmp_path_factory):
     folder = tmp_path_factory.mktemp("study_ref")
     path = _write_study(folder)
     study = read_study(path)
+    study.options["chunk_size"] = 7        # other chunks than the runs it is compared with: a case's numbers are its own
     table = run_study(study, folder / "out", workers=1, progress=False)
     return path, study, table
 
@@ -271,3 +273,20 @@ def test_report_and_trajectories(tmp_path):
     d = read_trajectory(out, "delay")
     assert {"time", "/jointset/elbow/elbow_flexion/value", "/forceset/flexor|tendon_force", "/forceset/flexor"} <= set(d.columns)
     assert d["/forceset/flexor"][d["time"] < 0.149].max() < 0.02 and d["/forceset/flexor"].iloc[-1] == 0.5
+
+
+def test_inverse_task_weak_flexor_needs_more_activation(tmp_path):
+    t = np.linspace(0, 1, 101)
+    pd.DataFrame({"time": t, "elbow_flexion": 0.8 + 0.5 * np.sin(2 * np.pi * t)}).to_csv(tmp_path / "motion.csv",
+                                                                                        index=False)
+    s = study_from_dict({"model": "elbow", "task": {"inverse": {"motion": "motion.csv", "method": "static"}},
+                         "vary": {"scenarios": {"weak_flexor": "flexor.max_isometric_force *= 0.4"}},
+                         "outcomes": ["peak_moment", "peak_activation", "effort"]}, base_dir=tmp_path)
+    table = run_study(s, tmp_path / "out", workers=1, progress=False).set_index("case")
+    assert (table["status"] == "ok").all()
+    # the same motion needs the same net moment, and a weaker flexor more activation to supply it
+    assert table.loc["weak_flexor", "peak_moment"] == pytest.approx(table.loc["baseline", "peak_moment"], rel=1e-9)
+    assert table.loc["weak_flexor", "peak_activation.flexor"] > 2 * table.loc["baseline", "peak_activation.flexor"]
+    with pytest.raises(myodyn.InputError, match="excitation_delay applies to simulate tasks only"):
+        study_from_dict({"model": "elbow", "task": {"inverse": {"motion": "motion.csv"}},
+                         "vary": {"scenarios": {"late": "excitation delay 0.05 s"}}}, base_dir=tmp_path)

@@ -584,7 +584,8 @@ def _bracketed_roots(residual, a, l_MT, v_MT, P, lo, hi, r_lo, r_hi, xtol=1e-14,
         with np.errstate(divide="ignore", invalid="ignore"):
             xs = (lo * r_hi - hi * r_lo) / (r_hi - r_lo)
         bis = ~np.isfinite(xs) | (xs <= lo) | (xs >= hi) | (it % 8 == 7)
-        x = np.where(bis, 0.5 * (lo + hi), xs)
+        # only the unfinished cases move: a case's root never depends on which others share the call
+        x = np.where(done, x, np.where(bis, 0.5 * (lo + hi), xs))
         r = residual(x[act], a, l_MT[act], v_MT[act], P[act].T)[0].ravel()
         r_all = np.zeros(n)
         r_all[act] = r
