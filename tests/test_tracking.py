@@ -201,3 +201,41 @@ def test_cli_bad_problem_file(tmp_path, capsys):
     (tmp_path / "t.csv").write_text("time," + Q + "\n0,0.5\n1,0.6\n")
     assert main(["track", str(DGF), "--target", str(tmp_path / "t.csv"), "--problem", str(tmp_path / "p.yaml")]) == 2
     assert "p.yaml: field 'effort.of' must be 'excitation' or 'activation'" in capsys.readouterr().err
+
+
+# -- single shooting -----------------------------------------------------------------------------
+def test_shooting_gradient_matches_finite_differences(dgf, reference_target):
+    """The exact gradient (automatic differentiation through RK4 and the initial equilibrium) against
+    central differences of the objective."""
+    from myodyn.tracking.shooting import ShootingProblem
+    sp = ShootingProblem(TrackingProblem(target=reference_target, nodes=6,
+                                         final={SPEED: 0.0}).resolve(dgf))
+    rng = np.random.default_rng(3)
+    w = 0.05 + 0.1 * rng.random(sp.n_w)
+    J, grad = sp.objective(w)
+    g, jac = sp.constraints(w)
+    eps = 1e-6
+    fd = np.zeros(sp.n_w)
+    fd_jac = np.zeros_like(jac)
+    for i in range(sp.n_w):
+        d = np.zeros(sp.n_w)
+        d[i] = eps
+        fd[i] = (sp.objective(w + d)[0] - sp.objective(w - d)[0]) / (2 * eps)
+        fd_jac[:, i] = (sp.constraints(w + d)[0] - sp.constraints(w - d)[0]) / (2 * eps)
+    assert np.max(np.abs(grad - fd)) < 1e-6 * max(1.0, np.max(np.abs(fd)))
+    assert np.max(np.abs(jac - fd_jac)) < 1e-5 * max(1.0, np.max(np.abs(fd_jac)))
+    assert np.max(np.abs(grad)) > 1e-3                     # not a trivially flat point
+
+
+def test_shooting_slsqp_recovers_known_excitations(dgf):
+    """Excitations piecewise linear on the shooting's own nodes make a target it can reach exactly."""
+    t_nodes = np.linspace(0, 0.5, 6)
+    exc = {"flexor": myodyn.PiecewiseLinear(tuple(t_nodes), (0.1, 0.15, 0.2, 0.15, 0.1, 0.08)),
+           "extensor": myodyn.PiecewiseLinear(tuple(t_nodes), (0.02, 0.03, 0.05, 0.06, 0.05, 0.05))}
+    sim = myodyn.simulate(dgf, exc, t_end=0.5, initial={"elbow_flexion": math.radians(30)}, output_dt=0.0025,
+                          rtol=1e-10, atol=1e-12)
+    target = Target((Q,), sim.time, sim[Q][:, None], source="forward simulation")
+    r = track(dgf, TrackingProblem(target=target, nodes=6, effort_weight=1e-6), method="shooting", solver="slsqp")
+    assert r.success, r.report
+    assert r.stats["rms_error_deg"] < 0.02
+    assert r.stats["replay_max_error_deg"] < 1e-3             # its trajectory is the model's (RK4 vs Rosenbrock)

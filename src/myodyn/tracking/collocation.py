@@ -50,6 +50,16 @@ INTERPOLATE_MIDPOINT_CONTROLS = True
 EXPAND = False
 
 
+def projection(m, s, l_MT):
+    """The fiber's projection on the tendon line (m) from an elastic-tendon muscle's state s (a
+    normalised tendon force, or a fiber length m) at musculotendon length l_MT (m)."""
+    from ..muscle import pennation
+    from ..muscle.musculotendon import TendonForce
+    if isinstance(m.formulation, TendonForce):
+        return l_MT - m.curves.tendon_force_length_inverse(s) * m.tendon_slack_length
+    return pennation.projected_fiber_length(s, pennation.fiber_width(m.optimal_fiber_length, m.pennation_angle_at_optimal))
+
+
 def node_function(model):
     """``(x, e_rate, e, v, qdd, p) -> (xdot, res, F, eq)`` at one collocation point.
 
@@ -57,8 +67,7 @@ def node_function(model):
     activation of muscles without activation dynamics, v (n_v,) normalised fiber velocities, qdd
     (n_q,) rad/s^2; xdot (n_x,); res (n_v + n_free,) force balances and inverse dynamics rows (N m);
     F (n_m,) tendon forces N; eq (n_v,) static-equilibrium residuals (tendon velocity 0)."""
-    from ..muscle import pennation
-    from ..muscle.musculotendon import TendonForce, equilibrium_residual
+    from ..muscle.musculotendon import equilibrium_residual
 
     sys_, sk = model.system, model.skeleton
     nq, n_x, n_m = sys_.n_q, sys_.n_x, len(model.muscles)
@@ -87,12 +96,7 @@ def node_function(model):
             xdot.append(ds)
             res.append(imbalance)
             F = F_T_tilde * m.max_isometric_force
-            if isinstance(m.formulation, TendonForce):
-                proj = l_MT - m.curves.tendon_force_length_inverse(s) * m.tendon_slack_length
-            else:
-                h = pennation.fiber_width(m.optimal_fiber_length, m.pennation_angle_at_optimal)
-                proj = pennation.projected_fiber_length(s, h)
-            eq.append(equilibrium_residual(m, a, l_MT, v_MT, proj))
+            eq.append(equilibrium_residual(m, a, l_MT, v_MT, projection(m, s, l_MT)))
             i_x += 1
             i_v += 1
         else:
@@ -136,7 +140,7 @@ def _guess(resolved, times, E0=0.1):
     return X, E, np.clip(V, -1.0, 1.0), A
 
 
-def solve_collocation(resolved, progress=False, replay=True, guess=None):
+def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_options=None):
     """Solve by direct collocation; returns a :class:`TrackingResult` (see the module docstring)."""
     wall0 = _time.perf_counter()
     pr, model = resolved.problem, resolved.model
@@ -234,7 +238,7 @@ def solve_collocation(resolved, progress=False, replay=True, guess=None):
                  lbz, ubz)
     opts = {"expand": EXPAND, "print_time": False,
             "ipopt": {"tol": pr.tol, "constr_viol_tol": pr.tol, "max_iter": pr.max_iter, "mu_strategy": "adaptive",
-                      "print_level": 5 if progress else 0, "sb": "yes"}}
+                      "print_level": 5 if progress else 0, "sb": "yes", **(ipopt_options or {})}}
     solver = ca.nlpsol("tracking_collocation", "ipopt", {"x": z, "f": J, "g": gg}, opts)
     lbg, ubg = np.concatenate(lbg), np.concatenate(ubg)
     setup = _time.perf_counter() - wall0
@@ -258,7 +262,9 @@ def solve_collocation(resolved, progress=False, replay=True, guess=None):
     notes = [f"direct collocation ({pr.scheme}, {N} mesh intervals, implicit skeleton and muscles), IPOPT"]
     extra = {"scheme": pr.scheme, "mesh": N, "n_variables": int(z.numel()), "n_constraints": int(gg.numel()),
              "setup_time_s": setup, "solve_time_s": solve_wall}
-    return finish(resolved, f"collocation ({pr.scheme}, ipopt)", times, Xs, Es, bool(st.get("success", False)), status,
+    result = finish(resolved, f"collocation ({pr.scheme}, ipopt)", times, Xs, Es, bool(st.get("success", False)), status,
                   st.get("iter_count", -1), float(sol["f"]), {"tracking": tr, "effort": ef}, viol,
                   _time.perf_counter() - wall0, notes, hold=not hs and bool(act_m) and len(act_m) == n_m,
                   do_replay=replay, extra=extra)
+    result.decision = (Xs, Es, Vs, As)          # the solution's decision blocks (a warm start: ``guess=``)
+    return result

@@ -1,0 +1,141 @@
+"""The issue's reference tracking problem, myodyn against OpenSim 4.6 Moco, side by side in one run.
+
+    python benchmarks/track_vs_moco.py [--repeats 3] [--methods collocation,shooting,pattern,cmaes]
+                                       [--out benchmarks/results/track_vs_moco.txt]
+
+Problem (issue 6): elbow1dof_*.osim, t in [0, 1] s, theta_hat = 30 deg + 60 deg (10 t^3 - 15 t^4 + 6 t^5),
+J = int (q - theta_hat)^2 dt + 0.01 int sum e^2 dt, e in [0.01, 1], q(0) = 30 deg, q'(0) = 0, initial
+activation = excitation and muscle equilibrium, Hermite-Simpson with 50 mesh intervals, tolerance 1e-6.
+Moco: ../shared/tools/moco_elbow_track.py in its own process (OpenSim's bundled CasADi cannot share one
+with ours), the wall time of MocoStudy.solve() (its problem set-up included). myodyn: ``myodyn.track``
+wall time from the loaded model (NLP construction, guess and solve; the model's compile excluded, as
+Moco's model loading), the median of REPEATS runs after one warm-up. Errors: RMS and max of
+q - theta_hat over the solution's points (mesh points and midpoints for Hermite-Simpson, as Moco's
+script); replay: ``myodyn.simulate`` of the solution's excitations from its initial state, RMS of
+q_simulated - q_solution. Moco's own solution is replayed the same way.
+"""
+import argparse
+import json
+import math
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import myodyn
+from myodyn.tracking import TrackingProblem, minimum_jerk, track
+from myodyn.tracking.result import replay
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = ROOT.parent / "shared" / "models"
+TOOL = ROOT.parent / "shared" / "tools" / "moco_elbow_track.py"
+CLASSES = ("DeGrooteFregly2016Muscle", "Thelen2003Muscle", "Millard2012EquilibriumMuscle")
+
+
+def moco(model_file):
+    with tempfile.TemporaryDirectory() as tmp:
+        sto = Path(tmp) / "moco.sto"
+        run = subprocess.run([sys.executable, str(TOOL), str(model_file), "--mesh", "50", "--tol", "1e-6",
+                              "--out", str(sto)], capture_output=True, text=True, cwd=tmp)
+        if run.returncode != 0:
+            raise RuntimeError((run.stderr.strip().splitlines() or ["Moco failed"])[-1])
+        info = json.loads(run.stdout.strip().splitlines()[-1])
+        from myodyn.io.sto import read_sto
+        _, names, data = read_sto(sto)
+    return info, names, data
+
+
+def moco_replay(model, problem, names, data):
+    res = problem.resolve(model)
+    t = data[:, names.index("time")]
+    X = np.array([data[:, names.index(n)] for n in model.states.names])
+    E = np.array([data[:, names.index(f"/forceset/{m}")] for m in model.muscle_names])
+    return replay(res, t, X, E)[1]
+
+
+def run_myodyn(model, problem, method, repeats, **options):
+    track(model, problem, method=method, replay=False, **options)             # warm-up (compiles, caches)
+    walls, r = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = track(model, problem, method=method, replay=False, **options)
+        walls.append(time.perf_counter() - t0)
+    r = track(model, problem, method=method, **options)                       # with the replay
+    return r, statistics.median(walls)
+
+
+def row(label, s, wall, ratio=None):
+    rr = s.get("replay_rms_error_deg", math.nan)
+    return (f"{label:<44} {'yes' if s['converged'] else 'NO ':<4} {s['iterations']:>6} {s['objective']:>11.5g} "
+            f"{s['rms_error_deg']:>8.4f} {s['max_error_deg']:>8.4f} {rr:>9.4f} {wall:>9.3f}"
+            + (f" {ratio:>7.1f}x" if ratio else ""))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--methods", default="collocation,shooting,pattern,cmaes")
+    ap.add_argument("--models", default=",".join(CLASSES))
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "track_vs_moco.txt"))
+    a = ap.parse_args(argv)
+    methods = a.methods.split(",")
+    target = minimum_jerk("elbow_flexion", math.radians(30), math.radians(90), 0.0, 1.0)
+    problem = TrackingProblem(target=target)
+    cmd = "python benchmarks/track_vs_moco.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    head = (f"{'solver':<44} {'conv':<4} {'iter':>6} {'objective':>11} {'RMS deg':>8} {'max deg':>8} "
+            f"{'replay deg':>9} {'wall s':>9} {'speed-up':>8}")
+    lines = [f"myodyn {myodyn.__version__} vs OpenSim 4.6 Moco (MocoCasADiSolver): the reference elbow tracking "
+             f"problem (issue 6); myodyn wall times median of {a.repeats}", f"reproduce: {cmd.strip()}", ""]
+
+    def out(text=""):
+        print(text, flush=True)
+        lines.append(text)
+
+    for cls in a.models.split(","):
+        f = MODELS / f"elbow1dof_{cls}.osim"
+        model = myodyn.load(f)
+        out(f"== {f.name}")
+        out(head)
+        moco_wall = None
+        if cls == "DeGrooteFregly2016Muscle":
+            info, names, data = moco(f)
+            moco_wall = info["wall_s"]
+            err = np.degrees(data[:, names.index("/jointset/elbow/elbow_flexion/value")]
+                             - target(data[:, names.index("time")])[:, 0])
+            s = {"converged": info["success"], "iterations": info["iterations"], "objective": info["objective"],
+                 "rms_error_deg": info["rms_error_deg"], "max_error_deg": float(np.max(np.abs(err))),
+                 "replay_rms_error_deg": moco_replay(model, problem, names, data)}
+            out(row(f"Moco (Hermite-Simpson, 50, {info['status']})", s, moco_wall))
+        else:
+            out("Moco: not run (its CasADi solver does not converge on this muscle class; issue 6)")
+        variants = []
+        if "collocation" in methods:
+            variants += [("myodyn collocation Hermite-Simpson 50", problem, "collocation", {}),
+                         ("myodyn collocation trapezoidal 50", TrackingProblem(target=target, scheme="trapezoidal"),
+                          "collocation", {})]
+        if "shooting" in methods and cls == "DeGrooteFregly2016Muscle":
+            variants += [("myodyn single shooting, IPOPT", problem, "shooting", {"solver": "ipopt"}),
+                         ("myodyn single shooting, SLSQP", problem, "shooting", {"solver": "slsqp"})]
+        if "pattern" in methods and cls == "DeGrooteFregly2016Muscle":
+            variants += [("myodyn pattern search", problem, "pattern", {})]
+        if "cmaes" in methods and cls == "DeGrooteFregly2016Muscle":
+            variants += [("myodyn CMA-ES", problem, "cmaes", {})]
+        for label, prob, method, opts in variants:
+            try:
+                r, wall = run_myodyn(model, prob, method, a.repeats if method in ("collocation", "shooting") else 1,
+                                     **opts)
+            except Exception as e:                       # a failed variant is reported, the rest still run
+                out(f"{label:<44} error: {e}")
+                continue
+            out(row(label, r.stats, wall, moco_wall / wall if moco_wall else None))
+        out()
+    Path(a.out).write_text("\n".join(lines) + "\n")
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
