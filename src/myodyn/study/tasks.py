@@ -118,8 +118,9 @@ class SimulateTask:
     deg}, outputs every ``output_dt`` s (default 0.01), ``rtol``/``atol`` (default 1e-6/1e-8).
 
     Cases with the same excitation delay run as one batched call of the compiled Rosenbrock
-    integrator (:func:`myodyn.simulate.simulate_batch`); without a C compiler, one
-    :func:`myodyn.simulate` (CVODES) per case.
+    integrator (:func:`myodyn.simulate.simulate_batch`); without a C compiler, or for a model
+    whose generated C would take minutes to compile (ellipsoid wraps), one :func:`myodyn.simulate`
+    (CVODES) per case.
     """
 
     kind = "simulate"
@@ -186,7 +187,7 @@ class SimulateTask:
                 for i in idx:
                     out[i] = TaskOutput(str(e))
                 continue
-            if compiler() is not None:
+            if compiler() is not None and not getattr(model, "slow_to_compile", ""):
                 self._run_batch(model, [cases[i] for i in idx], exc, needs, out, idx)
             else:
                 for i in idx:
