@@ -26,7 +26,6 @@ import numpy as np
 
 from ..errors import InputError, MyodynError
 from .outcomes import evaluate_all
-from .spec import DELAY
 from .tasks import CaseInput, TaskOutput, task_factory
 
 JOURNAL = "journal.jsonl"
@@ -72,7 +71,6 @@ def run_cases(study, cases, keep=(), baseline=None) -> list:
     {"case", "status", "outcomes": {column: value}, "wall": s, "trajectory": table or None}.
     ``keep``: ids whose trajectories are returned; ``baseline``: the baseline trajectory (for
     ``rms_vs_baseline``). Never raises for a failing case."""
-    from ..model import Model  # noqa: F401  (the import keeps worker start-up errors visible here)
     task = _task(study)
     needs = _needs(study)
     kinds = _kinds(study)
@@ -390,13 +388,11 @@ def baseline_trajectory(study, out=None):
         df = read_trajectory(out, "baseline")
         if df is not None:
             return Trajectory(df["time"].to_numpy(), {k: df[k].to_numpy() for k in df.columns if k != "time"})
-    base = next(c for c in study.cases if c.id == "baseline")
     task = _task(study)
     model = study.model
     o = task.run(model, [CaseInput("baseline", model.parameter_vector(), {}, True)], _needs(study))[0]
     if o.status != "ok":
         raise InputError(f"{study.source}: the baseline case failed ({o.status}); rms_vs_baseline needs it")
-    del base
     return o.trajectory
 
 

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from .execute import read_trajectory
-from .outcomes import UNITS
 from .spec import DELAY, ParameterSpace
 
 _ANGLE_PARAMS = ("upper_limit", "lower_limit", "transition", "pennation_angle_at_optimal")

@@ -433,9 +433,6 @@ def read_study(path) -> Study:
     the model here, before any case runs. Errors (:class:`myodyn.InputError`) name the file and field."""
     import yaml
 
-    from .outcomes import parse_outcomes
-    from .tasks import task_factory
-
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text())
