@@ -65,8 +65,40 @@ _LINE_EPSILON = 1e-5                   # WrapMath::IntersectLineSegPlane
 NO_WRAP, WRAPPED, MANDATORY = 0, 1, 2  # OpenSim's WrapAction codes (noWrap/insideRadius, wrapped, mandatoryWrap)
 
 
+class WrapFrame:
+    """The frame of a wrap object fixed in ``body`` at ``translation`` (3,) m with body-fixed x-y-z
+    angles ``rotation`` (3,) rad (OpenSim's ``xyz_body_rotation``): shared by every wrap object."""
+
+    @property
+    def matrix(self):
+        """Rotation (3, 3) from the wrap object's frame to the body frame (columns: its axes)."""
+        return rotation_matrix(self.rotation)
+
+    def frame(self, skeleton, q):
+        """The wrap object's frame in ground: (origin (3,), axes ((3,), (3,), (3,))), m."""
+        origin = skeleton.point_in_ground(self.body, self.translation, q)
+        m = self.matrix
+        axes = []
+        for k in range(3):
+            tip = skeleton.point_in_ground(self.body, tuple(self.translation[i] + m[i][k] for i in range(3)), q)
+            axes.append(tuple(t - o for t, o in zip(tip, origin)))
+        return tuple(origin), tuple(axes)
+
+    def to_local(self, frame, point):
+        """A ground point (3,) in the wrap object's frame (3,), given ``frame`` from :meth:`frame`."""
+        origin, axes = frame
+        d = [p - o for p, o in zip(point, origin)]
+        return tuple(_dot(d, a) for a in axes)
+
+    def to_ground(self, frame, point):
+        """A point (3,) of the wrap object's frame in ground (3,), given ``frame`` from :meth:`frame`."""
+        origin, axes = frame
+        return tuple(origin[i] + point[0] * axes[0][i] + point[1] * axes[1][i] + point[2] * axes[2][i]
+                     for i in range(3))
+
+
 @dataclass(frozen=True)
-class WrapCylinder:
+class WrapCylinder(WrapFrame):
     """A cylinder fixed in ``body`` that muscle paths wrap over (OpenSim's ``WrapCylinder``).
 
     ``translation`` (3,) m: the cylinder's centre in the body frame; ``rotation`` (3,) rad:
@@ -105,33 +137,6 @@ class WrapCylinder:
             raise ModelError(f"wrap cylinder {self.name}: quadrant must be one of all, x, -x, y, -y, z, -z "
                              f"(or +x, X ...), got {self.quadrant!r}")
         object.__setattr__(self, "quadrant", q)
-
-    @property
-    def matrix(self):
-        """Rotation (3, 3) from the cylinder frame to the body frame (columns: the cylinder's axes)."""
-        return rotation_matrix(self.rotation)
-
-    def frame(self, skeleton, q):
-        """The cylinder frame in ground: (origin (3,), axes ((3,), (3,), (3,))), m."""
-        origin = skeleton.point_in_ground(self.body, self.translation, q)
-        m = self.matrix
-        axes = []
-        for k in range(3):
-            tip = skeleton.point_in_ground(self.body, tuple(self.translation[i] + m[i][k] for i in range(3)), q)
-            axes.append(tuple(t - o for t, o in zip(tip, origin)))
-        return tuple(origin), tuple(axes)
-
-    def to_local(self, frame, point):
-        """A ground point (3,) in the cylinder frame (3,), given ``frame`` from :meth:`frame`."""
-        origin, axes = frame
-        d = [p - o for p, o in zip(point, origin)]
-        return tuple(_dot(d, a) for a in axes)
-
-    def to_ground(self, frame, point):
-        """A point (3,) of the cylinder frame in ground (3,), given ``frame`` from :meth:`frame`."""
-        origin, axes = frame
-        return tuple(origin[i] + point[0] * axes[0][i] + point[1] * axes[1][i] + point[2] * axes[2][i]
-                     for i in range(3))
 
     def wrap(self, skeleton, q, p1, p2, frame=None):
         """OpenSim's wrap of the segment p1 -> p2 (ground points (3,)): a :class:`CylinderWrap`."""

@@ -90,7 +90,7 @@ import numpy as np
 
 from .. import _ops as op
 from ..errors import ModelError
-from .wrap import MANDATORY, NO_WRAP, QUADRANTS, WRAPPED, _QUADRANT_SPELLINGS, rotation_matrix
+from .wrap import MANDATORY, NO_WRAP, QUADRANTS, WRAPPED, _QUADRANT_SPELLINGS, WrapFrame
 
 __all__ = ["EllipsoidWrap", "WrapEllipsoid", "wrap_ellipsoid", "ellipsoid_wrap_details", "MANDATORY", "NO_WRAP",
            "WRAPPED"]
@@ -804,7 +804,7 @@ def wrap_ellipsoid(p1, p2, semi_axes, quadrant="all"):
 
 
 @dataclass(frozen=True)
-class WrapEllipsoid:
+class WrapEllipsoid(WrapFrame):
     """An ellipsoid fixed in ``body`` that muscle paths wrap over (OpenSim's ``WrapEllipsoid``).
 
     ``translation`` (3,) m: its centre in the body frame; ``rotation`` (3,) rad: body-fixed x-y-z
@@ -839,33 +839,6 @@ class WrapEllipsoid:
             raise ModelError(f"wrap ellipsoid {self.name}: quadrant must be one of all, x, -x, y, -y, z, -z "
                              f"(or +x, X ...), got {self.quadrant!r}")
         object.__setattr__(self, "quadrant", q)
-
-    @property
-    def matrix(self):
-        """Rotation (3, 3) from the ellipsoid frame to the body frame (columns: the ellipsoid's axes)."""
-        return rotation_matrix(self.rotation)
-
-    def frame(self, skeleton, q):
-        """The ellipsoid frame in ground: (origin (3,), axes ((3,), (3,), (3,))), m."""
-        origin = skeleton.point_in_ground(self.body, self.translation, q)
-        m = self.matrix
-        axes = []
-        for k in range(3):
-            tip = skeleton.point_in_ground(self.body, tuple(self.translation[i] + m[i][k] for i in range(3)), q)
-            axes.append(tuple(t - o for t, o in zip(tip, origin)))
-        return tuple(origin), tuple(axes)
-
-    def to_local(self, frame, point):
-        """A ground point (3,) in the ellipsoid frame (3,), given ``frame`` from :meth:`frame`."""
-        origin, axes = frame
-        d = [p - o for p, o in zip(point, origin)]
-        return tuple(_dot(d, a) for a in axes)
-
-    def to_ground(self, frame, point):
-        """A point (3,) of the ellipsoid frame in ground (3,), given ``frame`` from :meth:`frame`."""
-        origin, axes = frame
-        return tuple(origin[i] + point[0] * axes[0][i] + point[1] * axes[1][i] + point[2] * axes[2][i]
-                     for i in range(3))
 
     def wrap(self, skeleton, q, p1, p2, frame=None):
         """OpenSim's wrap of the segment p1 -> p2 (ground points (3,)): an :class:`EllipsoidWrap`."""
