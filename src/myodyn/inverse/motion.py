@@ -226,19 +226,9 @@ def _read_csv(path):
                 in_degrees = value == "yes"
             continue
         lines.append(s)
-    if not lines:
-        raise InputError(f"{path}: empty motion file; expected a header 'time,<coordinate>,...'")
-    names = [x.strip() for x in lines[0].split(",")]
-    rows = []
-    for n, line in enumerate(lines[1:], start=2):
-        parts = [x.strip() for x in line.split(",")]
-        if len(parts) != len(names):
-            raise InputError(f"{path}: row {n}: {len(parts)} values for {len(names)} columns")
-        try:
-            rows.append([float(x) for x in parts])
-        except ValueError:
-            raise InputError(f"{path}: row {n}: not all values are numbers: {line[:60]!r}") from None
-    return names, np.array(rows, dtype=float).reshape(-1, len(names)), in_degrees
+    from ..io.excitations import parse_csv_lines
+    names, data = parse_csv_lines(path, lines, "motion file", "time,<coordinate>,...")
+    return names, data, in_degrees
 
 
 def _column_for(model, j, names):

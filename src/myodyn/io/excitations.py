@@ -32,8 +32,15 @@ def _read_table(path: Path):
     except OSError as e:
         raise InputError(f"{path}: cannot read excitation file ({e.strerror})") from None
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    return parse_csv_lines(path, lines, "excitation file", "time,<muscle>,...")
+
+
+def parse_csv_lines(path, lines, what, header):
+    """(column names, data (n_rows, n_columns)) of a CSV's non-comment, non-empty ``lines``:
+    the first is the header; every row must have one number per column. Errors name ``path``,
+    the row (counted as the file's data rows, header = 1) and what is wrong."""
     if not lines:
-        raise InputError(f"{path}: empty excitation file; expected a header 'time,<muscle>,...'")
+        raise InputError(f"{path}: empty {what}; expected a header '{header}'")
     names = [s.strip() for s in lines[0].split(",")]
     rows = []
     for n, line in enumerate(lines[1:], start=2):
