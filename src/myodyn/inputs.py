@@ -157,6 +157,24 @@ class Sine(Signal):
         return self.offset + self.amplitude * np.sin(2 * math.pi * self.frequency * np.asarray(t, float) + self.phase)
 
 
+def _set_samples(signal, extra_time, count):
+    """Check and store a sampled signal's ``times`` (strictly increasing, s) and ``values`` (finite),
+    ``extra_time`` more times than values (>= 1 value)."""
+    t = np.asarray(signal.times, dtype=float).ravel()
+    v = np.asarray(signal.values, dtype=float).ravel()
+    if v.size == 0 or t.size != v.size + extra_time:
+        raise InputError(f"{signal.source}: need {count} (>= 1 value), got {t.size} times, {v.size} values")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+        raise InputError(f"{signal.source}: times and values must be finite numbers")
+    bad = np.nonzero(np.diff(t) <= 0)[0]
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(f"{signal.source}: time must increase strictly; sample {i + 1} (t = {t[i + 1]:g} s) "
+                         f"does not come after sample {i} (t = {t[i]:g} s)")
+    object.__setattr__(signal, "times", tuple(t))
+    object.__setattr__(signal, "values", tuple(v))
+
+
 @dataclass(frozen=True)
 class PiecewiseLinear(Signal):
     """Linear interpolation between samples (times strictly increasing, s), held constant past the ends."""
@@ -166,19 +184,7 @@ class PiecewiseLinear(Signal):
     source: str = "piecewise-linear signal"
 
     def __post_init__(self):
-        t = np.asarray(self.times, dtype=float).ravel()
-        v = np.asarray(self.values, dtype=float).ravel()
-        if t.size != v.size or t.size == 0:
-            raise InputError(f"{self.source}: need as many values as times (>= 1), got {t.size} times, {v.size} values")
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
-            raise InputError(f"{self.source}: times and values must be finite numbers")
-        bad = np.nonzero(np.diff(t) <= 0)[0]
-        if bad.size:
-            i = int(bad[0])
-            raise InputError(f"{self.source}: time must increase strictly; sample {i + 1} (t = {t[i + 1]:g} s) "
-                             f"does not come after sample {i} (t = {t[i]:g} s)")
-        object.__setattr__(self, "times", tuple(t))
-        object.__setattr__(self, "values", tuple(v))
+        _set_samples(self, extra_time=0, count="as many values as times")
 
     def segments(self):
         t, v = self.times, self.values
@@ -203,17 +209,7 @@ class PiecewiseConstant(Signal):
     source: str = "piecewise-constant signal"
 
     def __post_init__(self):
-        t = np.asarray(self.times, dtype=float).ravel()
-        v = np.asarray(self.values, dtype=float).ravel()
-        if v.size == 0 or t.size != v.size + 1:
-            raise InputError(f"{self.source}: need one more time than values (>= 1 value), got {t.size} times, "
-                             f"{v.size} values")
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
-            raise InputError(f"{self.source}: times and values must be finite numbers")
-        if np.any(np.diff(t) <= 0):
-            raise InputError(f"{self.source}: times must increase strictly")
-        object.__setattr__(self, "times", tuple(t))
-        object.__setattr__(self, "values", tuple(v))
+        _set_samples(self, extra_time=1, count="one more time than values")
 
     def segments(self):
         return [(-math.inf, _lin(self.values[0]))] + [(t, _lin(v)) for t, v in zip(self.times, self.values)]
