@@ -290,3 +290,23 @@ def test_inverse_task_weak_flexor_needs_more_activation(tmp_path):
     with pytest.raises(myodyn.InputError, match="excitation_delay applies to simulate tasks only"):
         study_from_dict({"model": "elbow", "task": {"inverse": {"motion": "motion.csv"}},
                          "vary": {"scenarios": {"late": "excitation delay 0.05 s"}}}, base_dir=tmp_path)
+
+
+def test_failed_cases_are_recorded_and_bad_values_rejected(tmp_path):
+    s = study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.3, "excitations": {"flexor": 0.3}}},
+                         "vary": {"scenarios": {"no_equilibrium": "flexor.tendon_slack_length *= 3"},
+                                  "grid": {"flexor.max_isometric_force": {"scale": [0.5, 1.0]}}},
+                         "outcomes": ["peak_angle"]})
+    table = run_study(s, tmp_path / "out", workers=1, progress=False).set_index("case")
+    # the failing case says why (with the value it ran with); the others ran
+    assert "no muscle equilibrium" in table.loc["no_equilibrium", "status"]
+    assert "tendon_slack_length 0.42 m" in table.loc["no_equilibrium", "status"]
+    assert np.isnan(table.loc["no_equilibrium", "peak_angle"])
+    assert (table.drop("no_equilibrium")["status"] == "ok").all()
+    with pytest.raises(myodyn.InputError, match=r"scenarios\.neg.*max_isometric_force = -10 is outside its allowed range"):
+        study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.3}},
+                         "vary": {"scenarios": {"neg": "flexor.max_isometric_force = -10"}}})
+    with pytest.raises(myodyn.InputError, match=r"sample \d+ \(narrow the distribution or give it bounds\)"):
+        study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.3}},
+                         "vary": {"sample": {"n": 50, "params": {"flexor.max_isometric_force":
+                                                                 {"add": {"normal": {"mean": 0, "sd": 400}}}}}}})

@@ -204,8 +204,8 @@ def _equilibrium(model, m, a, q, qd, p):
     sign = np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) <= 0)[0]
     if not np.all(np.isfinite(r)) or sign.size == 0:
         raise ModelError(f"{where}: no muscle equilibrium exists (tendon force never balances fiber force; "
-                         f"tendon_slack_length {m.tendon_slack_length} m, optimal_fiber_length "
-                         f"{m.optimal_fiber_length} m). Choose another pose or muscle parameters.")
+                         f"tendon_slack_length {p[model.parameters.index(f'/forceset/{m.name}/tendon_slack_length')]:.6g} m, "
+                         f"optimal_fiber_length {l_opt:.6g} m). Choose another pose or muscle parameters.")
     k = int(sign[-1])  # the longest-tendon root: the fiber on its physiological branch
     lo, hi = grid[k], grid[k + 1]
     if r[k] * r[k + 1] >= 0:

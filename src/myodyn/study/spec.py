@@ -117,6 +117,22 @@ class ParameterSpace:
     def names(self) -> list[str]:
         return list(self.default)
 
+    #: allowed ranges (SI) by the parameter's last path element: (low, high, low included)
+    RANGES = {"max_isometric_force": (0.0, math.inf, False), "optimal_fiber_length": (0.0, math.inf, False),
+              "tendon_slack_length": (0.0, math.inf, False), "max_contraction_velocity": (0.0, math.inf, False),
+              "activation_time_constant": (0.0, math.inf, False), "deactivation_time_constant": (0.0, math.inf, False),
+              "pennation_angle_at_optimal": (0.0, math.pi / 2, True), "upper_stiffness": (0.0, math.inf, True),
+              "lower_stiffness": (0.0, math.inf, True), "damping": (0.0, math.inf, True),
+              "transition": (0.0, math.inf, False), "stiffness": (0.0, math.inf, True), DELAY: (0.0, math.inf, True)}
+
+    def check(self, path: str, value: float, where: str):
+        """Raise if ``value`` is outside the parameter's physical range (named in the message)."""
+        lo, hi, closed = self.RANGES.get(path.rsplit("/", 1)[-1], (-math.inf, math.inf, True))
+        ok = (value >= lo if closed else value > lo) and value < hi and math.isfinite(value)
+        if not ok:
+            rng = f"{'[' if closed else '('}{lo:g}, {hi:g})"
+            raise InputError(f"{where}: {path} = {value:.6g} is outside its allowed range {rng} (SI units)")
+
     def resolve(self, path, where: str) -> str:
         """The full path of ``path`` (full, ``muscle/param`` or ``muscle.param``), or an error
         naming it and the model's nearest valid names."""
@@ -213,7 +229,10 @@ def distribution(spec, where) -> Distribution:
         mean, sd = quantity(a["mean"], f"{w}.mean"), quantity(a["sd"], f"{w}.sd")
         if not sd > 0:
             raise InputError(f"{w}.sd: must be > 0, got {a['sd']!r}")
-        lo, hi = (quantity(x, f"{w}.bounds") for x in a.get("bounds", [-math.inf, math.inf]))
+        b = a.get("bounds")
+        if b is not None and not (isinstance(b, (list, tuple)) and len(b) == 2):
+            raise InputError(f"{w}.bounds: expected [lo, hi], got {b!r}")
+        lo, hi = (-math.inf, math.inf) if b is None else (quantity(x, f"{w}.bounds") for x in b)
         if not lo < hi or not lo <= mean <= hi:
             raise InputError(f"{w}.bounds: need lo < hi with the mean inside, got {a.get('bounds')!r}")
         return Distribution(kind, (mean, sd, lo, hi))
@@ -288,8 +307,9 @@ class Variations:
                 varied.append(path)
 
         def value(path, op, raw, w):
-            mod = Modifier(op, quantity(raw, w) if op != "scale" else float(quantity(raw, w)))
-            return mod.apply(space.default[path])
+            v = Modifier(op, quantity(raw, w)).apply(space.default[path])
+            space.check(path, v, w)
+            return v
 
         for name, spec in (vary.get("scenarios") or {}).items():
             w = f"{where}.scenarios.{name}"
@@ -341,6 +361,8 @@ class Variations:
             for i in range(n):
                 vals = {path: Modifier(op, float(cols[j][i])).apply(space.default[path])
                         for j, (path, op, _) in enumerate(dists)}
+                for path, v in vals.items():
+                    space.check(path, v, f"{w}.params.{path}: sample {i} (narrow the distribution or give it bounds)")
                 cases.append(Case(f"sample-{i:04d}", "sample", vals))
         ids = [c.id for c in cases]
         dup = sorted({i for i in ids if ids.count(i) > 1})
