@@ -239,3 +239,26 @@ def test_shooting_slsqp_recovers_known_excitations(dgf):
     assert r.success, r.report
     assert r.stats["rms_error_deg"] < 0.02
     assert r.stats["replay_max_error_deg"] < 1e-3             # its trajectory is the model's (RK4 vs Rosenbrock)
+
+
+# -- derivative-free search ------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def short_known(dgf):
+    """0.3 s reachable by excitations piecewise linear on 4 nodes (the search's own)."""
+    t_nodes = np.linspace(0, 0.3, 4)
+    exc = {"flexor": myodyn.PiecewiseLinear(tuple(t_nodes), (0.1, 0.2, 0.15, 0.1)),
+           "extensor": myodyn.PiecewiseLinear(tuple(t_nodes), (0.02, 0.03, 0.05, 0.04))}
+    sim = myodyn.simulate(dgf, exc, t_end=0.3, initial={"elbow_flexion": math.radians(30)}, output_dt=0.0025,
+                          rtol=1e-10, atol=1e-12)
+    return Target((Q,), sim.time, sim[Q][:, None], source="forward simulation")
+
+
+@pytest.mark.parametrize("method", ["pattern", "cmaes"])
+def test_derivative_free_tracks_reachable_target(dgf, short_known, method):
+    if method == "cmaes":
+        pytest.importorskip("cma")
+    r = track(dgf, TrackingProblem(target=short_known, nodes=4, effort_weight=1e-4), method=method,
+              max_evaluations=6000)
+    assert r.stats["rms_error_deg"] < 0.1, r.report
+    assert "L1 penalty" in r.report.message and r.stats["evaluations"] <= 6000 + 200
+    assert r.stats["replay_max_error_deg"] < 1e-3

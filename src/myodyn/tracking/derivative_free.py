@@ -9,11 +9,21 @@ the other constraints (final conditions, state bounds, tendon force caps) enter 
 penalty, J + PENALTY * sum_i max(0, g_lo,i - g_i, g_i - g_hi,i), with g in SI units (rad, rad/s) and
 force caps normalised by the cap. An evaluation whose integration is not finite costs ``BAD``.
 
-* ``pattern``: generalised pattern search with the positive basis 2n (MATLAB's GPSPositiveBasis2N):
-  poll w +- delta e_i (clipped to the box) as one batch, move to the best improving point and double
-  delta, otherwise halve delta; stop when delta < ``mesh_tol`` or after ``max_evaluations``.
+* ``pattern``: pattern search with the positive basis 2n (MATLAB's GPSPositiveBasis2N): poll
+  w +- delta e_i (clipped to the box) as one batch, move to the best improving point and double
+  delta, otherwise halve delta, with Hooke-Jeeves pattern moves (extrapolate a success, poll there);
+  stop when delta < ``mesh_tol`` or after ``max_evaluations``. Without the pattern moves the search
+  crawls along the objective's narrow valleys (an unstable plant couples every node to the later
+  ones): 0.7 deg RMS after 6000 evaluations on an 8-variable reachable target.
 * ``cmaes``: the ``cma`` package's CMA-ES (Hansen), box bounds by its boundary handling, initial
   step 0.3 of the box, stop at ``tolfun`` or ``max_evaluations``.
+
+Horizon continuation (both): the open-loop elbow is unstable (eigenvalue ~ +3/s), so every trial
+of a search over the whole horizon from a constant guess sees the arm fall or fly, and the
+objective is flat there. The search therefore grows the horizon node by node: stage k searches the
+excitations of nodes 0..k (the later ones hold node k's) on the integrals up to t_k, coarsely
+(``STAGE_MESH_TOL``, ``STAGE_EVALUATIONS`` per variable), and the last stage searches all nodes on
+the whole problem with the penalty to the full tolerance.
 """
 from __future__ import annotations
 
@@ -28,66 +38,129 @@ from .shooting import ShootingProblem
 
 PENALTY = 10.0
 BAD = 1e6
+MAX_EVALUATIONS = 40000
+#: horizon stages before the last: evaluations per search variable, and the pattern's final mesh size
+STAGE_EVALUATIONS = 40
+STAGE_MESH_TOL = 1e-2
 
 
 class PenaltyObjective:
-    """Batched penalised objective of a :class:`ShootingProblem`: ``values(W)`` for W (n_w, n_batch)."""
+    """Batched penalised objective of a :class:`ShootingProblem` on a horizon.
+
+    ``values(W)`` for W (n_w, n_batch) of the full problem; :meth:`set_horizon` (k) counts the
+    integrals up to node k only and leaves the penalty out unless k is the last node (the final
+    conditions belong to the full horizon)."""
 
     def __init__(self, sp):
         self.sp = sp
         g = sp.g_expr
         viol = ca.MX(0)
         if g.numel():
-            lo, hi = ca.DM(sp.lbg), ca.DM(sp.ubg)
             fin_lo = ca.DM(np.where(np.isfinite(sp.lbg), sp.lbg, -1e300))
             fin_hi = ca.DM(np.where(np.isfinite(sp.ubg), sp.ubg, 1e300))
             viol = ca.sum1(ca.fmax(0, fin_lo - g) + ca.fmax(0, g - fin_hi))
-            del lo, hi
-        self.f = ca.Function("penalised", [sp.w], [sp.J_expr + PENALTY * viol, sp.J_expr, viol], sp.jit)
+        on = ca.MX.sym("penalty_on")
+        J = sp.masked(sp.w, sp.track_mask, sp.effort_mask)
+        self.f = ca.Function("penalised", [sp.w, sp.track_mask, sp.effort_mask, on], [J + on * PENALTY * viol], sp.jit)
         self.maps = {}
         self.evaluations = 0
+        self.set_horizon(sp.n_nodes - 1)
+
+    def set_horizon(self, k):
+        sp = self.sp
+        self.k = k
+        self.mt = (sp.t_grid <= sp.t_nodes[k] + 1e-12).astype(float)
+        self.me = (np.arange(sp.n_nodes - 1) < k).astype(float)
+        self.on = 1.0 if k == sp.n_nodes - 1 else 0.0
 
     def values(self, W):
         W = np.atleast_2d(np.asarray(W, dtype=float))
         n = W.shape[1]
         if n not in self.maps:
             self.maps[n] = self.f.map(n)
-        out = np.array(self.maps[n](W)[0]).ravel()
+        out = np.array(self.maps[n](W, self.mt, self.me, self.on)).ravel()
         self.evaluations += n
         return np.where(np.isfinite(out), out, BAD)
 
 
+class Stage:
+    """The search over nodes 0..k of a horizon stage: a sub-vector v (n_m (k+1),) expands to the full
+    w with the later nodes holding node k's excitations."""
+
+    def __init__(self, obj, k):
+        self.obj, self.k = obj, k
+        sp = obj.sp
+        n_m = sp.n_m
+        idx = np.minimum(np.arange(sp.n_nodes), k)
+        self.P = np.zeros((sp.n_w, n_m * (k + 1)))
+        for node, src in enumerate(idx):
+            for i in range(n_m):
+                self.P[node * n_m + i, src * n_m + i] = 1.0
+        self.lo, self.hi = sp.lbw[:n_m * (k + 1)], sp.ubw[:n_m * (k + 1)]
+        self.evaluations = 0
+
+    def values(self, V):
+        self.obj.set_horizon(self.k)
+        V = np.atleast_2d(np.asarray(V, dtype=float))
+        if V.shape[0] != self.P.shape[1]:
+            V = V.T
+        return self.obj.values(self.P @ V)
+
+    @property
+    def evaluations_total(self):
+        return self.obj.evaluations
+
+
 def pattern_search(obj, w0, lo, hi, delta0=0.25, mesh_tol=1e-4, max_evaluations=20000, progress=False):
-    """Generalised pattern search (2n positive basis, complete poll, box by clipping) from w0.
-    Returns (w, value, polls, message, converged). ``delta`` is relative to the box width."""
-    w = np.clip(np.asarray(w0, dtype=float), lo, hi)
-    fw = float(obj.values(w[:, None])[0])
+    """Pattern search from w0 in the box [lo, hi]: a complete poll of the 2n positive basis (step
+    ``delta`` times the box width, clipped to the box) around the base point, with Hooke-Jeeves
+    pattern moves (after a success, the next poll is centred at the extrapolated point
+    b + (b - b_previous) and accepted if it beats b). Success doubles delta, failure halves it.
+    Returns (w, value, polls, message, converged)."""
+    base = np.clip(np.asarray(w0, dtype=float), lo, hi)
+    f_base = float(obj.values(base[:, None])[0])
     width = hi - lo
-    delta, polls, n = delta0, 0, w.size
-    while delta >= mesh_tol and obj.evaluations < max_evaluations:
+    delta, polls, previous = delta0, 0, None
+
+    def poll(centre):
         steps = np.hstack([np.diag(delta * width), -np.diag(delta * width)])
-        trial = np.clip(w[:, None] + steps, lo[:, None], hi[:, None])
-        moved = np.any(trial != w[:, None], axis=0)
-        if not moved.any():
-            delta /= 2
-            continue
-        trial = trial[:, moved]
+        trial = np.clip(centre[:, None] + steps, lo[:, None], hi[:, None])
+        trial = trial[:, np.any(trial != centre[:, None], axis=0)]
+        if trial.shape[1] == 0:
+            return centre, np.inf
         f = obj.values(trial)
-        polls += 1
         k = int(np.argmin(f))
-        if f[k] < fw:
-            w, fw = trial[:, k], float(f[k])
+        return trial[:, k], float(f[k])
+
+    while delta >= mesh_tol and _count(obj) < max_evaluations:
+        polls += 1
+        if previous is not None:                     # pattern move: poll around the extrapolated point
+            centre = np.clip(2 * base - previous, lo, hi)
+            w, f = poll(centre)
+            f_c = float(obj.values(centre[:, None])[0])
+            if f_c < f:
+                w, f = centre, f_c
+            if f < f_base:
+                previous, base, f_base = base, w, f
+                continue
+        w, f = poll(base)
+        if f < f_base:
+            previous, base, f_base = base, w, f
             delta = min(2 * delta, 1.0)
         else:
+            previous = None
             delta /= 2
         if progress and polls % 25 == 0:
-            print(f"  pattern search poll {polls:5d}: objective {fw:.6g}, mesh size {delta:.3g}, "
-                  f"{obj.evaluations} evaluations", flush=True)
+            print(f"  pattern search poll {polls:5d}: objective {f_base:.6g}, mesh size {delta:.3g}, "
+                  f"{_count(obj)} evaluations", flush=True)
     converged = delta < mesh_tol
     msg = (f"mesh size below {mesh_tol:g}" if converged else f"evaluation budget {max_evaluations} spent "
            f"(mesh size {delta:.3g})")
-    del n
-    return w, fw, polls, msg, converged
+    return base, f_base, polls, msg, converged
+
+
+def _count(obj):
+    return obj.obj.evaluations if isinstance(obj, Stage) else obj.evaluations
 
 
 def cma_search(obj, w0, lo, hi, sigma0=0.3, tolfun=1e-11, max_evaluations=20000, seed=1, progress=False):
@@ -107,14 +180,15 @@ def cma_search(obj, w0, lo, hi, sigma0=0.3, tolfun=1e-11, max_evaluations=20000,
         es.tell(X, list(f))
         if progress and es.countiter % 50 == 0:
             print(f"  CMA-ES generation {es.countiter:5d}: best {es.result.fbest:.6g}, sigma {es.sigma:.3g}, "
-                  f"{obj.evaluations} evaluations", flush=True)
+                  f"{_count(obj)} evaluations", flush=True)
     stop = es.stop()
     converged = any(k in stop for k in ("tolfun", "tolx", "tolfunhist", "tolstagnation"))
     return lo + width * np.asarray(es.result.xbest), float(es.result.fbest), es.countiter, \
         "stopped on " + ", ".join(f"{k}" for k in stop), converged
 
 
-def solve_derivative_free(resolved, method, progress=False, replay=True, max_evaluations=20000, seed=1, guess=None):
+def solve_derivative_free(resolved, method, progress=False, replay=True, max_evaluations=MAX_EVALUATIONS, seed=1,
+                          guess=None, continuation=True):
     """Solve by ``method`` = ``"pattern"`` or ``"cmaes"``; a :class:`TrackingResult`."""
     wall0 = _time.perf_counter()
     pr = resolved.problem
@@ -124,16 +198,35 @@ def solve_derivative_free(resolved, method, progress=False, replay=True, max_eva
     if progress:
         print(f"{method}: {sp.n_w} variables ({pr.nodes} excitation nodes per muscle), penalty {PENALTY:g} on "
               f"{sp.lbg.size} constraints, up to {max_evaluations} evaluations", flush=True)
-    if method == "pattern":
-        w, fw, iters, msg, ok = pattern_search(obj, w0, sp.lbw, sp.ubw, max_evaluations=max_evaluations,
-                                               progress=progress)
-        label = "pattern search (GPS 2n, complete poll)"
-    elif method == "cmaes":
-        w, fw, iters, msg, ok = cma_search(obj, w0, sp.lbw, sp.ubw, max_evaluations=max_evaluations, seed=seed,
-                                           progress=progress)
-        label = "CMA-ES"
-    else:
+    if method not in ("pattern", "cmaes"):
         raise InputError(f"derivative-free method must be 'pattern' or 'cmaes', got {method!r}")
+    label = "pattern search (2n basis, complete poll, Hooke-Jeeves moves)" if method == "pattern" else "CMA-ES"
+    # horizon continuation: the open-loop motion is unstable, so a search over the whole horizon from a
+    # constant guess sees the arm fall or fly in every trial; grow the horizon node by node instead
+    w, iters = w0.copy(), 0
+    stages = list(range(1, sp.n_nodes)) if continuation else [sp.n_nodes - 1]
+    for k in stages:
+        stage = Stage(obj, k)
+        last = k == sp.n_nodes - 1
+        budget = max_evaluations if last else obj.evaluations + STAGE_EVALUATIONS * stage.P.shape[1]
+        v0 = w[:stage.P.shape[1]]
+        if method == "pattern":
+            v, fw, it, msg, ok = pattern_search(stage, v0, stage.lo, stage.hi, delta0=0.1 if k > 1 else 0.25,
+                                                mesh_tol=1e-4 if last else STAGE_MESH_TOL,
+                                                max_evaluations=min(budget, max_evaluations), progress=progress and last)
+        else:
+            v, fw, it, msg, ok = cma_search(stage, v0, stage.lo, stage.hi, sigma0=0.3 if k == 1 else 0.03,
+                                            tolfun=1e-11 if last else 1e-8,
+                                            max_evaluations=min(budget, max_evaluations) - obj.evaluations,
+                                            seed=seed, progress=progress and last)
+        w = stage.P @ v
+        iters += it
+        if progress:
+            print(f"  {method}: horizon {sp.t_nodes[k]:.3g} s, objective {fw:.6g}, {obj.evaluations} evaluations",
+                  flush=True)
+        if obj.evaluations >= max_evaluations and not last:
+            msg, ok = f"evaluation budget {max_evaluations} spent at horizon {sp.t_nodes[k]:.3g} s", False
+            break
     violation = sp.violation(w)
     ok = ok and violation < 1e-6
     wall = _time.perf_counter() - wall0

@@ -121,18 +121,24 @@ class ShootingProblem:
         q_hat = resolved.q_hat(self.t_grid)
         wt = np.full(K + 1, h)
         wt[[0, -1]] = h / 2
+        # the integrals, with masks (1 = counted) on the RK4 grid points and on the node intervals: the
+        # derivative-free methods grow the horizon over them (:mod:`.derivative_free`)
+        mt, me = ca.MX.sym("track_mask", K + 1), ca.MX.sym("effort_mask", n_int)
         track = 0
         for c, jq in enumerate(resolved.tracked):
-            track = track + resolved.weights[c] * ca.dot(ca.DM(wt), ((Xall[jq, :] - ca.DM(q_hat[:, c]).T) ** 2).T)
+            track = track + resolved.weights[c] * ca.dot(ca.DM(wt) * mt, ((Xall[jq, :] - ca.DM(q_hat[:, c]).T) ** 2).T)
         dt_n = np.diff(self.t_nodes)
         if pr.effort_of == "excitation":
             ea, eb = E[:, :-1], E[:, 1:]
-            effort = pr.effort_weight * ca.sum1(ca.mtimes(ea ** 2 + ea * eb + eb ** 2, ca.DM(dt_n / 3)))
+            effort = pr.effort_weight * ca.sum1(ca.mtimes(ea ** 2 + ea * eb + eb ** 2, ca.DM(dt_n / 3) * me))
         else:
             a_row = dict(act)
             A = ca.vertcat(*[Xall[a_row[k], :] if k in a_row else ca.mtimes(E[k, :], ca.DM(self._interp(self.t_grid)))
                              for k in range(n_m)])
-            effort = pr.effort_weight * ca.sum1(ca.mtimes(A ** 2, ca.DM(wt)))
+            effort = pr.effort_weight * ca.sum1(ca.mtimes(A ** 2, ca.DM(wt) * mt))
+        self.masked = ca.Function("shooting_masked_objective", [w, mt, me], [track + effort])
+        self.track_mask, self.effort_mask = mt, me
+        track, effort = (ca.substitute(v, ca.vertcat(mt, me), ca.DM.ones(K + 1 + n_int)) for v in (track, effort))
         J = track + effort
         # constraints
         g, lbg, ubg = [], [], []
