@@ -310,3 +310,17 @@ def test_failed_cases_are_recorded_and_bad_values_rejected(tmp_path):
         study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.3}},
                          "vary": {"sample": {"n": 50, "params": {"flexor.max_isometric_force":
                                                                  {"add": {"normal": {"mean": 0, "sd": 400}}}}}}})
+
+
+def test_exact_local_sensitivities_match_finite_differences(reference):
+    from myodyn.study.sensitivity import exact_local_sensitivities, local_sensitivities
+    _, study, _ = reference
+    ex = exact_local_sensitivities(study).set_index(["parameter", "outcome"])
+    fd = local_sensitivities(study).set_index(["parameter", "outcome"])
+    for key in [("/forceset/flexor/max_isometric_force", "final_angle"),
+                ("/forceset/flexor/tendon_slack_length", "final_angle"),
+                ("/forceset/flexor/tendon_slack_length", "peak_angle"),
+                ("/forceset/extensor/max_isometric_force", "peak_tendon_force.extensor")]:
+        assert ex.loc[key, "derivative"] == pytest.approx(fd.loc[key, "derivative"], rel=0.02), key
+    # (the flexor's peak force is left out: its peak moves from one output sample to the next at the
+    # baseline, so it has two one-sided derivatives, 0.37 and 0.47 N/N; the central difference straddles them)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import MyodynError
 from .execute import read_trajectory
 from .spec import DELAY, ParameterSpace
 
@@ -130,6 +131,14 @@ def write_report(study, table, out, progress=False, local=True):
     from .sensitivity import global_indices, local_sensitivities
     out = Path(out)
     loc = local_sensitivities(study) if (local and study.varied) else None
+    if loc is not None and study.task_kind == "simulate":
+        from .sensitivity import exact_local_sensitivities
+        try:                   # the model's exact derivatives beside the finite differences
+            ex = exact_local_sensitivities(study)
+            loc = loc.merge(ex[["parameter", "outcome", "derivative", "elasticity"]], on=["parameter", "outcome"],
+                            how="left", suffixes=("", "_exact"))
+        except (ValueError, RuntimeError, MyodynError):
+            pass
     if loc is not None:
         loc.to_csv(out / "sensitivity_local.csv", index=False)
     glob = global_indices(study, table) if study.variations.sampled else None
@@ -213,7 +222,8 @@ def summary(study, table, loc, glob, figs, scen_fig) -> str:
                 elif p == DELAY:        # a delay has no relative change from 0: per ms
                     cells.append(f"{_fmt(sub.loc[c, 'derivative'] * 1e-3, 3)} per ms")
                 else:
-                    cells.append(_fmt(sub.loc[c, "elasticity"], 3))
+                    el = sub.loc[c, "elasticity_exact"] if "elasticity_exact" in sub.columns else math.nan
+                    cells.append(_fmt(el if math.isfinite(el) else sub.loc[c, "elasticity"], 3))
             lines.append(f"| {_label(p)} | " + " | ".join(cells) + " |")
         lines.append("")
     failed = table[table["status"] != "ok"]
@@ -229,7 +239,8 @@ def summary(study, table, loc, glob, figs, scen_fig) -> str:
         lines.append(f"- `{scen_fig}`: the scenarios' movement over the baseline")
     lines += [f"- `{f}`" for f in figs]
     if loc is not None:
-        lines.append("- `sensitivity_local.csv`: derivatives and elasticities at the baseline (finite differences)")
+        lines.append("- `sensitivity_local.csv`: derivatives and elasticities at the baseline (finite differences, and "
+                     "from the model's exact derivatives where the task allows: `*_exact`)")
     if glob is not None:
         lines.append("- `sensitivity_global.csv`: first-order variance-based indices")
     lines.append("")
