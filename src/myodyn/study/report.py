@@ -220,7 +220,8 @@ def summary(study, table, loc, glob, figs, scen_fig) -> str:
                 if c not in sub.index:
                     cells.append("n/a")
                 elif p == DELAY:        # a delay has no relative change from 0: per ms
-                    cells.append(f"{_fmt(sub.loc[c, 'derivative'] * 1e-3, 3)} per ms")
+                    d = sub.loc[c, "derivative"] * 1e-3
+                    cells.append(f"{_fmt(d, 3)} per ms" if math.isfinite(d) else "n/a")
                 else:
                     el = sub.loc[c, "elasticity_exact"] if "elasticity_exact" in sub.columns else math.nan
                     cells.append(_fmt(el if math.isfinite(el) else sub.loc[c, "elasticity"], 3))
