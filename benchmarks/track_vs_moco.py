@@ -9,7 +9,9 @@ activation = excitation and muscle equilibrium, Hermite-Simpson with 50 mesh int
 Moco: ../shared/tools/moco_elbow_track.py in its own process (OpenSim's bundled CasADi cannot share one
 with ours), the wall time of MocoStudy.solve() (its problem set-up included). myodyn: ``myodyn.track``
 wall time from the loaded model (NLP construction, guess and solve; the model's compile excluded, as
-Moco's model loading), the median of REPEATS runs after one warm-up. Errors: RMS and max of
+Moco's model loading): collocation the median of REPEATS runs after one warm-up, the slower methods
+one run (their compile of the objective to machine code, ~5 s, included). Shooting, pattern search
+and CMA-ES use 21 (shooting) and 11 (derivative-free) piecewise-linear excitation nodes. Errors: RMS and max of
 q - theta_hat over the solution's points (mesh points and midpoints for Hermite-Simpson, as Moco's
 script); replay: ``myodyn.simulate`` of the solution's excitations from its initial state, RMS of
 q_simulated - q_solution. Moco's own solution is replayed the same way.
@@ -58,13 +60,16 @@ def moco_replay(model, problem, names, data):
 
 
 def run_myodyn(model, problem, method, repeats, **options):
-    track(model, problem, method=method, replay=False, **options)             # warm-up (compiles, caches)
-    walls, r = [], None
+    """(result with replay, wall s): collocation the median of ``repeats`` runs after a warm-up; the
+    slower methods (and failing solves) one run."""
+    r = track(model, problem, method=method, **options)
+    if method != "collocation" or repeats < 1 or not r.success:
+        return r, r.stats["wall_time_s"]
+    walls = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        r = track(model, problem, method=method, replay=False, **options)
+        track(model, problem, method=method, replay=False, **options)
         walls.append(time.perf_counter() - t0)
-    r = track(model, problem, method=method, **options)                       # with the replay
     return r, statistics.median(walls)
 
 
@@ -120,14 +125,14 @@ def main(argv=None):
         if "shooting" in methods and cls == "DeGrooteFregly2016Muscle":
             variants += [("myodyn single shooting, IPOPT", problem, "shooting", {"solver": "ipopt"}),
                          ("myodyn single shooting, SLSQP", problem, "shooting", {"solver": "slsqp"})]
+        coarse = TrackingProblem(target=target, nodes=11)
         if "pattern" in methods and cls == "DeGrooteFregly2016Muscle":
-            variants += [("myodyn pattern search", problem, "pattern", {})]
+            variants += [("myodyn pattern search (11 nodes)", coarse, "pattern", {})]
         if "cmaes" in methods and cls == "DeGrooteFregly2016Muscle":
-            variants += [("myodyn CMA-ES", problem, "cmaes", {})]
+            variants += [("myodyn CMA-ES (11 nodes)", coarse, "cmaes", {})]
         for label, prob, method, opts in variants:
             try:
-                r, wall = run_myodyn(model, prob, method, a.repeats if method in ("collocation", "shooting") else 1,
-                                     **opts)
+                r, wall = run_myodyn(model, prob, method, a.repeats, **opts)
             except Exception as e:                       # a failed variant is reported, the rest still run
                 out(f"{label:<44} error: {e}")
                 continue

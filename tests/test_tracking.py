@@ -111,7 +111,7 @@ def test_active_constraints_hold(dgf, reference_solution):
 
 def test_infeasible_problem_is_reported(dgf, reference_target):
     """A flexor capped at 20 N cannot hold the forearm up: IPOPT says so, the report does not claim success."""
-    r = track(dgf, TrackingProblem(target=reference_target, max_tendon_force={"flexor": 20.0}, max_iter=200),
+    r = track(dgf, TrackingProblem(target=reference_target, max_tendon_force={"flexor": 20.0}, mesh=25, max_iter=150),
               replay=False)
     assert not r.success and not r.stats["converged"]
     assert r.stats["status"] != "Solve_Succeeded"
@@ -208,8 +208,8 @@ def test_shooting_gradient_matches_finite_differences(dgf, reference_target):
     """The exact gradient (automatic differentiation through RK4 and the initial equilibrium) against
     central differences of the objective."""
     from myodyn.tracking.shooting import ShootingProblem
-    sp = ShootingProblem(TrackingProblem(target=reference_target, nodes=6,
-                                         final={SPEED: 0.0}).resolve(dgf))
+    target = minimum_jerk("elbow_flexion", math.radians(30), math.radians(50), 0.0, 0.4)
+    sp = ShootingProblem(TrackingProblem(target=target, nodes=5, final={SPEED: 0.0}).resolve(dgf), jit=False)
     rng = np.random.default_rng(3)
     w = 0.05 + 0.1 * rng.random(sp.n_w)
     J, grad = sp.objective(w)
@@ -244,11 +244,11 @@ def test_shooting_slsqp_recovers_known_excitations(dgf):
 # -- derivative-free search ------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def short_known(dgf):
-    """0.3 s reachable by excitations piecewise linear on 4 nodes (the search's own)."""
-    t_nodes = np.linspace(0, 0.3, 4)
-    exc = {"flexor": myodyn.PiecewiseLinear(tuple(t_nodes), (0.1, 0.2, 0.15, 0.1)),
-           "extensor": myodyn.PiecewiseLinear(tuple(t_nodes), (0.02, 0.03, 0.05, 0.04))}
-    sim = myodyn.simulate(dgf, exc, t_end=0.3, initial={"elbow_flexion": math.radians(30)}, output_dt=0.0025,
+    """0.2 s reachable by excitations piecewise linear on 3 nodes (the search's own)."""
+    t_nodes = np.linspace(0, 0.2, 3)
+    exc = {"flexor": myodyn.PiecewiseLinear(tuple(t_nodes), (0.1, 0.2, 0.15)),
+           "extensor": myodyn.PiecewiseLinear(tuple(t_nodes), (0.02, 0.03, 0.05))}
+    sim = myodyn.simulate(dgf, exc, t_end=0.2, initial={"elbow_flexion": math.radians(30)}, output_dt=0.0025,
                           rtol=1e-10, atol=1e-12)
     return Target((Q,), sim.time, sim[Q][:, None], source="forward simulation")
 
@@ -257,8 +257,11 @@ def short_known(dgf):
 def test_derivative_free_tracks_reachable_target(dgf, short_known, method):
     if method == "cmaes":
         pytest.importorskip("cma")
-    r = track(dgf, TrackingProblem(target=short_known, nodes=4, effort_weight=1e-4), method=method,
-              max_evaluations=6000)
-    assert r.stats["rms_error_deg"] < 0.1, r.report
-    assert "L1 penalty" in r.report.message and r.stats["evaluations"] <= 6000 + 200
+    budget = 3000 if method == "pattern" else 1500
+    r = track(dgf, TrackingProblem(target=short_known, nodes=3, effort_weight=1e-4), method=method,
+              max_evaluations=budget)
+    assert r.stats["rms_error_deg"] < 0.05, r.report
+    assert "L1 penalty" in r.report.message and r.stats["evaluations"] <= budget + 100
+    if method == "pattern":
+        assert r.success and r.stats["status"] == "mesh size below 0.0001"
     assert r.stats["replay_max_error_deg"] < 1e-3

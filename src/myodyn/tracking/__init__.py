@@ -2,7 +2,7 @@
 
 >>> import math, myodyn
 >>> from myodyn.tracking import REPORT_KEYS, TrackingProblem, minimum_jerk, track
->>> problem = TrackingProblem(target=minimum_jerk("elbow_flexion", math.radians(30), math.radians(90)), mesh=10)
+>>> problem = TrackingProblem(target=minimum_jerk("elbow_flexion", math.radians(30), math.radians(90)), mesh=10, max_iter=30)
 >>> r = track(myodyn.load("elbow"), problem)        # direct collocation, Hermite-Simpson
 >>> set(REPORT_KEYS) <= set(r.stats)                # converged, iterations, objective, errors, wall time
 True

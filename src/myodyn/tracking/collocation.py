@@ -30,7 +30,8 @@ X states in ``model.states`` order, E excitations, V normalised fiber velocities
 muscles, in muscle order), A accelerations q''. Constraints g, in order: defects (n_x per interval,
 twice for Hermite-Simpson), path equalities at every point (n_v force balances, then one inverse
 dynamics row per free coordinate), initial activation = excitation, initial static equilibrium
-(tendon velocity 0: ``equilibrium_residual``), trapezoidal holds, then tendon force caps
+(tendon velocity 0: ``equilibrium_residual``), trapezoidal holds or Hermite-Simpson midpoint
+excitation means, then tendon force caps
 F_i(t) <= cap_i at every point (inequalities). Bounds hold the initial and final conditions.
 """
 from __future__ import annotations

@@ -26,7 +26,8 @@ node (inequalities). The default coordinate range and speed bounds are not impos
 a sweep through the integration; collocation imposes them everywhere).
 
 Solvers: ``"slsqp"`` (scipy's SLSQP, sequential quadratic programming: the fmincon analog) and
-``"ipopt"`` (CasADi nlpsol, exact gradients and Jacobians, limited-memory Hessian).
+``"ipopt"`` (CasADi nlpsol, exact gradients and Jacobians, limited-memory Hessian with
+``LBFGS_HISTORY`` pairs).
 """
 from __future__ import annotations
 
@@ -42,6 +43,9 @@ from .result import finish
 
 #: RK4 step, s
 STEP = 2.5e-4
+#: IPOPT's quasi-Newton memory (the exact Hessian through thousands of RK4 steps costs ~30 s per
+#: iteration; IPOPT's default memory of 6 crawls on this ill-conditioned objective)
+LBFGS_HISTORY = 50
 #: excitations at which the initial equilibrium is tabulated (then refined by Newton steps)
 EQUILIBRIUM_GRID = 25
 #: output interval of the solution table, s (a divisor of the node spacing is used)
@@ -67,9 +71,10 @@ def rk4_step(model, h):
 
 class ShootingProblem:
     """The single-shooting NLP of a resolved tracking problem: ``J(w)``, ``g(w)``, their derivatives,
-    bounds, and the trajectory of a decision vector (see the module docstring for the layout)."""
+    bounds, and the trajectory of a decision vector (see the module docstring for the layout).
+    ``jit``: compile the objective and constraint functions to machine code when a C compiler exists."""
 
-    def __init__(self, resolved, step=STEP):
+    def __init__(self, resolved, step=STEP, jit=True):
         pr, model = resolved.problem, resolved.model
         sys_ = model.system
         self.resolved, self.model = resolved, model
@@ -165,7 +170,7 @@ class ShootingProblem:
         self.lbg = np.concatenate(lbg) if lbg else np.zeros(0)
         self.ubg = np.concatenate(ubg) if ubg else np.zeros(0)
         self.w, self.J_expr = w, J
-        self.jit = _jit_options()
+        self.jit = _jit_options() if jit else {}
         self.f = ca.Function("shooting_objective", [w], [J, ca.gradient(J, w)], self.jit)
         self.terms = ca.Function("shooting_terms", [w], [track, effort])
         self.gf = ca.Function("shooting_constraints", [w], [self.g_expr, ca.jacobian(self.g_expr, w)], self.jit)
@@ -223,9 +228,11 @@ def _jit_options():
     if cc is None:
         return {}
     import tempfile
-    return {"jit": True, "compiler": "shell", "jit_name": "myodyn_shooting",
-            "jit_temp_suffix": True, "jit_options": {"compiler": cc, "flags": ["-O1"], "verbose": False,
-                                                      "directory": tempfile.gettempdir() + "/"}}
+    # CasADi writes the C source and the library into the temporary folder and removes them when the
+    # function is destroyed
+    return {"jit": True, "compiler": "shell", "jit_name": "myodyn_shooting", "jit_temp_suffix": True,
+            "jit_options": {"compiler": cc, "flags": ["-O1"], "verbose": False,
+                            "directory": tempfile.gettempdir() + "/"}}
 
 
 def _initial_equilibrium(model, x_fixed, p, e_lo, e_hi):
@@ -272,7 +279,8 @@ def solve_shooting(resolved, progress=False, replay=True, solver="ipopt", step=S
     if solver == "ipopt":
         nlp = {"x": sp.w, "f": sp.J_expr, "g": sp.g_expr}
         opts = {"print_time": False, "ipopt": {"tol": pr.tol, "max_iter": pr.max_iter, "print_level": 5 if progress else 0,
-                                               "sb": "yes",
+                                               "sb": "yes", "hessian_approximation": "limited-memory",
+                                               "limited_memory_max_history": LBFGS_HISTORY,
                                                "mu_strategy": "adaptive"}}
         S = ca.nlpsol("tracking_shooting", "ipopt", nlp, opts)
         sol = S(x0=w0, lbx=sp.lbw, ubx=sp.ubw, lbg=sp.lbg, ubg=sp.ubg)
