@@ -130,6 +130,11 @@ def write_report(study, table, out, progress=False, local=True):
     """Sensitivities, figures and ``summary.md`` into ``out``; returns the summary's path."""
     from .sensitivity import global_indices, local_sensitivities
     out = Path(out)
+    # finite differences rerun the task 2 k + 1 times: by default not for optimizations (minutes each)
+    local = local and bool(study.options.get("local_sensitivity", study.task_kind != "track"))
+    if local and study.varied and progress:
+        import sys
+        print(f"local sensitivities: {2 * len(study.varied) + 1} more runs at the baseline", file=sys.stderr)
     loc = local_sensitivities(study) if (local and study.varied) else None
     if loc is not None and study.task_kind == "simulate":
         from .sensitivity import exact_local_sensitivities

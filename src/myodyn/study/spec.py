@@ -36,7 +36,9 @@ Samples are drawn with ``numpy.random.default_rng(seed)`` by inverse CDF from on
 uniform matrix, so a study file always gives the same cases.
 
 ``options: {chunk_size: N}`` sets how many cases a worker runs per call (default: about a
-quarter of the cases per worker, at most 250, for forward simulations; 1 for optimizations).
+quarter of the cases per worker, at most 250, for forward simulations; 1 for optimizations);
+``local_sensitivity: true|false`` whether the report computes finite-difference sensitivities at
+the baseline (2 k + 1 more runs for k varied parameters; default true except for track tasks).
 """
 from __future__ import annotations
 
