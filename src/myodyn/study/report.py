@@ -178,6 +178,27 @@ def summary(study, table, loc, glob, figs, scen_fig) -> str:
             lines.append(f"- {o.describe(c)}: **{_fmt(b[c])}{unit}**")
         lines.append("")
     scen = table[table["group"] == "scenario"]
+    if len(scen) and b is not None and b["status"] == "ok":
+        lines += ["## In short", ""]
+        for _, r in scen.iterrows():
+            case = next(c for c in study.cases if c.id == r["case"])
+            change = "; ".join(_change_text(p, v, space.default[p]) for p, v in case.values.items())
+            if r["status"] != "ok":
+                lines.append(f"- **{r['case']}** ({change}): the simulation failed ({r['status'][:120]}).")
+                continue
+            said = []
+            for o, c in cols[:3]:
+                unit = f" {o.unit}" if o.unit not in ("", "-") else ""
+                if not (math.isfinite(r[c]) and math.isfinite(b[c])):
+                    said.append(f"the {o.describe(c)} is {_fmt(r[c])}{unit} (baseline {_fmt(b[c])}{unit})")
+                    continue
+                if _fmt(r[c]) == _fmt(b[c]):
+                    said.append(f"the {o.describe(c)} stays at {_fmt(b[c])}{unit}")
+                    continue
+                verb = "rises" if r[c] > b[c] else "falls"
+                said.append(f"the {o.describe(c)} {verb} from {_fmt(b[c])} to {_fmt(r[c])}{unit}")
+            lines.append(f"- **{r['case']}** ({change}): " + "; ".join(said) + ".")
+        lines.append("")
     if len(scen):
         lines += ["## What-if scenarios", "", "| scenario | change | " + " | ".join(c for _, c in cols) + " |",
                   "|---|---|" + "---|" * len(cols)]
