@@ -19,7 +19,10 @@ import myodyn
 from myodyn.study import read_study, run_study, study_from_dict
 from myodyn.study.sensitivity import first_order_index
 
-pytest.importorskip("pyarrow")
+
+
+def _arrow():
+    pytest.importorskip("pyarrow")      # results.parquet (the study extra); the checks before running need none
 
 EXC = {"flexor": {"step": {"time": 0.1, "before": 0.01, "after": 0.5}}, "extensor": 0.01}
 
@@ -88,6 +91,7 @@ def _wait_for(out, count, proc, timeout=60):
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The uninterrupted run (in this process, one worker) that the interrupted ones must match."""
+    _arrow()
     folder = tmp_path_factory.mktemp("study_ref")
     path = _write_study(folder)
     study = read_study(path)
@@ -256,6 +260,7 @@ def test_local_and_global_sensitivities(reference, tmp_path):
 
 
 def test_report_and_trajectories(tmp_path):
+    _arrow()
     from myodyn.study import read_trajectory, run
     path = _write_study(tmp_path, n=8, chunk=4, extra_outcomes=("rms_vs_baseline", "{time_to_target: {angle: 90 deg}}"))
     table = run(path, tmp_path / "out", workers=1, trajectories=True, progress=False)
@@ -276,6 +281,7 @@ def test_report_and_trajectories(tmp_path):
 
 
 def test_inverse_task_weak_flexor_needs_more_activation(tmp_path):
+    _arrow()
     t = np.linspace(0, 1, 101)
     pd.DataFrame({"time": t, "elbow_flexion": 0.8 + 0.5 * np.sin(2 * np.pi * t)}).to_csv(tmp_path / "motion.csv",
                                                                                         index=False)
@@ -293,6 +299,7 @@ def test_inverse_task_weak_flexor_needs_more_activation(tmp_path):
 
 
 def test_failed_cases_are_recorded_and_bad_values_rejected(tmp_path):
+    _arrow()
     s = study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.3, "excitations": {"flexor": 0.3}}},
                          "vary": {"scenarios": {"no_equilibrium": "flexor.tendon_slack_length *= 3"},
                                   "grid": {"flexor.max_isometric_force": {"scale": [0.5, 1.0]}}},
