@@ -1,6 +1,7 @@
 """The issue's reference tracking problem, myodyn against OpenSim 4.6 Moco, side by side in one run.
 
     python benchmarks/track_vs_moco.py [--repeats 3] [--methods collocation,shooting,pattern,cmaes]
+                                       [--models DeGrooteFregly2016Muscle,...] [--moco-all]
                                        [--out benchmarks/results/track_vs_moco.txt]
 
 Problem (issue 6): elbow1dof_*.osim, t in [0, 1] s, theta_hat = 30 deg + 60 deg (10 t^3 - 15 t^4 + 6 t^5),
@@ -77,7 +78,7 @@ def row(label, s, wall, ratio=None):
     rr = s.get("replay_rms_error_deg", math.nan)
     return (f"{label:<44} {'yes' if s['converged'] else 'NO ':<4} {s['iterations']:>6} {s['objective']:>11.5g} "
             f"{s['rms_error_deg']:>8.4f} {s['max_error_deg']:>8.4f} {rr:>9.4f} {wall:>9.3f}"
-            + (f" {ratio:>7.1f}x" if ratio else ""))
+            + ("" if not ratio else f"  {ratio:.1f}x faster" if ratio >= 1 else f"  {1 / ratio:.1f}x slower"))
 
 
 def main(argv=None):
@@ -85,6 +86,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--methods", default="collocation,shooting,pattern,cmaes")
     ap.add_argument("--models", default=",".join(CLASSES))
+    ap.add_argument("--moco-all", action="store_true", help="run Moco on the Thelen and Millard files too")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "track_vs_moco.txt"))
     a = ap.parse_args(argv)
     methods = a.methods.split(",")
@@ -92,7 +94,7 @@ def main(argv=None):
     problem = TrackingProblem(target=target)
     cmd = "python benchmarks/track_vs_moco.py " + " ".join(argv if argv is not None else sys.argv[1:])
     head = (f"{'solver':<44} {'conv':<4} {'iter':>6} {'objective':>11} {'RMS deg':>8} {'max deg':>8} "
-            f"{'replay deg':>9} {'wall s':>9} {'speed-up':>8}")
+            f"{'replay deg':>9} {'wall s':>9}  than Moco")
     lines = [f"myodyn {myodyn.__version__} vs OpenSim 4.6 Moco (MocoCasADiSolver): the reference elbow tracking "
              f"problem (issue 6); myodyn wall times median of {a.repeats}", f"reproduce: {cmd.strip()}", ""]
 
@@ -105,9 +107,14 @@ def main(argv=None):
         model = myodyn.load(f)
         out(f"== {f.name}")
         out(head)
-        moco_wall = None
-        if cls == "DeGrooteFregly2016Muscle":
-            info, names, data = moco(f)
+        moco_wall, info = None, None
+        if cls == "DeGrooteFregly2016Muscle" or a.moco_all:
+            try:
+                info, names, data = moco(f)
+            except (RuntimeError, ValueError) as e:
+                out(f"Moco: failed ({e})")
+                info = None
+        if info is not None:
             moco_wall = info["wall_s"]
             err = np.degrees(data[:, names.index("/jointset/elbow/elbow_flexion/value")]
                              - target(data[:, names.index("time")])[:, 0])
@@ -115,8 +122,8 @@ def main(argv=None):
                  "rms_error_deg": info["rms_error_deg"], "max_error_deg": float(np.max(np.abs(err))),
                  "replay_rms_error_deg": moco_replay(model, problem, names, data)}
             out(row(f"Moco (Hermite-Simpson, 50, {info['status']})", s, moco_wall))
-        else:
-            out("Moco: not run (its CasADi solver does not converge on this muscle class; issue 6)")
+        elif not (cls == "DeGrooteFregly2016Muscle" or a.moco_all):
+            out("Moco: not run here (issue 6: its CasADi solver does not converge on this muscle class; --moco-all runs it)")
         variants = []
         if "collocation" in methods:
             variants += [("myodyn collocation Hermite-Simpson 50", problem, "collocation", {}),
