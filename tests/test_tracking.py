@@ -265,3 +265,11 @@ def test_derivative_free_tracks_reachable_target(dgf, short_known, method):
     if method == "pattern":
         assert r.success and r.stats["status"] == "mesh size below 0.0001"
     assert r.stats["replay_max_error_deg"] < 1e-3
+
+
+def test_module_doctest():
+    import doctest
+
+    import myodyn.tracking
+    failed, attempted = doctest.testmod(myodyn.tracking, verbose=False)
+    assert attempted >= 4 and failed == 0
