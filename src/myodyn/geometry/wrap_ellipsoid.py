@@ -90,7 +90,8 @@ import numpy as np
 
 from .. import _ops as op
 from ..errors import ModelError
-from .wrap import MANDATORY, NO_WRAP, QUADRANTS, WRAPPED, _QUADRANT_SPELLINGS, WrapFrame
+from .wrap import (MANDATORY, NO_WRAP, QUADRANTS, WRAPPED, _QUADRANT_SPELLINGS, WrapFrame, _add, _cross, _dot,
+                   _scale, _sub)
 
 __all__ = ["EllipsoidWrap", "WrapEllipsoid", "wrap_ellipsoid", "ellipsoid_wrap_details", "MANDATORY", "NO_WRAP",
            "WRAPPED"]
@@ -120,26 +121,6 @@ assert sum(_NEWTON_BLOCKS) == _NEWTON and sum(_LM_BLOCKS) == _LM_OUTER
 
 
 # -- small helpers: components are floats, numpy arrays or CasADi SX (elementwise) -------------------
-def _dot(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _sub(a, b):
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-
-
-def _add(a, b):
-    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
-
-
-def _scale(s, a):
-    return (s * a[0], s * a[1], s * a[2])
-
-
-def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
 def _abs(x):
     return op.fmax(x, -x)
 

@@ -137,20 +137,9 @@ def read_target(path) -> Target:
         header, names, data = read_sto(path)
         in_degrees = header.get("inDegrees", "no").strip().lower() == "yes"
     else:
+        from ..io.excitations import parse_csv_lines
         lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-        if not lines:
-            raise InputError(f"{path}: empty target file; expected a header 'time,/jointset/J/C/value,...'")
-        names = [s.strip() for s in lines[0].split(",")]
-        rows = []
-        for n, line in enumerate(lines[1:], start=2):
-            parts = [s.strip() for s in line.split(",")]
-            if len(parts) != len(names):
-                raise InputError(f"{path}: row {n}: {len(parts)} values for {len(names)} columns")
-            try:
-                rows.append([float(x) for x in parts])
-            except ValueError:
-                raise InputError(f"{path}: row {n}: not all values are numbers: {line[:60]!r}") from None
-        data = np.array(rows, dtype=float).reshape(-1, len(names))
+        names, data = parse_csv_lines(path, lines, "target file", "time,/jointset/J/C/value,...")
     if "time" not in names:
         raise InputError(f"{path}: no 'time' column; columns are {names}")
     cols = [j for j, n in enumerate(names) if n != "time" and not n.endswith("/speed")]
