@@ -60,9 +60,14 @@ def _cmd_simulate(a):
     else:
         integrator = myodyn.Adaptive(rtol=a.rtol, atol=a.atol, method=a.integrator, jit=a.jit)
     result = myodyn.simulate(model, exc, t_end=a.t_end, initial=initial, output_dt=a.dt, integrator=integrator)
-    out = Path(a.out) if a.out else Path(f"{model.name}_simulation.csv")
+    return _finish(a, result, f"{model.name}_simulation.csv", f"{model.name}: simulated {a.t_end:g} s")
+
+
+def _finish(a, result, default_out, summary):
+    """Write the result (--out, else ``default_out``) and its figure (--plot); 0 if it succeeded."""
+    out = Path(a.out) if a.out else Path(default_out)
     result.write(out)
-    print(f"{model.name}: simulated {a.t_end:g} s; {result.report}")
+    print(f"{summary}; {result.report}")
     print(f"wrote {out} ({len(result.time)} rows, {len(result.names) + 1} columns)")
     if a.plot:
         result.plot(a.plot)
@@ -152,14 +157,8 @@ def _cmd_inverse(a):
         method = myodyn.DynamicOptimization(reserves=_parse_reserves(a.reserves))
     in_degrees = True if a.in_degrees else (False if a.in_radians else None)
     result = myodyn.inverse(model, a.motion, method=method, smoothing=smoothing, in_degrees=in_degrees)
-    out = Path(a.out) if a.out else Path(f"{model.name}_inverse.csv")
-    result.write(out)
-    print(f"{model.name}: inverse over {result.time[0]:g}..{result.time[-1]:g} s; {result.report}")
-    print(f"wrote {out} ({len(result.time)} rows, {len(result.names) + 1} columns)")
-    if a.plot:
-        result.plot(a.plot)
-        print(f"wrote {a.plot}")
-    return 0 if result.success else 1
+    return _finish(a, result, f"{model.name}_inverse.csv",
+                   f"{model.name}: inverse over {result.time[0]:g}..{result.time[-1]:g} s")
 
 
 def _cmd_track(a):

@@ -122,6 +122,26 @@ def _input_signals(model, excitations, external, source=None):
     return signals, missing
 
 
+def _check_times(t_end, output_dt):
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+        raise InputError(f"t_end must be a positive number of seconds, got {t_end!r}")
+    if not (isinstance(output_dt, (int, float)) and 0 < output_dt <= t_end):
+        raise InputError(f"output_dt must be in (0, t_end = {t_end}] s, got {output_dt!r}")
+
+
+def _schedule(model, excitations, external, t_end):
+    """The inputs' Schedule on [0, t_end] from excitations (dict, signals or a file path) and external
+    moments, checked; its source (file) and the muscles that got no excitation."""
+    source = getattr(excitations, "source", None)
+    if isinstance(excitations, (str, bytes)) or hasattr(excitations, "__fspath__"):
+        from .io.excitations import read_excitations
+        excitations = read_excitations(excitations, model)
+        source = excitations.source
+    signals, missing = _input_signals(model, getattr(excitations, "signals", excitations), external, source)
+    _check_excitation_bounds(model, signals, t_end)
+    return Schedule.build(signals, t_end), source, missing
+
+
 def _check_excitation_bounds(model, signals, t_end):
     for name, s in zip(model.muscle_names, signals):
         lo, hi = s.range_on(0.0, t_end)
@@ -367,10 +387,7 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     overrides of the parameter vector (no recompilation). Returns a :class:`Result` sampled
     every ``output_dt`` s on [0, t_end].
     """
-    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
-        raise InputError(f"t_end must be a positive number of seconds, got {t_end!r}")
-    if not (isinstance(output_dt, (int, float)) and 0 < output_dt <= t_end):
-        raise InputError(f"output_dt must be in (0, t_end = {t_end}] s, got {output_dt!r}")
+    _check_times(t_end, output_dt)
     defaulted = integrator is None
     slow_note = None
     if defaulted:
@@ -383,14 +400,7 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     elif rtol is not None or atol is not None:
         raise InputError("give rtol/atol either in the integrator object or as arguments, not both")
     sys = model.system
-    source = getattr(excitations, "source", None)
-    if isinstance(excitations, (str, bytes)) or hasattr(excitations, "__fspath__"):
-        from .io.excitations import read_excitations
-        excitations = read_excitations(excitations, model)
-        source = excitations.source
-    signals, missing = _input_signals(model, getattr(excitations, "signals", excitations), external, source)
-    _check_excitation_bounds(model, signals, t_end)
-    schedule = Schedule.build(signals, t_end)
+    schedule, source, missing = _schedule(model, excitations, external, t_end)
     p = model.parameter_vector(parameters)
     u0 = schedule(0.0)[: model.n_excitations, 0]
     x0 = initial_state(model, initial, u0, p)
@@ -641,10 +651,7 @@ def simulate_batch(model, excitations=None, t_end=1.0, initial=None, output_dt=0
     integrator = Rosenbrock() if integrator is None else integrator
     if not isinstance(integrator, Rosenbrock):
         raise InputError(f"simulate_batch runs the compiled Rosenbrock integrator only, got {integrator!r}")
-    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
-        raise InputError(f"t_end must be a positive number of seconds, got {t_end!r}")
-    if not (isinstance(output_dt, (int, float)) and 0 < output_dt <= t_end):
-        raise InputError(f"output_dt must be in (0, t_end = {t_end}] s, got {output_dt!r}")
+    _check_times(t_end, output_dt)
     if parameters is None:
         P = model.parameter_values[None, :]
     elif isinstance(parameters, (list, tuple)) and (not parameters or isinstance(parameters[0], dict)):
@@ -654,14 +661,7 @@ def simulate_batch(model, excitations=None, t_end=1.0, initial=None, output_dt=0
     if P.shape[1] != len(model.parameters):
         raise InputError(f"parameters: expected (n_case, {len(model.parameters)}) values, got {P.shape}")
     sys = model.system
-    source = getattr(excitations, "source", None)
-    if isinstance(excitations, (str, bytes)) or hasattr(excitations, "__fspath__"):
-        from .io.excitations import read_excitations
-        excitations = read_excitations(excitations, model)
-        source = excitations.source
-    signals, _ = _input_signals(model, getattr(excitations, "signals", excitations), external, source)
-    _check_excitation_bounds(model, signals, t_end)
-    schedule = Schedule.build(signals, t_end)
+    schedule, source, _ = _schedule(model, excitations, external, t_end)
     u0 = schedule(0.0)[: model.n_excitations, 0]
     X0, errors = initial_states(model, initial, u0, P)
     times = _output_times(t_end, output_dt)
