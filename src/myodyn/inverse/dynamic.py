@@ -36,6 +36,8 @@ from ..errors import InputError, ModelError, SolverError
 from ..results import SolverReport
 
 
+#: upper bound of the normalised tendon-force state in the collocation
+MAX_TENDON_FORCE = 5.0
 #: optimal force (N m) of the helper reserves of the first of the two solves without user reserves
 HOMOTOPY_RESERVE = 1.0
 #: IPOPT iterations of the first attempt (from the guess, helper reserves at 0) before the continuation
@@ -79,23 +81,18 @@ class DynamicOptimization:
 
 
 def _state_bounds(model, p):
-    """Lower and upper bounds (n_s,) on the muscle states, from their kinds."""
-    from ..muscle.musculotendon import MIN_PROJECTION
-
+    """Lower and upper bounds (n_s,) on the muscle states in the model's order: activation in
+    [minimum activation, 1], the others from their formulation (l_M_opt from ``p``)."""
     lo, hi = [], []
-    for name in model.states.names[2 * model.system.n_q:]:
-        muscle, kind = name[len("/forceset/"):].rsplit("/", 1)
-        m = next(mm for mm in model.muscles if mm.name == muscle)
-        if kind == "activation":
+    for m in model.muscles:
+        if m.activation.states:
             lo.append(float(getattr(m.activation, "minimum_activation", 0.0)))
             hi.append(1.0)
-        elif kind == "fiber_length":
-            l_opt = p[model.parameters.index(f"/forceset/{muscle}/optimal_fiber_length")]
-            lo.append(max(MIN_PROJECTION, getattr(m.formulation, "minimum_normalized_fiber_length", 0.0)) * l_opt)
-            hi.append(3.0 * l_opt)
-        else:                                   # normalized tendon force
-            lo.append(0.0)
-            hi.append(5.0)
+        if m.formulation.states:
+            l_opt = p[model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]
+            for a, b in m.formulation.state_bounds(m, l_opt, MAX_TENDON_FORCE):
+                lo.append(a)
+                hi.append(b)
     return np.array(lo), np.array(hi)
 
 

@@ -220,6 +220,10 @@ class FiberLength:
     def state_from_projection(self, m, l_MT, x):
         return (_fiber_from_projection(m, x)[0],)
 
+    def state_bounds(self, m, l_opt, max_tendon_force):
+        """(lo, hi) of each state for optimisers: the fiber between its minimum and 3 l_M_opt (m)."""
+        return ((max(MIN_PROJECTION, self.minimum_normalized_fiber_length) * l_opt, 3.0 * l_opt),)
+
     def equation(self, name):
         return (f"d l_M_{name}/dt = v_M_max l_M_opt s(a) f_V^-1( (f_T(l_T~)/cos(alpha) - f_PE(l_M~)) / (a f_L(l_M~)) ),"
                 f"  l_T = l_MT - l_M cos(alpha),  F_{name} = F_M0 f_T(l_T~)",
@@ -261,6 +265,10 @@ class TendonForce:
 
     def state_from_projection(self, m, l_MT, x):
         return (m.curves.tendon_force_length((l_MT - x) / m.tendon_slack_length),)
+
+    def state_bounds(self, m, l_opt, max_tendon_force):
+        """(lo, hi) of each state for optimisers: F_T~ in [0, max_tendon_force]."""
+        return ((0.0, max_tendon_force),)
 
     def equation(self, name):
         return (f"d F_T~_{name}/dt = f_T'(l_T~) (v_MT - v_M/cos(alpha)) / l_T_slack,  "

@@ -373,24 +373,22 @@ def _state_index(model, name, where):
 
 def _default_state_bounds(model, e_lo, e_hi):
     """(lo, hi) (n_x,): coordinates in their range, speeds +-SPEED_BOUND, activations in the excitation
-    bounds, normalised tendon force in TENDON_FORCE_BOUNDS, fiber length in [minimum, 3 l_opt]."""
-    from ..muscle.musculotendon import MIN_PROJECTION
+    bounds, the muscles' other states as their formulation bounds them (tendon force up to
+    TENDON_FORCE_BOUNDS[1])."""
     nq = model.system.n_q
     lo, hi = np.full(model.system.n_x, -np.inf), np.full(model.system.n_x, np.inf)
     for j, c in enumerate(model.skeleton.coordinates):
         lo[j], hi[j] = c.range
         lo[nq + j], hi[nq + j] = -SPEED_BOUND, SPEED_BOUND
     for m in model.muscles:
-        for s in m.states:
+        if m.activation.states:
+            i = model.states.names.index(f"/forceset/{m.name}/activation")
+            lo[i], hi[i] = e_lo, e_hi
+        bounds = m.formulation.state_bounds(m, m.optimal_fiber_length, TENDON_FORCE_BOUNDS[1]) \
+            if m.formulation.states else ()
+        for s, (a, b) in zip(m.formulation.states, bounds):
             i = model.states.names.index(f"/forceset/{m.name}/{s}")
-            if s == "activation":
-                lo[i], hi[i] = e_lo, e_hi
-            elif s == "normalized_tendon_force":
-                lo[i], hi[i] = TENDON_FORCE_BOUNDS
-            elif s == "fiber_length":
-                l_opt = m.optimal_fiber_length
-                lo[i] = max(MIN_PROJECTION, getattr(m.formulation, "minimum_normalized_fiber_length", 0.0)) * l_opt
-                hi[i] = 3.0 * l_opt
+            lo[i], hi[i] = a, b
     return lo, hi
 
 
