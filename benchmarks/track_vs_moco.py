@@ -8,7 +8,8 @@ Problem (issue 6): elbow1dof_*.osim, t in [0, 1] s, theta_hat = 30 deg + 60 deg 
 J = int (q - theta_hat)^2 dt + 0.01 int sum e^2 dt, e in [0.01, 1], q(0) = 30 deg, q'(0) = 0, initial
 activation = excitation and muscle equilibrium, Hermite-Simpson with 50 mesh intervals, tolerance 1e-6.
 Moco: ../shared/tools/moco_elbow_track.py in its own process (OpenSim's bundled CasADi cannot share one
-with ours), the wall time of MocoStudy.solve() (its problem set-up included). myodyn: ``myodyn.track``
+with ours), at the issue's tolerance 1e-6 and, for DeGroote, converged to 1e-9 to show the problem's
+optimum (at 1e-6 Moco stops 3.4e-4, relative, above it; ratios are against the 1e-6 run); the wall time of MocoStudy.solve() (its problem set-up included). myodyn: ``myodyn.track``
 wall time from the loaded model (NLP construction, guess and solve; the model's compile excluded, as
 Moco's model loading): collocation the median of REPEATS runs after one warm-up, the slower methods
 one run (their compile of the objective to machine code, ~5 s, included). Shooting, pattern search
@@ -39,10 +40,10 @@ TOOL = ROOT.parent / "shared" / "tools" / "moco_elbow_track.py"
 CLASSES = ("DeGrooteFregly2016Muscle", "Thelen2003Muscle", "Millard2012EquilibriumMuscle")
 
 
-def moco(model_file):
+def moco(model_file, tol="1e-6"):
     with tempfile.TemporaryDirectory() as tmp:
         sto = Path(tmp) / "moco.sto"
-        run = subprocess.run([sys.executable, str(TOOL), str(model_file), "--mesh", "50", "--tol", "1e-6",
+        run = subprocess.run([sys.executable, str(TOOL), str(model_file), "--mesh", "50", "--tol", tol,
                               "--out", str(sto)], capture_output=True, text=True, cwd=tmp)
         if run.returncode != 0:
             raise RuntimeError((run.stderr.strip().splitlines() or ["Moco failed"])[-1])
@@ -107,23 +108,25 @@ def main(argv=None):
         model = myodyn.load(f)
         out(f"== {f.name}")
         out(head)
-        moco_wall, info = None, None
+        moco_wall = None
+        runs = []
         if cls == "DeGrooteFregly2016Muscle" or a.moco_all:
+            runs = ["1e-6"] + (["1e-9"] if cls == "DeGrooteFregly2016Muscle" else [])
+        else:
+            out("Moco: not run here (issue 6: its CasADi solver does not converge on this muscle class; --moco-all runs it)")
+        for tol in runs:
             try:
-                info, names, data = moco(f)
+                info, names, data = moco(f, tol)
             except (RuntimeError, ValueError) as e:
-                out(f"Moco: failed ({e})")
-                info = None
-        if info is not None:
-            moco_wall = info["wall_s"]
+                out(f"Moco (tol {tol}): failed ({e})")
+                continue
             err = np.degrees(data[:, names.index("/jointset/elbow/elbow_flexion/value")]
                              - target(data[:, names.index("time")])[:, 0])
             s = {"converged": info["success"], "iterations": info["iterations"], "objective": info["objective"],
                  "rms_error_deg": info["rms_error_deg"], "max_error_deg": float(np.max(np.abs(err))),
                  "replay_rms_error_deg": moco_replay(model, problem, names, data)}
-            out(row(f"Moco (Hermite-Simpson, 50, {info['status']})", s, moco_wall))
-        elif not (cls == "DeGrooteFregly2016Muscle" or a.moco_all):
-            out("Moco: not run here (issue 6: its CasADi solver does not converge on this muscle class; --moco-all runs it)")
+            out(row(f"Moco (HS 50, tol {tol}, {info['status']})", s, info["wall_s"]))
+            moco_wall = moco_wall or info["wall_s"]          # ratios against Moco at the issue's tolerance
         variants = []
         if "collocation" in methods:
             variants += [("myodyn collocation Hermite-Simpson 50", problem, "collocation", {}),

@@ -63,20 +63,29 @@ def test_collocation_recovers_known_excitations(dgf, known):
 
 
 def test_collocation_reference_problem_matches_moco(reference_solution):
-    """The issue's reference problem against Moco 4.6 (same problem, 50 Hermite-Simpson intervals)."""
+    """The issue's reference problem against Moco 4.6 (same problem, 50 Hermite-Simpson intervals).
+
+    At the issue's tolerance 1e-6 Moco stops above the optimum (objective 5.0704e-5, RMS 0.0320 deg);
+    converged to 1e-9 it reaches 5.06854e-5 and RMS 0.03350 deg, the optimum myodyn reaches at 1e-6."""
     r = reference_solution
     moco = json.loads((REF / "moco_elbow_dgf.json").read_text())
-    ref = np.genfromtxt(REF / "moco_elbow_dgf.csv", delimiter=",", names=True)
+    optimum = json.loads((REF / "moco_elbow_dgf_tol1e-9.json").read_text())
+    ref = np.genfromtxt(REF / "moco_elbow_dgf_tol1e-9.csv", delimiter=",", names=True)
     assert r.success and r.stats["iterations"] < 100, r.report
     assert r.stats["max_constraint_violation"] < 1e-6
-    # same optimum: objective within 0.5 % (ours 5.069e-5, Moco 5.070e-5), trajectories close
-    assert abs(r.stats["objective"] - moco["objective"]) < 5e-3 * moco["objective"]
-    assert r.stats["rms_error_deg"] < 0.04 and moco["rms_error_deg"] < 0.04
+    # closer to the optimum than Moco at the same tolerance (measured: 2.6e-5 above it, relative, Moco 3.4e-4)
+    assert r.stats["objective"] < moco["objective"]
+    assert abs(r.stats["objective"] - optimum["objective"]) < 1e-4 * optimum["objective"]
+    # the optimum's RMS error (measured: 0.03346 deg, Moco converged 0.03350)
+    assert abs(r.stats["rms_error_deg"] - optimum["rms_error_deg"]) < 3e-3 * optimum["rms_error_deg"]
+    # the same trajectory (measured: 7.5e-4 deg, activations 1.1e-4, excitations 2.2e-4)
     assert np.allclose(r.time, ref["time"], atol=1e-9)
-    assert np.max(np.abs(np.degrees(r[Q] - ref["jointsetelbowelbow_flexionvalue"]))) < 0.05
+    assert np.max(np.abs(np.degrees(r[Q] - ref["jointsetelbowelbow_flexionvalue"]))) < 3e-3
     for m in ("flexor", "extensor"):
-        assert np.max(np.abs(r[f"/forceset/{m}/activation"] - ref[f"forceset{m}activation"])) < 0.01
-        assert np.max(np.abs(r[f"/forceset/{m}"] - ref[f"forceset{m}"])) < 0.02
+        assert np.max(np.abs(r[f"/forceset/{m}/activation"] - ref[f"forceset{m}activation"])) < 5e-4
+        assert np.max(np.abs(r[f"/forceset/{m}"] - ref[f"forceset{m}"])) < 1e-3
+        assert np.max(np.abs(r[f"/forceset/{m}/normalized_tendon_force"]
+                             - ref[f"forceset{m}normalized_tendon_force"])) < 5e-4
     # dynamically consistent; Moco's own solution replays in myodyn to the same 0.12 deg
     assert r.stats["replay_max_error_deg"] < 0.2 and r.stats["replay_rms_error_deg"] < 0.06
 
