@@ -11,19 +11,25 @@ from .. import _ops as op
 from ..errors import ModelError
 
 
-def first_order_activation_rate(a, u, activation_time_constant, deactivation_time_constant, minimum_activation):
+def first_order_activation_rate(a, u, activation_time_constant, deactivation_time_constant, minimum_activation,
+                                switch_smoothing=0.0):
     """Thelen (2003) / Winters (1995) first-order activation, as OpenSim's Thelen2003Muscle.
 
     The activation is first limited to [a_min, 1] (the state itself is not); then
     tau = tau_act (0.5 + 1.5 a) if u > a, else tau_deact / (0.5 + 1.5 a);  da/dt = (u - a) / tau.
     As in OpenSim (MuscleFirstOrderActivationDynamicModel) the excitation is used as given, so
     under u < a_min the state keeps falling below a_min while the muscle uses a_min.
+    ``switch_smoothing`` b > 0 (not OpenSim's; for optimisers' continuation) blends the two rates
+    with s = 0.5 + 0.5 tanh(b (u - a)): da/dt = (u - a) (s / tau_act' + (1 - s) / tau_deact'), which
+    differs from the exact rule only where |u - a| ~ 1/b (the form of De Groote 2016 eq. 1-2).
     Time constants in s; returns 1/s.
     """
     a_c = op.fmin(op.fmax(a, minimum_activation), 1.0)
-    tau = op.where(u > a_c,
-                   activation_time_constant * (0.5 + 1.5 * a_c),
-                   deactivation_time_constant / (0.5 + 1.5 * a_c))
+    c = 0.5 + 1.5 * a_c
+    if switch_smoothing:
+        s = 0.5 + 0.5 * op.tanh(switch_smoothing * (u - a_c))
+        return (u - a_c) * (s / (activation_time_constant * c) + (1.0 - s) * c / deactivation_time_constant)
+    tau = op.where(u > a_c, activation_time_constant * c, deactivation_time_constant / c)
     return (u - a_c) / tau
 
 
@@ -50,12 +56,15 @@ class FirstOrderActivation:
     """Thelen 2003 / Winters 1995 activation (OpenSim Thelen2003Muscle and Millard2012's model).
 
     Defaults are the course elbow's (0.015 / 0.060 s); OpenSim's Thelen2003Muscle defaults to
-    0.015 / 0.050 s and Millard2012 to 0.010 / 0.040 s (importers set them).
+    0.015 / 0.050 s and Millard2012 to 0.010 / 0.040 s (importers set them). ``switch_smoothing``
+    0 is OpenSim's exact switch; b > 0 blends it (see :func:`first_order_activation_rate`), which
+    the tracking collocation uses on its way to the exact rule.
     """
 
     activation_time_constant: float = 0.015   # s
     deactivation_time_constant: float = 0.060  # s
     minimum_activation: float = 0.01
+    switch_smoothing: float = 0.0
 
     kind = "first_order"
     states = ("activation",)
@@ -66,10 +75,12 @@ class FirstOrderActivation:
                         deactivation_time_constant=self.deactivation_time_constant)
         if not 0.0 <= self.minimum_activation < 1.0:
             raise ModelError(f"first_order activation: minimum_activation must be in [0, 1), got {self.minimum_activation}")
+        if not self.switch_smoothing >= 0:
+            raise ModelError(f"first_order activation: switch_smoothing must be >= 0, got {self.switch_smoothing}")
 
     def rate(self, a, u):
-        return first_order_activation_rate(a, u, self.activation_time_constant,
-                                           self.deactivation_time_constant, self.minimum_activation)
+        return first_order_activation_rate(a, u, self.activation_time_constant, self.deactivation_time_constant,
+                                           self.minimum_activation, self.switch_smoothing)
 
     def effective(self, a):
         """The activation the muscle uses (OpenSim limits it to [a_min, 1])."""

@@ -220,6 +220,10 @@ class FiberLength:
     def state_from_projection(self, m, l_MT, x):
         return (_fiber_from_projection(m, x)[0],)
 
+    def state_scales(self, l_opt):
+        """Typical magnitude of each state for optimisers' scaling: l_M_opt (m)."""
+        return (l_opt,)
+
     def state_bounds(self, m, l_opt, max_tendon_force):
         """(lo, hi) of each state for optimisers: the fiber between its minimum and 3 l_M_opt (m)."""
         return ((max(MIN_PROJECTION, self.minimum_normalized_fiber_length) * l_opt, 3.0 * l_opt),)
@@ -265,6 +269,10 @@ class TendonForce:
 
     def state_from_projection(self, m, l_MT, x):
         return (m.curves.tendon_force_length((l_MT - x) / m.tendon_slack_length),)
+
+    def state_scales(self, l_opt):
+        """Typical magnitude of each state for optimisers' scaling: 1 (normalised)."""
+        return (1.0,)
 
     def state_bounds(self, m, l_opt, max_tendon_force):
         """(lo, hi) of each state for optimisers: F_T~ in [0, max_tendon_force]."""

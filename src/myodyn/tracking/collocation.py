@@ -33,11 +33,20 @@ dynamics row per free coordinate), initial activation = excitation, initial stat
 (tendon velocity 0: ``equilibrium_residual``), trapezoidal holds or Hermite-Simpson midpoint
 excitation means, then tendon force caps
 F_i(t) <= cap_i at every point (inequalities). Bounds hold the initial and final conditions.
+IPOPT works on w = z / z_scale with defects and inverse-dynamics rows divided by their scales
+(:func:`scales`); results and reports are in SI units, the constraint violation in the NLP's units.
+
+Objective: the problem's tracking and effort integrals (Simpson's rule for Hermite-Simpson) and its
+excitation-rate term, sum over intervals of w_r (e_k+1 - e_k)^2 / h.
+
+Models with kinks (Thelen/Winters activation's u > a switch, Thelen 2003's force-velocity slope jump)
+are solved by continuation through blended kinks (:func:`solve_collocation`, SMOOTHING_STAGES).
 """
 from __future__ import annotations
 
 import math
 import time as _time
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -61,13 +70,36 @@ def projection(m, s, l_MT):
     return pennation.projected_fiber_length(s, pennation.fiber_width(m.optimal_fiber_length, m.pennation_angle_at_optimal))
 
 
-def node_function(model):
+#: switch sharpness b of each continuation stage for models with kinks (then the exact model)
+SMOOTHING_STAGES = (10.0, 100.0, 1e3, 1e4, 1e5)
+
+
+def smoothed(m, b):
+    """Muscle ``m`` with its kinks blended at sharpness b (0: exact): Thelen/Winters activation's
+    u > a switch (``FirstOrderActivation.switch_smoothing``) and Thelen 2003's force-velocity slope
+    jump at v = 0 (``Thelen2003Curves.fv_smoothing``)."""
+    from dataclasses import replace
+    act, cur = m.activation, m.curves
+    if hasattr(act, "switch_smoothing"):
+        act = replace(act, switch_smoothing=b)
+    if hasattr(cur, "fv_smoothing"):
+        cur = replace(cur, fv_smoothing=b)
+    return replace(m, activation=act, curves=cur)
+
+
+def has_kinks(model):
+    """Whether a muscle of ``model`` has a kink :func:`smoothed` blends."""
+    return any(hasattr(m.activation, "switch_smoothing") or hasattr(m.curves, "fv_smoothing") for m in model.muscles)
+
+
+def node_function(model, smoothing=0.0):
     """``(x, e_rate, e, v, qdd, p) -> (xdot, res, F, eq)`` at one collocation point.
 
     x (n_x,), e_rate (n_m,) the excitations the activation rates use, e (n_m,) those that are the
     activation of muscles without activation dynamics, v (n_v,) normalised fiber velocities, qdd
     (n_q,) rad/s^2; xdot (n_x,); res (n_v + n_free,) force balances and inverse dynamics rows (N m);
-    F (n_m,) tendon forces N; eq (n_v,) static-equilibrium residuals (tendon velocity 0)."""
+    F (n_m,) tendon forces N; eq (n_v,) static-equilibrium residuals (tendon velocity 0). ``smoothing``
+    b > 0: the muscles' kinks blended (:func:`smoothed`)."""
     from ..muscle.musculotendon import equilibrium_residual
 
     sys_, sk = model.system, model.skeleton
@@ -82,6 +114,7 @@ def node_function(model):
     tau = ca.SX.zeros(nq)
     i_x, i_v = 2 * nq, 0
     for k, m in enumerate(sys_._symbolic_muscles(p)):
+        m = smoothed(m, smoothing) if smoothing else m
         f = sys_.muscle_functions[m.name]
         l_MT, v_MT, r = f.length(q, p), f.speed(q, qd, p), f.moment_arms(q, p)
         if m.activation.states:
@@ -110,6 +143,32 @@ def node_function(model):
     cat = lambda items: ca.vertcat(*items) if items else ca.SX(0, 1)      # noqa: E731
     return ca.Function("tracking_node", [x, e_rate, e, v, qdd, p], [cat(xdot), cat(res), cat(forces), cat(eq)],
                        ["x", "e_rate", "e", "v", "qdd", "p"], ["xdot", "res", "F", "eq"])
+
+
+def scales(resolved):
+    """(x_scale (n_x,), moment_scale (n_free,)): the NLP's units. States are divided by their typical
+    magnitude (1 for angles, speeds, activations and normalised forces, l_M_opt for fiber lengths), their
+    defects likewise; each inverse-dynamics row by the coordinate's muscle moment scale sum_i F_M0,i |r_i|
+    at the initial pose (N m). In SI units a fiber-length state (~0.1 m) moves a joint moment by
+    ~10^4 N m per m and IPOPT stalls (measured on the Thelen and Millard elbows)."""
+    model, p = resolved.model, resolved.p
+    names, pnames = model.states.names, model.parameters.names
+    x_scale = np.ones(model.system.n_x)
+    par = lambda m, k: float(p[pnames.index(f"/forceset/{m.name}/{k}")]) if f"/forceset/{m.name}/{k}" in pnames \
+        else float(getattr(m, k))                                         # noqa: E731
+    nq = model.system.n_q
+    q0 = np.array([c.default_value for c in model.skeleton.coordinates])
+    q0[resolved.tracked] = resolved.q_hat(np.array([resolved.span[0]]))[0]
+    q0 = np.where(np.isfinite(resolved.x0_fixed[:nq]), resolved.x0_fixed[:nq], q0)
+    moment = np.zeros(nq)
+    for m in model.muscles:
+        for st, sc in zip(m.formulation.states, m.formulation.state_scales(par(m, "optimal_fiber_length"))
+                          if m.formulation.states else ()):
+            x_scale[names.index(f"/forceset/{m.name}/{st}")] = sc
+        r = np.array(model.system.muscle_functions[m.name].moment_arms(q0, p)).ravel()
+        moment += par(m, "max_isometric_force") * np.abs(r)
+    free = [j for j, c in enumerate(model.skeleton.coordinates) if not c.locked]
+    return x_scale, np.maximum(moment[free], 1.0)
 
 
 def _guess(resolved, times, E0=0.1):
@@ -142,8 +201,40 @@ def _guess(resolved, times, E0=0.1):
 
 
 def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_options=None):
-    """Solve by direct collocation; returns a :class:`TrackingResult` (see the module docstring)."""
+    """Solve by direct collocation; returns a :class:`TrackingResult` (see the module docstring).
+
+    On a model with kinks (Thelen/Winters activation, Thelen 2003 force-velocity) and no ``guess``,
+    a continuation: the problem with the kinks blended at each sharpness of SMOOTHING_STAGES, each
+    stage started warm from the last one's solution; the solution is the last stage's (the switch
+    blended where |u - a| < 1e-5), and its forward replay runs on the exact model. IPOPT stalls on
+    the exact model, from a cold start and from the last stage's solution alike (measured: 1000
+    iterations without convergence on the Thelen and Millard elbows). The report counts every
+    stage's iterations and wall time."""
+    if guess is not None or not has_kinks(resolved.model):
+        return _solve(resolved, progress, replay, guess, ipopt_options)
     wall0 = _time.perf_counter()
+    iterations, stages, warm = 0, [], None
+    for b in SMOOTHING_STAGES[:-1]:
+        r = _solve(resolved, progress, False, guess, ipopt_options, smoothing=b, warm=warm)
+        iterations += r.stats["iterations"]
+        stages.append(f"b = {b:g}: {r.stats['status']} ({r.stats['iterations']} iterations)")
+        guess, warm = r.decision, r.multipliers
+    note = "continuation through blended kinks: " + "; ".join(stages)
+    return _solve(resolved, progress, replay, guess, ipopt_options, smoothing=SMOOTHING_STAGES[-1], started=wall0,
+                  prior=(iterations, note), warm=warm)
+
+
+#: IPOPT options of a warm-started stage: start near the previous solution, its multipliers and a small barrier
+WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-8,
+              "warm_start_mult_bound_push": 1e-8, "warm_start_slack_bound_push": 1e-8}
+
+
+def _solve(resolved, progress, replay, guess, ipopt_options, smoothing=0.0, started=None, prior=(0, None), warm=None):
+    """One IPOPT solve of the collocation NLP (the kinks blended at sharpness ``smoothing`` if > 0).
+    ``started`` (perf_counter) and ``prior`` (iterations, note) of earlier continuation stages enter
+    the report's wall time, iteration count and message; ``warm`` (lam_x, lam_g) a previous stage's
+    multipliers (IPOPT then starts warm, WARM_START)."""
+    wall0 = _time.perf_counter() if started is None else started
     pr, model = resolved.problem, resolved.model
     sys_ = model.system
     nq, n_x, n_m = sys_.n_q, sys_.n_x, len(model.muscles)
@@ -156,18 +247,22 @@ def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_o
     times = np.linspace(t0, t1, n_t)
     p = ca.DM(resolved.p)
 
-    X = ca.MX.sym("X", n_x, n_t)
-    E = ca.MX.sym("E", n_m, n_t)
-    V = ca.MX.sym("V", n_v, n_t)
-    A = ca.MX.sym("A", nq, n_t)
-    node = node_function(model)
+    # decision variables in the NLP's units (see ``scales``): z = z_scale * w, IPOPT works on w
+    x_scale, m_scale = scales(resolved)
+    n_z = (n_x + n_m + n_v + nq) * n_t
+    z_scale = np.concatenate([np.tile(x_scale, n_t), np.ones((n_m + n_v + nq) * n_t)])
+    w_sym = ca.MX.sym("w", n_z)
+    z = ca.DM(z_scale) * w_sym
+    sizes = np.cumsum([0, n_x * n_t, n_m * n_t, n_v * n_t, nq * n_t])
+    X, E, V, A = (ca.reshape(z[int(sizes[k]):int(sizes[k + 1])], n, n_t) for k, n in enumerate((n_x, n_m, n_v, nq)))
+    node = node_function(model, smoothing)
     act = resolved.activation_rows()
     act_m = [k for k, _ in act]
     if hs:
         F_all, R_all, T_all, EQ = node.map(n_t)(X, E, E, V, A, p)
         i, mid, j = slice(0, n_t - 2, 2), slice(1, n_t - 1, 2), slice(2, n_t, 2)
-        defects = [ca.vec(X[:, mid] - (X[:, i] + X[:, j]) / 2 - h / 8 * (F_all[:, i] - F_all[:, j])),
-                   ca.vec(X[:, j] - X[:, i] - h / 6 * (F_all[:, i] + 4 * F_all[:, mid] + F_all[:, j]))]
+        defects = [ca.vec((X[:, mid] - (X[:, i] + X[:, j]) / 2 - h / 8 * (F_all[:, i] - F_all[:, j])) / x_scale),
+                   ca.vec((X[:, j] - X[:, i] - h / 6 * (F_all[:, i] + 4 * F_all[:, mid] + F_all[:, j])) / x_scale)]
         w = np.zeros(n_t)
         w[0:-2:2] += h / 6
         w[1:-1:2] += 4 * h / 6
@@ -179,7 +274,7 @@ def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_o
         e_held = ca.horzcat(E[:, :-1], E[:, -2])
         F0, R_all, T_all, EQ = node.map(n_t)(X, e_held, E, V, A, p)
         F1 = node.map(N)(X[:, 1:], E[:, :-1], E[:, 1:], V[:, 1:], A[:, 1:], p)[0]
-        defects = [ca.vec(X[:, 1:] - X[:, :-1] - h / 2 * (F0[:, :-1] + F1))]
+        defects = [ca.vec((X[:, 1:] - X[:, :-1] - h / 2 * (F0[:, :-1] + F1)) / x_scale)]
         w = np.full(n_t, h)
         w[[0, -1]] = h / 2
         w_effort = np.tile(w, (n_m, 1))
@@ -197,7 +292,10 @@ def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_o
         a_row = dict(act)
         effort_var = ca.vertcat(*[X[a_row[k], :] if k in a_row else E[k, :] for k in range(n_m)])
     effort = pr.effort_weight * ca.sum2(ca.sum1(ca.DM(w_effort) * effort_var ** 2))
-    J = track + effort
+    # excitation rate: linear between mesh points (Hermite-Simpson), or the held steps (trapezoidal), over h
+    E_mesh = E[:, 0::2] if hs else E[:, :-1] if act_m else E
+    rate = resolved.rate_weight * ca.sum2(ca.sum1((E_mesh[:, 1:] - E_mesh[:, :-1]) ** 2)) / h
+    J = track + effort + rate
 
     g, lbg, ubg = [], [], []
 
@@ -208,7 +306,7 @@ def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_o
 
     for d in defects:
         add(d)
-    add(ca.vec(R_all))
+    add(ca.vec(R_all / np.concatenate([np.ones(n_v), m_scale])))
     if pr.initial_activation == "excitation" and act:
         add(ca.vertcat(*[X[s, 0] - E[k, 0] for k, s in act]))
     if pr.initial_equilibrium and n_v:
@@ -220,7 +318,6 @@ def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_o
     for k, cap in resolved.caps.items():
         add(ca.vec(T_all[k, :]) / cap, -np.inf, 1.0)
     gg = ca.vertcat(*g)
-    z = ca.vertcat(ca.vec(X), ca.vec(E), ca.vec(V), ca.vec(A))
 
     # bounds: states over all points, initial and final conditions at the ends
     xlo = np.tile(resolved.lo[:, None], (1, n_t))
@@ -239,33 +336,41 @@ def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_o
                  lbz, ubz)
     opts = {"expand": EXPAND, "print_time": False,
             "ipopt": {"tol": pr.tol, "constr_viol_tol": pr.tol, "max_iter": pr.max_iter, "mu_strategy": "adaptive",
-                      "print_level": 5 if progress else 0, "sb": "yes", **(ipopt_options or {})}}
-    solver = ca.nlpsol("tracking_collocation", "ipopt", {"x": z, "f": J, "g": gg}, opts)
+                      "print_level": 5 if progress else 0, "sb": "yes", **(WARM_START if warm is not None else {}),
+                      **(ipopt_options or {})}}
+    solver = ca.nlpsol("tracking_collocation", "ipopt", {"x": w_sym, "f": J, "g": gg}, opts)
     lbg, ubg = np.concatenate(lbg), np.concatenate(ubg)
     setup = _time.perf_counter() - wall0
     if progress:
         print(f"direct collocation ({pr.scheme}, {N} intervals): {z.numel()} variables, {gg.numel()} constraints; "
               f"set up in {setup:.2f} s; IPOPT iterations:", flush=True)
     ts = _time.perf_counter()
-    sol = solver(x0=z0, lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
+    start = {} if warm is None else {"lam_x0": warm[0], "lam_g0": warm[1]}
+    sol = solver(x0=z0 / z_scale, lbx=lbz / z_scale, ubx=ubz / z_scale, lbg=lbg, ubg=ubg, **start)
     solve_wall = _time.perf_counter() - ts
     st = solver.stats()
-    zs = np.array(sol["x"]).ravel()
-    sizes = np.cumsum([0, n_x * n_t, n_m * n_t, n_v * n_t, nq * n_t])
+    ws = np.array(sol["x"]).ravel()
+    zs = ws * z_scale
     Xs, Es, Vs, As = (zs[sizes[k]:sizes[k + 1]].reshape((n, n_t), order="F") for k, n in enumerate((n_x, n_m, n_v, nq)))
     Es = np.clip(Es, e_lo, e_hi)                 # IPOPT may step 1e-8 past a bound (bound_relax_factor)
     gv = np.array(sol["g"]).ravel()
     viol = max(float(np.max(np.maximum(lbg - gv, gv - ubg), initial=0.0)),
                float(np.max(np.maximum(lbz - zs, zs - ubz), initial=0.0)))
-    terms_f = ca.Function("terms", [z], [track, effort])
-    tr, ef = (float(v) for v in terms_f(zs))
+    terms_f = ca.Function("terms", [w_sym], [track, effort, rate])
+    tr, ef, rt = (float(v) for v in terms_f(ws))
     status = st.get("return_status", "?")
     notes = [f"direct collocation ({pr.scheme}, {N} mesh intervals, implicit skeleton and muscles), IPOPT"]
+    if prior[1]:
+        notes.append(prior[1])
+    if smoothing:
+        notes.append(f"muscle kinks blended at sharpness {smoothing:g}" + ("; replayed on the exact model" if replay else ""))
     extra = {"scheme": pr.scheme, "mesh": N, "n_variables": int(z.numel()), "n_constraints": int(gg.numel()),
-             "setup_time_s": setup, "solve_time_s": solve_wall}
+             "setup_time_s": setup, "solve_time_s": solve_wall, "smoothing": smoothing,
+             "final_stage_iterations": int(st.get("iter_count", -1))}
     result = finish(resolved, f"collocation ({pr.scheme}, ipopt)", times, Xs, Es, bool(st.get("success", False)), status,
-                  st.get("iter_count", -1), float(sol["f"]), {"tracking": tr, "effort": ef}, viol,
+                  st.get("iter_count", -1) + prior[0], float(sol["f"]), {"tracking": tr, "effort": ef, "rate": rt}, viol,
                   _time.perf_counter() - wall0, notes, hold=not hs and bool(act_m) and len(act_m) == n_m,
                   do_replay=replay, extra=extra)
     result.decision = (Xs, Es, Vs, As)          # the solution's decision blocks (a warm start: ``guess=``)
+    result.multipliers = (np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel())
     return result

@@ -230,11 +230,11 @@ def solve_derivative_free(resolved, method, progress=False, replay=True, max_eva
     violation = sp.violation(w)
     ok = ok and violation < 1e-6
     wall = _time.perf_counter() - wall0
-    tr, ef = (float(v) for v in sp.terms(w))
+    tr, ef, rt = (float(v) for v in sp.terms(w))
     t, X, E = sp.trajectory(w)
     notes = [f"{label}; {sp.n_w} variables, constraints by an L1 penalty ({PENALTY:g}); {obj.evaluations} "
              f"objective evaluations; {msg}"]
-    result = finish(resolved, method, t, X, E, ok, msg, iters, tr + ef, {"tracking": tr, "effort": ef}, violation,
+    result = finish(resolved, method, t, X, E, ok, msg, iters, tr + ef + rt, {"tracking": tr, "effort": ef, "rate": rt}, violation,
                     wall, notes, do_replay=replay, extra={"evaluations": obj.evaluations, "nodes": pr.nodes})
     result.decision = w
     return result

@@ -4,7 +4,9 @@ Find excitations e(t) in [e_min, e_max] on [t0, t1] minimising
 
     J = sum_c w_c int (q_c(t) - q_hat_c(t))^2 dt  +  w_e int sum_i e_i(t)^2 dt        (rad^2 s, s)
 
-(the effort term on activations instead with ``effort_of="activation"``), subject to the model's
+(the effort term on activations instead with ``effort_of="activation"``) plus, when ``rate_weight``
+w_r > 0, the excitation-rate regularisation w_r int sum_i (de_i/dt)^2 dt (s^-1; excitations linear
+between nodes, so de/dt is constant on each interval), subject to the model's
 dynamics x' = f(t, x, u, p), bounds on the states, an initial state (coordinates from the target's
 first row, speeds 0, activation = excitation, muscle static equilibrium: the defaults), optional
 terminal conditions x_i(t1) = value, and optional path constraints (tendon force caps, N).
@@ -22,7 +24,7 @@ caller gives none; angles in SI or with a ``deg`` suffix)::
                                   #     start: 30deg, end: 90deg, t_start: 0, t_end: 1}
     time: [0, 1]                  # s; default the target's span
     tracking: {elbow_flexion: 1}  # weights per tracked coordinate (default 1 each)
-    effort: {weight: 0.01, of: excitation}
+    effort: {weight: 0.01, of: excitation, rate_weight: auto}
     excitation_bounds: [0.01, 1]
     state_bounds: {/jointset/elbow/elbow_flexion/speed: [-20, 20]}
     initial: {coordinates: target, speeds: 0, activation: excitation, equilibrium: true}
@@ -43,13 +45,15 @@ import numpy as np
 from ..errors import InputError
 
 SCHEMES = ("hermite-simpson", "trapezoidal")
+#: excitation-rate weight (s) that ``rate_weight: auto`` gives models with first-order activation
+RATE_WEIGHT_KINKED = 1e-4
 #: default speed bounds, rad/s (as Moco's reference script)
 SPEED_BOUND = 20.0
 #: default bounds on a normalised tendon force state (Moco's reference script)
 TENDON_FORCE_BOUNDS = (0.0, 2.0)
 #: YAML key of each TrackingProblem field (named in error messages)
 YAML_KEYS = {"target": "target", "time": "time", "weights": "tracking", "effort_weight": "effort.weight",
-             "effort_of": "effort.of", "excitation_bounds": "excitation_bounds", "state_bounds": "state_bounds",
+             "effort_of": "effort.of", "rate_weight": "effort.rate_weight", "excitation_bounds": "excitation_bounds", "state_bounds": "state_bounds",
              "initial_coordinates": "initial.coordinates", "initial_speeds": "initial.speeds",
              "initial_activation": "initial.activation", "initial_equilibrium": "initial.equilibrium",
              "final": "final", "max_tendon_force": "path.max_tendon_force", "scheme": "solver.scheme",
@@ -174,6 +178,11 @@ class TrackingProblem:
     ``"excitation"`` or ``"free"``; ``final``: {state path: value}. ``max_tendon_force``:
     {muscle: N}. ``scheme``, ``mesh``: collocation; ``nodes``: excitation nodes of shooting and the
     derivative-free methods; ``tol``, ``max_iter``: solver tolerance and iteration cap.
+    ``rate_weight``: weight of int sum (de/dt)^2 dt (s); ``"auto"`` is 0 for models whose muscles are
+    smooth (De Groote 2016: the issue's reference problem unchanged) and RATE_WEIGHT_KINKED for models
+    with Thelen/Winters first-order activation (Thelen 2003, Millard 2012 files), whose optimum
+    otherwise chatters: pulses of excitation that a forward simulation does not reproduce (measured:
+    replay errors of 4-13 deg on the elbows, at every mesh from 50 to 200 intervals).
     """
 
     target: Target | None = None
@@ -181,6 +190,7 @@ class TrackingProblem:
     weights: dict = field(default_factory=dict)
     effort_weight: float = 0.01
     effort_of: str = "excitation"
+    rate_weight: object = "auto"
     excitation_bounds: tuple = (0.01, 1.0)
     state_bounds: dict = field(default_factory=dict)
     initial_coordinates: object = "target"
@@ -217,6 +227,8 @@ class TrackingProblem:
                 raise self._bad("weights", f"weight of {c} must be a number >= 0", w)
         if not (_is_num(self.effort_weight) and self.effort_weight >= 0):
             raise self._bad("effort_weight", "must be a number >= 0", self.effort_weight)
+        if not (self.rate_weight == "auto" or (_is_num(self.rate_weight) and self.rate_weight >= 0)):
+            raise self._bad("rate_weight", "must be 'auto' or a number >= 0 (s)", self.rate_weight)
         if self.effort_of not in ("excitation", "activation"):
             raise self._bad("effort_of", "must be 'excitation' or 'activation'", self.effort_of)
         lo_hi = self.excitation_bounds
@@ -329,14 +341,19 @@ class TrackingProblem:
             p = model.parameter_vector(self.parameters)
         except InputError as e:
             raise InputError(f"{self.source}: field 'parameters': {e}") from None
-        return Resolved(self, model, (t0, t1), tracked, w, lo, hi, x0_fixed, final, caps, p)
+        if self.rate_weight == "auto":
+            kinked = any(m.activation.kind == "first_order" for m in model.muscles)
+            rate = RATE_WEIGHT_KINKED if kinked else 0.0
+        else:
+            rate = float(self.rate_weight)
+        return Resolved(self, model, (t0, t1), tracked, w, lo, hi, x0_fixed, final, caps, p, rate)
 
 
 @dataclass(frozen=True)
 class Resolved:
     """A problem checked against a model. ``tracked`` coordinate indices (n_c,), ``weights`` (n_c,),
     state bounds ``lo``/``hi`` (n_x,), ``x0_fixed`` (n_x,) with NaN where free, ``final`` {state
-    index: value}, ``caps`` {muscle index: N}, ``p`` (n_p,)."""
+    index: value}, ``caps`` {muscle index: N}, ``p`` (n_p,), ``rate_weight`` (s) with "auto" resolved."""
 
     problem: TrackingProblem
     model: object
@@ -349,6 +366,7 @@ class Resolved:
     final: dict
     caps: dict
     p: np.ndarray
+    rate_weight: float = 0.0
 
     def q_hat(self, t) -> np.ndarray:
         """Target at times t (n,): (n, n_c) rad."""
@@ -451,9 +469,11 @@ def load_problem(path, target=None) -> TrackingProblem:
         kw["time"] = raw["time"]
     if "tracking" in raw:
         kw["weights"] = raw["tracking"]
-    eff = sub("effort", ("weight", "of"))
+    eff = sub("effort", ("weight", "of", "rate_weight"))
     if "weight" in eff:
         kw["effort_weight"] = eff["weight"]
+    if "rate_weight" in eff:
+        kw["rate_weight"] = eff["rate_weight"]
     if "of" in eff:
         kw["effort_of"] = eff["of"]
     if "excitation_bounds" in raw:

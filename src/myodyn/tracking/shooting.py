@@ -19,7 +19,8 @@ inside the NLP (a tabulated start refined by Newton steps, differentiated exactl
 equilibrium the explicit muscle at low activation has rates of 1e13/s, which no line search survives.
 
 Objective: the tracking integral by the trapezoidal rule on the RK4 grid plus the effort integral of
-the piecewise-linear excitations, exact per interval: h/3 (e_k^2 + e_k e_k+1 + e_k+1^2).
+the piecewise-linear excitations, exact per interval: h/3 (e_k^2 + e_k e_k+1 + e_k+1^2), and the
+excitation-rate term w_r (e_k+1 - e_k)^2 / h when the problem has one.
 Constraints g, in order: final conditions (= value), then
 the states the problem bounds explicitly (field ``state_bounds``) and the tendon force caps at every
 node (inequalities). The default coordinate range and speed bounds are not imposed (each row costs
@@ -141,10 +142,12 @@ class ShootingProblem:
             A = ca.vertcat(*[Xall[a_row[k], :] if k in a_row else ca.mtimes(E[k, :], ca.DM(self._interp(self.t_grid)))
                              for k in range(n_m)])
             effort = pr.effort_weight * ca.sum1(ca.mtimes(A ** 2, ca.DM(wt) * mt))
-        self.masked = ca.Function("shooting_masked_objective", [w, mt, me], [track + effort])
+        # excitation rate (linear between nodes): w_r sum (e_b - e_a)^2 / dt per interval
+        rate = resolved.rate_weight * ca.sum1(ca.mtimes((E[:, 1:] - E[:, :-1]) ** 2, ca.DM(1.0 / dt_n) * me))
+        self.masked = ca.Function("shooting_masked_objective", [w, mt, me], [track + effort + rate])
         self.track_mask, self.effort_mask = mt, me
-        track, effort = (ca.substitute(v, ca.vertcat(mt, me), ca.DM.ones(K + 1 + n_int)) for v in (track, effort))
-        J = track + effort
+        track, effort, rate = (ca.substitute(v, ca.vertcat(mt, me), ca.DM.ones(K + 1 + n_int)) for v in (track, effort, rate))
+        J = track + effort + rate
         # constraints
         g, lbg, ubg = [], [], []
 
@@ -172,7 +175,7 @@ class ShootingProblem:
         self.w, self.J_expr = w, J
         self.jit = _jit_options() if jit else {}
         self.f = ca.Function("shooting_objective", [w], [J, ca.gradient(J, w)], self.jit)
-        self.terms = ca.Function("shooting_terms", [w], [track, effort])
+        self.terms = ca.Function("shooting_terms", [w], [track, effort, rate])
         self.gf = ca.Function("shooting_constraints", [w], [self.g_expr, ca.jacobian(self.g_expr, w)], self.jit)
         self.traj = ca.Function("shooting_trajectory", [w], [Xall])
         e_lo, e_hi = pr.excitation_bounds
@@ -313,12 +316,12 @@ def solve_shooting(resolved, progress=False, replay=True, solver="ipopt", step=S
         w = np.clip(res.x, sp.lbw, sp.ubw)
         success, status, iters = bool(res.success), f"SLSQP: {res.message}", int(res.nit)
     wall = _time.perf_counter() - wall0
-    tr, ef = (float(v) for v in sp.terms(w))
+    tr, ef, rt = (float(v) for v in sp.terms(w))
     t, X, E = sp.trajectory(w)
     notes = [f"single shooting ({solver}; {pr.nodes} piecewise-linear excitation nodes, RK4 step {sp.h * 1e3:.3g} ms, "
              f"exact gradients by automatic differentiation)"]
     result = finish(resolved, f"shooting ({solver})", t, X, E, success, status, iters, tr + ef,
-                    {"tracking": tr, "effort": ef}, sp.violation(w), wall, notes, do_replay=replay,
+                    {"tracking": tr, "effort": ef, "rate": rt}, sp.violation(w), wall, notes, do_replay=replay,
                     extra={"nodes": pr.nodes, "rk4_step_s": sp.h, "n_variables": sp.n_w})
     result.decision = w
     return result

@@ -110,20 +110,29 @@ def force_velocity_inverse(f_v, af=AF, flen=FLEN):
                  op.where(f_v <= f_hi, lengthening, v_hi + dv_hi * (f_v - f_hi))))
 
 
-def force_velocity(v_M_tilde, af=AF, flen=FLEN):
-    """Force-velocity multiplier f_V(v): the exact inverse of :func:`force_velocity_inverse`."""
+def force_velocity(v_M_tilde, af=AF, flen=FLEN, smoothing=0.0):
+    """Force-velocity multiplier f_V(v): the exact inverse of :func:`force_velocity_inverse`.
+
+    Its slope jumps at v = 0 (1 + 1/A_f shortening, 2 + 2/A_f lengthening). ``smoothing`` b > 0
+    (not OpenSim's; for optimisers' continuation) blends the two hyperbolas on [-1, v_hi] with
+    w = 0.5 + 0.5 tanh(b v), each continued a little past v = 0; exact as b grows."""
     k = _fv_lengthening_k(af)
     f_hi = FV_LINEAR_ABOVE * flen
     v_hi = (f_hi - 1.0) * (flen - 1.0) / (k * (flen - f_hi))
     dv_hi = (flen - 1.0) ** 2 / (k * (flen - f_hi) ** 2)
-    v_s = op.fmin(op.fmax(v_M_tilde, -1.0), 0.0)
+    # past v = 0 each branch runs to half the distance to its pole (A_f shortening, -(F_len - 1)/k lengthening)
+    over_s, over_l = (0.5 * af, 0.5 * (flen - 1.0) / k) if smoothing else (0.0, 0.0)
+    v_s = op.fmin(op.fmax(v_M_tilde, -1.0), over_s)
     shortening = (1.0 + v_s) / (1.0 - v_s / af)
-    v_l = op.fmin(op.fmax(v_M_tilde, 0.0), v_hi)
+    v_l = op.fmin(op.fmax(v_M_tilde, -over_l), v_hi)
     lengthening = (flen - 1.0 + v_l * k * flen) / (flen - 1.0 + v_l * k)
-    return op.where(
-        v_M_tilde < -1.0, (v_M_tilde + 1.0) / (1.0 + 1.0 / af),
-        op.where(v_M_tilde <= 0.0, shortening,
-                 op.where(v_M_tilde <= v_hi, lengthening, f_hi + (v_M_tilde - v_hi) / dv_hi)))
+    if smoothing:
+        w = 0.5 + 0.5 * op.tanh(smoothing * v_M_tilde)
+        middle = (1.0 - w) * shortening + w * lengthening
+    else:
+        middle = op.where(v_M_tilde <= 0.0, shortening, lengthening)
+    return op.where(v_M_tilde < -1.0, (v_M_tilde + 1.0) / (1.0 + 1.0 / af),
+                    op.where(v_M_tilde <= v_hi, middle, f_hi + (v_M_tilde - v_hi) / dv_hi))
 
 
 @dataclass(frozen=True)
@@ -136,6 +145,8 @@ class Thelen2003Curves:
     fmax_tendon_strain: float = FMAX_TENDON_STRAIN
     af: float = AF
     flen: float = FLEN
+    #: 0: Thelen's curve; b > 0 smooths the force-velocity kink at v = 0 (:func:`force_velocity`)
+    fv_smoothing: float = 0.0
 
     name = "thelen2003"
 
@@ -155,7 +166,7 @@ class Thelen2003Curves:
         return passive_force_length(l, self.kshape_passive, self.fmax_muscle_strain)
 
     def force_velocity(self, v):
-        return force_velocity(v, self.af, self.flen)
+        return force_velocity(v, self.af, self.flen, self.fv_smoothing)
 
     def force_velocity_inverse(self, f_v):
         return force_velocity_inverse(f_v, self.af, self.flen)
