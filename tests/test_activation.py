@@ -243,3 +243,23 @@ def test_minimum_activation_must_be_in_unit_interval(cls, owner, value):
 def test_smoothing_must_be_positive(value):
     with pytest.raises(ModelError, match=rf"smooth activation: smoothing must be > 0, got {value}"):
         SmoothActivation(smoothing=value)
+
+
+def test_first_order_switch_smoothing_blends_only_near_the_switch():
+    """switch_smoothing b: the exact rule where |u - a| >= 0.01 (b >= 1e3), the mean of the two time
+    constants' rates at the switch itself; b = 0 is the exact rule."""
+    exact = FirstOrderActivation()
+    a = np.linspace(0.02, 0.98, 25)[:, None]
+    u = np.linspace(0.0, 1.0, 41)[None, :]
+    far = np.broadcast_to(np.abs(u - a) >= 0.01, (25, 41))
+    r_exact = exact.rate(a, u)
+    for b in (1e3, 1e4, 1e5):
+        r = FirstOrderActivation(switch_smoothing=b).rate(a, u)
+        assert np.max(np.abs(r - r_exact)[far] / np.abs(r_exact[far])) < 1e-6
+    a0, d = 0.3, 1e-9                   # b d = 1e-5: the blend is half and half
+    c = 0.5 + 1.5 * a0
+    mean = 0.5 * d * (1.0 / (exact.activation_time_constant * c) + c / exact.deactivation_time_constant)
+    assert FirstOrderActivation(switch_smoothing=1e4).rate(a0, a0 + d) == pytest.approx(mean, rel=1e-4)
+    assert FirstOrderActivation(switch_smoothing=0.0).rate(0.2, 0.7) == exact.rate(0.2, 0.7)
+    with pytest.raises(ModelError, match="switch_smoothing must be >= 0"):
+        FirstOrderActivation(switch_smoothing=-1.0)

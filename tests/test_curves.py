@@ -553,3 +553,24 @@ def test_thelen_curves_reject_flen_below_linear_extrapolation_threshold():
 def test_degroote_curves_reject_bad_parameters(field, value):
     with pytest.raises(ModelError, match=rf"degroote2016 curves: {field} must be > 0, got {value}"):
         DeGroote2016Curves(**{field: value})
+
+
+def test_thelen_force_velocity_smoothing():
+    """fv_smoothing b: Thelen's curve where |v| >> 1/b, the mean of the two hyperbolas at v = 0's
+    neighbourhood, smooth slope across v = 0; b = 0 is Thelen's curve, still the inverse's inverse."""
+    v = np.linspace(-1.5, 1.0, 2001)
+    exact = THELEN.force_velocity(v)
+    assert np.allclose(Thelen2003Curves(fv_smoothing=0.0).force_velocity(v), exact, rtol=0, atol=0)
+    assert np.allclose(THELEN.force_velocity_inverse(exact), v, atol=1e-12)
+    k_s, k_l = 1.0 + 1.0 / thelen2003.AF, 2.0 + 2.0 / thelen2003.AF  # Thelen's slopes either side of v = 0
+    for b in (1e3, 1e5):
+        f = Thelen2003Curves(fv_smoothing=b).force_velocity(v)
+        far = np.abs(v) > 20.0 / b
+        assert np.max(np.abs(f - exact)[far]) < 1e-12
+        assert np.max(np.abs(f - exact)) < (k_l - k_s) / b        # slope jump times the blend's width ~1/b
+    w = ca.SX.sym("v")
+    df = ca.Function("df", [w], [ca.jacobian(Thelen2003Curves(fv_smoothing=1e3).force_velocity(w), w)])
+    for v0 in (-0.05, 0.05):                       # Thelen's own slope a little away from v = 0
+        slope = (THELEN.force_velocity(v0 + 1e-7) - THELEN.force_velocity(v0 - 1e-7)) / 2e-7
+        assert float(df(v0)) == pytest.approx(slope, rel=1e-6)
+    assert float(df(0.0)) == pytest.approx(0.5 * (k_s + k_l), rel=1e-6)

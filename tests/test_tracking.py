@@ -16,6 +16,8 @@ from myodyn.tracking import Target, TrackingProblem, load_problem, minimum_jerk,
 
 ROOT = Path(__file__).resolve().parents[1]
 DGF = ROOT.parent / "shared" / "models" / "elbow1dof_DeGrooteFregly2016Muscle.osim"
+THELEN = ROOT.parent / "shared" / "models" / "elbow1dof_Thelen2003Muscle.osim"
+MILLARD = ROOT.parent / "shared" / "models" / "elbow1dof_Millard2012EquilibriumMuscle.osim"
 REF = ROOT / "tests" / "reference" / "tracking"
 Q = "/jointset/elbow/elbow_flexion/value"
 SPEED = "/jointset/elbow/elbow_flexion/speed"
@@ -90,6 +92,23 @@ def test_collocation_reference_problem_matches_moco(reference_solution):
     assert r.stats["replay_max_error_deg"] < 0.2 and r.stats["replay_rms_error_deg"] < 0.06
 
 
+@pytest.mark.parametrize("path, rms, replay", [(THELEN, 0.035, 0.026), (MILLARD, 0.036, 0.083)])
+def test_collocation_solves_thelen_and_millard(path, rms, replay, reference_target):
+    """The reference problem on the elbows Moco's CasADi solver does not solve: continuation through
+    blended kinks, excitation-rate regularisation (``auto``), converged, and the excitations replayed
+    forward on the exact model reproduce the trajectory (measured RMS errors in the parameters)."""
+    model = myodyn.load(path)
+    r = track(model, TrackingProblem(target=reference_target))
+    assert r.success, r.report
+    assert r.stats["max_constraint_violation"] < 1e-6
+    assert len(r.stats["continuation"]) == 5 and r.stats["smoothing"] == 1e5
+    assert 0 < r.stats["objective_rate"] < 0.1 * r.stats["objective"]
+    assert r.stats["rms_error_deg"] < 1.5 * rms and r.stats["max_error_deg"] < 0.3
+    assert r.stats["replay_rms_error_deg"] < 3 * replay and r.stats["replay_max_error_deg"] < 0.5
+    x0 = myodyn.initial_state(model, {"elbow_flexion": math.radians(30)}, r.excitations[:, 0])
+    assert np.allclose(r.states[:, 0], x0, atol=1e-6)                  # muscle equilibrium at t = 0
+
+
 def test_collocation_trapezoidal(dgf, reference_target):
     r = track(dgf, TrackingProblem(target=reference_target, scheme="trapezoidal"))
     assert r.success and r.stats["rms_error_deg"] < 0.05
@@ -147,6 +166,18 @@ def test_problem_file_round_trip(tmp_path, dgf):
     assert p.target(np.array([1.0]))[0, 0] == pytest.approx(math.radians(80))
     res = p.resolve(dgf)
     assert res.final == {1: 0.0} and res.caps == {0: 150.0}
+    (tmp_path / "q.yaml").write_text("effort: {rate_weight: 2e-4}\n")
+    assert load_problem(tmp_path / "q.yaml", target=p.target).resolve(dgf).rate_weight == 2e-4
+
+
+def test_rate_weight_auto_depends_on_the_activation_model(dgf, reference_target):
+    """``auto``: none for De Groote's smooth activation (the issue's reference problem unchanged),
+    RATE_WEIGHT_KINKED for first-order (Thelen/Winters) activation; a number is taken as given."""
+    from myodyn.tracking.problem import RATE_WEIGHT_KINKED
+    thelen = myodyn.load(THELEN)
+    assert TrackingProblem(target=reference_target).resolve(dgf).rate_weight == 0.0
+    assert TrackingProblem(target=reference_target).resolve(thelen).rate_weight == RATE_WEIGHT_KINKED > 0
+    assert TrackingProblem(target=reference_target, rate_weight=0).resolve(thelen).rate_weight == 0.0
 
 
 @pytest.mark.parametrize("text, match", [
@@ -158,6 +189,7 @@ def test_problem_file_round_trip(tmp_path, dgf):
     ("efort: {weight: 1}\n", r"unknown field\(s\) efort; allowed:"),
     ("initial: {speeds: fast}\n", r"field 'initial\.speeds' must be a number, optionally with deg"),
     ("path: {max_tendon_force: {flexor: 0}}\n", r"field 'path\.max_tendon_force' cap of flexor must be a force > 0 N"),
+    ("effort: {rate_weight: -1}\n", r"field 'effort\.rate_weight' must be 'auto' or a number >= 0 \(s\), got -1"),
 ])
 def test_bad_problem_file(tmp_path, text, match):
     (tmp_path / "p.yaml").write_text(text)

@@ -70,7 +70,7 @@ def projection(m, s, l_MT):
     return pennation.projected_fiber_length(s, pennation.fiber_width(m.optimal_fiber_length, m.pennation_angle_at_optimal))
 
 
-#: switch sharpness b of each continuation stage for models with kinks (then the exact model)
+#: switch sharpness b of each continuation stage for models with kinks; the last stage's solution is the result
 SMOOTHING_STAGES = (10.0, 100.0, 1e3, 1e4, 1e5)
 
 
@@ -220,8 +220,11 @@ def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_o
         stages.append(f"b = {b:g}: {r.stats['status']} ({r.stats['iterations']} iterations)")
         guess, warm = r.decision, r.multipliers
     note = "continuation through blended kinks: " + "; ".join(stages)
-    return _solve(resolved, progress, replay, guess, ipopt_options, smoothing=SMOOTHING_STAGES[-1], started=wall0,
-                  prior=(iterations, note), warm=warm)
+    r = _solve(resolved, progress, replay, guess, ipopt_options, smoothing=SMOOTHING_STAGES[-1], started=wall0,
+               prior=(iterations, note), warm=warm)
+    r.stats["continuation"] = stages + [f"b = {SMOOTHING_STAGES[-1]:g}: {r.stats['status']} "
+                                        f"({r.stats['final_stage_iterations']} iterations)"]
+    return r
 
 
 #: IPOPT options of a warm-started stage: start near the previous solution, its multipliers and a small barrier

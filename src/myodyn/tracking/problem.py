@@ -429,6 +429,16 @@ def _value(v, where):
     return v
 
 
+def _float(v):
+    """YAML 1.1 reads 1e-4 (no dot) as a string: such strings as numbers, anything else as given."""
+    if isinstance(v, str):
+        try:
+            return float(v)
+        except ValueError:
+            return v
+    return v
+
+
 def load_problem(path, target=None) -> TrackingProblem:
     """Read a YAML problem file (see the module docstring). ``target`` (a :class:`Target`) replaces
     the file's. Errors name the file, the field and what is allowed."""
@@ -471,9 +481,9 @@ def load_problem(path, target=None) -> TrackingProblem:
         kw["weights"] = raw["tracking"]
     eff = sub("effort", ("weight", "of", "rate_weight"))
     if "weight" in eff:
-        kw["effort_weight"] = eff["weight"]
+        kw["effort_weight"] = _float(eff["weight"])
     if "rate_weight" in eff:
-        kw["rate_weight"] = eff["rate_weight"]
+        kw["rate_weight"] = eff["rate_weight"] if eff["rate_weight"] == "auto" else _float(eff["rate_weight"])
     if "of" in eff:
         kw["effort_of"] = eff["of"]
     if "excitation_bounds" in raw:
@@ -506,7 +516,7 @@ def load_problem(path, target=None) -> TrackingProblem:
     sol = sub("solver", ("scheme", "mesh", "tol", "max_iter", "nodes"))
     for k in ("scheme", "mesh", "tol", "max_iter", "nodes"):
         if k in sol:
-            kw[k] = sol[k]
+            kw[k] = _float(sol[k]) if k == "tol" else sol[k]
     if "parameters" in raw:
         kw["parameters"] = raw["parameters"]
     return TrackingProblem(**kw)
