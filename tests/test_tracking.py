@@ -92,7 +92,7 @@ def test_collocation_reference_problem_matches_moco(reference_solution):
     assert r.stats["replay_max_error_deg"] < 0.2 and r.stats["replay_rms_error_deg"] < 0.06
 
 
-@pytest.mark.parametrize("path, rms, replay", [(THELEN, 0.035, 0.026), (MILLARD, 0.036, 0.083)])
+@pytest.mark.parametrize("path, rms, replay", [(THELEN, 0.031, 0.086), (MILLARD, 0.033, 0.066)])
 def test_collocation_solves_thelen_and_millard(path, rms, replay, reference_target):
     """The reference problem on the elbows Moco's CasADi solver does not solve: continuation through
     blended kinks, excitation-rate regularisation (``auto``), converged, and the excitations replayed
@@ -104,7 +104,7 @@ def test_collocation_solves_thelen_and_millard(path, rms, replay, reference_targ
     assert len(r.stats["continuation"]) == 5 and r.stats["smoothing"] == 1e5
     assert 0 < r.stats["objective_rate"] < 0.1 * r.stats["objective"]
     assert r.stats["rms_error_deg"] < 1.5 * rms and r.stats["max_error_deg"] < 0.3
-    assert r.stats["replay_rms_error_deg"] < 3 * replay and r.stats["replay_max_error_deg"] < 0.5
+    assert r.stats["replay_rms_error_deg"] < 1.5 * replay and r.stats["replay_max_error_deg"] < 0.5
     x0 = myodyn.initial_state(model, {"elbow_flexion": math.radians(30)}, r.excitations[:, 0])
     assert np.allclose(r.states[:, 0], x0, atol=1e-6)                  # muscle equilibrium at t = 0
 

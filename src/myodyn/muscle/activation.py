@@ -21,12 +21,13 @@ def first_order_activation_rate(a, u, activation_time_constant, deactivation_tim
     under u < a_min the state keeps falling below a_min while the muscle uses a_min.
     ``switch_smoothing`` b > 0 (not OpenSim's; for optimisers' continuation) blends the two rates
     with s = 0.5 + 0.5 tanh(b (u - a)): da/dt = (u - a) (s / tau_act' + (1 - s) / tau_deact'), which
-    differs from the exact rule only where |u - a| ~ 1/b (the form of De Groote 2016 eq. 1-2).
+    differs from the exact rule only where |u - a| ~ 1/b (the form of De Groote 2016 eq. 1-2); b may
+    be a CasADi symbol (one NLP for every stage of a continuation).
     Time constants in s; returns 1/s.
     """
     a_c = op.fmin(op.fmax(a, minimum_activation), 1.0)
     c = 0.5 + 1.5 * a_c
-    if switch_smoothing:
+    if op.is_symbolic(switch_smoothing) or switch_smoothing:
         s = 0.5 + 0.5 * op.tanh(switch_smoothing * (u - a_c))
         return (u - a_c) * (s / (activation_time_constant * c) + (1.0 - s) * c / deactivation_time_constant)
     tau = op.where(u > a_c, activation_time_constant * c, deactivation_time_constant / c)
@@ -75,7 +76,7 @@ class FirstOrderActivation:
                         deactivation_time_constant=self.deactivation_time_constant)
         if not 0.0 <= self.minimum_activation < 1.0:
             raise ModelError(f"first_order activation: minimum_activation must be in [0, 1), got {self.minimum_activation}")
-        if not self.switch_smoothing >= 0:
+        if isinstance(self.switch_smoothing, (int, float)) and not self.switch_smoothing >= 0:
             raise ModelError(f"first_order activation: switch_smoothing must be >= 0, got {self.switch_smoothing}")
 
     def rate(self, a, u):

@@ -78,7 +78,6 @@ def smoothed(m, b):
     """Muscle ``m`` with its kinks blended at sharpness b (0: exact): Thelen/Winters activation's
     u > a switch (``FirstOrderActivation.switch_smoothing``) and Thelen 2003's force-velocity slope
     jump at v = 0 (``Thelen2003Curves.fv_smoothing``)."""
-    from dataclasses import replace
     act, cur = m.activation, m.curves
     if hasattr(act, "switch_smoothing"):
         act = replace(act, switch_smoothing=b)
@@ -92,14 +91,14 @@ def has_kinks(model):
     return any(hasattr(m.activation, "switch_smoothing") or hasattr(m.curves, "fv_smoothing") for m in model.muscles)
 
 
-def node_function(model, smoothing=0.0):
-    """``(x, e_rate, e, v, qdd, p) -> (xdot, res, F, eq)`` at one collocation point.
+def node_function(model, kinks=False):
+    """``(x, e_rate, e, v, qdd, p, b) -> (xdot, res, F, eq)`` at one collocation point.
 
     x (n_x,), e_rate (n_m,) the excitations the activation rates use, e (n_m,) those that are the
     activation of muscles without activation dynamics, v (n_v,) normalised fiber velocities, qdd
     (n_q,) rad/s^2; xdot (n_x,); res (n_v + n_free,) force balances and inverse dynamics rows (N m);
-    F (n_m,) tendon forces N; eq (n_v,) static-equilibrium residuals (tendon velocity 0). ``smoothing``
-    b > 0: the muscles' kinks blended (:func:`smoothed`)."""
+    F (n_m,) tendon forces N; eq (n_v,) static-equilibrium residuals (tendon velocity 0). ``kinks``:
+    the muscles' kinks blended at sharpness b (:func:`smoothed`; b unused otherwise)."""
     from ..muscle.musculotendon import equilibrium_residual
 
     sys_, sk = model.system, model.skeleton
@@ -108,13 +107,14 @@ def node_function(model, smoothing=0.0):
     e_rate, e = ca.SX.sym("e_rate", n_m), ca.SX.sym("e", n_m)
     n_v = sum(1 for m in model.muscles if m.formulation.states)
     v, qdd, p = ca.SX.sym("v", n_v), ca.SX.sym("qdd", nq), ca.SX.sym("p", sys_.n_p)
+    b = ca.SX.sym("b")
     q, qd = x[:nq], x[nq:2 * nq]
     xdot = [qd, qdd]
     res, eq, forces = [], [], []
     tau = ca.SX.zeros(nq)
     i_x, i_v = 2 * nq, 0
     for k, m in enumerate(sys_._symbolic_muscles(p)):
-        m = smoothed(m, smoothing) if smoothing else m
+        m = smoothed(m, b) if kinks else m
         f = sys_.muscle_functions[m.name]
         l_MT, v_MT, r = f.length(q, p), f.speed(q, qd, p), f.moment_arms(q, p)
         if m.activation.states:
@@ -141,8 +141,8 @@ def node_function(model, smoothing=0.0):
     free = [j for j, c in enumerate(sk.coordinates) if not c.locked]
     res += [moment[j] - tau[j] for j in free]
     cat = lambda items: ca.vertcat(*items) if items else ca.SX(0, 1)      # noqa: E731
-    return ca.Function("tracking_node", [x, e_rate, e, v, qdd, p], [cat(xdot), cat(res), cat(forces), cat(eq)],
-                       ["x", "e_rate", "e", "v", "qdd", "p"], ["xdot", "res", "F", "eq"])
+    return ca.Function("tracking_node", [x, e_rate, e, v, qdd, p, b], [cat(xdot), cat(res), cat(forces), cat(eq)],
+                       ["x", "e_rate", "e", "v", "qdd", "p", "b"], ["xdot", "res", "F", "eq"])
 
 
 def scales(resolved):
@@ -203,177 +203,209 @@ def _guess(resolved, times, E0=0.1):
 def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_options=None):
     """Solve by direct collocation; returns a :class:`TrackingResult` (see the module docstring).
 
-    On a model with kinks (Thelen/Winters activation, Thelen 2003 force-velocity) and no ``guess``,
-    a continuation: the problem with the kinks blended at each sharpness of SMOOTHING_STAGES, each
-    stage started warm from the last one's solution; the solution is the last stage's (the switch
-    blended where |u - a| < 1e-5), and its forward replay runs on the exact model. IPOPT stalls on
-    the exact model, from a cold start and from the last stage's solution alike (measured: 1000
-    iterations without convergence on the Thelen and Millard elbows). The report counts every
-    stage's iterations and wall time."""
-    if guess is not None or not has_kinks(resolved.model):
-        return _solve(resolved, progress, replay, guess, ipopt_options)
+    On a model with kinks (Thelen/Winters activation, Thelen 2003 force-velocity) a continuation
+    (with a ``guess``, only its last stage): one NLP with the kinks' sharpness b a parameter, solved
+    for each b of SMOOTHING_STAGES from the last stage's solution; the solution is the last stage's
+    (the switch blended where |u - a| < 1e-5), and its forward replay runs on the exact model. IPOPT
+    stalls on the exact model, from a cold start and from the last stage's solution alike (measured:
+    1000 iterations without convergence on the Thelen and Millard elbows). Its many iterations make
+    the expanded (SX) NLP pay for its longer set-up there. The report counts every stage's iterations
+    and the whole wall time."""
     wall0 = _time.perf_counter()
+    kinks = has_kinks(resolved.model)
+    nlp = _NLP(resolved, kinks, ipopt_options, progress)
+    if not kinks:
+        return nlp.result(nlp.solve(guess), replay, wall0)
+    stages_b = SMOOTHING_STAGES if guess is None else SMOOTHING_STAGES[-1:]
     iterations, stages, warm = 0, [], None
-    for b in SMOOTHING_STAGES[:-1]:
-        r = _solve(resolved, progress, False, guess, ipopt_options, smoothing=b, warm=warm)
-        iterations += r.stats["iterations"]
-        stages.append(f"b = {b:g}: {r.stats['status']} ({r.stats['iterations']} iterations)")
-        guess, warm = r.decision, r.multipliers
-    note = "continuation through blended kinks: " + "; ".join(stages)
-    r = _solve(resolved, progress, replay, guess, ipopt_options, smoothing=SMOOTHING_STAGES[-1], started=wall0,
-               prior=(iterations, note), warm=warm)
-    r.stats["continuation"] = stages + [f"b = {SMOOTHING_STAGES[-1]:g}: {r.stats['status']} "
-                                        f"({r.stats['final_stage_iterations']} iterations)"]
+    for b in stages_b:
+        sol = nlp.solve(guess, b, warm)
+        iterations += sol["iterations"]
+        stages.append(f"b = {b:g}: {sol['status']} ({sol['iterations']} iterations)")
+        guess, warm = sol["decision"], sol["multipliers"]
+    r = nlp.result(sol, replay, wall0, iterations, "continuation through blended kinks: " + "; ".join(stages[:-1]))
+    r.stats["continuation"] = stages
     return r
 
 
-#: IPOPT options of a warm-started stage: start near the previous solution, its multipliers and a small barrier
+#: IPOPT options of the continuation's later stages: each starts at the last one's solution and multipliers
+#: with a small barrier; without them they took 600-800 iterations instead of 20-300, and the first stage
+#: with them 1000 on the Thelen elbow (measured on the Thelen and Millard elbows)
 WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-8,
               "warm_start_mult_bound_push": 1e-8, "warm_start_slack_bound_push": 1e-8}
 
 
-def _solve(resolved, progress, replay, guess, ipopt_options, smoothing=0.0, started=None, prior=(0, None), warm=None):
-    """One IPOPT solve of the collocation NLP (the kinks blended at sharpness ``smoothing`` if > 0).
-    ``started`` (perf_counter) and ``prior`` (iterations, note) of earlier continuation stages enter
-    the report's wall time, iteration count and message; ``warm`` (lam_x, lam_g) a previous stage's
-    multipliers (IPOPT then starts warm, WARM_START)."""
-    wall0 = _time.perf_counter() if started is None else started
-    pr, model = resolved.problem, resolved.model
-    sys_ = model.system
-    nq, n_x, n_m = sys_.n_q, sys_.n_x, len(model.muscles)
-    n_v = sum(1 for m in model.muscles if m.formulation.states)
-    N = pr.mesh
-    t0, t1 = resolved.span
-    h = (t1 - t0) / N
-    hs = pr.scheme == "hermite-simpson"
-    n_t = 2 * N + 1 if hs else N + 1
-    times = np.linspace(t0, t1, n_t)
-    p = ca.DM(resolved.p)
+class _NLP:
+    """The collocation NLP of one problem, built once (``b``, the kinks' sharpness, a parameter) and
+    solved by :meth:`solve` for any b and start."""
 
-    # decision variables in the NLP's units (see ``scales``): z = z_scale * w, IPOPT works on w
-    x_scale, m_scale = scales(resolved)
-    n_z = (n_x + n_m + n_v + nq) * n_t
-    z_scale = np.concatenate([np.tile(x_scale, n_t), np.ones((n_m + n_v + nq) * n_t)])
-    w_sym = ca.MX.sym("w", n_z)
-    z = ca.DM(z_scale) * w_sym
-    sizes = np.cumsum([0, n_x * n_t, n_m * n_t, n_v * n_t, nq * n_t])
-    X, E, V, A = (ca.reshape(z[int(sizes[k]):int(sizes[k + 1])], n, n_t) for k, n in enumerate((n_x, n_m, n_v, nq)))
-    node = node_function(model, smoothing)
-    act = resolved.activation_rows()
-    act_m = [k for k, _ in act]
-    if hs:
-        F_all, R_all, T_all, EQ = node.map(n_t)(X, E, E, V, A, p)
-        i, mid, j = slice(0, n_t - 2, 2), slice(1, n_t - 1, 2), slice(2, n_t, 2)
-        defects = [ca.vec((X[:, mid] - (X[:, i] + X[:, j]) / 2 - h / 8 * (F_all[:, i] - F_all[:, j])) / x_scale),
-                   ca.vec((X[:, j] - X[:, i] - h / 6 * (F_all[:, i] + 4 * F_all[:, mid] + F_all[:, j])) / x_scale)]
-        w = np.zeros(n_t)
-        w[0:-2:2] += h / 6
-        w[1:-1:2] += 4 * h / 6
-        w[2::2] += h / 6
-        w_effort = np.tile(w, (n_m, 1))
-        holds = []
-    else:
-        # held excitations: the activation rates at both ends of interval k use e_k
-        e_held = ca.horzcat(E[:, :-1], E[:, -2])
-        F0, R_all, T_all, EQ = node.map(n_t)(X, e_held, E, V, A, p)
-        F1 = node.map(N)(X[:, 1:], E[:, :-1], E[:, 1:], V[:, 1:], A[:, 1:], p)[0]
-        defects = [ca.vec((X[:, 1:] - X[:, :-1] - h / 2 * (F0[:, :-1] + F1)) / x_scale)]
-        w = np.full(n_t, h)
-        w[[0, -1]] = h / 2
-        w_effort = np.tile(w, (n_m, 1))
-        for k in act_m:
-            w_effort[k] = h
-            w_effort[k, -1] = 0.0
-        holds = [E[act_m, -1] - E[act_m, -2]] if act_m else []
-    q_hat = resolved.q_hat(times)                                         # (n_t, n_c)
-    track = 0
-    for c, jq in enumerate(resolved.tracked):
-        track = track + resolved.weights[c] * ca.dot(ca.DM(w), ((X[jq, :] - ca.DM(q_hat[:, c]).T) ** 2).T)
-    if pr.effort_of == "excitation":
-        effort_var = E
-    else:                        # activation: the state where there is one, else the excitation
-        a_row = dict(act)
-        effort_var = ca.vertcat(*[X[a_row[k], :] if k in a_row else E[k, :] for k in range(n_m)])
-    effort = pr.effort_weight * ca.sum2(ca.sum1(ca.DM(w_effort) * effort_var ** 2))
-    # excitation rate: linear between mesh points (Hermite-Simpson), or the held steps (trapezoidal), over h
-    E_mesh = E[:, 0::2] if hs else E[:, :-1] if act_m else E
-    rate = resolved.rate_weight * ca.sum2(ca.sum1((E_mesh[:, 1:] - E_mesh[:, :-1]) ** 2)) / h
-    J = track + effort + rate
+    def __init__(self, resolved, kinks, ipopt_options, progress):
+        t_build = _time.perf_counter()
+        self.resolved, self.kinks, self.progress = resolved, kinks, progress
+        pr, model = resolved.problem, resolved.model
+        sys_ = model.system
+        nq, n_x, n_m = sys_.n_q, sys_.n_x, len(model.muscles)
+        n_v = sum(1 for m in model.muscles if m.formulation.states)
+        N = pr.mesh
+        t0, t1 = resolved.span
+        h = (t1 - t0) / N
+        hs = pr.scheme == "hermite-simpson"
+        n_t = 2 * N + 1 if hs else N + 1
+        times = np.linspace(t0, t1, n_t)
+        p = ca.DM(resolved.p)
 
-    g, lbg, ubg = [], [], []
+        # decision variables in the NLP's units (see ``scales``): z = z_scale * w, IPOPT works on w
+        x_scale, m_scale = scales(resolved)
+        n_z = (n_x + n_m + n_v + nq) * n_t
+        z_scale = np.concatenate([np.tile(x_scale, n_t), np.ones((n_m + n_v + nq) * n_t)])
+        w_sym = ca.MX.sym("w", n_z)
+        b_sym = ca.MX.sym("b")
+        z = ca.DM(z_scale) * w_sym
+        sizes = np.cumsum([0, n_x * n_t, n_m * n_t, n_v * n_t, nq * n_t])
+        X, E, V, A = (ca.reshape(z[int(sizes[k]):int(sizes[k + 1])], n, n_t) for k, n in enumerate((n_x, n_m, n_v, nq)))
+        node = node_function(model, kinks)
+        act = resolved.activation_rows()
+        act_m = [k for k, _ in act]
+        if hs:
+            F_all, R_all, T_all, EQ = node.map(n_t)(X, E, E, V, A, p, b_sym)
+            i, mid, j = slice(0, n_t - 2, 2), slice(1, n_t - 1, 2), slice(2, n_t, 2)
+            defects = [ca.vec((X[:, mid] - (X[:, i] + X[:, j]) / 2 - h / 8 * (F_all[:, i] - F_all[:, j])) / x_scale),
+                       ca.vec((X[:, j] - X[:, i] - h / 6 * (F_all[:, i] + 4 * F_all[:, mid] + F_all[:, j])) / x_scale)]
+            w = np.zeros(n_t)
+            w[0:-2:2] += h / 6
+            w[1:-1:2] += 4 * h / 6
+            w[2::2] += h / 6
+            w_effort = np.tile(w, (n_m, 1))
+            holds = []
+        else:
+            # held excitations: the activation rates at both ends of interval k use e_k
+            e_held = ca.horzcat(E[:, :-1], E[:, -2])
+            F0, R_all, T_all, EQ = node.map(n_t)(X, e_held, E, V, A, p, b_sym)
+            F1 = node.map(N)(X[:, 1:], E[:, :-1], E[:, 1:], V[:, 1:], A[:, 1:], p, b_sym)[0]
+            defects = [ca.vec((X[:, 1:] - X[:, :-1] - h / 2 * (F0[:, :-1] + F1)) / x_scale)]
+            w = np.full(n_t, h)
+            w[[0, -1]] = h / 2
+            w_effort = np.tile(w, (n_m, 1))
+            for k in act_m:
+                w_effort[k] = h
+                w_effort[k, -1] = 0.0
+            holds = [E[act_m, -1] - E[act_m, -2]] if act_m else []
+        q_hat = resolved.q_hat(times)                                         # (n_t, n_c)
+        track = 0
+        for c, jq in enumerate(resolved.tracked):
+            track = track + resolved.weights[c] * ca.dot(ca.DM(w), ((X[jq, :] - ca.DM(q_hat[:, c]).T) ** 2).T)
+        if pr.effort_of == "excitation":
+            effort_var = E
+        else:                        # activation: the state where there is one, else the excitation
+            a_row = dict(act)
+            effort_var = ca.vertcat(*[X[a_row[k], :] if k in a_row else E[k, :] for k in range(n_m)])
+        effort = pr.effort_weight * ca.sum2(ca.sum1(ca.DM(w_effort) * effort_var ** 2))
+        # excitation rate: linear between mesh points (Hermite-Simpson), or the held steps (trapezoidal), over h
+        E_mesh = E[:, 0::2] if hs else E[:, :-1] if act_m else E
+        rate = resolved.rate_weight * ca.sum2(ca.sum1((E_mesh[:, 1:] - E_mesh[:, :-1]) ** 2)) / h
+        J = track + effort + rate
 
-    def add(expr, lo=0.0, hi=0.0):
-        g.append(expr)
-        lbg.append(np.full(expr.numel(), lo))
-        ubg.append(np.full(expr.numel(), hi))
+        g, lbg, ubg = [], [], []
 
-    for d in defects:
-        add(d)
-    add(ca.vec(R_all / np.concatenate([np.ones(n_v), m_scale])))
-    if pr.initial_activation == "excitation" and act:
-        add(ca.vertcat(*[X[s, 0] - E[k, 0] for k, s in act]))
-    if pr.initial_equilibrium and n_v:
-        add(EQ[:, 0])
-    for hd in holds:
-        add(hd)
-    if hs and INTERPOLATE_MIDPOINT_CONTROLS:          # e_m = (e_k + e_k+1)/2 (Moco's default)
-        add(ca.vec(E[:, 1:-1:2] - (E[:, 0:-2:2] + E[:, 2::2]) / 2))
-    for k, cap in resolved.caps.items():
-        add(ca.vec(T_all[k, :]) / cap, -np.inf, 1.0)
-    gg = ca.vertcat(*g)
+        def add(expr, lo=0.0, hi=0.0):
+            g.append(expr)
+            lbg.append(np.full(expr.numel(), lo))
+            ubg.append(np.full(expr.numel(), hi))
 
-    # bounds: states over all points, initial and final conditions at the ends
-    xlo = np.tile(resolved.lo[:, None], (1, n_t))
-    xhi = np.tile(resolved.hi[:, None], (1, n_t))
-    fixed = np.isfinite(resolved.x0_fixed)
-    xlo[fixed, 0] = xhi[fixed, 0] = resolved.x0_fixed[fixed]
-    for s, v in resolved.final.items():
-        xlo[s, -1] = xhi[s, -1] = v
-    e_lo, e_hi = pr.excitation_bounds
-    lbz = np.concatenate([xlo.ravel(order="F"), np.full(n_m * n_t, e_lo), np.full(n_v * n_t, -1.0),
-                          np.full(nq * n_t, -np.inf)])
-    ubz = np.concatenate([xhi.ravel(order="F"), np.full(n_m * n_t, e_hi), np.full(n_v * n_t, 1.0),
-                          np.full(nq * n_t, np.inf)])
-    Xg, Eg, Vg, Ag = guess if guess is not None else _guess(resolved, times)
-    z0 = np.clip(np.concatenate([Xg.ravel(order="F"), Eg.ravel(order="F"), Vg.ravel(order="F"), Ag.ravel(order="F")]),
-                 lbz, ubz)
-    opts = {"expand": EXPAND, "print_time": False,
-            "ipopt": {"tol": pr.tol, "constr_viol_tol": pr.tol, "max_iter": pr.max_iter, "mu_strategy": "adaptive",
-                      "print_level": 5 if progress else 0, "sb": "yes", **(WARM_START if warm is not None else {}),
-                      **(ipopt_options or {})}}
-    solver = ca.nlpsol("tracking_collocation", "ipopt", {"x": w_sym, "f": J, "g": gg}, opts)
-    lbg, ubg = np.concatenate(lbg), np.concatenate(ubg)
-    setup = _time.perf_counter() - wall0
-    if progress:
-        print(f"direct collocation ({pr.scheme}, {N} intervals): {z.numel()} variables, {gg.numel()} constraints; "
-              f"set up in {setup:.2f} s; IPOPT iterations:", flush=True)
-    ts = _time.perf_counter()
-    start = {} if warm is None else {"lam_x0": warm[0], "lam_g0": warm[1]}
-    sol = solver(x0=z0 / z_scale, lbx=lbz / z_scale, ubx=ubz / z_scale, lbg=lbg, ubg=ubg, **start)
-    solve_wall = _time.perf_counter() - ts
-    st = solver.stats()
-    ws = np.array(sol["x"]).ravel()
-    zs = ws * z_scale
-    Xs, Es, Vs, As = (zs[sizes[k]:sizes[k + 1]].reshape((n, n_t), order="F") for k, n in enumerate((n_x, n_m, n_v, nq)))
-    Es = np.clip(Es, e_lo, e_hi)                 # IPOPT may step 1e-8 past a bound (bound_relax_factor)
-    gv = np.array(sol["g"]).ravel()
-    viol = max(float(np.max(np.maximum(lbg - gv, gv - ubg), initial=0.0)),
-               float(np.max(np.maximum(lbz - zs, zs - ubz), initial=0.0)))
-    terms_f = ca.Function("terms", [w_sym], [track, effort, rate])
-    tr, ef, rt = (float(v) for v in terms_f(ws))
-    status = st.get("return_status", "?")
-    notes = [f"direct collocation ({pr.scheme}, {N} mesh intervals, implicit skeleton and muscles), IPOPT"]
-    if prior[1]:
-        notes.append(prior[1])
-    if smoothing:
-        notes.append(f"muscle kinks blended at sharpness {smoothing:g}" + ("; replayed on the exact model" if replay else ""))
-    extra = {"scheme": pr.scheme, "mesh": N, "n_variables": int(z.numel()), "n_constraints": int(gg.numel()),
-             "setup_time_s": setup, "solve_time_s": solve_wall, "smoothing": smoothing,
-             "final_stage_iterations": int(st.get("iter_count", -1))}
-    result = finish(resolved, f"collocation ({pr.scheme}, ipopt)", times, Xs, Es, bool(st.get("success", False)), status,
-                  st.get("iter_count", -1) + prior[0], float(sol["f"]), {"tracking": tr, "effort": ef, "rate": rt}, viol,
-                  _time.perf_counter() - wall0, notes, hold=not hs and bool(act_m) and len(act_m) == n_m,
-                  do_replay=replay, extra=extra)
-    result.decision = (Xs, Es, Vs, As)          # the solution's decision blocks (a warm start: ``guess=``)
-    result.multipliers = (np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel())
-    return result
+        for d in defects:
+            add(d)
+        add(ca.vec(R_all / np.concatenate([np.ones(n_v), m_scale])))
+        if pr.initial_activation == "excitation" and act:
+            add(ca.vertcat(*[X[s, 0] - E[k, 0] for k, s in act]))
+        if pr.initial_equilibrium and n_v:
+            add(EQ[:, 0])
+        for hd in holds:
+            add(hd)
+        if hs and INTERPOLATE_MIDPOINT_CONTROLS:          # e_m = (e_k + e_k+1)/2 (Moco's default)
+            add(ca.vec(E[:, 1:-1:2] - (E[:, 0:-2:2] + E[:, 2::2]) / 2))
+        for k, cap in resolved.caps.items():
+            add(ca.vec(T_all[k, :]) / cap, -np.inf, 1.0)
+        gg = ca.vertcat(*g)
+
+        # bounds: states over all points, initial and final conditions at the ends
+        xlo = np.tile(resolved.lo[:, None], (1, n_t))
+        xhi = np.tile(resolved.hi[:, None], (1, n_t))
+        fixed = np.isfinite(resolved.x0_fixed)
+        xlo[fixed, 0] = xhi[fixed, 0] = resolved.x0_fixed[fixed]
+        for s_, v in resolved.final.items():
+            xlo[s_, -1] = xhi[s_, -1] = v
+        e_lo, e_hi = pr.excitation_bounds
+        self.lbz = np.concatenate([xlo.ravel(order="F"), np.full(n_m * n_t, e_lo), np.full(n_v * n_t, -1.0),
+                                   np.full(nq * n_t, -np.inf)])
+        self.ubz = np.concatenate([xhi.ravel(order="F"), np.full(n_m * n_t, e_hi), np.full(n_v * n_t, 1.0),
+                                   np.full(nq * n_t, np.inf)])
+        ipopt = {"tol": pr.tol, "constr_viol_tol": pr.tol, "max_iter": pr.max_iter, "mu_strategy": "adaptive",
+                 "print_level": 5 if progress else 0, "sb": "yes"}
+        if kinks:          # expanded once to SX; a cold solver for the first stage, a warm one for the rest
+            f = ca.Function("collocation_nlp", [w_sym, b_sym], [J, gg]).expand()
+            w_sx, b_sx = ca.SX.sym("w", n_z), ca.SX.sym("b")
+            J_sx, g_sx = f(w_sx, b_sx)
+            nlp = {"x": w_sx, "p": b_sx, "f": J_sx, "g": g_sx}
+            self.solver = ca.nlpsol("tracking_collocation", "ipopt", nlp, {
+                "print_time": False, "ipopt": {**ipopt, **(ipopt_options or {})}})
+            self.warm_solver = ca.nlpsol("tracking_collocation_warm", "ipopt", nlp, {
+                "print_time": False, "ipopt": {**ipopt, **WARM_START, **(ipopt_options or {})}})
+        else:
+            self.solver = ca.nlpsol("tracking_collocation", "ipopt", {"x": w_sym, "p": b_sym, "f": J, "g": gg}, {
+                "expand": EXPAND, "print_time": False, "ipopt": {**ipopt, **(ipopt_options or {})}})
+        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
+        self.terms = ca.Function("terms", [w_sym, b_sym], [track, effort, rate])
+        self.z_scale, self.sizes, self.times, self.hs, self.act_m = z_scale, sizes, times, hs, act_m
+        self.dims = (n_x, n_m, n_v, nq, n_t, N)
+        self.n_constraints = int(gg.numel())
+        self.setup = _time.perf_counter() - t_build
+        if progress:
+            print(f"direct collocation ({pr.scheme}, {N} intervals): {n_z} variables, {gg.numel()} constraints; "
+                  f"set up in {self.setup:.2f} s; IPOPT iterations:", flush=True)
+
+    def solve(self, guess=None, b=0.0, warm=None):
+        """One IPOPT solve from ``guess`` (X, E, V, A) or the default guess, the kinks at sharpness b;
+        ``warm``: a previous solve's multipliers (lam_x, lam_g)."""
+        n_x, n_m, n_v, nq, n_t, _ = self.dims
+        Xg, Eg, Vg, Ag = guess if guess is not None else _guess(self.resolved, self.times)
+        z0 = np.clip(np.concatenate([Xg.ravel(order="F"), Eg.ravel(order="F"), Vg.ravel(order="F"),
+                                     Ag.ravel(order="F")]), self.lbz, self.ubz)
+        ts = _time.perf_counter()
+        solver, start = (self.solver, {}) if warm is None else (self.warm_solver, {"lam_x0": warm[0], "lam_g0": warm[1]})
+        sol = solver(x0=z0 / self.z_scale, p=b, lbx=self.lbz / self.z_scale, ubx=self.ubz / self.z_scale,
+                     lbg=self.lbg, ubg=self.ubg, **start)
+        st = solver.stats()
+        ws = np.array(sol["x"]).ravel()
+        zs = ws * self.z_scale
+        sz = self.sizes
+        Xs, Es, Vs, As = (zs[sz[k]:sz[k + 1]].reshape((n, n_t), order="F") for k, n in enumerate((n_x, n_m, n_v, nq)))
+        e_lo, e_hi = self.resolved.problem.excitation_bounds
+        Es = np.clip(Es, e_lo, e_hi)                 # IPOPT may step 1e-8 past a bound (bound_relax_factor)
+        gv = np.array(sol["g"]).ravel()
+        viol = max(float(np.max(np.maximum(self.lbg - gv, gv - self.ubg), initial=0.0)),
+                   float(np.max(np.maximum(self.lbz - zs, zs - self.ubz), initial=0.0)))
+        tr, ef, rt = (float(v) for v in self.terms(ws, b))
+        return {"decision": (Xs, Es, Vs, As), "status": st.get("return_status", "?"), "success": bool(st.get("success")),
+                "iterations": int(st.get("iter_count", -1)), "objective": float(sol["f"]), "violation": viol,
+                "terms": {"tracking": tr, "effort": ef, "rate": rt}, "b": b, "solve_time": _time.perf_counter() - ts,
+                "multipliers": (np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel())}
+
+    def result(self, sol, replay, wall0, iterations=None, note=None):
+        """The :class:`TrackingResult` of solution ``sol`` (``iterations`` of all stages, ``note`` on them)."""
+        pr = self.resolved.problem
+        n_x, n_m, n_v, nq, n_t, N = self.dims
+        notes = [f"direct collocation ({pr.scheme}, {N} mesh intervals, implicit skeleton and muscles), IPOPT"]
+        if note:
+            notes.append(note)
+        if sol["b"]:
+            notes.append(f"muscle kinks blended at sharpness {sol['b']:g}" + ("; replayed on the exact model" if replay else ""))
+        extra = {"scheme": pr.scheme, "mesh": N, "n_variables": int(self.z_scale.size),
+                 "n_constraints": self.n_constraints, "setup_time_s": self.setup, "solve_time_s": sol["solve_time"],
+                 "smoothing": sol["b"], "final_stage_iterations": sol["iterations"]}
+        Xs, Es, Vs, As = sol["decision"]
+        result = finish(self.resolved, f"collocation ({pr.scheme}, ipopt)", self.times, Xs, Es, sol["success"],
+                        sol["status"], sol["iterations"] if iterations is None else iterations, sol["objective"],
+                        sol["terms"], sol["violation"], _time.perf_counter() - wall0, notes,
+                        hold=not self.hs and bool(self.act_m) and len(self.act_m) == n_m, do_replay=replay, extra=extra)
+        result.decision = sol["decision"]          # the solution's decision blocks (a warm start: ``guess=``)
+        return result

@@ -121,12 +121,13 @@ def force_velocity(v_M_tilde, af=AF, flen=FLEN, smoothing=0.0):
     v_hi = (f_hi - 1.0) * (flen - 1.0) / (k * (flen - f_hi))
     dv_hi = (flen - 1.0) ** 2 / (k * (flen - f_hi) ** 2)
     # past v = 0 each branch runs to half the distance to its pole (A_f shortening, -(F_len - 1)/k lengthening)
-    over_s, over_l = (0.5 * af, 0.5 * (flen - 1.0) / k) if smoothing else (0.0, 0.0)
+    blend = op.is_symbolic(smoothing) or smoothing != 0          # b may be a CasADi symbol
+    over_s, over_l = (0.5 * af, 0.5 * (flen - 1.0) / k) if blend else (0.0, 0.0)
     v_s = op.fmin(op.fmax(v_M_tilde, -1.0), over_s)
     shortening = (1.0 + v_s) / (1.0 - v_s / af)
     v_l = op.fmin(op.fmax(v_M_tilde, -over_l), v_hi)
     lengthening = (flen - 1.0 + v_l * k * flen) / (flen - 1.0 + v_l * k)
-    if smoothing:
+    if blend:
         w = 0.5 + 0.5 * op.tanh(smoothing * v_M_tilde)
         middle = (1.0 - w) * shortening + w * lengthening
     else:
@@ -158,6 +159,9 @@ class Thelen2003Curves:
             if not value > lo:
                 from ...errors import ModelError
                 raise ModelError(f"thelen2003 curves: {field} must be > {lo}, got {value}")
+        if isinstance(self.fv_smoothing, (int, float)) and not self.fv_smoothing >= 0:
+            from ...errors import ModelError
+            raise ModelError(f"thelen2003 curves: fv_smoothing must be >= 0, got {self.fv_smoothing}")
 
     def active_force_length(self, l):
         return active_force_length(l, self.kshape_active)
