@@ -46,7 +46,8 @@ def moco(model_file, tol="1e-6"):
         run = subprocess.run([sys.executable, str(TOOL), str(model_file), "--mesh", "50", "--tol", tol,
                               "--out", str(sto)], capture_output=True, text=True, cwd=tmp)
         if run.returncode != 0:
-            raise RuntimeError((run.stderr.strip().splitlines() or ["Moco failed"])[-1])
+            lines = run.stderr.strip().splitlines() or ["Moco failed"]
+            raise RuntimeError(next((ln for ln in reversed(lines) if "Error" in ln), lines[-1]).strip())
         info = json.loads(run.stdout.strip().splitlines()[-1])
         from myodyn.io.sto import read_sto
         _, names, data = read_sto(sto)
