@@ -44,13 +44,12 @@ are solved by continuation through blended kinks (:func:`solve_collocation`, SMO
 """
 from __future__ import annotations
 
-import math
 import time as _time
-from dataclasses import replace
 
 import casadi as ca
 import numpy as np
 
+from ..continuation import SMOOTHING_STAGES, WARM_START, has_kinks, smoothed
 from ..errors import InputError
 from .result import finish
 
@@ -68,27 +67,6 @@ def projection(m, s, l_MT):
     if isinstance(m.formulation, TendonForce):
         return l_MT - m.curves.tendon_force_length_inverse(s) * m.tendon_slack_length
     return pennation.projected_fiber_length(s, pennation.fiber_width(m.optimal_fiber_length, m.pennation_angle_at_optimal))
-
-
-#: switch sharpness b of each continuation stage for models with kinks; the last stage's solution is the result
-SMOOTHING_STAGES = (10.0, 100.0, 1e3, 1e4, 1e5)
-
-
-def smoothed(m, b):
-    """Muscle ``m`` with its kinks blended at sharpness b (0: exact): Thelen/Winters activation's
-    u > a switch (``FirstOrderActivation.switch_smoothing``) and Thelen 2003's force-velocity slope
-    jump at v = 0 (``Thelen2003Curves.fv_smoothing``)."""
-    act, cur = m.activation, m.curves
-    if hasattr(act, "switch_smoothing"):
-        act = replace(act, switch_smoothing=b)
-    if hasattr(cur, "fv_smoothing"):
-        cur = replace(cur, fv_smoothing=b)
-    return replace(m, activation=act, curves=cur)
-
-
-def has_kinks(model):
-    """Whether a muscle of ``model`` has a kink :func:`smoothed` blends."""
-    return any(hasattr(m.activation, "switch_smoothing") or hasattr(m.curves, "fv_smoothing") for m in model.muscles)
 
 
 def node_function(model, kinks=False):
@@ -226,13 +204,6 @@ def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_o
     r = nlp.result(sol, replay, wall0, iterations, "continuation through blended kinks: " + "; ".join(stages[:-1]))
     r.stats["continuation"] = stages
     return r
-
-
-#: IPOPT options of the continuation's later stages: each starts at the last one's solution and multipliers
-#: with a small barrier; without them they took 600-800 iterations instead of 20-300, and the first stage
-#: with them 1000 on the Thelen elbow (measured on the Thelen and Millard elbows)
-WARM_START = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-8,
-              "warm_start_mult_bound_push": 1e-8, "warm_start_slack_bound_push": 1e-8}
 
 
 class _NLP:
