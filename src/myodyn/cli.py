@@ -308,7 +308,8 @@ def build_parser():
     k.add_argument("--target", help="desired motion: CSV or .sto, a 'time' column and /jointset/J/C/value columns (rad); "
                                     "required unless the problem file names one")
     k.add_argument("--problem", help="YAML problem file (weights, bounds, initial/final conditions, force caps, solver); "
-                                     "default: the reference problem (effort 0.01 sum e^2, e in [0.01, 1], Hermite-Simpson)")
+                                     "default: the reference problem (effort 0.01 sum e^2, e in [0.01, 1], Hermite-Simpson; "
+                                     "with first-order activation also 1e-4 int (de/dt)^2, effort.rate_weight)")
     k.add_argument("--method", choices=["collocation", "shooting", "pattern", "cmaes"], default="collocation",
                    help="collocation (default, IPOPT), shooting (single shooting, exact gradients), pattern (pattern "
                         "search) or cmaes (CMA-ES)")
