@@ -331,3 +331,24 @@ def test_exact_local_sensitivities_match_finite_differences(reference):
         assert ex.loc[key, "derivative"] == pytest.approx(fd.loc[key, "derivative"], rel=0.02), key
     # (the flexor's peak force is left out: its peak moves from one output sample to the next at the
     # baseline, so it has two one-sided derivatives, 0.37 and 0.47 N/N; the central difference straddles them)
+
+
+def test_track_task_weak_flexor_needs_more_activation(tmp_path):
+    """A tracking study (the built-in Thelen elbow: continuation and the rate term by default): both
+    cases converge and track the same motion; the weakened flexor needs more activation for it."""
+    _arrow()
+    (tmp_path / "problem.yaml").write_text(
+        "target: {function: minimum_jerk, coordinate: elbow_flexion, start: 30deg, end: 80deg}\n"
+        "solver: {mesh: 20}\n")
+    s = study_from_dict({"model": "elbow", "task": {"track": {"problem": "problem.yaml"}},
+                         "vary": {"scenarios": {"weak_flexor": "flexor.max_isometric_force *= 0.5"}},
+                         "outcomes": ["peak_activation", {"report": {"keys": ["converged", "rms_error_deg",
+                                                                               "replay_rms_error_deg"]}}]},
+                        base_dir=tmp_path)
+    table = run_study(s, tmp_path / "out", workers=1, progress=False).set_index("case")
+    assert (table["status"] == "ok").all(), table["status"].to_dict()
+    assert table["report.converged"].all()
+    # measured on 20 intervals: RMS 0.043 and 0.10 deg, replay 0.31 and 0.21 deg
+    assert (table["report.rms_error_deg"] < 0.3).all() and (table["report.replay_rms_error_deg"] < 0.5).all()
+    ratio = table.loc["weak_flexor", "peak_activation.flexor"] / table.loc["baseline", "peak_activation.flexor"]
+    assert 1.5 < ratio < 2.5                     # half the strength, about twice the activation (measured 2.1)
