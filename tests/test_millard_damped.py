@@ -14,7 +14,7 @@ import pytest
 from scipy.optimize import brentq
 
 from myodyn.muscle import musculotendon
-from myodyn.muscle.curves import Millard2012Curves
+from myodyn.muscle.curves import Millard2012Curves, millard2012
 
 DAMPED = Millard2012Curves()
 KS = [0.0, 1e-6, 0.05, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5]
@@ -239,6 +239,24 @@ def test_casadi_derivatives():
 def test_small_expression():
     n = _sx_function().n_instructions()
     assert n < 500, n
+
+
+def test_small_derivative():
+    """Only the last Newton step is differentiated (the Halley steps are held constant), so
+    the solve with its first derivatives stays far below AD through every step (~1260)."""
+    k, beta, t = ca.SX.sym("k"), ca.SX.sym("beta"), ca.SX.sym("target")
+    out = ca.vertcat(*DAMPED.damped_fiber_velocity(k, beta, t))
+    n = ca.Function("J", [k, beta, t], [out, ca.jacobian(out, ca.vertcat(k, beta, t))]).n_instructions()
+    assert n < 650, n
+
+
+def test_held_for_derivatives_is_a_stop_gradient():
+    u = ca.SX.sym("u")
+    held = millard2012.held_for_derivatives(ca.sin(u) ** 2)
+    assert ca.jacobian(held, u).nnz() == 0 or float(ca.Function("d", [u], [ca.jacobian(held, u)])(0.3)) == 0.0
+    for x in (0.0, 1e-300, 1e-17, 0.3, 0.5, 1.0 - 2.0 ** -53, 1.0):
+        h = millard2012.held_for_derivatives(x)
+        assert 0.0 <= x - h < 2.0 ** -52 and h == np.floor(h * 2.0 ** 52) * 2.0 ** -52
 
 
 def test_musculotendon_uses_it():

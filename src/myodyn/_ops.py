@@ -33,6 +33,7 @@ tanh = _unary(np.tanh, ca.tanh)
 sinh = _unary(np.sinh, ca.sinh)
 asinh = _unary(np.arcsinh, ca.asinh)
 asin = _unary(np.arcsin, ca.asin)
+floor = _unary(np.floor, ca.floor)
 
 
 def where(condition, if_true, if_false):

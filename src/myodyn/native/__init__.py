@@ -157,8 +157,11 @@ class CompiledRosenbrock:
         t, x, c, p = (ca.SX.sym(n, *sh) for n, sh in (("t", (1,)), ("x", (n_x,)), ("c", (n_c,)),
                                                      ("p", (rhs.size1_in(3),))))
         f = rhs(t, x, c, p)
-        f_rhs = ca.Function("myodyn_rhs", [t, x, c, p], [f])
-        f_jac = ca.Function("myodyn_jac", [t, x, c, p], [ca.densify(ca.jacobian(f, x)), ca.densify(ca.jacobian(f, t)), f])
+        # common subexpressions (e.g. a muscle's lengths shared by its curves) computed once: ~10 %
+        # fewer instructions in the Millard models, the same values
+        f_rhs = ca.Function("myodyn_rhs", [t, x, c, p], [ca.cse(f)])
+        f_jac = ca.Function("myodyn_jac", [t, x, c, p],
+                            ca.cse([ca.densify(ca.jacobian(f, x)), ca.densify(ca.jacobian(f, t)), f]))
         cg = ca.CodeGenerator("model.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
         cg.add(f_rhs)
         cg.add(f_jac)

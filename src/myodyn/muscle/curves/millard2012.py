@@ -20,13 +20,19 @@ Evaluating a segment
 A segment is x(u), y(u), u in [0, 1], both quintic. For a given x the parameter u is found by
 6 bisection steps on [0, 1] (bracket width 1/64), 3 Newton steps kept inside that bracket and
 2 free Newton steps, all unrolled (no loops, no ``if`` on values), so the same expression is a
-CasADi graph. On floats the result agrees with a converged solve to ~1e-15. The last two free
-Newton steps make CasADi's automatic derivatives of the result exact up to second order at
-convergence (the bracket and the segment choice are piecewise constant in x). The only segment
+CasADi graph. On floats the result agrees with a converged solve to ~1e-15. Derivatives follow
+the implicit-function theorem instead of the iterations: before the free steps u is rounded
+down to a multiple of 2^-52 through ``floor`` (:func:`held_for_derivatives`), a constant for
+CasADi's automatic differentiation, so only the two free Newton steps are differentiated. At
+convergence one such step gives du/dx = 1/x'(u) (the implicit-function derivative) and the
+second makes the second derivative exact too (Newton's map has zero slope at its root). The
+segment is chosen by 0/1 indicators (coefficients sum_j indicator_j c_j, exact) and the
+bisection moves the lower end of a dyadic bracket by arithmetic, not by ``if_else``. The only segment
 whose x(u) starts with zero slope is the first one of the *inverse* tendon curve (force as a
 function of u grows like u^3 at slack); there Newton is applied to u G(u)^(1/3) = (f - f0)^(1/3)
 with x(u) - x(0) = u^3 G(u), which is smooth and well conditioned. One curve evaluation is
-350-530 CasADi SX nodes. Against OpenSim 4.6's own curve objects (tests/test_millard2012.py)
+320-430 CasADi SX instructions (50 more with its derivative; before the stop-gradient the
+derivative of the u solve cost as much again as the solve). Against OpenSim 4.6's own curve objects (tests/test_millard2012.py)
 values agree to <= 5e-14 and slopes to <= 5e-12 (OpenSim stops its own u iteration at
 |x(u) - x| <= 100 eps).
 
@@ -43,9 +49,14 @@ exact 0/1 indicators (each coefficient is sum_j indicator_j c_j, so one blended 
 solved, not one per segment), and h(u) = k y(u) + beta x(u) - target, increasing on [0, 1]
 (x' > 0, y' >= 0), is solved from the chord's root h(0) / (h(0) - h(1)) by
 ``N_DAMPED_HALLEY`` = 5 Halley steps clamped into [0, 1] (denominator kept >= h'^2/2) and
-``N_DAMPED_FREE_NEWTON`` = 1 free Newton step, which makes CasADi's derivatives exact at
-convergence (dv/dtarget = 1/(k f_V'(v) + beta)); then v = x(u), f_V = y(u). About 430 SX
-instructions. Against a brentq root of the forward curve (tests/test_millard_damped.py):
+``N_DAMPED_FREE_NEWTON`` = 1 free Newton step from the Halley result held constant for
+differentiation (:func:`held_for_derivatives`), so CasADi differentiates only that step: the
+implicit-function derivative at convergence, du/dtheta = -(dh/dtheta) / h'(u) for theta = k,
+target (dv/dtarget = 1/(k f_V'(v) + beta)); second derivatives are not exact. Then v = x(u),
+f_V = y(u). About 430 SX instructions, 530 with the first derivatives (1260 when the
+derivatives went through all the Halley steps; the derivatives through the iterations of all
+the u solves were 47 % of the arm2dof Millard model's Jacobian, 28,800 -> 15,400
+instructions). Against a brentq root of the forward curve (tests/test_millard_damped.py):
 |v - v*| <= 1e-12 max(1, |v*|) for k in [0, 1.5] and beta in [0.001, 1], also with curviness
 0 or 1 and other slopes; what remains is the conditioning, eps |target| / (k f_V' + beta).
 Four Halley steps suffice for the default curves, but not for curviness 0 or 1 at
@@ -245,27 +256,47 @@ def _d2poly(c, u):
     return r
 
 
+def _segment_onehot(x, starts):
+    """0/1 indicators of the segment containing x (the last one whose start is <= x; the first
+    one below all starts): s_j = (x >= start_j) falls with j, so s_j - s_(j+1) is 1 once."""
+    s = [1.0 * (x >= start) for start in starts[1:]]
+    if not s:
+        return [1.0]
+    return [1.0 - s[0]] + [s[j - 1] - s[j] for j in range(1, len(s))] + [s[-1]]
+
+
 def _select(x, starts, coefficient_sets):
-    """Coefficients of the segment containing x: the last one whose start is <= x."""
-    chosen = list(coefficient_sets[0])
-    for start, coefs in zip(starts[1:], coefficient_sets[1:]):
-        inside = x >= start
-        chosen = [op.where(inside, ci, cp) for ci, cp in zip(coefs, chosen)]
-    return chosen
+    """Coefficients of the segment containing x (see :func:`_segment_onehot`), each as
+    sum_j indicator_j c_j: exact, and cheaper in CasADi than a chain of if_else."""
+    onehot = _segment_onehot(x, starts)
+    return [_pick(onehot, [c[i] for c in coefficient_sets]) for i in range(len(coefficient_sets[0]))]
+
+
+def held_for_derivatives(u):
+    """u in [0, 1] rounded down to a multiple of 2^-52 (so within 2.2e-16 of u): for the next
+    Newton step the same starting point, for CasADi's automatic differentiation a constant
+    (floor has derivative 0). A stop-gradient for SX: the free Newton steps after it carry the
+    derivatives of the solution (the implicit-function theorem at convergence, see the module
+    docstring), and no derivative is propagated through the iterations before it."""
+    return op.floor(u * 2.0 ** 52) * 2.0 ** -52
 
 
 def _newton_solve(residual, target):
     """u in [0, 1] with residual(u, target) = (value, slope), value increasing in u: bisection
     then bracketed then free Newton steps (fixed counts, see the module docstring)."""
-    lo, hi = 0.0, 1.0
-    for _ in range(N_BISECTION):
-        mid = 0.5 * (lo + hi)
-        below = residual(mid, target)[0] < 0.0
-        lo, hi = op.where(below, mid, lo), op.where(below, hi, mid)
-    u = 0.5 * (lo + hi)
+    # bisection on dyadic brackets [lo, lo + 2^-i]: lo moves up by the half width when the
+    # residual at the midpoint is negative (exact arithmetic, no if_else)
+    lo = 0.0
+    for i in range(1, N_BISECTION + 1):
+        half = 0.5 ** i
+        below = residual(lo + half, target)[0] < 0.0
+        lo = lo + half * below
+    hi = lo + 0.5 ** N_BISECTION
+    u = lo + 0.5 ** (N_BISECTION + 1)
     for _ in range(N_BRACKETED_NEWTON):
         r, dr = residual(u, target)
         u = op.fmin(op.fmax(u - r / dr, lo), hi)
+    u = held_for_derivatives(u)
     for _ in range(N_FREE_NEWTON):
         r, dr = residual(u, target)
         u = u - r / dr
@@ -440,6 +471,7 @@ class QuinticBezierCurve:
             # Halley: u - r r' / (r'^2 - r r''/2), the denominator kept >= r'^2/2 (step <= 2 x Newton)
             dr2 = dr * dr
             u = op.fmin(op.fmax(u - r * dr / op.fmax(dr2 - 0.5 * r * d2r, 0.5 * dr2), 0.0), 1.0)
+        u = held_for_derivatives(u)
         for _ in range(N_DAMPED_FREE_NEWTON):
             u = u - _horner(h, u) / _horner(dh, u)
         x, y = _poly(cx, u), _poly(cy, u)
