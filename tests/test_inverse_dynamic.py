@@ -5,7 +5,7 @@ Round trips start from a forward simulation with known excitations (smooth ones:
 its exact q, q', q'' as the motion, solve, and replay the recovered excitations with
 myodyn.simulate from the solution's initial state, without feedback. The issue asks for 1 deg.
 DeGroote and RigidTendon solutions replay to 0.01-0.02 deg (trapezoidal collocation on
-5 ms nodes), held to 0.2 deg here; the built-in elbow (Thelen 2003, a stiffer tendon curve whose
+5 ms nodes), Millard2012 (through blended activation kinks) to 0.025 deg, held to 0.2 deg here; the built-in elbow (Thelen 2003, a stiffer tendon curve whose
 fast mode the trapezoidal rule follows less well) replays to about 0.75 deg on the motion below
 and is held to the issue's 1 deg.
 """
@@ -60,9 +60,10 @@ def _replay(model, result):
 SINES = {"flexor": myodyn.Sine(0.3, 0.2, 2.0), "extensor": myodyn.Sine(0.25, 0.15, 1.5)}
 
 
-# Millard2012 is left out: its Bezier curves are C1 only and IPOPT stalls on some motions (on this one
-# after 3400 iterations with the constraints met to 1e-4; on others it converges): a known limit
-@pytest.mark.parametrize("name", ["DeGrooteFregly2016Muscle", "elbow", "RigidTendonMuscle"])
+# Millard2012 goes through the blended activation switch (IPOPT stalled on this motion's exact problem
+# after 3400 iterations); its replay on the exact model: 0.025 deg (measured)
+@pytest.mark.parametrize("name", ["DeGrooteFregly2016Muscle", "elbow", "RigidTendonMuscle",
+                                  "Millard2012EquilibriumMuscle"])
 def test_round_trip_recovers_moments_and_excitations_that_replay_the_motion(name):
     model = _model(name)
     r, motion = _forward(model, SINES)

@@ -22,6 +22,10 @@ guess is static optimisation's activations with the muscles in static equilibriu
 Because f is the forward model, the solution is dynamically consistent up to the collocation
 error: a forward simulation of the excitations (linear between nodes) from the solution's
 initial state replays the motion; the report gives that replay error.
+
+First-order activation on otherwise smooth curves (Millard 2012) goes through a continuation: the
+u > a switch blended at b = 10, 100, 1e3, 1e4 (:mod:`myodyn.continuation`), one NLP in scaled
+variables with b a parameter, each stage warm-started; the replay runs on the exact model.
 """
 from __future__ import annotations
 
@@ -32,6 +36,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..continuation import SMOOTHING_STAGES, WARM_START, has_kinks, smoothed
 from ..errors import InputError, ModelError, SolverError
 from ..results import SolverReport
 
@@ -96,17 +101,45 @@ def _state_bounds(model, p):
     return np.array(lo), np.array(hi)
 
 
-def _node_functions(model):
-    """The collocation's model functions, all muscles.
+def _state_scales(model, p):
+    """Typical magnitude (n_s,) of each muscle state in the model's order: 1 for activations, the
+    formulation's scale for the others (l_M_opt from ``p`` for fiber lengths)."""
+    out = []
+    for m in model.muscles:
+        if m.activation.states:
+            out.append(1.0)
+        if m.formulation.states:
+            l_opt = p[model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]
+            out.extend(m.formulation.state_scales(float(l_opt)))
+    return np.array(out)
 
-    ``node``: (y, e, v, l_MT, v_MT, p) -> (y', residuals, F) at a node: y the muscle states in
+
+#: sharpness of the blended activation switch in each stage of the continuation (b = 1e5 did not converge on
+#: the Millard elbow; the replay on the exact model shows that 1e4 is sharp enough there: 0.025 deg)
+STAGES = SMOOTHING_STAGES[:4]
+
+
+def _continuation(model):
+    """Whether the distribution goes through the blended kinks (:mod:`myodyn.continuation`), in scaled
+    variables: for first-order activation on otherwise smooth curves (Millard 2012: IPOPT stalled on the
+    exact problem, 3400 iterations; through the blend it converges in ~400). Not for Thelen 2003's curves:
+    the exact problem converges (984 iterations on the test motion) and through the blend it took
+    5000-10000 (with or without its force-velocity kink blended, scaled or not; measured)."""
+    return has_kinks(model) and not any(hasattr(m.curves, "fv_smoothing") for m in model.muscles)
+
+
+def _node_functions(model, kinks=False):
+    """The collocation's model functions, all muscles; b, the last input, the sharpness of the
+    muscles' blended kinks when ``kinks`` (:mod:`myodyn.continuation`), unused otherwise.
+
+    ``node``: (y, e, v, l_MT, v_MT, p, b) -> (y', residuals, F) at a node: y the muscle states in
     the model's order (activation first per muscle), e the excitations (used by the muscles
     without activation dynamics, whose activation it is), v the normalised fiber velocities of
     the elastic-tendon muscles (the implicit controls), l_MT, v_MT the path lengths and speeds
-    the motion imposes; F the tendon forces (N). ``rate``: (a, e, p) -> a' of the muscles with
+    the motion imposes; F the tendon forces (N). ``rate``: (a, e, p, b) -> a' of the muscles with
     activation dynamics. Also the rows of y that are activations."""
     n_p = len(model.parameters)
-    p = ca.SX.sym("p", n_p)
+    p, b = ca.SX.sym("p", n_p), ca.SX.sym("b")
     ys, es, vs, ls, ws = [], [], [], [], []
     ydot, res, force = [], [], []
     a_syms, e_syms, rates, act_rows = [], [], [], []
@@ -114,6 +147,7 @@ def _node_functions(model):
     for m0 in model.muscles:
         keys = m0.parameters + tuple(getattr(m0.activation, "parameters", ()))
         m = m0.with_values(**{key: p[i_p + j] for j, key in enumerate(keys)})
+        m = smoothed(m, b) if kinks else m
         i_p += len(keys)
         e, l_MT, v_MT = ca.SX.sym(f"e_{m.name}"), ca.SX.sym(f"l_{m.name}"), ca.SX.sym(f"w_{m.name}")
         es.append(e), ls.append(l_MT), ws.append(v_MT)
@@ -139,9 +173,10 @@ def _node_functions(model):
         else:
             force.append(m.formulation.compute(m, a, l_MT, v_MT).tendon_force)
     cat = lambda items: ca.vertcat(*items) if items else ca.SX(0, 1)     # noqa: E731
-    node = ca.Function("collocation_node", [cat(ys), cat(es), cat(vs), cat(ls), cat(ws), p],
-                       [cat(ydot), cat(res), cat(force)], ["y", "e", "v", "l_MT", "v_MT", "p"], ["ydot", "res", "F"])
-    rate = ca.Function("activation_rate", [cat(a_syms), cat(e_syms), p], [cat(rates)], ["a", "e", "p"], ["adot"])
+    node = ca.Function("collocation_node", [cat(ys), cat(es), cat(vs), cat(ls), cat(ws), p, b],
+                       [cat(ydot), cat(res), cat(force)], ["y", "e", "v", "l_MT", "v_MT", "p", "b"], ["ydot", "res", "F"])
+    rate = ca.Function("activation_rate", [cat(a_syms), cat(e_syms), p, b], [cat(rates)], ["a", "e", "p", "b"],
+                       ["adot"])
     return node, rate, act_rows
 
 
@@ -232,23 +267,30 @@ def solve_dynamic(strategy, model, motion, p, parts):
     R = np.stack([np.array(f.moment_arms.map(n_t)(Q, p)) for f in funcs], axis=1)   # (n_q, n_m, n_t)
     tau = np.asarray(parts["moment"]).T                                             # (n_q, n_t)
 
-    node, rate, act_rows = _node_functions(model)
+    kinks = _continuation(model)
+    node, rate, act_rows = _node_functions(model, kinks)
     act = [i for i, m in enumerate(model.muscles) if m.activation.states]     # excitation held per interval
     fiber_rows = [i for i in range(n_s) if i not in act_rows]
-    S = ca.MX.sym("s", n_s, n_t)
-    E = ca.MX.sym("e", n_m, n_t)
-    V = ca.MX.sym("v", n_v, n_t)
-    Rr = ca.MX.sym("r", n_r, n_t)
-    Ydot, Res, F = node.map(n_t)(S, E, V, ca.DM(L), ca.DM(W), ca.DM(p))
+    # the NLP's units: fiber lengths by l_M_opt (a ~0.1 m fiber moves the moment by ~1e4 N m per m); only on
+    # the continuation's path: the exact Thelen elbow converged unscaled and stalled scaled (measured)
+    s_scale = _state_scales(model, p) if kinks else np.ones(n_s)
+    n_z = (n_s + n_m + n_v + n_r) * n_t
+    z_scale = np.concatenate([np.tile(s_scale, n_t), np.ones((n_m + n_v + n_r) * n_t)])
+    wz, b = ca.MX.sym("w", n_z), ca.MX.sym("b")
+    z = ca.DM(z_scale) * wz
+    sizes = np.cumsum([0, n_s * n_t, n_m * n_t, n_v * n_t, n_r * n_t])
+    S, E, V, Rr = (ca.reshape(z[int(sizes[i]):int(sizes[i + 1])], n, n_t) for i, n in enumerate((n_s, n_m, n_v, n_r)))
+    Ydot, Res, F = node.map(n_t)(S, E, V, ca.DM(L), ca.DM(W), ca.DM(p), b)
     half = ca.DM(h).T / 2
     parts_g = []
     if fiber_rows:                                  # trapezoidal rule on the fiber states
         Sf, Yf = S[fiber_rows, :], Ydot[fiber_rows, :]
-        parts_g.append(ca.vec(Sf[:, 1:] - Sf[:, :-1] - (Yf[:, :-1] + Yf[:, 1:]) * ca.repmat(half, len(fiber_rows), 1)))
+        parts_g.append(ca.vec((Sf[:, 1:] - Sf[:, :-1] - (Yf[:, :-1] + Yf[:, 1:]) * ca.repmat(half, len(fiber_rows), 1))
+                              / s_scale[fiber_rows]))
     if act:                                         # ... and on activation, with the interval's excitation
         A, Ea = S[act_rows, :], E[act, :]
-        r0 = rate.map(n_t - 1)(A[:, :-1], Ea[:, :-1], ca.DM(p))
-        r1 = rate.map(n_t - 1)(A[:, 1:], Ea[:, :-1], ca.DM(p))
+        r0 = rate.map(n_t - 1)(A[:, :-1], Ea[:, :-1], ca.DM(p), b)
+        r1 = rate.map(n_t - 1)(A[:, 1:], Ea[:, :-1], ca.DM(p), b)
         parts_g.append(ca.vec(A[:, 1:] - A[:, :-1] - (r0 + r1) * ca.repmat(half, len(act), 1)))
         parts_g.append(ca.vec(Ea[:, -1] - Ea[:, -2]))         # the last node shows the last interval's value
     moments = []
@@ -260,23 +302,30 @@ def solve_dynamic(strategy, model, motion, p, parts):
         moments.append(row - ca.DM(tau[j]).T)
     scale = max(1.0, float(np.max(np.abs(tau[free]))) if tau.size else 1.0)
     g = ca.vertcat(*parts_g, ca.vec(Res), *[ca.vec(mm) / scale for mm in moments])
-    # effort: held excitations over their intervals, the others (and reserves) by the trapezoidal rule
     held = np.zeros(n_t)
     held[:-1] = h
     weights = np.array([held if i in act else w for i in range(n_m)])
     J = ca.sum2(ca.sum1(ca.DM(weights) * E ** 2)) + (ca.mtimes(ca.sum1(Rr ** 2), ca.DM(w)) if n_r else 0)
-    z = ca.vertcat(ca.vec(S), ca.vec(E), ca.vec(V), ca.vec(Rr))
-    opts = {"ipopt.tol": strategy.tol, "ipopt.max_iter": strategy.max_iter,
-            "ipopt.print_level": 5 if strategy.verbose else 0, "print_time": False, "ipopt.sb": "yes", "ipopt.mu_strategy": "adaptive",
-            # curves that are C1 but not C2 (Millard's Bezier pieces) can stall the dual residual once the
-            # problem is feasible and the objective settled: accept that, feasible to 1e-6 (reported as such)
-            "ipopt.acceptable_tol": 1e-2, "ipopt.acceptable_iter": 10, "ipopt.acceptable_constr_viol_tol": 1e-6,
-            "ipopt.acceptable_obj_change_tol": 1e-9}
-    solver = ca.nlpsol("dynamic_distribution", "ipopt", {"x": z, "f": J, "g": g}, opts)
-    first = solver
-    if not reserves:
-        first = ca.nlpsol("dynamic_distribution_first", "ipopt", {"x": z, "f": J, "g": g},
-                          dict(opts, **{"ipopt.max_iter": min(strategy.max_iter, FIRST_ATTEMPT_ITERATIONS)}))
+    ipopt = {"tol": strategy.tol, "max_iter": strategy.max_iter, "print_level": 5 if strategy.verbose else 0,
+             "sb": "yes", "mu_strategy": "adaptive",
+             # curves that are C1 but not C2 (Millard's Bezier pieces) can stall the dual residual once the
+             # problem is feasible and the objective settled: accept that, feasible to 1e-6 (reported as such)
+             "acceptable_tol": 1e-2, "acceptable_iter": 10, "acceptable_constr_viol_tol": 1e-6,
+             "acceptable_obj_change_tol": 1e-9}
+    nlp = {"x": wz, "p": b, "f": J, "g": g}
+    if kinks:          # many iterations over the stages: expand to SX once
+        f_sx = ca.Function("dynamic_nlp", [wz, b], [J, g]).expand()
+        w_sx, b_sx = ca.SX.sym("w", n_z), ca.SX.sym("b")
+        J_sx, g_sx = f_sx(w_sx, b_sx)
+        nlp = {"x": w_sx, "p": b_sx, "f": J_sx, "g": g_sx}
+
+    def make(name, **extra):
+        return ca.nlpsol(name, "ipopt", nlp, {"print_time": False, "ipopt": {**ipopt, **extra}})
+
+    solver = make("dynamic_distribution")
+    first = make("dynamic_distribution_first", max_iter=min(strategy.max_iter, FIRST_ATTEMPT_ITERATIONS)) \
+        if not reserves else solver
+    warm_solver = make("dynamic_distribution_warm", **WARM_START) if kinks else None
 
     s_lo, s_hi = _state_bounds(model, p)
     a_min = np.array([float(getattr(m.activation, "minimum_activation", 0.0)) for m in model.muscles])
@@ -284,24 +333,35 @@ def solve_dynamic(strategy, model, motion, p, parts):
     ubz = np.concatenate([np.tile(s_hi, n_t), np.ones(n_m * n_t), 1.0 * np.ones(n_v * n_t), np.inf * np.ones(n_r * n_t)])
     z0 = np.concatenate([S0.ravel(order="F"), E0.ravel(order="F"), V0.ravel(order="F"), np.zeros(n_r * n_t)])
     z0 = np.clip(z0, lbz, ubz)
-    sizes = np.cumsum([0, n_s * n_t, n_m * n_t, n_v * n_t, n_r * n_t])
     if homotopy:                                  # the helper reserves are held at 0 ...
         lbz[sizes[3]:], ubz[sizes[3]:] = 0.0, 0.0
-    sol = first(x0=z0, lbx=lbz, ubx=ubz, lbg=0, ubg=0)
-    stats = first.stats()
+
+    def run(slv, x0, b_val, warm=None):
+        start = {} if warm is None else {"lam_x0": warm[0], "lam_g0": warm[1]}
+        out = slv(x0=x0 / z_scale, p=b_val, lbx=lbz / z_scale, ubx=ubz / z_scale, lbg=0, ubg=0, **start)
+        return out, slv.stats()
+
+    stages = STAGES if kinks else (0.0,)
+    sol, stats = run(first, z0, stages[0])
     iterations, solves = int(stats.get("iter_count", -1)), 1
     if homotopy and not stats.get("success", False):
         # ... unless that fails: then first with them, and again without them from there
         lbz[sizes[3]:], ubz[sizes[3]:] = -np.inf, np.inf
-        sol = solver(x0=z0, lbx=lbz, ubx=ubz, lbg=0, ubg=0)
-        iterations += int(solver.stats().get("iter_count", -1))
+        sol, st = run(solver, z0, stages[0])
+        iterations += int(st.get("iter_count", -1))
         lbz[sizes[3]:], ubz[sizes[3]:] = 0.0, 0.0
-        z1 = np.array(sol["x"]).ravel()
+        z1 = np.array(sol["x"]).ravel() * z_scale
         z1[sizes[3]:] = 0.0
-        sol = solver(x0=z1, lbx=lbz, ubx=ubz, lbg=0, ubg=0)
-        stats = solver.stats()
+        sol, stats = run(solver, z1, stages[0])
         iterations, solves = iterations + int(stats.get("iter_count", -1)), 3
-    zs = np.array(sol["x"]).ravel()
+    stage_notes = [f"b = {stages[0]:g}: {stats.get('return_status', '?')}"]
+    for b_val in stages[1:]:                      # the continuation, each stage warm from the last
+        sol, stats = run(warm_solver, np.array(sol["x"]).ravel() * z_scale, b_val,
+                         (np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel()))
+        iterations += int(stats.get("iter_count", -1))
+        stage_notes.append(f"b = {b_val:g}: {stats.get('return_status', '?')} ({stats.get('iter_count', -1)} iterations)")
+    sol = dict(sol, x=np.array(sol["x"]).ravel() * z_scale)
+    zs = np.asarray(sol["x"]).ravel()
     S_opt, E_opt, V_opt, R_opt = (zs[sizes[i]:sizes[i + 1]].reshape((n, n_t), order="F")
                                   for i, n in enumerate((n_s, n_m, n_v, n_r)))
     E_opt = np.clip(E_opt, a_min[:, None], 1.0)      # IPOPT may step 1e-8 past a bound (bound_relax_factor)
@@ -309,7 +369,7 @@ def solve_dynamic(strategy, model, motion, p, parts):
     violation = float(np.max(np.abs(g_val))) if g_val.size else 0.0
     solve_wall = _time.perf_counter() - wall0
 
-    forces = np.array(node.map(n_t)(S_opt, E_opt, V_opt, L, W, p)[2]).reshape(n_m, n_t)
+    forces = np.array(node.map(n_t)(S_opt, E_opt, V_opt, L, W, p, stages[-1])[2]).reshape(n_m, n_t)
     cols = {}
     paths = model.skeleton.coordinate_paths()
     ext = np.asarray(parts["external_moment"]).T.copy()              # (n_q, n_t) for the replay
@@ -339,6 +399,9 @@ def solve_dynamic(strategy, model, motion, p, parts):
            + (f" (3 solves: failed from the guess; with {HOMOTOPY_RESERVE:g} N m helper reserves; without them from "
               f"there)" if solves == 3 else ""),
            f"max constraint violation {violation:.3g}"]
+    if kinks:
+        msg.insert(2, "continuation through blended muscle kinks (" + "; ".join(stage_notes) + "), replayed on the "
+                      "exact model")
     extra = {"reserve_use": reserve_use, "failed_times": ()}
     stats_out = {"iterations": iterations, "objective": float(sol["f"]),
                  "max_constraint_violation": violation, "static_guess_success": bool(static_report.success),
