@@ -16,7 +16,9 @@ one run (their compile of the objective to machine code, ~5 s, included). Shooti
 and CMA-ES use 21 (shooting) and 11 (derivative-free) piecewise-linear excitation nodes. Errors: RMS and max of
 q - theta_hat over the solution's points (mesh points and midpoints for Hermite-Simpson, as Moco's
 script); replay: ``myodyn.simulate`` of the solution's excitations from its initial state, RMS of
-q_simulated - q_solution. Moco's own solution is replayed the same way.
+q_simulated - q_solution. Moco's own solution is replayed the same way. On the Thelen and Millard files the
+default problem adds the excitation-rate term (``rate_weight: auto``); a row without it shows why (its optimum
+chatters and does not replay).
 """
 import argparse
 import json
@@ -133,6 +135,9 @@ def main(argv=None):
             variants += [("myodyn collocation Hermite-Simpson 50", problem, "collocation", {}),
                          ("myodyn collocation trapezoidal 50", TrackingProblem(target=target, scheme="trapezoidal"),
                           "collocation", {})]
+            if cls != "DeGrooteFregly2016Muscle":        # the issue's objective without the default rate term
+                variants += [("myodyn collocation HS 50, rate_weight 0", TrackingProblem(target=target, rate_weight=0),
+                              "collocation", {})]
         if "shooting" in methods and cls == "DeGrooteFregly2016Muscle":
             variants += [("myodyn single shooting, IPOPT", problem, "shooting", {"solver": "ipopt"}),
                          ("myodyn single shooting, SLSQP", problem, "shooting", {"solver": "slsqp"})]
