@@ -232,7 +232,7 @@ def _equilibrium(model, m, a, q, qd, p):
         x_eq = grid[k + (r[k] != 0)]
     else:
         guess = lo + (hi - lo) * r[k] / (r[k] - r[k + 1])
-        x_new, r_new = (float(v) for v in f.newton(guess, a, l_MT, v_MT, p))
+        x_new, r_new = (float(v) for v in f.safe_newton(guess, lo, hi, np.sign(r[k]), a, l_MT, v_MT, p))
         if lo <= x_new <= hi and abs(r_new) < 1e-12:
             x_eq = x_new
         else:                  # Newton left the bracket: bisection-safe root finding

@@ -65,6 +65,17 @@ def _build(code: str, name: str, extra_sources=()) -> Path:
     return lib
 
 
+def _inline_fmin_fmax(code: str) -> str:
+    """Generated C with CasADi's casadi_fmax / casadi_fmin as comparisons instead of calls of
+    libm's fmax / fmin (which gcc does not inline without -ffinite-math-only): the same values,
+    NaN rules included (the other argument when one is NaN). The Millard models' clamps make
+    ~500 such calls per right-hand side and Jacobian, ~4 % of the integration time (as a
+    static inline function gcc makes it slower)."""
+    for name, op in (("fmax", ">"), ("fmin", "<")):
+        code = code.replace(f"  return {name}(x, y);", f"  return (x {op} y || y != y) ? x : y;")
+    return code
+
+
 _MAP_LOOP = """
 int %(name)s_map(long long ncol, const double** in, const long long* stride, double** out, const long long* ostride) {
     casadi_int sz_arg, sz_res, sz_iw, sz_w;
@@ -165,7 +176,7 @@ class CompiledRosenbrock:
         cg = ca.CodeGenerator("model.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
         cg.add(f_rhs)
         cg.add(f_jac)
-        code = cg.dump()
+        code = _inline_fmin_fmax(cg.dump())
         driver = (resources.files("myodyn.native") / DRIVER).read_text()
         # -O1 compiles 40 % faster but runs 20-35 % slower; the build is cached. -fno-math-errno lets sqrt
         # be one instruction (no errno): 25 % less time per step, bitwise the same results
