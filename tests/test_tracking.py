@@ -314,3 +314,24 @@ def test_module_doctest():
     import myodyn.tracking
     failed, attempted = doctest.testmod(myodyn.tracking, verbose=False)
     assert attempted >= 4 and failed == 0
+
+
+def test_collocation_tracks_two_coordinates_on_the_arm():
+    """arm2dof (two joints, biarticular muscles): a target made by a forward simulation of known
+    excitations is reached on both coordinates, and the solution replays forward."""
+    arm = myodyn.load(ROOT.parent / "shared" / "models" / "arm2dof_DeGrooteFregly2016Muscle.osim")
+    exc = {m: 0.05 for m in arm.muscle_names}
+    exc.update(BIClong=myodyn.PiecewiseLinear((0, 0.4, 0.8), (0.05, 0.3, 0.1)),
+               TRIlat=myodyn.PiecewiseLinear((0, 0.5, 0.8), (0.05, 0.02, 0.15)))
+    init = {"shoulder_elevation": math.radians(20), "elbow_flexion": math.radians(40)}
+    sim = myodyn.simulate(arm, exc, t_end=0.8, initial=init, output_dt=0.005, rtol=1e-10, atol=1e-12)
+    paths = arm.skeleton.coordinate_paths()
+    target = Target(tuple(f"{p}/value" for p in paths), sim.time,
+                    np.column_stack([sim[f"{p}/value"] for p in paths]), source="forward simulation")
+    assert np.degrees(np.ptp(target.values, axis=0)).min() > 10            # both joints move
+    r = track(arm, TrackingProblem(target=target, effort_weight=1e-6, mesh=40))
+    assert r.success, r.report
+    # measured: RMS 0.0055 deg, max 0.059, replay within 0.15 (six muscles on two joints: the excitations
+    # themselves are not unique, so they are not compared)
+    assert r.stats["rms_error_deg"] < 0.02 and r.stats["max_error_deg"] < 0.15
+    assert r.stats["replay_max_error_deg"] < 0.3
