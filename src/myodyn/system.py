@@ -148,7 +148,7 @@ class System:
             # initialisation helpers
             xp, a_s, l_s, v_s = ca.SX.sym("x_proj"), ca.SX.sym("a"), ca.SX.sym("l_MT"), ca.SX.sym("v_MT")
             has_state = bool(m.formulation.states)
-            r_expr = ca.cse(equilibrium_residual(m, a_s, l_s, v_s, xp)) if has_state else ca.SX(0.0)
+            r_expr = equilibrium_residual(m, a_s, l_s, v_s, xp) if has_state else ca.SX(0.0)
             residual = ca.Function(f"{m.name}_residual", [xp, a_s, l_s, v_s, p], [r_expr])
             step = ca.Function(f"{m.name}_newton_step", [xp, a_s, l_s, v_s, p],
                                [xp - r_expr / ca.jacobian(r_expr, xp) if has_state else xp])
