@@ -67,11 +67,11 @@ def _build(code: str, name: str, extra_sources=()) -> Path:
 
 def _inline_fmin_fmax(code: str) -> str:
     """Generated C with CasADi's casadi_fmax / casadi_fmin as comparisons instead of calls of
-    libm's fmax / fmin (which gcc does not inline without -ffinite-math-only): the same values,
-    NaN rules included (the other argument when one is NaN). The Millard models' clamps make
-    ~500 such calls per right-hand side and Jacobian, ~4 % of the integration time (as a
-    static inline function gcc makes it slower)."""
-    for name, op in (("fmax", ">"), ("fmin", "<")):
+    libm's fmax / fmin (which gcc does not inline without -ffinite-math-only): the same values as
+    glibc's, bit for bit: the other argument when one is NaN, x when x == y (so -0 and +0 keep
+    glibc's order). The Millard models' clamps make ~500 such calls per right-hand side and
+    Jacobian, ~4 % of the integration time (as a static inline function gcc makes it slower)."""
+    for name, op in (("fmax", ">="), ("fmin", "<=")):
         code = code.replace(f"  return {name}(x, y);", f"  return (x {op} y || y != y) ? x : y;")
     return code
 
