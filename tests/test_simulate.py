@@ -214,32 +214,3 @@ def test_fiber_length_and_tendon_force_formulations_agree_over_a_motion():
     assert np.max(np.abs(a["elbow_flexion"] - b["elbow_flexion"])) < 1e-6
     assert np.max(np.abs(a["flexor|tendon_force"] - b["flexor|tendon_force"])) < 1e-4
     np.testing.assert_allclose(a["flexor|fiber_length"], b["flexor|fiber_length"], atol=1e-8)
-
-
-def test_equilibrium_next_to_a_slack_tendon_needs_no_bisection(monkeypatch):
-    """arm2dof Millard triceps at minimum activation: the longest-tendon root lies ~2e-4 m from
-    the fiber length where the tendon goes slack, so plain Newton from the chord overshoots; the
-    safeguarded Newton converges in its one call and the brentq fallback is not used."""
-    from pathlib import Path
-
-    import scipy.optimize
-    path = Path(__file__).resolve().parents[2] / "shared" / "models" / "arm2dof_Millard2012EquilibriumMuscle.osim"
-    if not path.exists():
-        pytest.skip(f"{path} not found (../shared/models beside the repository)")
-    model = myodyn.load(path)
-
-    def no_brentq(*args, **kwargs):
-        raise AssertionError("brentq fallback used")
-    monkeypatch.setattr(scipy.optimize, "brentq", no_brentq)
-    q = {"shoulder_elevation": math.radians(10.0), "elbow_flexion": math.radians(30.0)}
-    x0 = myodyn.initial_state(model, q, np.full(len(model.muscles), 0.01))
-    p = model.parameter_values
-    u = np.concatenate([np.full(len(model.muscles), 0.01), np.zeros(model.system.n_u - len(model.muscles))])
-    y = np.array(model.system.outputs(0, x0, u, p)).ravel()
-    for m in model.muscles:
-        f = model.system.muscle_functions[m.name]
-        l_MT = float(f.length(x0[:model.system.n_q], p))
-        i = model.states.index(f"{m.name}/fiber_length")
-        fiber_velocity = y[list(model.system.output_names).index(f"/forceset/{m.name}|fiber_velocity")]
-        assert abs(fiber_velocity) < 1e-9, m.name                       # the fiber at rest
-        assert 0 < x0[i] < l_MT

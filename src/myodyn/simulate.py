@@ -211,8 +211,10 @@ def _equilibrium(model, m, a, q, qd, p):
     from .muscle.musculotendon import MIN_PROJECTION
     from .system import EQUILIBRIUM_GRID
     f = model.system.muscle_functions[m.name]
-    l_MT = float(f.length(q, p))
-    v_MT = float(f.speed(q, qd, p))
+    # p as a CasADi DM once: numpy -> DM conversion was half the cost of each of the ~20 calls
+    p_dm = ca.DM(p)
+    l_MT = float(f.length(q, p_dm))
+    v_MT = float(f.speed(q, qd, p_dm))
     l_opt = p[model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]   # as overridden, if so
     lo, hi = MIN_PROJECTION * l_opt, l_MT
     pose = ", ".join(f"{c}={math.degrees(v):.1f} deg" for c, v in zip(model.coordinate_names, q))
@@ -220,7 +222,7 @@ def _equilibrium(model, m, a, q, qd, p):
     if not hi > lo:
         raise ModelError(f"{where}: no muscle equilibrium, the musculotendon is shorter than the minimum fiber length")
     grid = np.linspace(lo, hi, EQUILIBRIUM_GRID)
-    r = f.residual_grid(grid, a, l_MT, v_MT, p).full().ravel()
+    r = f.residual_grid(grid, a, l_MT, v_MT, p_dm).full().ravel()
     sign = np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) <= 0)[0]
     if not np.all(np.isfinite(r)) or sign.size == 0:
         raise ModelError(f"{where}: no muscle equilibrium exists (tendon force never balances fiber force; "
@@ -232,17 +234,13 @@ def _equilibrium(model, m, a, q, qd, p):
         x_eq = grid[k + (r[k] != 0)]
     else:
         guess = lo + (hi - lo) * r[k] / (r[k] - r[k + 1])
-        # plain Newton as :func:`initial_states` (the same x0 in both); if it leaves the bracket
-        # (e.g. the tendon goes slack next to the root), Newton kept in the bracket
-        x_new, r_new = (float(v) for v in f.newton(guess, a, l_MT, v_MT, p))
-        if not (lo <= x_new <= hi and abs(r_new) < 1e-12):
-            x_new, r_new = (float(v) for v in f.safe_newton(guess, lo, hi, np.sign(r[k]), a, l_MT, v_MT, p))
+        x_new, r_new = (float(v) for v in f.newton(guess, a, l_MT, v_MT, p_dm))
         if lo <= x_new <= hi and abs(r_new) < 1e-12:
             x_eq = x_new
-        else:                  # both failed: bisection-safe root finding
-            res = lambda x: float(f.residual(x, a, l_MT, v_MT, p))
+        else:                  # Newton left the bracket: bisection-safe root finding
+            res = lambda x: float(f.residual(x, a, l_MT, v_MT, p_dm))
             x_eq = brentq(res, lo, hi, xtol=1e-14, rtol=1e-14)
-    return np.array(f.state_from_projection(x_eq, l_MT, p)).ravel()
+    return np.array(f.state_from_projection(x_eq, l_MT, p_dm)).ravel()
 
 
 # ------------------------------------------------------------------------------------------------
@@ -485,8 +483,7 @@ def initial_states(model, initial=None, excitation0=None, parameters=None):
 
     The same rule as :func:`initial_state` (coordinates and given states shared by all cases,
     muscle states from static equilibrium per case), with the equilibrium's sign-change scan and
-    Newton refinement (and, where Newton leaves the bracket, the safeguarded Newton of
-    :func:`initial_state`, so both give the same x0) evaluated for all cases in one mapped call. A case whose scan or
+    Newton refinement evaluated for all cases in one mapped CasADi call. A case whose scan or
     Newton step is not clean is solved by :func:`initial_state` itself (so its error, e.g. no
     equilibrium, is raised there); returns (X0, errors) with errors {case index: message}.
     """
@@ -540,14 +537,7 @@ def initial_states(model, initial=None, excitation0=None, parameters=None):
             newton_ok = (g_lo <= x_new) & (x_new <= g_hi) & (np.abs(r_new) < 1e-12)
             x_eq = np.where(strict, x_new, np.where(r_lo != 0, g_hi, g_lo))
             redo = np.nonzero(strict & ~newton_ok & ok)[0]
-            if redo.size:            # Newton left the bracket: Newton kept in it, as initial_state does
-                x_s, r_s = (v.ravel() for v in f["safe_newton"](guess[redo], g_lo[redo], g_hi[redo],
-                                                                np.sign(r_lo[redo]), a, l_MT[redo], v_MT[redo],
-                                                                P[redo].T))
-                safe_ok = (g_lo[redo] <= x_s) & (x_s <= g_hi[redo]) & (np.abs(r_s) < 1e-12)
-                x_eq[redo[safe_ok]] = x_s[safe_ok]
-                redo = redo[~safe_ok]
-            if redo.size:            # that failed too: a bracketing root finder, all cases at once
+            if redo.size:            # Newton left the bracket: a bracketing root finder, all cases at once
                 x_b, conv = _bracketed_roots(f["residual"], a, l_MT[redo], v_MT[redo], P[redo], g_lo[redo],
                                              g_hi[redo], r_lo[redo], r_hi[redo])
                 x_eq[redo] = x_b
@@ -574,8 +564,7 @@ def _equilibrium_functions(sys, muscle):
     key = ("equilibrium", muscle)
     if key not in cache:
         f = sys.muscle_functions[muscle]
-        fns = {k: getattr(f, k) for k in ("length", "speed", "residual", "newton", "safe_newton",
-                                          "state_from_projection")}
+        fns = {k: getattr(f, k) for k in ("length", "speed", "residual", "newton", "state_from_projection")}
         try:
             from .native import compiled_functions
             cache[key] = compiled_functions(fns)

@@ -37,9 +37,6 @@ MUSCLE_OUTPUTS = (
 EQUILIBRIUM_GRID = 61
 #: Newton steps that refine the bracketed equilibrium (checked; bisection takes over if they fail)
 NEWTON_STEPS = 6
-#: steps of the safeguarded Newton (Newton kept in a shrinking bracket, else bisection) that
-#: refines one equilibrium (a kink next to the root, e.g. the tendon going slack, needs ~10)
-SAFE_NEWTON_STEPS = 14
 COORDINATE_OUTPUTS = ("muscle_moment", "passive_moment", "gravity_moment", "external_moment", "acceleration")
 
 
@@ -54,27 +51,6 @@ def _path_jacobian(path, skeleton, q, l_MT):
     return ca.substitute(ca.jacobian(frozen, q), q_t, q)
 
 
-def _safe_newton(name, residual, step, args):
-    """(x_guess, lo, hi, side, a, l_MT, v_MT, p) -> (x, residual at x): ``SAFE_NEWTON_STEPS``
-    steps of Newton's method kept inside the bracket [lo, hi] of the root (m; side = sign of
-    the residual at lo). Each step first moves the bracket end with the residual's sign to x,
-    then takes the Newton step if it stays in the closed bracket, else bisects; unrolled, so one
-    CasADi call (the equilibrium's longest-tendon root often sits next to the tendon going
-    slack, where plain Newton from the chord overshoots)."""
-    xp, a_s, l_s, v_s, p = args
-    lo0, hi0, side = ca.SX.sym("lo"), ca.SX.sym("hi"), ca.SX.sym("side")
-    x, lo, hi = xp, lo0, hi0
-    for _ in range(SAFE_NEWTON_STEPS):
-        r = residual(x, a_s, l_s, v_s, p)
-        left_of_root = r * side > 0
-        lo, hi = ca.if_else(left_of_root, x, lo), ca.if_else(left_of_root, hi, x)
-        x_newton = step(x, a_s, l_s, v_s, p)
-        inside = (x_newton >= lo) * (x_newton <= hi)
-        x = ca.if_else(inside, x_newton, 0.5 * (lo + hi))
-    # cse: the residual in each step is also inside the Newton step
-    return ca.Function(name, [xp, lo0, hi0, side, a_s, l_s, v_s, p], ca.cse([x, residual(x, a_s, l_s, v_s, p)]))
-
-
 @dataclass
 class MuscleFunctions:
     """Per-muscle compiled helpers for initialisation (static equilibrium)."""
@@ -86,7 +62,6 @@ class MuscleFunctions:
     state_from_projection: ca.Function  # (x_proj, l_MT, p) -> muscle states after activation
     residual_grid: ca.Function      # residual mapped over a row of x_proj values (see simulate)
     newton: ca.Function             # (x_guess, a, l_MT, v_MT, p) -> (x after NEWTON_STEPS, its residual)
-    safe_newton: ca.Function = None  # (x_guess, lo, hi, side, a, l_MT, v_MT, p) -> (x, its residual)
 
 
 class System:
@@ -156,7 +131,6 @@ class System:
             for _ in range(NEWTON_STEPS):
                 xn = step(xn, a_s, l_s, v_s, p)
             newton = ca.Function(f"{m.name}_newton", [xp, a_s, l_s, v_s, p], [xn, residual(xn, a_s, l_s, v_s, p)])
-            safe_newton = _safe_newton(f"{m.name}_safe_newton", residual, step, (xp, a_s, l_s, v_s, p))
             self.muscle_functions[m.name] = MuscleFunctions(
                 length=ca.Function(f"{m.name}_length", [q, p], [l_MT]),
                 moment_arms=ca.Function(f"{m.name}_moment_arms", [q, p], [-dl_dq.T]),
@@ -164,7 +138,6 @@ class System:
                 residual=residual,
                 residual_grid=residual.map(EQUILIBRIUM_GRID),
                 newton=newton,
-                safe_newton=safe_newton,
                 state_from_projection=ca.Function(
                     f"{m.name}_state", [xp, l_s, p],
                     [ca.vertcat(*m.formulation.state_from_projection(m, l_s, xp)) if has_state else ca.SX(0, 1)]),
