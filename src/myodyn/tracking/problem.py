@@ -454,8 +454,7 @@ def load_problem(path, target=None) -> TrackingProblem:
     if not isinstance(raw, dict):
         raise InputError(f"{path}: a problem file is a mapping of fields (target, effort, solver, ...)")
     src = str(path)
-    known = {"model", "target", "time", "tracking", "effort", "excitation_bounds", "state_bounds", "initial",
-             "final", "path", "solver", "parameters"}
+    known = {"model"} | {key.split(".")[0] for key in YAML_KEYS.values()}
     unknown = set(raw) - known
     if unknown:
         raise InputError(f"{src}: unknown field(s) {', '.join(sorted(unknown))}; allowed: {', '.join(sorted(known))}")
@@ -475,51 +474,40 @@ def load_problem(path, target=None) -> TrackingProblem:
         kw["target"] = _target_field(raw["target"], path)
     elif target is not None:
         kw["target"] = target
-    if "time" in raw:
-        kw["time"] = raw["time"]
-    if "tracking" in raw:
-        kw["weights"] = raw["tracking"]
-    eff = sub("effort", ("weight", "of", "rate_weight"))
-    if "weight" in eff:
-        kw["effort_weight"] = _float(eff["weight"])
-    if "rate_weight" in eff:
-        kw["rate_weight"] = eff["rate_weight"] if eff["rate_weight"] == "auto" else _float(eff["rate_weight"])
-    if "of" in eff:
-        kw["effort_of"] = eff["of"]
-    if "excitation_bounds" in raw:
-        kw["excitation_bounds"] = raw["excitation_bounds"]
-    if "state_bounds" in raw:
-        sb = raw["state_bounds"]
-        if not isinstance(sb, dict):
-            raise InputError(f"{src}: field 'state_bounds' must be a mapping {{state path: [lo, hi]}}, got {sb!r}")
-        kw["state_bounds"] = {k: [_value(x, f"{src}: field 'state_bounds.{k}'") for x in v] if isinstance(v, list) else v
-                              for k, v in sb.items()}
-    ini = sub("initial", ("coordinates", "speeds", "activation", "equilibrium"))
-    if "coordinates" in ini:
-        c = ini["coordinates"]
-        kw["initial_coordinates"] = ({k: _value(v, f"{src}: field 'initial.coordinates.{k}'") for k, v in c.items()}
-                                     if isinstance(c, dict) else c)
-    if "speeds" in ini:
-        kw["initial_speeds"] = ini["speeds"] if ini["speeds"] == "free" else _value(ini["speeds"], f"{src}: field 'initial.speeds'")
-    if "activation" in ini:
-        kw["initial_activation"] = ini["activation"]
-    if "equilibrium" in ini:
-        kw["initial_equilibrium"] = ini["equilibrium"]
-    if "final" in raw:
-        fin = raw["final"]
-        if not isinstance(fin, dict):
-            raise InputError(f"{src}: field 'final' must be a mapping {{state path: value}}, got {fin!r}")
-        kw["final"] = {k: _value(v, f"{src}: field 'final.{k}'") for k, v in fin.items()}
-    pth = sub("path", ("max_tendon_force",))
-    if "max_tendon_force" in pth:
-        kw["max_tendon_force"] = pth["max_tendon_force"]
-    sol = sub("solver", ("scheme", "mesh", "tol", "max_iter", "nodes"))
-    for k in ("scheme", "mesh", "tol", "max_iter", "nodes"):
-        if k in sol:
-            kw[k] = _float(sol[k]) if k == "tol" else sol[k]
-    if "parameters" in raw:
-        kw["parameters"] = raw["parameters"]
+    sections = {}                          # YAML_KEYS drives the rest: top-level keys, then sections
+    for name, key in YAML_KEYS.items():
+        if "." in key:
+            sec, sub_key = key.split(".")
+            sections.setdefault(sec, []).append((sub_key, name))
+        elif name != "target" and key in raw:
+            kw[name] = _field_value(name, raw[key], src)
+    for sec, items in sections.items():
+        d = sub(sec, [k for k, _ in items])
+        for sub_key, name in items:
+            if sub_key in d:
+                kw[name] = _field_value(name, d[sub_key], src)
     return TrackingProblem(**kw)
+
+
+def _field_value(name, v, src):
+    """The YAML value of :class:`TrackingProblem` field ``name`` as the field takes it: numbers like 1e-4
+    (strings to YAML 1.1) and angles with units ('30deg') converted; the checks are the field's own."""
+    key = YAML_KEYS[name]
+    where, entry = f"{src}: field '{key}'", (lambda k: f"{src}: field '{key}.{k}'")
+    if name in ("effort_weight", "tol") or (name == "rate_weight" and v != "auto"):
+        return _float(v)
+    if name == "initial_speeds":
+        return v if v == "free" else _value(v, where)
+    if name in ("state_bounds", "final", "initial_coordinates"):
+        if not isinstance(v, dict):
+            if name == "initial_coordinates":
+                return v                                     # "target" or "free"
+            shape = "{state path: [lo, hi]}" if name == "state_bounds" else "{state path: value}"
+            raise InputError(f"{where} must be a mapping {shape}, got {v!r}")
+        if name == "state_bounds":
+            return {k: [_value(x, entry(k)) for x in b] if isinstance(b, list) else b for k, b in v.items()}
+        return {k: _value(x, entry(k)) for k, x in v.items()}
+    return v
 
 
 def _target_field(spec, path):
