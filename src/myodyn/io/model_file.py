@@ -10,8 +10,6 @@ import math
 import re
 from pathlib import Path
 
-import yaml
-
 from ..errors import ModelError
 from ..forces import CoordinateLimitForce, SpringGeneralizedForce
 from ..geometry import Path as MusclePath
@@ -20,6 +18,7 @@ from ..muscle.activation import ACTIVATION_MODELS
 from ..muscle.curves import CURVE_SETS
 from ..muscle.musculotendon import FORMULATIONS, Muscle
 from ..skeleton import Body, Coordinate, PinJoint, Skeleton
+from .yaml_doc import read_yaml
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 
@@ -159,12 +158,7 @@ def load_model_file(path):
     from ..model import Model
 
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as e:
-        raise ModelError(f"{path}: cannot read model file ({e.strerror})") from None
-    except yaml.YAMLError as e:
-        raise ModelError(f"{path}: not valid YAML: {e}") from None
+    doc = read_yaml(path, "model file", ModelError)
     r = _Reader(path.name if path.parent.name == "models" and path.parent.parent.name == "myodyn" else str(path))
     doc = r.mapping(doc, "top level", {"name", "description", "gravity", "bodies", "joints", "muscle_defaults",
                                        "muscles", "passive_forces"}, ("bodies", "joints", "muscles"))

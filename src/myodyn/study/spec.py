@@ -455,15 +455,10 @@ def load_model(ref, text=None):
 def read_study(path) -> Study:
     """Read and check a study file (YAML); every parameter path and outcome is checked against
     the model here, before any case runs. Errors (:class:`myodyn.InputError`) name the file and field."""
-    import yaml
+    from ..io.yaml_doc import read_yaml
 
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as e:
-        raise InputError(f"{path}: cannot read the study file ({e.strerror})") from None
-    except yaml.YAMLError as e:
-        raise InputError(f"{path}: not valid YAML: {e}") from None
+    doc = read_yaml(path, "study file", InputError)
     return study_from_dict(doc, source=str(path), base_dir=path.parent)
 
 

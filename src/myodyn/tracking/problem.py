@@ -442,15 +442,10 @@ def _float(v):
 def load_problem(path, target=None) -> TrackingProblem:
     """Read a YAML problem file (see the module docstring). ``target`` (a :class:`Target`) replaces
     the file's. Errors name the file, the field and what is allowed."""
-    import yaml
+    from ..io.yaml_doc import read_yaml
 
     path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: problem file not found")
-    try:
-        raw = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as e:
-        raise InputError(f"{path}: not valid YAML ({e})") from None
+    raw = read_yaml(path, "problem file", InputError) or {}
     if not isinstance(raw, dict):
         raise InputError(f"{path}: a problem file is a mapping of fields (target, effort, solver, ...)")
     src = str(path)
