@@ -187,6 +187,20 @@ class System:
             i_p += len(keys)
         return out
 
+    def state_scales(self, p) -> np.ndarray:
+        """Typical magnitude (n_x,) of each state, the units optimisers scale by: 1 for coordinates,
+        speeds, activations and normalised forces, the formulation's scale for the other muscle states
+        (l_M_opt from the parameter vector ``p`` for fiber lengths, m)."""
+        model = self.model
+        out = np.ones(self.n_x)
+        for m in model.muscles:
+            if not m.formulation.states:
+                continue
+            l_opt = float(p[model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")])
+            for name, scale in zip(m.formulation.states, m.formulation.state_scales(l_opt)):
+                out[model.states.names.index(f"/forceset/{m.name}/{name}")] = scale
+        return out
+
     @cached_property
     def inverse_dynamics(self) -> ca.Function:
         """``(q, qd, qdd, tau_ext, p) -> (moment, inertial, gravity, passive, external)``, each (n_q,) N m.

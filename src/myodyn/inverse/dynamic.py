@@ -101,19 +101,6 @@ def _state_bounds(model, p):
     return np.array(lo), np.array(hi)
 
 
-def _state_scales(model, p):
-    """Typical magnitude (n_s,) of each muscle state in the model's order: 1 for activations, the
-    formulation's scale for the others (l_M_opt from ``p`` for fiber lengths)."""
-    out = []
-    for m in model.muscles:
-        if m.activation.states:
-            out.append(1.0)
-        if m.formulation.states:
-            l_opt = p[model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]
-            out.extend(m.formulation.state_scales(float(l_opt)))
-    return np.array(out)
-
-
 #: sharpness of the blended activation switch in each stage of the continuation (b = 1e5 did not converge on
 #: the Millard elbow; the replay on the exact model shows that 1e4 is sharp enough there: 0.025 deg)
 STAGES = SMOOTHING_STAGES[:4]
@@ -273,7 +260,7 @@ def solve_dynamic(strategy, model, motion, p, parts):
     fiber_rows = [i for i in range(n_s) if i not in act_rows]
     # the NLP's units: fiber lengths by l_M_opt (a ~0.1 m fiber moves the moment by ~1e4 N m per m); only on
     # the continuation's path: the exact Thelen elbow converged unscaled and stalled scaled (measured)
-    s_scale = _state_scales(model, p) if kinks else np.ones(n_s)
+    s_scale = sys_.state_scales(p)[2 * nq:] if kinks else np.ones(n_s)
     n_z = (n_s + n_m + n_v + n_r) * n_t
     z_scale = np.concatenate([np.tile(s_scale, n_t), np.ones((n_m + n_v + n_r) * n_t)])
     wz, b = ca.MX.sym("w", n_z), ca.MX.sym("b")

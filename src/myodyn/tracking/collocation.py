@@ -130,23 +130,16 @@ def scales(resolved):
     at the initial pose (N m). In SI units a fiber-length state (~0.1 m) moves a joint moment by
     ~10^4 N m per m and IPOPT stalls (measured on the Thelen and Millard elbows)."""
     model, p = resolved.model, resolved.p
-    names, pnames = model.states.names, model.parameters.names
-    x_scale = np.ones(model.system.n_x)
-    par = lambda m, k: float(p[pnames.index(f"/forceset/{m.name}/{k}")]) if f"/forceset/{m.name}/{k}" in pnames \
-        else float(getattr(m, k))                                         # noqa: E731
     nq = model.system.n_q
     q0 = np.array([c.default_value for c in model.skeleton.coordinates])
     q0[resolved.tracked] = resolved.q_hat(np.array([resolved.span[0]]))[0]
     q0 = np.where(np.isfinite(resolved.x0_fixed[:nq]), resolved.x0_fixed[:nq], q0)
     moment = np.zeros(nq)
     for m in model.muscles:
-        for st, sc in zip(m.formulation.states, m.formulation.state_scales(par(m, "optimal_fiber_length"))
-                          if m.formulation.states else ()):
-            x_scale[names.index(f"/forceset/{m.name}/{st}")] = sc
         r = np.array(model.system.muscle_functions[m.name].moment_arms(q0, p)).ravel()
-        moment += par(m, "max_isometric_force") * np.abs(r)
+        moment += float(p[model.parameters.index(f"/forceset/{m.name}/max_isometric_force")]) * np.abs(r)
     free = [j for j, c in enumerate(model.skeleton.coordinates) if not c.locked]
-    return x_scale, np.maximum(moment[free], 1.0)
+    return model.system.state_scales(p), np.maximum(moment[free], 1.0)
 
 
 def _guess(resolved, times, E0=0.1):
