@@ -179,6 +179,9 @@ class _Importer:
         from ..model import Model
 
         root, self.lines = _parse(self.path)
+        if root.tag == "OpenSimDocument":       # an older file: rewritten to the 4.x layout first, as OpenSim does
+            from .osim_legacy import upgrade
+            self.version = upgrade(root, self.lines, self.source)
         model_el = root.find("Model") if root.tag == "OpenSimDocument" else None
         if model_el is None:
             raise ModelError(f"{self.source}: not an OpenSim model file (no <OpenSimDocument><Model>)")
