@@ -136,7 +136,7 @@ def test_opensims_own_old_arm26_files_match_opensim(rel, tmp_path):
     model = myodyn.load(path, skip_unsupported=True)
     assert len(model.muscle_names) >= 5
     e_len, e_arm = _grid_errors(model, pd.read_csv(out))
-    assert e_len < 1e-9 and e_arm < 1e-9, (e_len, e_arm)
+    assert e_len < 1e-13 and e_arm < 1e-13, (e_len, e_arm)      # measured 7.8e-16, 6.5e-16
 
 
 @pytest.mark.skipif(not CORE, reason="MYODYN_OPENSIM_CORE (an export of opensim-core's files) is not set")

@@ -1,4 +1,5 @@
-"""Excitation files: CSV (``time`` column + one column per muscle) or OpenSim .sto controls.
+"""Excitation files: CSV (``time`` column + one column per muscle), OpenSim .sto controls, or an
+OpenSim ControlSet .xml (:mod:`myodyn.io.controls`).
 
 Columns are named by muscle (``flexor``) or by OpenSim path (``/forceset/flexor``). Samples
 are replayed by linear interpolation and held constant past the ends.
@@ -63,6 +64,9 @@ def read_excitations(path, model=None) -> ExcitationFile:
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: excitation file not found")
+    if path.suffix.lower() == ".xml":            # an OpenSim ControlSet (ControlLinear nodes)
+        from .controls import read_controls
+        return read_controls(path, model)
     names, data = _read_table(path)
     if "time" not in names:
         raise InputError(f"{path}: no 'time' column; columns are {names}")
