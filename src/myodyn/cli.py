@@ -1,6 +1,7 @@
 """Command line: ``myodyn simulate | inverse | demo | equations | models``.
 
-    myodyn simulate MODEL --excitations EXC.csv --t-end T [--init elbow_flexion=30deg]...
+    myodyn simulate MODEL --excitations EXC.csv|EXC.sto|CONTROLS.xml --t-end T [--init elbow_flexion=30deg]...
+                    [--initial-states STATES.sto]
                     [--dt 0.001] [--rtol R] [--atol A] [--integrator auto|rosenbrock|bdf|adams|rk4] [--step H]
                     [--out OUT.csv|OUT.sto] [--plot OUT.png]
     myodyn inverse MODEL --motion MOTION.mot|.sto|.csv [--method static|dynamic|id] [--in-degrees]
@@ -59,7 +60,8 @@ def _cmd_simulate(a):
         integrator = myodyn.Rosenbrock(rtol=a.rtol, atol=a.atol)
     else:
         integrator = myodyn.Adaptive(rtol=a.rtol, atol=a.atol, method=a.integrator, jit=a.jit)
-    result = myodyn.simulate(model, exc, t_end=a.t_end, initial=initial, output_dt=a.dt, integrator=integrator)
+    result = myodyn.simulate(model, exc, t_end=a.t_end, initial=initial, output_dt=a.dt, integrator=integrator,
+                             initial_states=a.initial_states)
     return _finish(a, result, f"{model.name}_simulation.csv", f"{model.name}: simulated {a.t_end:g} s")
 
 
@@ -262,6 +264,9 @@ def build_parser():
     s.add_argument("--t-end", type=float, required=True, help="end time, s")
     s.add_argument("--init", action="append", default=[], metavar="NAME=VALUE",
                    help="initial value, e.g. elbow_flexion=30deg (repeatable)")
+    s.add_argument("--initial-states", metavar="FILE.sto",
+                   help="OpenSim states file: its row at t = 0 (or the closest earlier) gives the initial states it "
+                        "has (4.x or pre-4.0 labels); --init overrides; the rest by the usual rule")
     s.add_argument("--dt", type=float, default=0.001, help="output interval, s (default 0.001)")
     s.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance (adaptive integrators)")
     s.add_argument("--atol", type=float, default=1e-8, help="absolute tolerance (adaptive integrators)")

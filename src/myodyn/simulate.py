@@ -378,7 +378,7 @@ def _with_note(result, note):
 
 
 def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, *, integrator=None,
-             rtol=None, atol=None, external=None, parameters=None) -> Result:
+             rtol=None, atol=None, external=None, parameters=None, initial_states=None) -> Result:
     """Integrate the model from an initial state under excitations.
 
     ``excitations``: {muscle name or /forceset/NAME: number or signal} (missing muscles get 0),
@@ -386,10 +386,18 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     ``integrator``: :class:`Rosenbrock` (default where a C compiler exists), :class:`Adaptive`
     (CVODES; the default otherwise) or :class:`RK4`; ``rtol``/``atol`` set the default's tolerances.
     ``external``: {coordinate: signal} external moments, N m. ``parameters``: {name: value}
-    overrides of the parameter vector (no recompilation). Returns a :class:`Result` sampled
-    every ``output_dt`` s on [0, t_end].
+    overrides of the parameter vector (no recompilation). ``initial_states``: an OpenSim states
+    file (.sto) or :func:`myodyn.io.states.read_initial_states`' result, its row at t = 0 used as
+    ForwardTool uses it; ``initial`` entries override it; the report says where each state came
+    from. Returns a :class:`Result` sampled every ``output_dt`` s on [0, t_end].
     """
     _check_times(t_end, output_dt)
+    states_note = None
+    if initial_states is not None:             # an OpenSim states file: given states as given, the rest by rule
+        from .io.states import InitialStates, provenance, read_initial_states
+        states = initial_states if isinstance(initial_states, InitialStates) else read_initial_states(initial_states, model)
+        states_note = provenance(model, states, initial)
+        initial = {**states.values, **(initial or {})}
     defaulted = integrator is None
     slow_note = None
     if defaulted:
@@ -437,9 +445,10 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
                 raise
             # the default could not be built here (no working compiler): CVODES instead, and say so
             fallback = Adaptive(rtol=integrator.rtol, atol=integrator.atol)
-            return _with_note(simulate(model, excitations, t_end, initial, output_dt, integrator=fallback,
-                                       external=external, parameters=parameters),
-                              f"compiled Rosenbrock unavailable ({str(e)[:120]}); used CVODES")
+            result = _with_note(simulate(model, excitations, t_end, initial, output_dt, integrator=fallback,
+                                         external=external, parameters=parameters),
+                                f"compiled Rosenbrock unavailable ({str(e)[:120]}); used CVODES")
+            return _with_note(result, states_note) if states_note else result
     elif isinstance(integrator, RK4):
         n = int(round(t_end / integrator.step))
         if n < 1 or abs(n * integrator.step - t_end) > 1e-9 * max(1.0, t_end):
@@ -474,7 +483,9 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
     data = lambda: np.vstack([X, U, outputs(times, X, U, p).full()]).T   # noqa: E731  (evaluated on first use)
     result = Result(times, names, data, report, model=model, source=source)
-    return _with_note(result, slow_note) if slow_note else result
+    for note in (slow_note, states_note):
+        result = _with_note(result, note) if note else result
+    return result
 
 
 # ------------------------------------------------------------------------------------------------
