@@ -48,25 +48,29 @@ def test_fixtures_cover_both_layouts_and_arm26():
                 "<function>", "<LinearFunction>", "<body>", "<isDisabled>", "<inertia_xx>", "<Vmax>"):
         assert old in text, old
     assert "<JointSet" not in text and "<Ground" not in text and "socket_" not in text
+    assert "<XAttachment>" in (LEGACY / "moving_v20302.osim").read_text()
+    assert "<x_location>" in (LEGACY / "moving_pwl_v30000.osim").read_text()
+    assert "<coordinate>elbow_flexion</coordinate>" in (LEGACY / "conditional_v20302.osim").read_text()
 
 
 @pytest.mark.parametrize("name", FILES)
 def test_old_layout_lengths_and_moment_arms_match_opensim(name):
-    """Every muscle that loads (arm26: TRIlong waits for multi-wrap paths), every pose of the grid:
-    measured max difference 6.4e-16 m (lengths) and 3.3e-16 m (moment arms); the issue asks 1e-6 m."""
+    """Every muscle that loads (arm26: TRIlong waits for multi-wrap paths), every pose of the grid
+    (7 x 7 for two coordinates, 25 for one): measured max difference 8.3e-16 m (lengths) and
+    5.3e-16 m (moment arms); the issue asks 1e-6 m."""
     model = myodyn.load(LEGACY / name, skip_unsupported=True)
     grid = pd.read_csv(LEGACY / name.replace(".osim", "_pose_grid.csv"))
     assert set(model.muscle_names) | set(model.omitted) == {c.split("|")[0][len("/forceset/"):] for c in grid.columns
                                                              if c.endswith("|length")}
     assert len(model.muscle_names) >= 5 if name.startswith("arm26") else not model.omitted
     e_len, e_arm = _grid_errors(model, grid)
-    assert e_len < 1e-13 and e_arm < 1e-13, (e_len, e_arm)      # measured 6.4e-16, 3.3e-16
+    assert e_len < 1e-14 and e_arm < 1e-14, (e_len, e_arm)      # measured 8.3e-16, 5.3e-16
 
 
 @pytest.mark.parametrize("name", FILES)
 def test_old_layout_loads_to_the_same_model_as_the_4x_file(name):
     stem = name.rsplit("_v", 1)[0]
-    new = MODELS / f"{stem}.osim"
+    new = MODELS / f"{stem}.osim" if (MODELS / f"{stem}.osim").exists() else REF / "osim" / f"{stem}.osim"
     if not new.exists():
         pytest.skip(f"{new} not found (../shared/models beside the repository)")
     old = myodyn.load(LEGACY / name, skip_unsupported=True)
@@ -136,7 +140,7 @@ def test_opensims_own_old_arm26_files_match_opensim(rel, tmp_path):
     model = myodyn.load(path, skip_unsupported=True)
     assert len(model.muscle_names) >= 5
     e_len, e_arm = _grid_errors(model, pd.read_csv(out))
-    assert e_len < 1e-13 and e_arm < 1e-13, (e_len, e_arm)      # measured 7.8e-16, 6.5e-16
+    assert e_len < 1e-14 and e_arm < 1e-14, (e_len, e_arm)      # measured 7.8e-16, 6.5e-16
 
 
 @pytest.mark.skipif(not CORE, reason="MYODYN_OPENSIM_CORE (an export of opensim-core's files) is not set")

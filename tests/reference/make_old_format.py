@@ -11,12 +11,15 @@ as an OpenSim 2.x (``Version="20302"``) or 3.0 (``"30000"``) document: ground a 
 CoordinateSet, CustomJoint TransformAxes with ``<function><LinearFunction>`` / ``<Constant>``, path
 points on ``<body>``, ``isDisabled`` for ``appliesForce``, inertia as ``inertia_xx`` ... ``inertia_yz``;
 2.x Thelen2003Muscles also get that era's ``Vmax``, ``Vmax0`` and ``damping`` (which OpenSim 4.6
-ignores). Joint frames must be offset frames on a body (or the body itself) and path points must
-be on bodies (true of every model in ../shared/models).
+ignores); ConditionalPathPoints name their coordinate, MovingPathPoints have ``XAttachment`` (2.x)
+or ``x_location`` (3.0) functions and ``x_coordinate``. Joint frames must be offset frames on a body
+(or the body itself) and path points must be on bodies.
 
 Then OpenSim 4.6 loads each written file (upgrading it on load) and its musculotendon lengths and
 moment arms are stored over a grid of poses: 7 values across each coordinate's range (all
-combinations). arm26 is CC BY 3.0 (OpenSim Development Team; Holzbaur et al. 2005), its credits
+combinations; 25 for a model with one coordinate). Besides ../shared/models, the import tests' own
+4.x variants (tests/reference/osim) are written too: conditional and moving path points, wraps,
+tilted joint frames, welds, a spring. arm26 is CC BY 3.0 (OpenSim Development Team; Holzbaur et al. 2005), its credits
 element is kept in the written files.
 """
 from __future__ import annotations
@@ -37,6 +40,11 @@ WRITTEN = [("elbow1dof_Thelen2003Muscle", 20302), ("elbow1dof_Thelen2003Muscle",
            ("elbow1dof_RigidTendonMuscle", 30000), ("elbow1dof_Millard2012EquilibriumMuscle", 30000),
            ("arm2dof_Thelen2003Muscle", 20302), ("arm2dof_Thelen2003Muscle", 30000),
            ("arm2dof_RigidTendonMuscle", 30000), ("arm26", 20302), ("arm26", 30000)]
+# the import tests' own 4.x variants (tests/reference/osim, made by make_osim_variants.py from the
+# elbow): conditional and moving path points, wraps, tilted joint frames, welds, a spring
+VARIANTS = [("conditional", 20302), ("moving", 20302), ("moving_pwl", 30000), ("wrap_conditional", 30000),
+            ("tilted_frames", 30000), ("spring", 30000),
+            ("customjoint_axis", 20302)]
 KEPT_MODEL = ("credits", "publications", "length_units", "force_units", "gravity")
 INERTIA = ("inertia_xx", "inertia_yy", "inertia_zz", "inertia_xy", "inertia_xz", "inertia_yz")
 
@@ -157,7 +165,7 @@ def old_force(f, version):
         if child.tag in ("appliesForce", "Appearance"):
             continue
         if child.tag == "GeometryPath":
-            force.append(old_path(child))
+            force.append(old_path(child, version))
         else:
             force.append(copy.deepcopy(child))
     if f.tag == "Thelen2003Muscle" and version < 30000:       # 2.x properties OpenSim 4.6 no longer has
@@ -167,15 +175,31 @@ def old_force(f, version):
     return force
 
 
-def old_path(gp):
+def old_path(gp, version):
     path = ET.Element("GeometryPath")
     points = sub(sub(path, "PathPointSet"), "objects")
     for p in objects_of(gp.find("PathPointSet")):
-        if p.tag != "PathPoint":
-            raise ValueError(f"{p.tag}: only PathPoint is written")
-        point = sub(points, "PathPoint", name=p.get("name"))
-        sub(point, "location", p.findtext("location").strip())
+        if p.tag not in ("PathPoint", "ConditionalPathPoint", "MovingPathPoint"):
+            raise ValueError(f"{p.tag}: not written in the old layout")
+        point = sub(points, p.tag, name=p.get("name"))
+        if p.find("location") is not None:
+            sub(point, "location", p.findtext("location").strip())
         sub(point, "body", body_of_frame(p.findtext("socket_parent_frame")))
+        if p.tag == "ConditionalPathPoint":          # the coordinate by name, as 2.x/3.0 wrote it
+            sub(point, "coordinate", p.findtext("socket_coordinate").strip().split("/")[-1])
+            sub(point, "range", p.findtext("range").strip())
+        if p.tag == "MovingPathPoint":               # XAttachment (2.x) / x_location (3.0) and x_coordinate
+            for axis in "xyz":
+                fn = p.find(f"{axis}_location")
+                if fn is None or not len(fn):
+                    continue
+                tag = f"{axis.upper()}Attachment" if version < 30000 else f"{axis}_location"
+                holder = sub(point, tag)
+                holder.append(copy.deepcopy(fn[0]))
+                holder[0].attrib.pop("name", None)
+                coord = (p.findtext(f"socket_{axis}_coordinate") or "").strip().split("/")[-1]
+                if coord:
+                    sub(point, f"{axis}_coordinate", coord)
     wraps = sub(sub(path, "PathWrapSet"), "objects")
     for w in objects_of(gp.find("PathWrapSet")):
         pw = sub(wraps, "PathWrap")
@@ -186,8 +210,9 @@ def old_path(gp):
 
 
 # ------------------------------------------------------------------------------------------------
-def pose_grid(path, out, n=7):
-    """OpenSim 4.6's getLength and computeMomentArm for every muscle and coordinate, n**n_q poses."""
+def pose_grid(path, out, n=None):
+    """OpenSim 4.6's getLength and computeMomentArm for every muscle and coordinate, n**n_q poses
+    (n: 7 for two coordinates, 25 for one)."""
     import opensim as osim
     model = osim.Model(str(path))
     state = model.initSystem()
@@ -197,6 +222,7 @@ def pose_grid(path, out, n=7):
     for m in muscles:
         header += [f"/forceset/{m.getName()}|length"] + [f"/forceset/{m.getName()}|moment_arm_{c.getName()}" for c in coords]
     rows = []
+    n = n or (25 if len(coords) == 1 else 7)
     for pose in itertools.product(*[np.linspace(c.getRangeMin(), c.getRangeMax(), n) for c in coords]):
         for k, (c, v) in enumerate(zip(coords, pose)):
             c.setValue(state, v, k == len(coords) - 1)
@@ -211,9 +237,9 @@ def pose_grid(path, out, n=7):
 
 def main(argv):
     OUT.mkdir(exist_ok=True)
-    for stem, version in WRITTEN:
+    for folder, stem, version in [(MODELS, s, v) for s, v in WRITTEN] + [(HERE / "osim", s, v) for s, v in VARIANTS]:
         dest = OUT / f"{stem}_v{version}.osim"
-        downgrade(MODELS / f"{stem}.osim", version).write(dest, encoding="UTF-8", xml_declaration=True)
+        downgrade(folder / f"{stem}.osim", version).write(dest, encoding="UTF-8", xml_declaration=True)
         print(f"wrote {dest}")
         if "--no-grid" not in argv:
             import opensim as osim
