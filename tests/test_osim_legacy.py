@@ -6,6 +6,7 @@ upgrades them on load) over a pose grid, *_pose_grid.csv. OpenSim's own old arm2
 only when MYODYN_OPENSIM_CORE points at an export of opensim-core's files.
 """
 import dataclasses
+import json
 import os
 import subprocess
 import sys
@@ -55,7 +56,8 @@ def test_fixtures_cover_both_layouts_and_arm26():
 
 @pytest.mark.parametrize("name", FILES)
 def test_old_layout_lengths_and_moment_arms_match_opensim(name):
-    """Every muscle that loads (arm26: TRIlong waits for multi-wrap paths), every pose of the grid
+    """OpenSim's reading of the muscles', coordinates' and bodies' properties (*_properties.json), and
+    every muscle that loads (arm26: TRIlong waits for multi-wrap paths), every pose of the grid
     (7 x 7 for two coordinates, 25 for one): measured max difference 8.3e-16 m (lengths) and
     5.3e-16 m (moment arms); the issue asks 1e-6 m."""
     model = myodyn.load(LEGACY / name, skip_unsupported=True)
@@ -63,6 +65,7 @@ def test_old_layout_lengths_and_moment_arms_match_opensim(name):
     assert set(model.muscle_names) | set(model.omitted) == {c.split("|")[0][len("/forceset/"):] for c in grid.columns
                                                              if c.endswith("|length")}
     assert len(model.muscle_names) >= 5 if name.startswith("arm26") else not model.omitted
+    _assert_same_properties(model, json.loads((LEGACY / name.replace(".osim", "_properties.json")).read_text()))
     e_len, e_arm = _grid_errors(model, grid)
     assert e_len < 1e-14 and e_arm < 1e-14, (e_len, e_arm)      # measured 8.3e-16, 5.3e-16
 
@@ -133,14 +136,42 @@ def test_opensims_own_old_arm26_files_match_opensim(rel, tmp_path):
     if not opensim_available():
         pytest.skip("OpenSim 4.6 not importable")
     assert f'Version="{CORE_FILES[rel]}"' in path.read_text()[:200]
-    out = tmp_path / "grid.csv"
+    out, props = tmp_path / "grid.csv", tmp_path / "properties.json"
     code = (f"import sys; sys.path.insert(0, {str(REF)!r}); import opensim; opensim.Logger.setLevelString('error'); "
-            f"import make_old_format as m; m.pose_grid({str(path)!r}, {str(out)!r})")
+            f"import make_old_format as m; m.pose_grid({str(path)!r}, {str(out)!r}); "
+            f"m.properties({str(path)!r}, {str(props)!r})")
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=600)
     model = myodyn.load(path, skip_unsupported=True)
     assert len(model.muscle_names) >= 5
+    _assert_same_properties(model, json.loads(props.read_text()))
     e_len, e_arm = _grid_errors(model, pd.read_csv(out))
     assert e_len < 1e-14 and e_arm < 1e-14, (e_len, e_arm)      # measured 7.8e-16, 6.5e-16
+
+
+def _assert_same_properties(model, info):
+    """The muscles', coordinates' and bodies' properties as OpenSim 4.6 reads the old file (Vmax,
+    Vmax0, damping of 2.x Thelen muscles ignored; minimum_activation 0.01 by default)."""
+    values = dict(zip(model.parameters.names, model.parameter_values))
+    for m in model.muscles:
+        o = info["muscles"][m.name]
+        for key in ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length", "pennation_angle_at_optimal",
+                    "max_contraction_velocity", "activation_time_constant", "deactivation_time_constant"):
+            if key in o:
+                assert values[f"/forceset/{m.name}/{key}"] == o[key], (m.name, key)
+        if o["class"] != "Thelen2003Muscle":
+            continue
+        assert m.activation.minimum_activation == o["minimum_activation"]
+        c = m.curves
+        assert (c.fmax_tendon_strain, c.fmax_muscle_strain, c.kshape_active, c.kshape_passive, c.af, c.flen) == \
+            (o["FmaxTendonStrain"], o["FmaxMuscleStrain"], o["KshapeActive"], o["KshapePassive"], o["Af"], o["Flen"])
+    assert set(info["muscles"]) == set(model.muscle_names) | set(model.omitted)
+    for c in model.skeleton.coordinates:
+        o = info["coordinates"][c.name]
+        assert (tuple(c.range), c.default_value, c.clamped, c.locked) == (tuple(o["range"]), o["default_value"],
+                                                                          o["clamped"], o["locked"])
+    for b in model.skeleton.bodies:
+        o = info["bodies"][b.name]
+        assert (b.mass, tuple(b.mass_center), tuple(b.inertia)) == (o["mass"], tuple(o["mass_center"]), tuple(o["inertia"]))
 
 
 @pytest.mark.skipif(not CORE, reason="MYODYN_OPENSIM_CORE (an export of opensim-core's files) is not set")

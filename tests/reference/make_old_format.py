@@ -15,8 +15,9 @@ ignores); ConditionalPathPoints name their coordinate, MovingPathPoints have ``X
 or ``x_location`` (3.0) functions and ``x_coordinate``. Joint frames must be offset frames on a body
 (or the body itself) and path points must be on bodies.
 
-Then OpenSim 4.6 loads each written file (upgrading it on load) and its musculotendon lengths and
-moment arms are stored over a grid of poses: 7 values across each coordinate's range (all
+Then OpenSim 4.6 loads each written file (upgrading it on load); what it makes of the muscles',
+coordinates' and bodies' properties is stored (*_properties.json), and its musculotendon lengths and
+moment arms over a grid of poses: 7 values across each coordinate's range (all
 combinations; 25 for a model with one coordinate). Besides ../shared/models, the import tests' own
 4.x variants (tests/reference/osim) are written too: conditional and moving path points, wraps,
 tilted joint frames, welds, a spring. arm26 is CC BY 3.0 (OpenSim Development Team; Holzbaur et al. 2005), its credits
@@ -235,6 +236,41 @@ def pose_grid(path, out, n=None):
     print(f"wrote {out} ({len(rows)} poses, {len(muscles)} muscles)")
 
 
+def properties(path, out):
+    """What OpenSim 4.6 makes of a file's muscles, coordinates and bodies (after its upgrade), as JSON."""
+    import json
+    import opensim as osim
+    model = osim.Model(str(path))
+    model.initSystem()
+    info = {"muscles": {}, "coordinates": {}, "bodies": {}}
+    for i in range(model.getMuscles().getSize()):
+        m = model.getMuscles().get(i)
+        d = {"class": m.getConcreteClassName(), "applies_force": m.get_appliesForce(),
+             "max_isometric_force": m.getMaxIsometricForce(), "optimal_fiber_length": m.getOptimalFiberLength(),
+             "tendon_slack_length": m.getTendonSlackLength(),
+             "pennation_angle_at_optimal": m.getPennationAngleAtOptimalFiberLength(),
+             "max_contraction_velocity": m.getMaxContractionVelocity()}
+        t = osim.Thelen2003Muscle.safeDownCast(m)
+        if t is not None:
+            d.update(activation_time_constant=t.get_activation_time_constant(),
+                     deactivation_time_constant=t.get_deactivation_time_constant(),
+                     minimum_activation=t.get_minimum_activation(), FmaxTendonStrain=t.get_FmaxTendonStrain(),
+                     FmaxMuscleStrain=t.get_FmaxMuscleStrain(), KshapeActive=t.get_KshapeActive(),
+                     KshapePassive=t.get_KshapePassive(), Af=t.get_Af(), Flen=t.get_Flen())
+        info["muscles"][m.getName()] = d
+    for i in range(model.getCoordinateSet().getSize()):
+        c = model.getCoordinateSet().get(i)
+        info["coordinates"][c.getName()] = {"range": [c.getRangeMin(), c.getRangeMax()], "default_value": c.getDefaultValue(),
+                                            "clamped": c.getDefaultClamped(), "locked": c.getDefaultLocked()}
+    for i in range(model.getBodySet().getSize()):
+        b = model.getBodySet().get(i)
+        inertia = b.getInertia()
+        mom, prod = inertia.getMoments(), inertia.getProducts()
+        info["bodies"][b.getName()] = {"mass": b.getMass(), "mass_center": [b.getMassCenter().get(k) for k in range(3)],
+                                       "inertia": [mom.get(k) for k in range(3)] + [prod.get(k) for k in range(3)]}
+    Path(out).write_text(json.dumps(info, indent=1))
+
+
 def main(argv):
     OUT.mkdir(exist_ok=True)
     for folder, stem, version in [(MODELS, s, v) for s, v in WRITTEN] + [(HERE / "osim", s, v) for s, v in VARIANTS]:
@@ -245,6 +281,7 @@ def main(argv):
             import opensim as osim
             osim.Logger.setLevelString("error")
             pose_grid(dest, OUT / f"{stem}_v{version}_pose_grid.csv")
+            properties(dest, OUT / f"{stem}_v{version}_properties.json")
 
 
 if __name__ == "__main__":
