@@ -181,3 +181,19 @@ def test_opensims_analyze_arm26_is_refused_as_opensim_refuses_it():
         pytest.skip(f"{path} not in MYODYN_OPENSIM_CORE")
     with pytest.raises(ModelError, match="minimum_activation 0 is below 0.01"):
         myodyn.load(path, skip_unsupported=True)
+
+
+def test_renamed_old_types_are_read_under_their_46_names(tmp_path):
+    """MusclePoint -> PathPoint and a MusclePointSet outside a GeometryPath (Muscle.cpp, <= 20301);
+    GeneralizedForce -> CoordinateActuator (then refused by name, as any unsupported force)."""
+    def old_points(s):
+        s = s.replace("<GeometryPath>", "").replace("</GeometryPath>", "")
+        s = s.replace("PathPointSet", "MusclePointSet").replace("<PathPoint ", "<MusclePoint ")
+        return s.replace("</PathPoint>", "</MusclePoint>").replace("PathWrapSet", "MuscleWrapSet")
+    p = _write(tmp_path, old_points, version="20301")
+    ref = myodyn.load(LEGACY / "elbow1dof_Thelen2003Muscle_v30000.osim")
+    assert dataclasses.replace(myodyn.load(p), source=ref.source) == ref
+    p = _write(tmp_path, lambda s: s.replace("<ForceSet>\n\t\t\t<objects>", "<ForceSet>\n\t\t\t<objects><GeneralizedForce "
+                                             "name='g'><coordinate>elbow_flexion</coordinate></GeneralizedForce>", 1))
+    with pytest.raises(ModelError, match="CoordinateActuator 'g': force type not supported"):
+        myodyn.load(p)

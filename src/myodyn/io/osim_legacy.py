@@ -8,7 +8,9 @@ docs/opensim-formulas.md, section 12):
 
 - renamed types (``RegisterTypes_osimSimulation.cpp``): MusclePoint -> PathPoint, MuscleViaPoint
   -> ConditionalPathPoint, MovingMusclePoint -> MovingPathPoint, MusclePointSet -> PathPointSet,
-  MuscleWrap(Set) -> PathWrap(Set), ActuatorSet -> ForceSet; NaturalCubicSpline -> SimmSpline;
+  MuscleWrap(Set) -> PathWrap(Set), ActuatorSet -> ForceSet; NaturalCubicSpline -> SimmSpline; in the
+  ForceSet (``RegisterTypes_osimActuators.cpp``) GeneralizedForce -> CoordinateActuator, Force ->
+  PointActuator, Torque -> TorqueActuator, Schutte1993Muscle/Delp1990Muscle -> ..._Deprecated;
 - Model (< 30501, ``Model.cpp``): the Body named ``ground`` becomes ``<Ground>`` (keeping its
   WrapObjectSet); each body's ``<Joint><XJoint>`` moves into a new JointSet, its
   ``parent_body`` becoming the parent frame and the body the child frame;
@@ -45,6 +47,9 @@ RENAMED = {"MusclePoint": "PathPoint", "MuscleViaPoint": "ConditionalPathPoint",
            "MovingMusclePoint": "MovingPathPoint", "MusclePointSet": "PathPointSet", "MuscleWrap": "PathWrap",
            "MuscleWrapSet": "PathWrapSet", "ActuatorSet": "ForceSet", "NaturalCubicSpline": "SimmSpline",
            "natCubicSpline": "SimmSpline"}
+# actuator types renamed in RegisterTypes_osimActuators.cpp (applied to the ForceSet's objects only)
+RENAMED_FORCES = {"GeneralizedForce": "CoordinateActuator", "Force": "PointActuator", "Torque": "TorqueActuator",
+                  "Schutte1993Muscle": "Schutte1993Muscle_Deprecated", "Delp1990Muscle": "Delp1990Muscle_Deprecated"}
 JOINTS = ("CustomJoint", "PinJoint", "WeldJoint", "BallJoint", "FreeJoint", "EllipsoidJoint", "SliderJoint",
           "UniversalJoint", "GimbalJoint", "PlanarJoint")
 POINTS = ("PathPoint", "ConditionalPathPoint", "MovingPathPoint")
@@ -107,6 +112,7 @@ class _Upgrade:
         for j in (model.find("JointSet/objects") if model.find("JointSet/objects") is not None else []):
             self.joint(j)
         for f in (model.find("ForceSet/objects") if model.find("ForceSet/objects") is not None else []):
+            f.tag = RENAMED_FORCES.get(f.tag, f.tag)
             self.force(f)
 
     def body(self, b):
