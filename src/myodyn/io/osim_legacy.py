@@ -143,7 +143,8 @@ class _Upgrade:
             objects.remove(ground)
             model.insert(list(model).index(bodyset), g)
         jointset = self.new("JointSet", bodyset)
-        jobjects = ET.SubElement(jointset, "objects")
+        jobjects = self.new("objects", bodyset)
+        jointset.append(jobjects)
         model.insert(list(model).index(bodyset) + 1, jointset)
         for b in list(objects):
             holder = b.find("Joint")
