@@ -229,3 +229,20 @@ def test_opensims_own_arm26_forward_inputs_read():
     states = read_initial_states(res / "arm26_InitialStates.sto", model)
     assert set(states.values) == set(model.states.names)
     assert states.values["/forceset/BRA/fiber_length"] == 0.0858
+
+
+def test_states_of_a_switched_off_muscle_are_ignored_and_named(tmp_path):
+    """A muscle with appliesForce false is not in myodyn's model; OpenSim still writes its states."""
+    src = (MODELS / "elbow1dof_Thelen2003Muscle.osim").read_text()
+    if "<appliesForce>" in src.split('<Thelen2003Muscle name="extensor">')[1].split("</Thelen2003Muscle>")[0]:
+        pytest.skip("the extensor already says appliesForce")
+    osim = tmp_path / "off.osim"
+    osim.write_text(src.replace('<Thelen2003Muscle name="extensor">',
+                                '<Thelen2003Muscle name="extensor"><appliesForce>false</appliesForce>'))
+    model = myodyn.load(osim)
+    assert model.muscle_names == ["flexor"]
+    states = read_initial_states(REF / "states_Thelen2003Muscle.sto", model)
+    assert states.ignored == ("/forceset/extensor/activation", "/forceset/extensor/fiber_length")
+    from myodyn.io.states import provenance
+    assert "ignored (components not in the model: extensor): /forceset/extensor/activation" in \
+        provenance(model, states, None)

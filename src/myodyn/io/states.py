@@ -15,7 +15,8 @@ Rules (ForwardTool.cpp, Model::formStateStorage, TableUtilities::findStateLabelI
   (coordinates at their defaults, speeds 0, activation = excitation(0), muscle states from
   equilibrium);
 - a column that is no state of the model is an error naming it, unless it is a state of a component
-  the model left out at load (``skip_unsupported``), which is listed in ``ignored``.
+  the model left out at load (``skip_unsupported``) or a force its file switches off
+  (``appliesForce`` false), which are listed in ``ignored``.
 """
 from __future__ import annotations
 
@@ -72,6 +73,26 @@ def _component(label: str) -> str:
     return label[:-2] if label.endswith("_u") else label
 
 
+def disabled_forces(source) -> set:
+    """Names of the forces an .osim file switches off (``appliesForce`` false, ``isDisabled`` true):
+    myodyn leaves them out of the model, OpenSim keeps their states. Empty for other sources."""
+    import xml.etree.ElementTree as ET
+    path = Path(str(source))
+    if path.suffix.lower() != ".osim" or not path.exists():
+        return set()
+    try:
+        forces = ET.parse(path).getroot().find("Model/ForceSet/objects")
+    except ET.ParseError:
+        return set()
+    off = set()
+    for f in ([] if forces is None else forces):
+        applies = (f.findtext("appliesForce") or "true").strip().lower() == "true"
+        disabled = (f.findtext("isDisabled") or "false").strip().lower() == "true"
+        if not applies or disabled:
+            off.add(f.get("name"))
+    return off
+
+
 def read_initial_states(path, model, time: float = 0.0) -> InitialStates:
     """The model's initial states from an OpenSim states file: the row at or just before ``time``."""
     path = Path(path)
@@ -113,6 +134,10 @@ def read_initial_states(path, model, time: float = 0.0) -> InitialStates:
         if lab in used:
             continue
         (ignored if _component(lab) in model.omitted else unknown).append(lab)
+    if unknown:                  # states of forces the model file switches off (OpenSim keeps their states)
+        off = disabled_forces(model.source)
+        ignored += [lab for lab in unknown if _component(lab) in off]
+        unknown = [lab for lab in unknown if _component(lab) not in off]
     if unknown:
         raise InputError(f"{path}: column(s) {', '.join(repr(u) for u in unknown)} are no state of model {model.name}; "
                          f"its states are {', '.join(model.states.names)} (OpenSim's pre-4.0 labels COORD, COORD_u, "
@@ -142,8 +167,8 @@ def provenance(model, states: InitialStates | None, initial: dict | None) -> str
     if states is not None:
         parts.append(f"initial states from {states.source} (row t = {states.time:g} s): {', '.join(from_file) or 'none'}")
         if states.ignored:
-            parts.append(f"ignored (components not in the model: {', '.join(sorted(model.omitted))}): "
-                         f"{', '.join(states.ignored)}")
+            parts.append(f"ignored (components not in the model: "
+                         f"{', '.join(sorted({_component(c) for c in states.ignored}))}): {', '.join(states.ignored)}")
     if given:
         parts.append(f"from initial=: {', '.join(sorted(given))}")
     parts += [f"{how}: {', '.join(names)}" for how, names in rest.items() if names]
