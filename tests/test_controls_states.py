@@ -45,7 +45,7 @@ def _max_diff(r, ref, column):
 # -- ControlSet --------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["linear", "steps"])
 def test_control_values_are_opensims_getControlValue(name):
-    """Every control, 181 times from -0.2 to 1.2 s: the nodes, 1 ns either side of each, before the
+    """Every control, 161 times from -0.2 to 1.2 s: the nodes, 1 ns either side of each, before the
     first and after the last (extrapolated or held), steps on (t_k, t_k+1]: equal to the last bit
     (measured max difference 0; 1e-15 allows for a different rounding of the interpolation)."""
     ref = pd.read_csv(REF / "getControlValue.csv")
