@@ -197,3 +197,30 @@ def test_renamed_old_types_are_read_under_their_46_names(tmp_path):
                                              "name='g'><coordinate>elbow_flexion</coordinate></GeneralizedForce>", 1))
     with pytest.raises(ModelError, match="CoordinateActuator 'g': force type not supported"):
         myodyn.load(p)
+
+
+def test_moving_path_point_location_of_a_3x_file_is_dropped(tmp_path):
+    """A 3.x MovingPathPoint carried a PathPoint's <location>; OpenSim 4.6 has no such property and
+    takes an axis without a function as Constant 0 (MovingPathPoint::constructProperties)."""
+    text = (LEGACY / "moving_v20302.osim").read_text()
+    z = text[text.index("<ZAttachment>"):text.index("</ZAttachment>") + len("</ZAttachment>")]
+    p = tmp_path / "moving_location.osim"
+    p.write_text(text.replace(z, "<location>0.05 -0.02 0.03</location>"))
+    model = myodyn.load(p)
+    point = model.muscles[1].path.points[-1]
+    assert point.functions[2] is None and point.location == (0.0, 0.0, 0.0)
+    if not opensim_available():
+        return
+    out = tmp_path / "grid.csv"
+    code = (f"import sys; sys.path.insert(0, {str(REF)!r}); import opensim; opensim.Logger.setLevelString('error'); "
+            f"import make_old_format as m; m.pose_grid({str(p)!r}, {str(out)!r})")
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=600)
+    e_len, e_arm = _grid_errors(model, pd.read_csv(out))
+    assert e_len < 1e-14 and e_arm < 1e-14, (e_len, e_arm)
+
+
+def test_moving_path_point_without_a_coordinate_is_refused_as_opensim_refuses_it(tmp_path):
+    p = tmp_path / "moving_no_z.osim"
+    p.write_text((LEGACY / "moving_v20302.osim").read_text().replace("<z_coordinate>elbow_flexion</z_coordinate>", ""))
+    with pytest.raises(ModelError, match=r"MovingPathPoint 'extensor_p2': no <z_coordinate>: OpenSim 4.6 cannot connect"):
+        myodyn.load(p)

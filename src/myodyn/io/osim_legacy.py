@@ -24,7 +24,9 @@ docs/opensim-formulas.md, section 12):
 - path points (< 30505, ``AbstractPathPoint.cpp``, ``ConditionalPathPoint.cpp``,
   ``MovingPathPoint.cpp``): ``<body>`` -> ``socket_parent_frame``; ``coordinate`` ->
   ``socket_coordinate``; ``x_coordinate`` ... -> ``socket_x_coordinate`` ...; ``XAttachment`` ...
-  -> ``x_location`` ... (< 30000);
+  -> ``x_location`` ... (< 30000); a MovingPathPoint's ``location`` (it was a PathPoint in 3.x) is
+  dropped: 4.6 has no such property, an axis without a function is Constant 0; one without an
+  ``x_coordinate`` ... is refused (4.6 cannot connect the socket it makes for it);
 - Muscle (<= 20301, ``Muscle.cpp``): a MusclePointSet/MuscleWrapSet outside a GeometryPath moves
   into one; ``pennation_angle`` -> ``pennation_angle_at_optimal``;
 - Force (< 30509, ``Force.cpp``): ``isDisabled`` -> ``appliesForce`` (negated).
@@ -260,9 +262,15 @@ class _Upgrade:
         if p.tag == "ConditionalPathPoint":
             self.rename_child(p, "coordinate", "socket_coordinate")
         if p.tag == "MovingPathPoint":
+            loc = p.find("location")       # a 3.x MovingPathPoint was a PathPoint; 4.6 has no location for it
+            if loc is not None:
+                p.remove(loc)
             for axis in "xyz":
                 if self.version < 30000:
                     self.rename_child(p, f"{axis.upper()}Attachment", f"{axis}_location")
+                if not self.value(p, f"{axis}_coordinate"):
+                    self.fail(p, f"no <{axis}_coordinate>: OpenSim 4.6 cannot connect the upgraded point's "
+                                 f"{axis}_coordinate socket and refuses the file")
                 self.rename_child(p, f"{axis}_coordinate", f"socket_{axis}_coordinate")
 
 
