@@ -82,24 +82,6 @@ class MovingPathPoint(PathPoint):
         return skeleton.point_in_ground(self.body, loc, q)
 
 
-def planar_wrap_problem(points, cylinder, span):
-    """None when ``cylinder`` can wrap the points ``span`` (first, last) (0-based indices) only in
-    planes normal to its axis (axis along ground z on a planar skeleton, the points at one z);
-    else the message saying why several wraps on such a path are not supported."""
-    a, b = span
-    if not isinstance(cylinder, WrapCylinder):
-        return (f"path wrap over {cylinder.name}: a {type(cylinder).__name__} on a path with several wraps (OpenSim "
-                f"iterates the wraps against each other; myodyn reproduces several wraps only for cylinders that "
-                f"wrap in planes normal to their axes)")
-    zs = {p.location[2] for p in points[a:b + 1]}
-    moving_z = any(isinstance(p, MovingPathPoint) and p.functions[2] is not None for p in points[a:b + 1])
-    if cylinder.is_axis_along_ground_z() and len(zs) == 1 and not moving_z:
-        return None
-    return (f"path wrap over {cylinder.name}: with several wraps on a path OpenSim adjusts the tangent points of a "
-            f"helical wrap iteratively (WrapCylinder::_make_spiral_path); myodyn supports several wraps only where "
-            f"each wraps in a plane normal to its axis (axis along ground z, points {a + 1}..{b + 1} at one z)")
-
-
 @dataclass(frozen=True)
 class Path:
     """A path through two or more points, straight between them except where it wraps.
@@ -111,14 +93,17 @@ class Path:
     Wrapping follows OpenSim 4.6's ``GeometryPath::applyWrapObjects``: every segment between
     consecutive active points of the range is tried; the first one whose straight line meets
     the cylinder (``mandatoryWrap``) wraps; otherwise, of the segments the quadrant rule wraps
-    (``wrapped``), the one whose length grows least. Several wraps on one path are supported
-    when no segment is in the range of two of them and each wraps in a plane normal to its axis
-    (the axis along ground z and the points of its range at one z): OpenSim's iterations then
-    reproduce one pass in order (the others: ModelError).
+    (``wrapped``), the one whose length grows least. With several PathWraps OpenSim iterates
+    the wraps against each other over its current path (:mod:`myodyn.geometry.wrap_passes`).
+
+    ``inactive_wraps``: the positions (from 0) in OpenSim's PathWrapSet of PathWraps over wrap
+    objects that are not active: OpenSim skips them, but counts them for its several-wrap rules
+    (two or more PathWraps: up to 8 passes, cylinders adjust their tangent points).
     """
 
     points: tuple
     wraps: tuple = ()
+    inactive_wraps: tuple = ()
 
     def __post_init__(self):
         object.__setattr__(self, "points", tuple(self.points))
@@ -143,27 +128,29 @@ class Path:
                                  f"(first <= last; -1 = the first/last point)")
             wraps.append((cyl, (first, last)))
         object.__setattr__(self, "wraps", tuple(wraps))
-        if len(wraps) > 1:
-            self._check_several_wraps()
+        inactive = tuple(int(i) for i in self.inactive_wraps)
+        if len(set(inactive)) != len(inactive) or any(not 0 <= i < len(wraps) + len(inactive) for i in inactive):
+            raise ModelError(f"path inactive_wraps {self.inactive_wraps!r}: distinct positions 0..{len(wraps) + len(inactive) - 1} "
+                             f"in the PathWrapSet expected")
+        object.__setattr__(self, "inactive_wraps", inactive)
+
+    @property
+    def wrap_set_size(self):
+        """The number of PathWraps in OpenSim's PathWrapSet (inactive wrap objects included)."""
+        return len(self.wraps) + len(self.inactive_wraps)
+
+    def wrap_layout(self):
+        """The path's shape for :mod:`~myodyn.geometry.wrap_passes` (points, conditional points, wraps with
+        0-based ranges, whether OpenSim's first two PathWraps are this path's first two wraps)."""
+        from .wrap_passes import _Layout
+        conditional = [isinstance(p, ConditionalPathPoint) for p in self.points]
+        return _Layout(len(self.points), conditional, [(c, self._range(r)) for c, r in self.wraps],
+                       0 not in self.inactive_wraps and 1 not in self.inactive_wraps, [p.body for p in self.points])
 
     def _range(self, rng):
         """A wrap range as 0-based point indices (first, last)."""
         first, last = rng
         return (first - 1 if first >= 1 else 0), (last - 1 if last >= 1 else len(self.points) - 1)
-
-    def _check_several_wraps(self):
-        spans = [(c, self._range(r)) for c, r in self.wraps]
-        for i, (ci, (a, b)) in enumerate(spans):
-            for cj, (c, d) in spans[i + 1:]:
-                if max(a, c) < min(b, d):
-                    raise ModelError(
-                        f"path wraps over {ci.name} and {cj.name} share path segments (points {a + 1}..{b + 1} and "
-                        f"{c + 1}..{d + 1}): OpenSim then iterates the wraps against each other (up to 8 passes, "
-                        f"GeometryPath::applyWrapObjects), which myodyn does not reproduce; give them ranges that "
-                        f"share no segment")
-            problem = planar_wrap_problem(self.points, ci, (a, b))
-            if problem:
-                raise ModelError(problem)
 
     def bodies(self) -> set[str]:
         return {p.body for p in self.points} | {c.body for c, _ in self.wraps}
@@ -197,6 +184,9 @@ class Path:
         wrap object's body; the value at q = tangent_q is the same, and its derivative in q is
         OpenSim's moment arm (``GeometryPath::computeMomentArm``: unit tension along the
         current path) and lengthening speed."""
+        if self.wrap_set_size > 1:
+            from .wrap_passes import several_wraps_length
+            return several_wraps_length(self, skeleton, q, tangent_q)
         total, segments, actives = self._segments(skeleton, q)
         frozen = tangent_q is not None
         segments_t = self._segments(skeleton, tangent_q)[1] if frozen else segments

@@ -39,6 +39,7 @@ not tangent.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -138,11 +139,16 @@ class WrapCylinder(WrapFrame):
                              f"(or +x, X ...), got {self.quadrant!r}")
         object.__setattr__(self, "quadrant", q)
 
-    def wrap(self, skeleton, q, p1, p2, frame=None):
-        """OpenSim's wrap of the segment p1 -> p2 (ground points (3,)): a :class:`CylinderWrap`."""
+    def wrap(self, skeleton, q, p1, p2, frame=None, single_wrap=True):
+        """OpenSim's wrap of the segment p1 -> p2 (ground points (3,)): a :class:`CylinderWrap`.
+        ``single_wrap`` False: on a path with several PathWraps (see :func:`wrap_cylinder`)."""
         frame = self.frame(skeleton, q) if frame is None else frame
         return wrap_cylinder(self.to_local(frame, p1), self.to_local(frame, p2), self.radius, self.length,
-                             self.quadrant)
+                             self.quadrant, single_wrap=single_wrap)
+
+    def inside(self, p):
+        """OpenSim's insideRadius test for a point p (3,) in the cylinder frame: closer than R to the axis."""
+        return p[0] * p[0] + p[1] * p[1] < self.radius * self.radius
 
     def is_axis_along_ground_z(self):
         """True when the axis stays parallel to ground z on a planar skeleton (bodies rotate about z)."""
@@ -231,8 +237,12 @@ def _det3(r0, r1, r2):
     return _dot(r0, _cross(r1, r2))
 
 
-def wrap_cylinder(p1, p2, radius, length, quadrant="all"):
+def wrap_cylinder(p1, p2, radius, length, quadrant="all", single_wrap=True):
     """OpenSim 4.6's ``WrapCylinder::wrapLine`` (one wrap object, no visualizer) for P1 -> P2.
+
+    ``single_wrap`` False: the segment of a path with several PathWraps, where OpenSim then slides
+    the tangent points along the axis until the helix is tangent to the straight segments
+    (:func:`adjust_tangent_points`, ``WrapCylinder::_make_spiral_path``).
 
     ``p1``, ``p2``: (3,) in the cylinder frame (axis z through the origin), m; ``radius``,
     ``length`` m; ``quadrant`` as :class:`WrapCylinder`. Returns a :class:`CylinderWrap`.
@@ -253,6 +263,11 @@ def wrap_cylinder(p1, p2, radius, length, quadrant="all"):
                                                      else by the angles a(r1a, r2b) > a(r1b, r2a)
     ==================================  =========== =======================================
     """
+    if single_wrap is False and op.is_symbolic(*p1, *p2):       # one call node (its restarts are Functions)
+        out = _several_function(float(radius), float(length), _QUADRANT_SPELLINGS.get(quadrant, quadrant))(
+            op.vcat(tuple(p1) + tuple(p2)))
+        o = [out[i] for i in range(13)]
+        return CylinderWrap(o[0], o[1], o[2], o[3], tuple(o[4:7]), tuple(o[7:10]), o[10], o[11])
     axis, sign = QUADRANTS[_QUADRANT_SPELLINGS[quadrant]] if quadrant in _QUADRANT_SPELLINGS else QUADRANTS[quadrant]
     R = float(radius)
     R2 = R * R
@@ -369,10 +384,106 @@ def wrap_cylinder(p1, p2, radius, length, quadrant="all"):
     status = op.where(_or(inside, beyond), NO_WRAP, status)
 
     # -- the helix from r1 to r2 (WrapCylinder::_make_spiral_path) ------------------------------
-    theta = op.atan2(r1[0] * r2[1] - r1[1] * r2[0], r1[0] * r2[0] + r1[1] * r2[1])
-    theta = _where(long_wrap, 2.0 * math.pi - theta, theta)
-    axial = r2[2] - r1[2]
-    arc = op.sqrt((R * theta) ** 2 + axial * axial)
+    if not single_wrap:            # False, or None: inside _several_function
+        r1, r2 = adjust_tangent_points(P1, P2, r1, r2, R, long_wrap)
+    theta, axial, arc = _helix(r1, r2, R, long_wrap)
     wrapped = _norm(_sub(r1, P1)) + arc + _norm(_sub(P2, r2))
     straight = mag1
     return CylinderWrap(op.where(status > 0, wrapped, straight), straight, wrapped, status, r1, r2, theta, arc)
+
+
+# -- the helix and, on paths with several wraps, its tangency (WrapCylinder::_make_spiral_path) ----
+_SPIRAL_SEGMENT = 0.002                 # m: OpenSim samples the helix every 2 mm (numWrapSegments)
+_TANGENCY = 0.1 * math.pi / 180.0       # TANGENCY_THRESHOLD, rad (0.1 deg; OpenSim's comment says 1 deg)
+_MAX_ADJUSTMENTS = 100                  # MAX_ITERATIONS: restarts of the spiral
+# in CasADi, blocks of adjustments skipped once the tangent points are frozen
+_ADJUST_BLOCKS = (2, 2, 4, 8, 16, 32, 36)
+assert sum(_ADJUST_BLOCKS) == _MAX_ADJUSTMENTS
+
+
+def _helix(r1, r2, R, long_wrap):
+    """theta (rad, 2 pi - theta for a long wrap), the axial distance (m) and the helix length (m) r1 -> r2."""
+    theta = op.atan2(r1[0] * r2[1] - r1[1] * r2[0], r1[0] * r2[0] + r1[1] * r2[1])
+    theta = _where(long_wrap, 2.0 * math.pi - theta, theta)
+    axial = r2[2] - r1[2]
+    return theta, axial, op.sqrt((R * theta) ** 2 + axial * axial)
+
+
+def _acos(x):
+    import casadi as ca
+    return ca.acos(x) if op.is_symbolic(x) else np.arccos(x)
+
+
+def _spiral_point(r1, angle, rise):
+    """r1 rotated by ``angle`` (rad) about the axis and moved ``rise`` (m) along it."""
+    c, s = op.cos(angle), op.sin(angle)
+    return (c * r1[0] - s * r1[1], s * r1[0] + c * r1[1], r1[2] + rise)
+
+
+def _adjust(pt, r, w):
+    """WrapCylinder::_adjust_tangent_point: (moved, r'). When the angles of pt -> r and of r -> w to the
+    axis differ by more than 0.1 deg, r moves along the axis 1.5 times the way to where the line pt -> w
+    crosses the axial line through r (WrapMath::IntersectLines; parallel lines: r stays)."""
+    pr, _ = _unit(_sub(r, pt))
+    rw, _ = _unit(_sub(w, r))
+    moved = op.fmax(_acos(pr[2]) - _acos(rw[2]), _acos(rw[2]) - _acos(pr[2])) > _TANGENCY
+    # GetClosestPointOnLineToPoint(pt, r, dn) and (w, r, dn): the feet on the axial line through r
+    v1, mag = _unit(_sub(pt, r))
+    p1a = (r[0], r[1], r[2] + v1[2] * mag)
+    v1, mag = _unit(_sub(w, r))
+    w1a = (r[0], r[1], r[2] + v1[2] * mag)
+    vec1, _ = _unit(_sub(w, pt))
+    vec2, _ = _unit(_sub(w1a, p1a))
+    cross = _cross(vec1, vec2)
+    denom = _dot(cross, cross)
+    crossing = denom > _ROUNDOFF
+    t = _det3(_sub(p1a, pt), vec1, cross) / op.where(crossing, denom, 1.0)
+    hit = _add(p1a, _scale(t, vec2))
+    moved = _and(moved, crossing)
+    return moved, _pick(moved, _add(r, _scale(1.5, _sub(hit, r))), r)
+
+
+def _adjust_step(state, params):
+    """One restart of OpenSim's spiral: state (done, restarts, r1 (3), r2 (3)), params (P1 (3), P2 (3), R, long)."""
+    done, count = state[0], state[1]
+    r1, r2 = tuple(state[2:5]), tuple(state[5:8])
+    P1, P2, R, long_wrap = tuple(params[0:3]), tuple(params[3:6]), params[6], params[7]
+    theta, axial, arc = _helix(r1, r2, R, long_wrap > 0.5)
+    n = op.fmax(op.floor(arc / _SPIRAL_SEGMENT), 1.0)
+    sense = op.where(long_wrap > 0.5, -1.0, 1.0)
+    t = 1.0 / n
+    moved1, r1n = _adjust(P1, r1, _spiral_point(r1, sense * t * theta, t * axial))
+    t2 = 1.0 - t                                           # OpenSim's CalcSpiralWrapPoint(1 - t) sees the new r1
+    moved2, r2n = _adjust(P2, r2, _spiral_point(r1n, sense * t2 * theta, t2 * axial))
+    go = _and(_not(done), n >= 2.0, count < _MAX_ADJUSTMENTS, _or(moved1, moved2))
+    r1 = _pick(go, r1n, r1)
+    r2 = _pick(go, r2n, r2)
+    return (_or(done, _not(go)), count + op.where(go, 1.0, 0.0)) + r1 + r2
+
+
+def adjust_tangent_points(p1, p2, r1, r2, radius, long_wrap=False):
+    """The tangent points r1, r2 (3,) of P1 -> P2 (cylinder frame, m) after OpenSim's tangency restarts on a
+    path with several wraps (``WrapCylinder::_make_spiral_path`` with ``singleWrap`` false).
+
+    With the helix r1 -> r2 sampled in N = max(floor(l / 2 mm), 1) segments (l its length), when N >= 2
+    the straight segment P1 -> r1 is compared with the helix's first chord r1 -> w1 (w1 at 1/N of the way)
+    and P2 -> r2 with the chord r2 -> w_{N-1} (at 1 - 1/N, computed from the new r1): a point whose two
+    angles to the axis differ by more than 0.1 deg moves along the axis (:func:`_adjust`), and the spiral
+    restarts, at most 100 times. Fixed count: 100 restarts, frozen once OpenSim's loop has stopped."""
+    from .wrap_ellipsoid import _loop              # (wrap_ellipsoid imports this module)
+    state = (False, 0.0) + tuple(r1) + tuple(r2)
+    params = tuple(p1) + tuple(p2) + (float(radius), _where(long_wrap, 1.0, 0.0))
+    out = _loop(_adjust_step, state, params, _ADJUST_BLOCKS, "cylinder_tangency")
+    return tuple(out[2:5]), tuple(out[5:8])
+
+
+@functools.lru_cache(maxsize=None)
+def _several_function(radius, length, quadrant):
+    """:func:`wrap_cylinder` with ``single_wrap`` False as a never-inlined casadi.Function (P1, P2) (6,) ->
+    (length, straight, wrapped, status, r1 (3), r2 (3), theta, arc, 0) (13,)."""
+    import casadi as ca
+    P = ca.SX.sym("P", 6)
+    w = wrap_cylinder(tuple(P[i] for i in range(3)), tuple(P[i] for i in range(3, 6)), radius, length, quadrant,
+                      single_wrap=None)
+    out = ca.vertcat(w.length, w.straight, w.wrapped, w.status, *w.r1, *w.r2, w.theta, w.arc, 0.0)
+    return ca.Function("cylinder_wrap_several", [P], [out], {"never_inline": True})

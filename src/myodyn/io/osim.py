@@ -6,8 +6,9 @@ any axis (LinearFunction 1 0), WeldJoint to ground (the body becomes part of gro
 PhysicalOffsetFrames in any orientation; Coordinate (default_value, range, clamped, locked);
 gravity; GeometryPath with PathPoint, ConditionalPathPoint and MovingPathPoint, and PathWraps over
 WrapCylinders and WrapEllipsoids (method hybrid; in the WrapObjectSet of Ground, a Body or a Body's
-PhysicalOffsetFrame; a path using another wrap object, or several wraps that OpenSim iterates
-against each other, is an UnsupportedPath error: ``skip_unsupported`` leaves that muscle out);
+PhysicalOffsetFrame; several PathWraps on a path are iterated against each other as OpenSim does,
+see myodyn.geometry.wrap_passes; a path using another wrap object is an UnsupportedPath error:
+``skip_unsupported`` leaves that muscle out);
 CoordinateLimitForce and SpringGeneralizedForce; muscles Thelen2003Muscle,
 Millard2012EquilibriumMuscle, DeGrooteFregly2016Muscle and RigidTendonMuscle, each with
 OpenSim 4.6's defaults for the properties the file leaves out (see docs/opensim-formulas.md).
@@ -26,7 +27,6 @@ from ..forces import CoordinateLimitForce, SpringGeneralizedForce
 from ..functions import Constant, Linear, PiecewiseLinearFunction
 from ..geometry import ConditionalPathPoint, MovingPathPoint, PathPoint, WrapCylinder, WrapEllipsoid
 from ..geometry import Path as MusclePath
-from ..geometry.path import planar_wrap_problem
 from ..rotation import body_fixed_xyz, rotation_matrix
 from ..muscle.activation import FirstOrderActivation, NoActivationDynamics, SmoothActivation
 from ..muscle.curves import DeGroote2016Curves, Thelen2003Curves
@@ -423,10 +423,11 @@ class _Importer:
                           quadrant=self.text(w, "quadrant", "Unassigned"))
 
     def path_wraps(self, gp, points):
-        """The GeometryPath's PathWrapSet -> ((WrapCylinder, range), ...) for the active wrap objects."""
+        """The GeometryPath's PathWrapSet -> (((WrapCylinder or WrapEllipsoid, range), ...) for the active
+        wrap objects, positions in the set of the PathWraps over inactive ones)."""
         wraps, pws, n_points = [], self.objects(gp.find("PathWrapSet")), len(points)
-        problems, spans = [], []
-        for pw in pws:
+        problems, inactive = [], []
+        for position, pw in enumerate(pws):
             if pw.tag != "PathWrap":
                 self.fail(pw, "only PathWrap entries are supported in a PathWrapSet")
             target = self.text(pw, "wrap_object")
@@ -449,35 +450,19 @@ class _Importer:
                 problems.append(f"PathWrap '{pw.get('name')}': method {method} over WrapEllipsoid '{target}' is not "
                                 f"supported (hybrid only; OpenSim's midpoint and axial methods reuse the previous "
                                 f"wrap's tangent points, so their length depends on the path's history)")
-                spans.append((pw.get("name"), lo, hi))
                 continue
             if w.tag not in ("WrapCylinder", "WrapEllipsoid"):
                 kind = "wrap object type" if w.tag in WRAP_OBJECTS else "element"
                 problems.append(f"line {self.lines.get(id(w), '?')}: {w.tag} '{target}' (PathWrap '{pw.get('name')}'): "
                                 f"{kind} not supported: myodyn wraps paths over WrapCylinder and WrapEllipsoid")
-                spans.append((pw.get("name"), lo, hi))
                 continue
-            if cyl is _INACTIVE:            # OpenSim skips wrap objects with active = false
+            if cyl is _INACTIVE:            # OpenSim skips wrap objects with active = false (but counts them)
+                inactive.append(position)
                 continue
-            spans.append((pw.get("name"), lo, hi))
             wraps.append((cyl, (first, last)))
-        shared = sorted({n for i, (n, a, b) in enumerate(spans) for (m, c, d) in spans[:i] + spans[i + 1:]
-                         if max(a, c) < min(b, d)}, key=[n for n, _, _ in spans].index)
-        if shared:
-            problems.append(f"PathWraps {', '.join(repr(n) for n in shared)} share path segments: OpenSim then iterates "
-                            f"the wraps against each other (GeometryPath::applyWrapObjects: up to 8 passes, stopping when "
-                            f"the length changes by less than 0.5 mm; on such paths WrapCylinder also moves its "
-                            f"tangent points along a spiral sampled every 2 mm), which myodyn does not reproduce")
         if problems:
             raise UnsupportedPath(f"{self.where(gp)}: " + "; ".join(problems))
-        if len(pws) > 1 and len(wraps) == 1:
-            cyl, (first, last) = wraps[0]
-            span = (first - 1 if first >= 1 else 0, last - 1 if last >= 1 else len(points) - 1)
-            problem = planar_wrap_problem(points, cyl, span)
-            if problem:
-                raise UnsupportedPath(f"{self.where(gp)}: {problem} (the path has {len(pws)} PathWraps: OpenSim "
-                                      f"treats it as several wraps even when only one of the wrap objects is active)")
-        return tuple(wraps)
+        return tuple(wraps), tuple(inactive)
 
     # -- paths -----------------------------------------------------------------------------------
     def muscle_path(self, muscle_el):
@@ -516,11 +501,8 @@ class _Importer:
                 self.fail(p, "path point type not supported (PathPoint, ConditionalPathPoint, MovingPathPoint)")
         if len(points) < 2:
             self.fail(gp, f"a path needs at least 2 points, got {len(points)}")
-        wraps = self.path_wraps(gp, points)
-        try:
-            return MusclePath(points=tuple(points), wraps=wraps)
-        except ModelError as e:           # several wraps OpenSim iterates against each other
-            raise UnsupportedPath(f"{self.where(gp)}: {e}") from None
+        wraps, inactive = self.path_wraps(gp, points)
+        return MusclePath(points=tuple(points), wraps=wraps, inactive_wraps=inactive)
 
     def known_coordinate(self, el, name):
         if name not in self.coordinates:
@@ -686,8 +668,8 @@ class _Importer:
 def load_osim(path, skip_unsupported=False):
     """Read an OpenSim .osim file into a :class:`myodyn.model.Model` (no OpenSim needed).
 
-    A muscle whose path myodyn cannot reproduce (a wrap object type it lacks, wraps OpenSim
-    iterates against each other) is an :class:`UnsupportedPath` error listing every such muscle
+    A muscle whose path myodyn cannot reproduce (a wrap object type it lacks, an ellipsoid wrap
+    method other than hybrid) is an :class:`UnsupportedPath` error listing every such muscle
     and why; with ``skip_unsupported=True`` those muscles are left out and listed in
     ``model.omitted`` {name: reason}."""
     return _Importer(path, skip_unsupported).load()
