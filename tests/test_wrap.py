@@ -243,12 +243,13 @@ def test_path_validates_its_wraps():
         MusclePath(pts, ((cyl, (1, 4)),))
     with pytest.raises(ModelError, match=r"wraps must be \(WrapCylinder or WrapEllipsoid, \(first, last\)\)"):
         MusclePath(pts, ((cyl, (1.5, 2)),))
-    with pytest.raises(ModelError, match=r"cyl and other share path segments"):
-        MusclePath(pts, ((cyl, (-1, -1)), (WrapCylinder("other", "ground", radius=R), (2, 3))))
-    tilted = WrapCylinder("tilted", "ground", radius=R, rotation=(0.3, 0.0, 0.0))
-    with pytest.raises(ModelError, match=r"several wraps only where each wraps in a plane normal to its axis"):
-        MusclePath(pts, ((cyl, (1, 2)), (tilted, (2, 3))))
-    assert MusclePath(pts, ((cyl, (1, 2)), (WrapCylinder("other", "ground", radius=R), (2, 3)))).bodies() == {"ground"}
+    with pytest.raises(ModelError, match=r"inactive_wraps \(0, 0\): distinct positions 0..2 in the PathWrapSet"):
+        MusclePath(pts, ((cyl, (1, 2)),), inactive_wraps=(0, 0))
+    with pytest.raises(ModelError, match=r"inactive_wraps \(2,\): distinct positions 0..1"):
+        MusclePath(pts, ((cyl, (1, 2)),), inactive_wraps=(2,))
+    shared = MusclePath(pts, ((cyl, (-1, -1)), (WrapCylinder("other", "ground", radius=R), (2, 3))))
+    assert shared.bodies() == {"ground"} and shared.wrap_set_size == 2
+    assert MusclePath(pts, ((cyl, (1, 2)),), inactive_wraps=(0,)).wrap_set_size == 2
 
 
 class _Ground:

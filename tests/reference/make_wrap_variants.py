@@ -226,10 +226,60 @@ def w_ellipsoid(root):
     return {"extensor": ["WrapEllipsoid"]}
 
 
+# -- several wraps over the same segments (OpenSim iterates them against each other) ------------------
+def w_shared(root):
+    """Two ground cylinders over the extensor's only segment: elbow_cyl (quadrant -y) and second_cyl (R 0.01 m
+    at (-0.1, -0.02), quadrant all, met by the line): each wraps a segment that ends at the other's tangent
+    point."""
+    add_wrap_objects(ground(root), cylinder("elbow_cyl", quadrant="-y"), cylinder("second_cyl", radius=0.01,
+                                                                                   translation=(-0.1, -0.02, 0.0)))
+    path_wraps(root, "extensor", ("extensor_wrap", "elbow_cyl", (-1, -1)), ("second_wrap", "second_cyl", (-1, -1)))
+    return {"extensor": ["WrapCylinder", "WrapCylinder"]}
+
+
+def w_cyl_ellipsoid(root):
+    """A ground cylinder under the extensor's upper part (R 8 mm at (-0.15, -0.03), quadrant +y: it wraps once
+    the line dips below it) and an ellipsoid at the elbow on the forearm (semi-axes 0.018 0.024 0.03 m,
+    quadrant -y), both over the whole path, in that order."""
+    add_wrap_objects(ground(root), cylinder("upper_cyl", translation=(-0.15, -0.03, 0.0), radius=0.008, quadrant="+y"))
+    add_wrap_objects(forearm(root), el("WrapEllipsoid", "elbow_ellipsoid", xyz_body_rotation=(0.0, 0.0, 0.3),
+                                       translation=(0.0, 0.0, 0.0), quadrant="all", dimensions=(0.024, 0.034, 0.03)))
+    path_wraps(root, "extensor", ("upper_wrap", "upper_cyl", (-1, -1)), ("elbow_wrap", "elbow_ellipsoid", (-1, -1)))
+    return {"extensor": ["WrapCylinder", "WrapEllipsoid"]}
+
+
+def w_helix_two(root):
+    """The helix variant's extensor (points at z 0.015 and -0.01) over the elbow cylinder (axis z, quadrant all)
+    and a tilted ground cylinder above its upper part (xyz_body_rotation 0.3 0.2 0, R 0.01 m, quadrant +y):
+    helical wraps, where on a path with several wraps OpenSim slides the tangent points until the helix is
+    tangent to the straight segments."""
+    add_wrap_objects(ground(root), cylinder("elbow_cyl", translation=(0.0, 0.0, 0.004)),
+                     cylinder("upper_cyl", translation=(-0.15, -0.03, 0.005), rotation=(0.3, 0.2, 0.0), radius=0.01,
+                              quadrant="+y"))
+    set_location(root, "extensor", 0, (-0.28, -0.02, 0.015))
+    set_location(root, "extensor", 1, (-0.03, -0.01, -0.01))
+    path_wraps(root, "extensor", ("elbow_wrap", "elbow_cyl", (-1, -1)), ("upper_wrap", "upper_cyl", (-1, -1)))
+    return {"extensor": ["WrapCylinder", "WrapCylinder"]}
+
+
+def w_via_shared(root):
+    """The 3-point extensor (a ground via point) with a forearm ellipsoid (quadrant -y) and the elbow cylinder
+    (quadrant -y, R 0.012 m) over the whole path, and a third PathWrap over an inactive cylinder."""
+    points(root, "extensor").insert(1, via("extensor_via", "/ground", (-0.06, -0.022, 0.0)))
+    add_wrap_objects(forearm(root), el("WrapEllipsoid", "elbow_ellipsoid", xyz_body_rotation=(0.0, 0.0, 0.0),
+                                       translation=(0.0, 0.0, 0.0), quadrant="-y", dimensions=(0.025, 0.03, 0.03)))
+    add_wrap_objects(ground(root), cylinder("elbow_cyl", translation=(-0.1, -0.018, 0.0), radius=0.008, quadrant="-y"),
+                     cylinder("off_cyl", radius=0.05, active="false"))
+    path_wraps(root, "extensor", ("off_wrap", "off_cyl", (-1, -1)), ("ellipsoid_wrap", "elbow_ellipsoid", (-1, -1)),
+               ("cylinder_wrap", "elbow_cyl", (-1, -1)))
+    return {"extensor": ["WrapCylinder", "WrapEllipsoid", "WrapCylinder"]}
+
+
 VALID = {"ground_all": w_ground_all, "ground_neg_y": w_ground_neg_y, "ground_neg_x": w_ground_neg_x, "ground_x": w_ground_x, "ground_y": w_ground_y,
          "forearm": w_forearm, "helix": w_helix, "tilted": w_tilted, "via_neg_y": w_via_neg_y, "via_y": w_via_y,
          "via_range": w_via_range, "conditional": w_conditional, "moving": w_moving, "two": w_two,
-         "ellipsoid": w_ellipsoid}
+         "ellipsoid": w_ellipsoid, "shared": w_shared, "cyl_ellipsoid": w_cyl_ellipsoid, "helix_two": w_helix_two,
+         "via_shared": w_via_shared}
 
 
 # -- invalid variants (OpenSim loads them; myodyn must refuse them, naming the element) ----------------
@@ -248,16 +298,7 @@ def i_torus(root):
     return ("WrapTorus", "elbow_torus")
 
 
-def i_shared(root):
-    """Two cylinders over the same segment of the extensor (OpenSim iterates them against each other)."""
-    add_wrap_objects(ground(root), cylinder("elbow_cyl", quadrant="-y"), cylinder("second_cyl", radius=0.01,
-                                                                                   translation=(-0.1, -0.02, 0.0)))
-    path_wraps(root, "extensor", ("extensor_wrap", "elbow_cyl", (-1, -1)), ("second_wrap", "second_cyl", (-1, -1)))
-    return ("GeometryPath", None)
-
-
-INVALID = {"invalid_sphere": i_sphere, "invalid_torus": i_torus,
-           "invalid_shared": i_shared}
+INVALID = {"invalid_sphere": i_sphere, "invalid_torus": i_torus}
 
 
 # -- OpenSim -------------------------------------------------------------------------------------

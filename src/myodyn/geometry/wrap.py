@@ -385,7 +385,7 @@ def wrap_cylinder(p1, p2, radius, length, quadrant="all", single_wrap=True):
 
     # -- the helix from r1 to r2 (WrapCylinder::_make_spiral_path) ------------------------------
     if not single_wrap:            # False, or None: inside _several_function
-        r1, r2 = adjust_tangent_points(P1, P2, r1, r2, R, long_wrap)
+        r1, r2 = adjust_tangent_points(P1, P2, r1, r2, R, long_wrap, wraps=status > 0)
     theta, axial, arc = _helix(r1, r2, R, long_wrap)
     wrapped = _norm(_sub(r1, P1)) + arc + _norm(_sub(P2, r2))
     straight = mag1
@@ -461,7 +461,7 @@ def _adjust_step(state, params):
     return (_or(done, _not(go)), count + op.where(go, 1.0, 0.0)) + r1 + r2
 
 
-def adjust_tangent_points(p1, p2, r1, r2, radius, long_wrap=False):
+def adjust_tangent_points(p1, p2, r1, r2, radius, long_wrap=False, wraps=True):
     """The tangent points r1, r2 (3,) of P1 -> P2 (cylinder frame, m) after OpenSim's tangency restarts on a
     path with several wraps (``WrapCylinder::_make_spiral_path`` with ``singleWrap`` false).
 
@@ -469,9 +469,10 @@ def adjust_tangent_points(p1, p2, r1, r2, radius, long_wrap=False):
     the straight segment P1 -> r1 is compared with the helix's first chord r1 -> w1 (w1 at 1/N of the way)
     and P2 -> r2 with the chord r2 -> w_{N-1} (at 1 - 1/N, computed from the new r1): a point whose two
     angles to the axis differ by more than 0.1 deg moves along the axis (:func:`_adjust`), and the spiral
-    restarts, at most 100 times. Fixed count: 100 restarts, frozen once OpenSim's loop has stopped."""
+    restarts, at most 100 times. Fixed count: 100 restarts, frozen once OpenSim's loop has stopped (from
+    the start where ``wraps`` is false: OpenSim does not get there)."""
     from .wrap_ellipsoid import _loop              # (wrap_ellipsoid imports this module)
-    state = (False, 0.0) + tuple(r1) + tuple(r2)
+    state = (_not(wraps), 0.0) + tuple(r1) + tuple(r2)
     params = tuple(p1) + tuple(p2) + (float(radius), _where(long_wrap, 1.0, 0.0))
     out = _loop(_adjust_step, state, params, _ADJUST_BLOCKS, "cylinder_tangency")
     return tuple(out[2:5]), tuple(out[5:8])
