@@ -279,7 +279,9 @@ def test_path_picks_the_segment_like_opensim():
 
 # -- (b) OpenSim's answers -----------------------------------------------------------------------------
 VARIANTS = ["ground_all", "ground_neg_y", "ground_neg_x", "ground_x", "ground_y", "forearm", "helix", "tilted",
-            "via_neg_y", "via_y", "via_range", "conditional", "moving", "two", "ellipsoid"]
+            "via_neg_y", "via_y", "via_range", "conditional", "moving", "two", "ellipsoid", "shared", "cyl_ellipsoid",
+            "helix_two", "via_shared"]
+SEVERAL = ["two", "shared", "cyl_ellipsoid", "helix_two", "via_shared"]      # paths with several PathWraps
 MUSCLES = ["flexor", "extensor"]
 FORWARD = ["ground_neg_x", "forearm"]
 # the variants' wrapping muscles and how many path points OpenSim's current path has without wrapping
@@ -288,7 +290,8 @@ WRAPPING = {"ground_all": {"extensor": 2}, "ground_neg_y": {"extensor": 2}, "gro
             "forearm": {"extensor": 2, "flexor": 2}, "helix": {"extensor": 2}, "tilted": {"extensor": 2},
             "via_neg_y": {"extensor": 3}, "via_y": {"extensor": 3}, "via_range": {"extensor": 3},
             "conditional": {"extensor": 2}, "moving": {"extensor": 2}, "two": {"extensor": 3},
-            "ellipsoid": {"extensor": 2}}
+            "ellipsoid": {"extensor": 2}, "shared": {"extensor": 2}, "cyl_ellipsoid": {"extensor": 2},
+            "helix_two": {"extensor": 2}, "via_shared": {"extensor": 3}}
 KNOWN = {}     # (variant, test) -> reason with numbers; none so far
 
 
@@ -335,6 +338,16 @@ def test_references_exercise_the_wrapping():
         fw = pd.read_csv(REF / f"wrap_{variant}.forward.csv")
         assert len(fw) == 101 and np.degrees(np.ptp(fw["/jointset/elbow/elbow_flexion/value"])) > 40
     assert pd.read_csv(REF / "wrap_ground_neg_x.forward.csv")["/forceset/extensor|path_points"].nunique() == 2
+
+
+def test_several_wrap_references_wrap_in_series():
+    """In each several-wrap variant two wraps are on OpenSim's current path at once over part of the sweep
+    (4 more points than without wrapping), where they iterate against each other."""
+    for variant in SEVERAL:
+        base = WRAPPING[variant]["extensor"]
+        n = _lengths(variant)["/forceset/extensor|path_points"]
+        assert (n == base + 4).any(), variant
+        assert _load(variant).muscles[[m.name for m in _load(variant).muscles].index("extensor")].path.wrap_set_size > 1
 
 
 @pytest.mark.parametrize("variant, muscle", _params("lengths"))
@@ -460,7 +473,6 @@ INVALID = [   # variant, element, its name, what is wrong, the muscle (the other
     ("invalid_sphere", "WrapSphere", "elbow_sphere", "(PathWrap 'extensor_wrap'): wrap object type not supported",
      "extensor"),
     ("invalid_torus", "WrapTorus", "elbow_torus", "(PathWrap 'flexor_wrap'): wrap object type not supported", "flexor"),
-    ("invalid_shared", "GeometryPath", None, "PathWraps 'extensor_wrap', 'second_wrap' share path segments", "extensor"),
 ]
 
 
