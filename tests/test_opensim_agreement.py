@@ -113,7 +113,7 @@ def test_arm_lengths_and_moment_arms_over_a_pose_grid():
 
 
 # -- Arm26: OpenSim's own arm (3D joint axes, wraps over cylinders) ---------------------------------
-ARM26_SUPPORTED = ["TRIlat", "TRImed", "BIClong", "BICshort", "BRA"]   # TRIlong: three wraps OpenSim iterates
+ARM26_SUPPORTED = ["TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA"]
 ARM26_FORWARD = ["TRIlat", "TRImed", "BICshort", "BRA"]      # BIClong (ellipsoid) is slow in forward dynamics
 
 
@@ -122,14 +122,16 @@ def _arm26():
     if not p.exists():
         pytest.skip(f"{p} not found")
     if "arm26" not in _models:
-        _models["arm26"] = myodyn.load(p, skip_unsupported=True)
+        _models["arm26"] = myodyn.load(p)
     return _models["arm26"]
 
 
 def test_arm26_lengths_and_moment_arms_over_a_pose_grid():
-    """Every arm26 muscle myodyn supports: OpenSim's getLength and computeMomentArm, 49 poses
-    (tilted shoulder and elbow axes; TRIlat, TRImed and BRA wrap over the cylinder TRI, BIClong over
-    the ellipsoid BIClonghh)."""
+    """All six arm26 muscles: OpenSim's getLength and computeMomentArm, 49 poses (tilted shoulder and
+    elbow axes; TRIlat, TRImed and BRA wrap over the cylinder TRI, BIClong over the ellipsoid BIClonghh,
+    TRIlong over TRI, the ellipsoid TRIlonghh and the cylinder TRIlongglen, iterated against each other).
+    Measured: lengths <= 6.5e-13 m, moment arms <= 9.9e-14 m, the 12 digits of the stored file (the issue
+    asks for 1e-6 m)."""
     grid = pd.read_csv(REF / "opensim" / "arm26_pose_grid.csv")
     model = _arm26()
     assert model.muscle_names == ARM26_SUPPORTED
@@ -143,6 +145,25 @@ def test_arm26_lengths_and_moment_arms_over_a_pose_grid():
                 assert arms[j] == pytest.approx(row[f"/forceset/{m}|moment_arm_{c}"], abs=1e-10), (m, c, q)
 
 
+def test_arm26_trilong_over_a_fine_pose_grid():
+    """TRIlong, whose three wraps OpenSim iterates against each other (GeometryPath::applyWrapObjects), on
+    171 poses over both coordinates' ranges (shoulder every 15 deg): none, one, two and all three wraps on
+    OpenSim's current path. Length and both moment arms (OpenSim's computeMomentArm) within 1e-10 m; measured
+    1.2e-15 m (lengths) and 1.3e-15 m (moment arms); the issue asks for 1e-6 m. The tolerance leaves room
+    for OpenSim's discrete steps (tangent-point restarts at 0.1 deg, the 0.5 mm pass test) on another libm."""
+    grid = pd.read_csv(REF / "opensim" / "arm26_TRIlong_grid.csv")
+    assert sorted(grid["/forceset/TRIlong|path_points"].unique()) == [5, 7, 9, 11]
+    model = _arm26()
+    f, par, names = model.system.muscle_functions["TRIlong"], model.parameter_values, model.coordinate_names
+    q = grid[names].to_numpy()
+    lengths = np.array([float(f.length(row, par)) for row in q])
+    arms = np.array([np.array(f.moment_arms(row, par)).ravel() for row in q])
+    err_l = np.abs(lengths - grid["/forceset/TRIlong|length"].to_numpy())
+    err_r = np.abs(arms - grid[[f"/forceset/TRIlong|moment_arm_{c}" for c in names]].to_numpy())
+    assert err_l.max() <= 1e-10, f"length differs by up to {err_l.max():.3g} m"
+    assert err_r.max() <= 1e-10, f"moment arm differs by up to {err_r.max():.3g} m"
+
+
 @pytest.mark.parametrize("case", ["arm_bursts", "arm_sines"])
 def test_arm26_forward_matches_opensim(case):
     """arm26 with four muscles (OpenSim's reference has TRIlong and BIClong switched off; BIClong's
@@ -154,7 +175,7 @@ def test_arm26_forward_matches_opensim(case):
     if "arm26_forward" not in _models:
         _models["arm26_forward"] = dataclasses.replace(
             full, muscles=tuple(m for m in full.muscles if m.name in ARM26_FORWARD),
-            omitted={**full.omitted, "BIClong": "left out of this test"})
+            omitted={**full.omitted, "BIClong": "left out of this test", "TRIlong": "left out of this test"})
     model = _models["arm26_forward"]
     exc = read_excitations(REF / "excitations" / f"{case}.csv", model)       # TRIlong, BIClong columns ignored
     r = myodyn.simulate(model, exc, t_end=2.0, initial={"r_shoulder_elev": math.radians(10),

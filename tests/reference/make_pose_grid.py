@@ -1,13 +1,16 @@
 #!/usr/bin/env python3
 """OpenSim 4.6's musculotendon lengths and moment arms of arm2dof and arm26 over a grid of poses.
 
-    python tests/reference/make_pose_grid.py     (imports OpenSim only; writes opensim/arm2dof_pose_grid.csv
-                                                  and opensim/arm26_pose_grid.csv)
+    python tests/reference/make_pose_grid.py     (imports OpenSim only; writes opensim/arm2dof_pose_grid.csv,
+                                                  opensim/arm26_pose_grid.csv, opensim/arm26_TRIlong_grid.csv)
 
 Poses: the two coordinates (shoulder, elbow) each on 7 values across their ranges; per muscle
 Muscle.getLength and computeMomentArm for both coordinates (the geometry is the same in the
-four arm2dof files; the Thelen one is used). arm26: every muscle, including those whose paths
-myodyn does not reproduce yet (their columns wait for it).
+four arm2dof files; the Thelen one is used). arm26: every muscle.
+
+arm26_TRIlong_grid.csv: TRIlong (three wraps OpenSim iterates against each other) on a finer grid,
+the shoulder every 15 deg over its range (19 values) and the elbow on 9 values over its range, with
+the number of points of its current path (2 more per wrap on it), all digits.
 """
 from pathlib import Path
 
@@ -23,6 +26,27 @@ def main():
     osim.Logger.setLevelString("error")
     for name, path in GRIDS.items():
         write_grid(path, HERE / "opensim" / name)
+    write_muscle_grid(MODELS / "arm26.osim", "TRIlong", (19, 9), HERE / "opensim" / "arm26_TRIlong_grid.csv")
+
+
+def write_muscle_grid(path, muscle, sizes, out):
+    model = osim.Model(str(path))
+    state = model.initSystem()
+    coords = [model.getCoordinateSet().get(i) for i in range(model.getCoordinateSet().getSize())]
+    m = model.getMuscles().get(muscle)
+    gp = osim.GeometryPath.safeDownCast(m.getGeometryPath())
+    header = [c.getName() for c in coords] + [f"/forceset/{muscle}|length"]
+    header += [f"/forceset/{muscle}|moment_arm_{c.getName()}" for c in coords] + [f"/forceset/{muscle}|path_points"]
+    rows = []
+    for a in np.linspace(coords[0].getRangeMin(), coords[0].getRangeMax(), sizes[0]):
+        for b in np.linspace(coords[1].getRangeMin(), coords[1].getRangeMax(), sizes[1]):
+            coords[0].setValue(state, a, False)
+            coords[1].setValue(state, b, True)
+            model.realizePosition(state)
+            rows.append([a, b, m.getLength(state)] + [m.computeMomentArm(state, c) for c in coords]
+                        + [gp.getCurrentPath(state).getSize()])
+    np.savetxt(out, np.array(rows), delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+    print(f"wrote {out} ({len(rows)} poses)")
 
 
 def write_grid(path, out):
