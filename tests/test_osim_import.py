@@ -330,26 +330,20 @@ def _arm26_path():
     return p
 
 
-def test_arm26_says_exactly_what_is_missing():
-    """OpenSim's Arm26 loads but for one muscle; the error names it, its wraps and OpenSim's rule,
-    and says how to load the rest."""
-    p = _arm26_path()
-    with pytest.raises(myodyn.ModelError) as info:
-        myodyn.load(p)
-    text = str(info.value)
-    assert text.startswith(f"{p}: 1 of 6 muscles have paths myodyn cannot reproduce:")
-    lines = text.splitlines()
-    assert re.match(r"  TRIlong: line \d+: GeometryPath 'geometrypath': PathWraps 'TRIlong-wrap-cylinder1', "
-                    r"'TRIlong-wrap-ellipsoid', 'TRIlong-wrap-cylinder2' share path segments: OpenSim then iterates "
-                    r"the wraps against each other \(GeometryPath::applyWrapObjects: up to 8 passes", lines[1])
-    assert "the other muscles (TRIlat, TRImed, BIClong, BICshort, BRA) are supported" in lines[2]
-    assert "skip_unsupported=True" in lines[2] and "--skip-unsupported" in lines[2]
-
-
-def test_arm26_skip_unsupported_leaves_out_exactly_that_muscle():
-    model = myodyn.load(_arm26_path(), skip_unsupported=True)
-    assert model.muscle_names == ["TRIlat", "TRImed", "BIClong", "BICshort", "BRA"]
-    assert list(model.omitted) == ["TRIlong"]
+def test_arm26_loads_all_six_muscles():
+    """OpenSim's Arm26 loads whole: TRIlong's three PathWraps (a cylinder, an ellipsoid and a cylinder over
+    the whole path, iterated against each other as OpenSim does) included."""
+    model = myodyn.load(_arm26_path())
+    assert model.muscle_names == ["TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA"]
+    assert not model.omitted
+    path = {m.name: m.path for m in model.muscles}["TRIlong"]
+    assert [(type(c).__name__, c.name, c.body, c.quadrant, r) for c, r in path.wraps] == [
+        ("WrapCylinder", "TRI", "r_humerus", "all", (-1, -1)),
+        ("WrapEllipsoid", "TRIlonghh", "r_humerus", "z", (-1, -1)),
+        ("WrapCylinder", "TRIlongglen", "base", "x", (-1, -1))]
+    assert path.wrap_set_size == 3 and path.inactive_wraps == ()
+    model = myodyn.load(_arm26_path(), skip_unsupported=True)      # nothing to skip
+    assert len(model.muscle_names) == 6 and not model.omitted
     (wrap, rng), = {m.name: m.path.wraps for m in model.muscles}["BIClong"]
     assert (type(wrap).__name__, wrap.name, wrap.quadrant, rng) == ("WrapEllipsoid", "BIClonghh", "-y", (2, 3))
     assert wrap.dimensions == pytest.approx((0.025, 0.02, 0.02))
