@@ -340,7 +340,7 @@ def test_arm26_loads_all_six_muscles():
     assert [(type(c).__name__, c.name, c.body, c.quadrant, r) for c, r in path.wraps] == [
         ("WrapCylinder", "TRI", "r_humerus", "all", (-1, -1)),
         ("WrapEllipsoid", "TRIlonghh", "r_humerus", "z", (-1, -1)),
-        ("WrapCylinder", "TRIlongglen", "base", "x", (-1, -1))]
+        ("WrapCylinder", "TRIlongglen", "ground", "x", (-1, -1))]       # base is welded to ground
     assert path.wrap_set_size == 3 and path.inactive_wraps == ()
     model = myodyn.load(_arm26_path(), skip_unsupported=True)      # nothing to skip
     assert len(model.muscle_names) == 6 and not model.omitted

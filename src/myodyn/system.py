@@ -47,8 +47,12 @@ def _path_jacobian(path, skeleton, q, l_MT):
     if not getattr(path, "wraps", ()):
         return ca.jacobian(l_MT, q)
     q_t = ca.SX.sym("q_tangent", q.numel())
-    frozen = path.length(skeleton, [q[i] for i in range(q.numel())], tangent_q=[q_t[i] for i in range(q.numel())])
-    return ca.substitute(ca.jacobian(frozen, q), q_t, q)
+    frozen, symbols, values = path.frozen_length(skeleton, [q[i] for i in range(q.numel())],
+                                                 [q_t[i] for i in range(q.numel())])
+    jac = ca.jacobian(frozen, q)
+    if symbols:
+        jac = ca.substitute([jac], symbols, values)[0]
+    return ca.substitute(jac, q_t, q)
 
 
 @dataclass
