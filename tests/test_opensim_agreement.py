@@ -164,6 +164,21 @@ def test_arm26_trilong_over_a_fine_pose_grid():
     assert err_r.max() <= 1e-10, f"moment arm differs by up to {err_r.max():.3g} m"
 
 
+def test_arm26_trilong_over_its_ellipsoid_alone_is_still_a_several_wrap_path():
+    """TRIlong with its two cylinders inactive (tests/reference/ellipsoid/arm26_TRIlong.csv, OpenSim 4.6):
+    OpenSim still counts three PathWraps (passes; the ellipsoid is the same as alone). Path.inactive_wraps
+    keeps that count; the length agrees to 1e-12 m (measured 1.7e-16 m)."""
+    import dataclasses
+    ref = pd.read_csv(REF / "ellipsoid" / "arm26_TRIlong.csv")
+    model = _arm26()
+    path = {m.name: m.path for m in model.muscles}["TRIlong"]
+    alone = dataclasses.replace(path, wraps=(path.wraps[1],), inactive_wraps=(0, 2))
+    assert alone.wrap_set_size == 3
+    got = np.array([float(alone.length(model.skeleton, [a, b])) for a, b in zip(ref["shoulder"], ref["elbow"])])
+    err = np.abs(got - ref["length"].to_numpy())
+    assert err.max() <= 1e-12, f"length differs by up to {err.max():.3g} m"
+
+
 @pytest.mark.parametrize("case", ["arm_bursts", "arm_sines"])
 def test_arm26_forward_matches_opensim(case):
     """arm26 with four muscles (OpenSim's reference has TRIlong and BIClong switched off; BIClong's
