@@ -6,7 +6,8 @@ in their body as functions of a coordinate (:class:`MovingPathPoint`).
 
 A path may wrap over cylinders (:class:`~myodyn.geometry.wrap.WrapCylinder`) and ellipsoids
 (:class:`~myodyn.geometry.wrap_ellipsoid.WrapEllipsoid`), OpenSim's PathWrap: see :class:`Path`
-for how the wrapped segment is chosen.
+for how the wrapped segment is chosen, and :mod:`~myodyn.geometry.wrap_passes` for paths with
+several PathWraps (OpenSim iterates them against each other).
 
 ``length`` is a pure function of the generalised coordinates q; the lengthening speed
 v_MT = (dl_MT/dq) q' and the moment arms r(q) = -dl_MT/dq come from its exact derivative
@@ -86,7 +87,7 @@ class MovingPathPoint(PathPoint):
 class Path:
     """A path through two or more points, straight between them except where it wraps.
 
-    ``points``: the path points in order. ``wraps``: (WrapCylinder, (first, last)) pairs, the
+    ``points``: the path points in order. ``wraps``: (WrapCylinder or WrapEllipsoid, (first, last)) pairs, the
     range being path-point numbers counted from 1 as in OpenSim's PathWrap ``range``; a value
     below 1 means the first (last) point, so (-1, -1) is the whole path.
 
@@ -196,7 +197,8 @@ class Path:
         surface path between them) are computed at ``tangent_q`` and r1, r2 held fixed in the
         wrap object's body; the value at q = tangent_q is the same, and its derivative in q is
         OpenSim's moment arm (``GeometryPath::computeMomentArm``: unit tension along the
-        current path) and lengthening speed."""
+        current path) and lengthening speed. With several PathWraps:
+        :func:`~myodyn.geometry.wrap_passes.several_wraps_length`."""
         if self.wrap_set_size > 1:
             from .wrap_passes import several_wraps_length
             return several_wraps_length(self, skeleton, q, tangent_q)
