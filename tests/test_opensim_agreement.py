@@ -164,6 +164,16 @@ def test_arm26_trilong_over_a_fine_pose_grid():
     assert err_r.max() <= 1e-10, f"moment arm differs by up to {err_r.max():.3g} m"
 
 
+def test_arm26_trilong_floats_and_casadi_agree():
+    """The passes run on floats (numpy) and in CasADi (a Function per pass, Switches) to the same numbers:
+    poses with none, one, two and three wraps on the path (measured: equal to the last bit)."""
+    model = _arm26()
+    path = {m.name: m.path for m in model.muscles}["TRIlong"]
+    f, par = model.system.muscle_functions["TRIlong"], model.parameter_values
+    for q in ([-1.2, 0.2], [-1.2, 2.0], [1.6, 0.4], [1.6, 2.0], [2.4, 1.9]):
+        assert float(path.length(model.skeleton, q)) == pytest.approx(float(f.length(q, par)), abs=1e-15), q
+
+
 def test_arm26_trilong_over_its_ellipsoid_alone_is_still_a_several_wrap_path():
     """TRIlong with its two cylinders inactive (tests/reference/ellipsoid/arm26_TRIlong.csv, OpenSim 4.6):
     OpenSim still counts three PathWraps (passes; the ellipsoid is the same as alone). Path.inactive_wraps
