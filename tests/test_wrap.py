@@ -280,7 +280,7 @@ def test_path_picks_the_segment_like_opensim():
 # -- (b) OpenSim's answers -----------------------------------------------------------------------------
 VARIANTS = ["ground_all", "ground_neg_y", "ground_neg_x", "ground_x", "ground_y", "forearm", "helix", "tilted",
             "via_neg_y", "via_y", "via_range", "conditional", "moving", "two", "ellipsoid", "shared", "cyl_ellipsoid",
-            "helix_two", "via_shared"]
+            "helix_two", "via_shared", "conditional_stop"]
 SEVERAL = ["two", "shared", "cyl_ellipsoid", "helix_two", "via_shared"]      # paths with several PathWraps
 MUSCLES = ["flexor", "extensor"]
 FORWARD = ["ground_neg_x", "forearm"]
@@ -291,7 +291,7 @@ WRAPPING = {"ground_all": {"extensor": 2}, "ground_neg_y": {"extensor": 2}, "gro
             "via_neg_y": {"extensor": 3}, "via_y": {"extensor": 3}, "via_range": {"extensor": 3},
             "conditional": {"extensor": 2}, "moving": {"extensor": 2}, "two": {"extensor": 3},
             "ellipsoid": {"extensor": 2}, "shared": {"extensor": 2}, "cyl_ellipsoid": {"extensor": 2},
-            "helix_two": {"extensor": 2}, "via_shared": {"extensor": 3}}
+            "helix_two": {"extensor": 2}, "via_shared": {"extensor": 3}, "conditional_stop": {"extensor": 2}}
 KNOWN = {}     # (variant, test) -> reason with numbers; none so far
 
 
@@ -348,6 +348,22 @@ def test_several_wrap_references_wrap_in_series():
         n = _lengths(variant)["/forceset/extensor|path_points"]
         assert (n == base + 4).any(), variant
         assert _load(variant).muscles[[m.name for m in _load(variant).muscles].index("extensor")].path.wrap_set_size > 1
+
+
+def test_a_range_without_active_points_stops_the_wrapping():
+    """conditional_stop: the second PathWrap's range is the ConditionalPathPoint alone; while it is off
+    (elbow_flexion > 1.6 rad) OpenSim returns from applyWrapObjects before the third wrap (upper_cyl),
+    which would wrap there: without the second PathWrap the path would be 0.13 to 0.44 mm longer."""
+    import dataclasses
+    ref = _lengths("conditional_stop")
+    off = ref[(ref["elbow_flexion"] > 1.62) & (ref["elbow_flexion"] < 2.1)]
+    assert (off["/forceset/extensor|path_points"] == 2).all() and len(off) == 6
+    model = _load("conditional_stop")
+    mus = [m for m in model.muscles if m.name == "extensor"][0]
+    without = dataclasses.replace(mus.path, wraps=(mus.path.wraps[0], mus.path.wraps[2]))
+    for q, l_ref in zip(off["elbow_flexion"], off["/forceset/extensor|length"]):
+        assert float(mus.path.length(model.skeleton, [q])) == pytest.approx(l_ref, abs=1e-15)
+        assert float(without.length(model.skeleton, [q])) > l_ref + 1e-4
 
 
 @pytest.mark.parametrize("variant, muscle", _params("lengths"))

@@ -275,11 +275,27 @@ def w_via_shared(root):
     return {"extensor": ["WrapCylinder", "WrapEllipsoid", "WrapCylinder"]}
 
 
+def w_conditional_stop(root):
+    """The extensor through a ConditionalPathPoint on the forearm (active for elbow_flexion in [0.6, 1.6] rad)
+    with three PathWraps: the elbow cylinder (-1 -1), a cylinder with range 2 2 (the conditional point alone)
+    and a ground cylinder under the upper part (-1 -1, quadrant +y). While the conditional point is off the
+    second range has no active point and OpenSim stops wrapping there (applyWrapObjects returns): the third
+    wrap is then never tried."""
+    points(root, "extensor").insert(1, el("ConditionalPathPoint", "extensor_via", socket_parent_frame="/bodyset/forearm",
+                                          location=(-0.05, -0.03, 0.0), socket_coordinate=COORD, range=(0.6, 1.6)))
+    add_wrap_objects(ground(root), cylinder("elbow_cyl", quadrant="all"),
+                     cylinder("via_cyl", translation=(0.0, -0.3, 0.0), radius=0.01),
+                     cylinder("upper_cyl", translation=(-0.15, -0.024, 0.0), radius=0.008, quadrant="+y"))
+    path_wraps(root, "extensor", ("elbow_wrap", "elbow_cyl", (-1, -1)), ("via_wrap", "via_cyl", (2, 2)),
+               ("upper_wrap", "upper_cyl", (-1, -1)))
+    return {"extensor": ["WrapCylinder", "WrapCylinder", "WrapCylinder"]}
+
+
 VALID = {"ground_all": w_ground_all, "ground_neg_y": w_ground_neg_y, "ground_neg_x": w_ground_neg_x, "ground_x": w_ground_x, "ground_y": w_ground_y,
          "forearm": w_forearm, "helix": w_helix, "tilted": w_tilted, "via_neg_y": w_via_neg_y, "via_y": w_via_y,
          "via_range": w_via_range, "conditional": w_conditional, "moving": w_moving, "two": w_two,
          "ellipsoid": w_ellipsoid, "shared": w_shared, "cyl_ellipsoid": w_cyl_ellipsoid, "helix_two": w_helix_two,
-         "via_shared": w_via_shared}
+         "via_shared": w_via_shared, "conditional_stop": w_conditional_stop}
 
 
 # -- invalid variants (OpenSim loads them; myodyn must refuse them, naming the element) ----------------
