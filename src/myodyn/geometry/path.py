@@ -131,8 +131,8 @@ class Path:
         object.__setattr__(self, "wraps", tuple(wraps))
         inactive = tuple(int(i) for i in self.inactive_wraps)
         if len(set(inactive)) != len(inactive) or any(not 0 <= i < len(wraps) + len(inactive) for i in inactive):
-            raise ModelError(f"path inactive_wraps {self.inactive_wraps!r}: distinct positions 0..{len(wraps) + len(inactive) - 1} "
-                             f"in the PathWrapSet expected")
+            raise ModelError(f"path inactive_wraps {self.inactive_wraps!r}: distinct positions "
+                             f"0..{len(wraps) + len(inactive) - 1} in the PathWrapSet expected")
         object.__setattr__(self, "inactive_wraps", inactive)
 
     @property
