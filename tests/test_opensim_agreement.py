@@ -254,3 +254,18 @@ def test_stored_references_are_what_opensim_computes(tmp_path):
         new, old = pd.read_csv(tmp_path / p.name), pd.read_csv(p)
         assert list(new.columns) == list(old.columns)
         np.testing.assert_allclose(new.to_numpy(), old.to_numpy(), rtol=1e-7, atol=1e-9, err_msg=p.name)
+
+
+@pytest.mark.skipif(not opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
+def test_stored_pose_grids_are_what_opensim_computes(tmp_path):
+    """Regenerate the pose grids (arm2dof, arm26, arm26 TRIlong) with OpenSim in its own process."""
+    _arm26()                  # skips without ../shared/models
+    import subprocess
+    import sys
+    run = subprocess.run([sys.executable, str(REF / "make_pose_grid.py"), "--out", str(tmp_path)], capture_output=True,
+                         text=True)
+    assert run.returncode == 0, run.stderr
+    for name in ("arm2dof_pose_grid.csv", "arm26_pose_grid.csv", "arm26_TRIlong_grid.csv"):
+        new, old = pd.read_csv(tmp_path / name), pd.read_csv(REF / "opensim" / name)
+        assert list(new.columns) == list(old.columns)
+        np.testing.assert_allclose(new.to_numpy(), old.to_numpy(), rtol=1e-12, atol=1e-15, err_msg=name)

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """OpenSim 4.6's musculotendon lengths and moment arms of arm2dof and arm26 over a grid of poses.
 
-    python tests/reference/make_pose_grid.py     (imports OpenSim only; writes opensim/arm2dof_pose_grid.csv,
-                                                  opensim/arm26_pose_grid.csv, opensim/arm26_TRIlong_grid.csv)
+    python tests/reference/make_pose_grid.py [--out DIR]   (imports OpenSim only; writes into DIR, default
+        opensim/: arm2dof_pose_grid.csv, arm26_pose_grid.csv, arm26_TRIlong_grid.csv)
 
 Poses: the two coordinates (shoulder, elbow) each on 7 values across their ranges; per muscle
 Muscle.getLength and computeMomentArm for both coordinates (the geometry is the same in the
@@ -12,6 +12,7 @@ arm26_TRIlong_grid.csv: TRIlong (three wraps OpenSim iterates against each other
 the shoulder every 15 deg over its range (19 values) and the elbow on 9 values over its range, with
 the number of points of its current path (2 more per wrap on it), all digits.
 """
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -22,11 +23,15 @@ MODELS = HERE.parents[2] / "shared" / "models"
 GRIDS = {"arm2dof_pose_grid.csv": MODELS / "arm2dof_Thelen2003Muscle.osim", "arm26_pose_grid.csv": MODELS / "arm26.osim"}
 
 
-def main():
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default=str(HERE / "opensim"))
+    out = Path(ap.parse_args(argv).out)
+    out.mkdir(parents=True, exist_ok=True)
     osim.Logger.setLevelString("error")
     for name, path in GRIDS.items():
-        write_grid(path, HERE / "opensim" / name)
-    write_muscle_grid(MODELS / "arm26.osim", "TRIlong", (19, 9), HERE / "opensim" / "arm26_TRIlong_grid.csv")
+        write_grid(path, out / name)
+    write_muscle_grid(MODELS / "arm26.osim", "TRIlong", (19, 9), out / "arm26_TRIlong_grid.csv")
 
 
 def write_muscle_grid(path, muscle, sizes, out):
