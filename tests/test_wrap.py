@@ -280,8 +280,8 @@ def test_path_picks_the_segment_like_opensim():
 # -- (b) OpenSim's answers -----------------------------------------------------------------------------
 VARIANTS = ["ground_all", "ground_neg_y", "ground_neg_x", "ground_x", "ground_y", "forearm", "helix", "tilted",
             "via_neg_y", "via_y", "via_range", "conditional", "moving", "two", "ellipsoid", "shared", "cyl_ellipsoid",
-            "helix_two", "via_shared", "conditional_stop"]
-SEVERAL = ["two", "shared", "cyl_ellipsoid", "helix_two", "via_shared"]      # paths with several PathWraps
+            "helix_two", "via_shared", "conditional_stop", "swap"]
+SEVERAL = ["two", "shared", "cyl_ellipsoid", "helix_two", "via_shared", "swap"]      # paths with several PathWraps
 MUSCLES = ["flexor", "extensor"]
 FORWARD = ["ground_neg_x", "forearm"]
 # the variants' wrapping muscles and how many path points OpenSim's current path has without wrapping
@@ -291,7 +291,8 @@ WRAPPING = {"ground_all": {"extensor": 2}, "ground_neg_y": {"extensor": 2}, "gro
             "via_neg_y": {"extensor": 3}, "via_y": {"extensor": 3}, "via_range": {"extensor": 3},
             "conditional": {"extensor": 2}, "moving": {"extensor": 2}, "two": {"extensor": 3},
             "ellipsoid": {"extensor": 2}, "shared": {"extensor": 2}, "cyl_ellipsoid": {"extensor": 2},
-            "helix_two": {"extensor": 2}, "via_shared": {"extensor": 3}, "conditional_stop": {"extensor": 2}}
+            "helix_two": {"extensor": 2}, "via_shared": {"extensor": 3}, "conditional_stop": {"extensor": 2},
+            "swap": {"extensor": 3}}
 KNOWN = {}     # (variant, test) -> reason with numbers; none so far
 
 
@@ -364,6 +365,21 @@ def test_a_range_without_active_points_stops_the_wrapping():
     for q, l_ref in zip(off["elbow_flexion"], off["/forceset/extensor|length"]):
         assert float(mus.path.length(model.skeleton, [q])) == pytest.approx(l_ref, abs=1e-15)
         assert float(without.length(model.skeleton, [q])) > l_ref + 1e-4
+
+
+def test_opensims_order_swap_is_reproduced():
+    """swap: at 0 deg the first PathWrap does not wrap its last segment (noWrap) and the second's last segment
+    has the insertion inside it (insideRadius), so OpenSim swaps the two for the later passes. Its length
+    0.694609 m is the swapped order's; without the swap (the same wraps as PathWrapSet entries 1 and 2 behind
+    an inactive entry 0: no swap) the path would be 0.634 m."""
+    import dataclasses
+    ref = _lengths("swap")
+    row = ref[ref["elbow_flexion"] == 0.0].iloc[0]
+    model = _load("swap")
+    mus = [m for m in model.muscles if m.name == "extensor"][0]
+    assert float(mus.path.length(model.skeleton, [0.0])) == pytest.approx(row["/forceset/extensor|length"], abs=1e-15)
+    unswapped = dataclasses.replace(mus.path, inactive_wraps=(0,))
+    assert float(unswapped.length(model.skeleton, [0.0])) == pytest.approx(0.63412654, abs=1e-6)
 
 
 @pytest.mark.parametrize("variant, muscle", _params("lengths"))

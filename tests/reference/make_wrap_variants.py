@@ -291,11 +291,25 @@ def w_conditional_stop(root):
     return {"extensor": ["WrapCylinder", "WrapCylinder", "WrapCylinder"]}
 
 
+def w_swap(root):
+    """OpenSim's order swap: a ground via point (-0.172, -0.052), a first cylinder (R 29.3 mm, quadrant -x,
+    range 1 2) and a second one containing the insertion near 0 deg (R 18.3 mm at (-0.0241, -0.0066),
+    quadrant y, range -1 -1). At 0 deg the first wrap's only segment does not wrap in the first pass
+    (noWrap) and the second's last segment has a point inside it (insideRadius): the two swap places for
+    the later passes, which changes the path (long wraps; 0.695 m against 0.634 m without the swap)."""
+    points(root, "extensor").insert(1, via("extensor_via", "/ground", (-0.172, -0.052, 0.0)))
+    add_wrap_objects(ground(root), cylinder("first_cyl", translation=(-0.039, 0.0029, 0.0), radius=0.0293, quadrant="-x"),
+                     cylinder("second_cyl", translation=(-0.0241, -0.0066, 0.0), radius=0.0183, quadrant="y"))
+    path_wraps(root, "extensor", ("first_wrap", "first_cyl", (1, 2)), ("second_wrap", "second_cyl", (-1, -1)))
+    return {"extensor": ["WrapCylinder", "WrapCylinder"]}
+
+
 VALID = {"ground_all": w_ground_all, "ground_neg_y": w_ground_neg_y, "ground_neg_x": w_ground_neg_x, "ground_x": w_ground_x, "ground_y": w_ground_y,
          "forearm": w_forearm, "helix": w_helix, "tilted": w_tilted, "via_neg_y": w_via_neg_y, "via_y": w_via_y,
          "via_range": w_via_range, "conditional": w_conditional, "moving": w_moving, "two": w_two,
          "ellipsoid": w_ellipsoid, "shared": w_shared, "cyl_ellipsoid": w_cyl_ellipsoid, "helix_two": w_helix_two,
-         "via_shared": w_via_shared, "conditional_stop": w_conditional_stop}
+         "via_shared": w_via_shared, "conditional_stop": w_conditional_stop,
+         "swap": w_swap}
 
 
 # -- invalid variants (OpenSim loads them; myodyn must refuse them, naming the element) ----------------
