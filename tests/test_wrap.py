@@ -102,6 +102,30 @@ def test_helix_for_points_at_different_heights_is_opensims():
     assert geodesic < float(w.length) < geodesic + 1e-4
 
 
+def test_on_several_wrap_paths_the_helix_is_made_tangent():
+    """With several PathWraps OpenSim restarts the spiral until the straight segments P1 -> r1 and r2 -> P2 meet
+    the helix's first and last 2 mm chords at angles to the axis within 0.1 deg (_adjust_tangent_point):
+    the helical path of the test above then lies within 2.2e-9 m of the geodesic (1.3e-8 m without)."""
+    from myodyn.geometry.wrap import _helix, _spiral_point, _unit
+    a, c, h = 0.1, -0.005, 0.03
+    p1, p2 = (-a, c, -h), (a, c, h)
+    single = wrap_cylinder(p1, p2, R, 1.0, "all")
+    several = wrap_cylinder(p1, p2, R, 1.0, "all", single_wrap=False)
+    d1, d2 = math.hypot(p1[0], p1[1]), math.hypot(p2[0], p2[1])
+    geodesic = math.hypot(math.sqrt(d1 * d1 - R * R) + R * float(several.theta) + math.sqrt(d2 * d2 - R * R), 2 * h)
+    assert geodesic <= float(several.length) < float(single.length)
+    assert float(several.length) - geodesic < 5e-9 and float(single.length) - geodesic > 1e-8
+    r1, r2 = tuple(map(float, several.r1)), tuple(map(float, several.r2))
+    theta, axial, arc = (float(v) for v in _helix(r1, r2, R, False))
+    n = max(math.floor(arc / 0.002), 1)
+    assert n >= 2
+    for p, r, t in ((p1, r1, 1.0 / n), (p2, r2, 1.0 - 1.0 / n)):
+        w = _spiral_point(r1, t * theta, t * axial)
+        pr, rw = _unit(tuple(x - y for x, y in zip(r, p)))[0], _unit(tuple(x - y for x, y in zip(w, r)))[0]
+        assert abs(math.acos(pr[2]) - math.acos(rw[2])) <= math.radians(0.1)
+    assert float(several.r1[2]) != pytest.approx(float(single.r1[2]), abs=1e-6)     # the points did move
+
+
 def test_tangent_points_beyond_both_ends_do_not_wrap():
     p1, p2 = (-0.1, -0.005, -0.03), (0.1, -0.005, 0.03)
     z_r = 0.3 * R * 0.1505          # |z| of the slid tangent points (test above): 0.0009 m

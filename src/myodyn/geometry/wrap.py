@@ -12,7 +12,9 @@ the exact tangent points and the path is the geodesic: l = sqrt(d1^2 - R^2) + R 
 tangent points along the axis onto the plane through P1, P2 and an "apex" point on the surface
 (WrapCylinder::wrapLine); for a path with one wrap object and no visualizer it stops there (no
 tangency iterations), and so does :func:`wrap_cylinder`: the helix is OpenSim's, not the
-geodesic.
+geodesic. On a path with several PathWraps OpenSim then slides r1 and r2 along the axis until the
+helix is tangent to the straight segments within 0.1 deg (:func:`adjust_tangent_points`,
+``single_wrap=False``).
 
 OpenSim's rules, reproduced step by step (``WrapCylinder.cpp`` and ``WrapObject.cpp``, 4.6):
 
