@@ -113,7 +113,7 @@ def test_arm_lengths_and_moment_arms_over_a_pose_grid():
 
 
 # -- Arm26: OpenSim's own arm (3D joint axes, wraps over cylinders) ---------------------------------
-ARM26_SUPPORTED = ["TRIlat", "TRImed", "BIClong", "BICshort", "BRA"]   # TRIlong: three wraps OpenSim iterates
+ARM26_SUPPORTED = ["TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA"]
 ARM26_FORWARD = ["TRIlat", "TRImed", "BICshort", "BRA"]      # BIClong (ellipsoid) is slow in forward dynamics
 
 
@@ -122,14 +122,16 @@ def _arm26():
     if not p.exists():
         pytest.skip(f"{p} not found")
     if "arm26" not in _models:
-        _models["arm26"] = myodyn.load(p, skip_unsupported=True)
+        _models["arm26"] = myodyn.load(p)
     return _models["arm26"]
 
 
 def test_arm26_lengths_and_moment_arms_over_a_pose_grid():
-    """Every arm26 muscle myodyn supports: OpenSim's getLength and computeMomentArm, 49 poses
-    (tilted shoulder and elbow axes; TRIlat, TRImed and BRA wrap over the cylinder TRI, BIClong over
-    the ellipsoid BIClonghh)."""
+    """All six arm26 muscles: OpenSim's getLength and computeMomentArm, 49 poses (tilted shoulder and
+    elbow axes; TRIlat, TRImed and BRA wrap over the cylinder TRI, BIClong over the ellipsoid BIClonghh,
+    TRIlong over TRI, the ellipsoid TRIlonghh and the cylinder TRIlongglen, iterated against each other).
+    Measured: lengths <= 6.5e-13 m, moment arms <= 9.9e-14 m, the 12 digits of the stored file (the issue
+    asks for 1e-6 m)."""
     grid = pd.read_csv(REF / "opensim" / "arm26_pose_grid.csv")
     model = _arm26()
     assert model.muscle_names == ARM26_SUPPORTED
@@ -143,6 +145,50 @@ def test_arm26_lengths_and_moment_arms_over_a_pose_grid():
                 assert arms[j] == pytest.approx(row[f"/forceset/{m}|moment_arm_{c}"], abs=1e-10), (m, c, q)
 
 
+def test_arm26_trilong_over_a_fine_pose_grid():
+    """TRIlong, whose three wraps OpenSim iterates against each other (GeometryPath::applyWrapObjects), on
+    171 poses over both coordinates' ranges (shoulder every 15 deg): none, one, two and all three wraps on
+    OpenSim's current path. Length and both moment arms (OpenSim's computeMomentArm) within 1e-10 m; measured
+    1.2e-15 m (lengths) and 1.3e-15 m (moment arms); the issue asks for 1e-6 m. The tolerance leaves room
+    for OpenSim's discrete steps (tangent-point restarts at 0.1 deg, the 0.5 mm pass test) on another libm."""
+    grid = pd.read_csv(REF / "opensim" / "arm26_TRIlong_grid.csv")
+    assert sorted(grid["/forceset/TRIlong|path_points"].unique()) == [5, 7, 9, 11]
+    model = _arm26()
+    f, par, names = model.system.muscle_functions["TRIlong"], model.parameter_values, model.coordinate_names
+    q = grid[names].to_numpy()
+    lengths = np.array([float(f.length(row, par)) for row in q])
+    arms = np.array([np.array(f.moment_arms(row, par)).ravel() for row in q])
+    err_l = np.abs(lengths - grid["/forceset/TRIlong|length"].to_numpy())
+    err_r = np.abs(arms - grid[[f"/forceset/TRIlong|moment_arm_{c}" for c in names]].to_numpy())
+    assert err_l.max() <= 1e-10, f"length differs by up to {err_l.max():.3g} m"
+    assert err_r.max() <= 1e-10, f"moment arm differs by up to {err_r.max():.3g} m"
+
+
+def test_arm26_trilong_floats_and_casadi_agree():
+    """The passes run on floats (numpy) and in CasADi (a Function per pass, Switches) to the same numbers:
+    poses with none, one, two and three wraps on the path (measured: equal to the last bit)."""
+    model = _arm26()
+    path = {m.name: m.path for m in model.muscles}["TRIlong"]
+    f, par = model.system.muscle_functions["TRIlong"], model.parameter_values
+    for q in ([-1.2, 0.2], [-1.2, 2.0], [1.6, 0.4], [1.6, 2.0], [2.4, 1.9]):
+        assert float(path.length(model.skeleton, q)) == pytest.approx(float(f.length(q, par)), abs=1e-15), q
+
+
+def test_arm26_trilong_over_its_ellipsoid_alone_is_still_a_several_wrap_path():
+    """TRIlong with its two cylinders inactive (tests/reference/ellipsoid/arm26_TRIlong.csv, OpenSim 4.6):
+    OpenSim still counts three PathWraps (passes; the ellipsoid is the same as alone). Path.inactive_wraps
+    keeps that count; the length agrees to 1e-12 m (measured 1.7e-16 m)."""
+    import dataclasses
+    ref = pd.read_csv(REF / "ellipsoid" / "arm26_TRIlong.csv")
+    model = _arm26()
+    path = {m.name: m.path for m in model.muscles}["TRIlong"]
+    alone = dataclasses.replace(path, wraps=(path.wraps[1],), inactive_wraps=(0, 2))
+    assert alone.wrap_set_size == 3
+    got = np.array([float(alone.length(model.skeleton, [a, b])) for a, b in zip(ref["shoulder"], ref["elbow"])])
+    err = np.abs(got - ref["length"].to_numpy())
+    assert err.max() <= 1e-12, f"length differs by up to {err.max():.3g} m"
+
+
 @pytest.mark.parametrize("case", ["arm_bursts", "arm_sines"])
 def test_arm26_forward_matches_opensim(case):
     """arm26 with four muscles (OpenSim's reference has TRIlong and BIClong switched off; BIClong's
@@ -154,7 +200,7 @@ def test_arm26_forward_matches_opensim(case):
     if "arm26_forward" not in _models:
         _models["arm26_forward"] = dataclasses.replace(
             full, muscles=tuple(m for m in full.muscles if m.name in ARM26_FORWARD),
-            omitted={**full.omitted, "BIClong": "left out of this test"})
+            omitted={**full.omitted, "BIClong": "left out of this test", "TRIlong": "left out of this test"})
     model = _models["arm26_forward"]
     exc = read_excitations(REF / "excitations" / f"{case}.csv", model)       # TRIlong, BIClong columns ignored
     r = myodyn.simulate(model, exc, t_end=2.0, initial={"r_shoulder_elev": math.radians(10),
@@ -208,3 +254,18 @@ def test_stored_references_are_what_opensim_computes(tmp_path):
         new, old = pd.read_csv(tmp_path / p.name), pd.read_csv(p)
         assert list(new.columns) == list(old.columns)
         np.testing.assert_allclose(new.to_numpy(), old.to_numpy(), rtol=1e-7, atol=1e-9, err_msg=p.name)
+
+
+@pytest.mark.skipif(not opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
+def test_stored_pose_grids_are_what_opensim_computes(tmp_path):
+    """Regenerate the pose grids (arm2dof, arm26, arm26 TRIlong) with OpenSim in its own process."""
+    _arm26()                  # skips without ../shared/models
+    import subprocess
+    import sys
+    run = subprocess.run([sys.executable, str(REF / "make_pose_grid.py"), "--out", str(tmp_path)], capture_output=True,
+                         text=True)
+    assert run.returncode == 0, run.stderr
+    for name in ("arm2dof_pose_grid.csv", "arm26_pose_grid.csv", "arm26_TRIlong_grid.csv"):
+        new, old = pd.read_csv(tmp_path / name), pd.read_csv(REF / "opensim" / name)
+        assert list(new.columns) == list(old.columns)
+        np.testing.assert_allclose(new.to_numpy(), old.to_numpy(), rtol=1e-12, atol=1e-15, err_msg=name)

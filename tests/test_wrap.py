@@ -102,6 +102,30 @@ def test_helix_for_points_at_different_heights_is_opensims():
     assert geodesic < float(w.length) < geodesic + 1e-4
 
 
+def test_on_several_wrap_paths_the_helix_is_made_tangent():
+    """With several PathWraps OpenSim restarts the spiral until the straight segments P1 -> r1 and r2 -> P2 meet
+    the helix's first and last 2 mm chords at angles to the axis within 0.1 deg (_adjust_tangent_point):
+    the helical path of the test above then lies within 2.2e-9 m of the geodesic (1.3e-8 m without)."""
+    from myodyn.geometry.wrap import _helix, _spiral_point, _unit
+    a, c, h = 0.1, -0.005, 0.03
+    p1, p2 = (-a, c, -h), (a, c, h)
+    single = wrap_cylinder(p1, p2, R, 1.0, "all")
+    several = wrap_cylinder(p1, p2, R, 1.0, "all", single_wrap=False)
+    d1, d2 = math.hypot(p1[0], p1[1]), math.hypot(p2[0], p2[1])
+    geodesic = math.hypot(math.sqrt(d1 * d1 - R * R) + R * float(several.theta) + math.sqrt(d2 * d2 - R * R), 2 * h)
+    assert geodesic <= float(several.length) < float(single.length)
+    assert float(several.length) - geodesic < 5e-9 and float(single.length) - geodesic > 1e-8
+    r1, r2 = tuple(map(float, several.r1)), tuple(map(float, several.r2))
+    theta, axial, arc = (float(v) for v in _helix(r1, r2, R, False))
+    n = max(math.floor(arc / 0.002), 1)
+    assert n >= 2
+    for p, r, t in ((p1, r1, 1.0 / n), (p2, r2, 1.0 - 1.0 / n)):
+        w = _spiral_point(r1, t * theta, t * axial)
+        pr, rw = _unit(tuple(x - y for x, y in zip(r, p)))[0], _unit(tuple(x - y for x, y in zip(w, r)))[0]
+        assert abs(math.acos(pr[2]) - math.acos(rw[2])) <= math.radians(0.1)
+    assert float(several.r1[2]) != pytest.approx(float(single.r1[2]), abs=1e-6)     # the points did move
+
+
 def test_tangent_points_beyond_both_ends_do_not_wrap():
     p1, p2 = (-0.1, -0.005, -0.03), (0.1, -0.005, 0.03)
     z_r = 0.3 * R * 0.1505          # |z| of the slid tangent points (test above): 0.0009 m
@@ -243,12 +267,13 @@ def test_path_validates_its_wraps():
         MusclePath(pts, ((cyl, (1, 4)),))
     with pytest.raises(ModelError, match=r"wraps must be \(WrapCylinder or WrapEllipsoid, \(first, last\)\)"):
         MusclePath(pts, ((cyl, (1.5, 2)),))
-    with pytest.raises(ModelError, match=r"cyl and other share path segments"):
-        MusclePath(pts, ((cyl, (-1, -1)), (WrapCylinder("other", "ground", radius=R), (2, 3))))
-    tilted = WrapCylinder("tilted", "ground", radius=R, rotation=(0.3, 0.0, 0.0))
-    with pytest.raises(ModelError, match=r"several wraps only where each wraps in a plane normal to its axis"):
-        MusclePath(pts, ((cyl, (1, 2)), (tilted, (2, 3))))
-    assert MusclePath(pts, ((cyl, (1, 2)), (WrapCylinder("other", "ground", radius=R), (2, 3)))).bodies() == {"ground"}
+    with pytest.raises(ModelError, match=r"inactive_wraps \(0, 0\): distinct positions 0..2 in the PathWrapSet"):
+        MusclePath(pts, ((cyl, (1, 2)),), inactive_wraps=(0, 0))
+    with pytest.raises(ModelError, match=r"inactive_wraps \(2,\): distinct positions 0..1"):
+        MusclePath(pts, ((cyl, (1, 2)),), inactive_wraps=(2,))
+    shared = MusclePath(pts, ((cyl, (-1, -1)), (WrapCylinder("other", "ground", radius=R), (2, 3))))
+    assert shared.bodies() == {"ground"} and shared.wrap_set_size == 2
+    assert MusclePath(pts, ((cyl, (1, 2)),), inactive_wraps=(0,)).wrap_set_size == 2
 
 
 class _Ground:
@@ -278,7 +303,9 @@ def test_path_picks_the_segment_like_opensim():
 
 # -- (b) OpenSim's answers -----------------------------------------------------------------------------
 VARIANTS = ["ground_all", "ground_neg_y", "ground_neg_x", "ground_x", "ground_y", "forearm", "helix", "tilted",
-            "via_neg_y", "via_y", "via_range", "conditional", "moving", "two", "ellipsoid"]
+            "via_neg_y", "via_y", "via_range", "conditional", "moving", "two", "ellipsoid", "shared", "cyl_ellipsoid",
+            "helix_two", "via_shared", "conditional_stop", "swap"]
+SEVERAL = ["two", "shared", "cyl_ellipsoid", "helix_two", "via_shared", "swap"]      # paths with several PathWraps
 MUSCLES = ["flexor", "extensor"]
 FORWARD = ["ground_neg_x", "forearm"]
 # the variants' wrapping muscles and how many path points OpenSim's current path has without wrapping
@@ -287,7 +314,9 @@ WRAPPING = {"ground_all": {"extensor": 2}, "ground_neg_y": {"extensor": 2}, "gro
             "forearm": {"extensor": 2, "flexor": 2}, "helix": {"extensor": 2}, "tilted": {"extensor": 2},
             "via_neg_y": {"extensor": 3}, "via_y": {"extensor": 3}, "via_range": {"extensor": 3},
             "conditional": {"extensor": 2}, "moving": {"extensor": 2}, "two": {"extensor": 3},
-            "ellipsoid": {"extensor": 2}}
+            "ellipsoid": {"extensor": 2}, "shared": {"extensor": 2}, "cyl_ellipsoid": {"extensor": 2},
+            "helix_two": {"extensor": 2}, "via_shared": {"extensor": 3}, "conditional_stop": {"extensor": 2},
+            "swap": {"extensor": 3}}
 KNOWN = {}     # (variant, test) -> reason with numbers; none so far
 
 
@@ -334,6 +363,47 @@ def test_references_exercise_the_wrapping():
         fw = pd.read_csv(REF / f"wrap_{variant}.forward.csv")
         assert len(fw) == 101 and np.degrees(np.ptp(fw["/jointset/elbow/elbow_flexion/value"])) > 40
     assert pd.read_csv(REF / "wrap_ground_neg_x.forward.csv")["/forceset/extensor|path_points"].nunique() == 2
+
+
+def test_several_wrap_references_wrap_in_series():
+    """In each several-wrap variant two wraps are on OpenSim's current path at once over part of the sweep
+    (4 more points than without wrapping), where they iterate against each other."""
+    for variant in SEVERAL:
+        base = WRAPPING[variant]["extensor"]
+        n = _lengths(variant)["/forceset/extensor|path_points"]
+        assert (n == base + 4).any(), variant
+        assert _load(variant).muscles[[m.name for m in _load(variant).muscles].index("extensor")].path.wrap_set_size > 1
+
+
+def test_a_range_without_active_points_stops_the_wrapping():
+    """conditional_stop: the second PathWrap's range is the ConditionalPathPoint alone; while it is off
+    (elbow_flexion > 1.6 rad) OpenSim returns from applyWrapObjects before the third wrap (upper_cyl),
+    which would wrap there: without the second PathWrap the path would be 0.13 to 0.44 mm longer."""
+    import dataclasses
+    ref = _lengths("conditional_stop")
+    off = ref[(ref["elbow_flexion"] > 1.62) & (ref["elbow_flexion"] < 2.1)]
+    assert (off["/forceset/extensor|path_points"] == 2).all() and len(off) == 6
+    model = _load("conditional_stop")
+    mus = [m for m in model.muscles if m.name == "extensor"][0]
+    without = dataclasses.replace(mus.path, wraps=(mus.path.wraps[0], mus.path.wraps[2]))
+    for q, l_ref in zip(off["elbow_flexion"], off["/forceset/extensor|length"]):
+        assert float(mus.path.length(model.skeleton, [q])) == pytest.approx(l_ref, abs=1e-15)
+        assert float(without.length(model.skeleton, [q])) > l_ref + 1e-4
+
+
+def test_opensims_order_swap_is_reproduced():
+    """swap: at 0 deg the first PathWrap does not wrap its last segment (noWrap) and the second's last segment
+    has the insertion inside it (insideRadius), so OpenSim swaps the two for the later passes. Its length
+    0.694609 m is the swapped order's; without the swap (the same wraps as PathWrapSet entries 1 and 2 behind
+    an inactive entry 0: no swap) the path would be 0.634 m."""
+    import dataclasses
+    ref = _lengths("swap")
+    row = ref[ref["elbow_flexion"] == 0.0].iloc[0]
+    model = _load("swap")
+    mus = [m for m in model.muscles if m.name == "extensor"][0]
+    assert float(mus.path.length(model.skeleton, [0.0])) == pytest.approx(row["/forceset/extensor|length"], abs=1e-15)
+    unswapped = dataclasses.replace(mus.path, inactive_wraps=(0,))
+    assert float(unswapped.length(model.skeleton, [0.0])) == pytest.approx(0.63412654, abs=1e-6)
 
 
 @pytest.mark.parametrize("variant, muscle", _params("lengths"))
@@ -459,7 +529,6 @@ INVALID = [   # variant, element, its name, what is wrong, the muscle (the other
     ("invalid_sphere", "WrapSphere", "elbow_sphere", "(PathWrap 'extensor_wrap'): wrap object type not supported",
      "extensor"),
     ("invalid_torus", "WrapTorus", "elbow_torus", "(PathWrap 'flexor_wrap'): wrap object type not supported", "flexor"),
-    ("invalid_shared", "GeometryPath", None, "PathWraps 'extensor_wrap', 'second_wrap' share path segments", "extensor"),
 ]
 
 

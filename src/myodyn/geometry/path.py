@@ -6,7 +6,8 @@ in their body as functions of a coordinate (:class:`MovingPathPoint`).
 
 A path may wrap over cylinders (:class:`~myodyn.geometry.wrap.WrapCylinder`) and ellipsoids
 (:class:`~myodyn.geometry.wrap_ellipsoid.WrapEllipsoid`), OpenSim's PathWrap: see :class:`Path`
-for how the wrapped segment is chosen.
+for how the wrapped segment is chosen, and :mod:`~myodyn.geometry.wrap_passes` for paths with
+several PathWraps (OpenSim iterates them against each other).
 
 ``length`` is a pure function of the generalised coordinates q; the lengthening speed
 v_MT = (dl_MT/dq) q' and the moment arms r(q) = -dl_MT/dq come from its exact derivative
@@ -82,43 +83,28 @@ class MovingPathPoint(PathPoint):
         return skeleton.point_in_ground(self.body, loc, q)
 
 
-def planar_wrap_problem(points, cylinder, span):
-    """None when ``cylinder`` can wrap the points ``span`` (first, last) (0-based indices) only in
-    planes normal to its axis (axis along ground z on a planar skeleton, the points at one z);
-    else the message saying why several wraps on such a path are not supported."""
-    a, b = span
-    if not isinstance(cylinder, WrapCylinder):
-        return (f"path wrap over {cylinder.name}: a {type(cylinder).__name__} on a path with several wraps (OpenSim "
-                f"iterates the wraps against each other; myodyn reproduces several wraps only for cylinders that "
-                f"wrap in planes normal to their axes)")
-    zs = {p.location[2] for p in points[a:b + 1]}
-    moving_z = any(isinstance(p, MovingPathPoint) and p.functions[2] is not None for p in points[a:b + 1])
-    if cylinder.is_axis_along_ground_z() and len(zs) == 1 and not moving_z:
-        return None
-    return (f"path wrap over {cylinder.name}: with several wraps on a path OpenSim adjusts the tangent points of a "
-            f"helical wrap iteratively (WrapCylinder::_make_spiral_path); myodyn supports several wraps only where "
-            f"each wraps in a plane normal to its axis (axis along ground z, points {a + 1}..{b + 1} at one z)")
-
-
 @dataclass(frozen=True)
 class Path:
     """A path through two or more points, straight between them except where it wraps.
 
-    ``points``: the path points in order. ``wraps``: (WrapCylinder, (first, last)) pairs, the
+    ``points``: the path points in order. ``wraps``: (WrapCylinder or WrapEllipsoid, (first, last)) pairs, the
     range being path-point numbers counted from 1 as in OpenSim's PathWrap ``range``; a value
     below 1 means the first (last) point, so (-1, -1) is the whole path.
 
     Wrapping follows OpenSim 4.6's ``GeometryPath::applyWrapObjects``: every segment between
     consecutive active points of the range is tried; the first one whose straight line meets
     the cylinder (``mandatoryWrap``) wraps; otherwise, of the segments the quadrant rule wraps
-    (``wrapped``), the one whose length grows least. Several wraps on one path are supported
-    when no segment is in the range of two of them and each wraps in a plane normal to its axis
-    (the axis along ground z and the points of its range at one z): OpenSim's iterations then
-    reproduce one pass in order (the others: ModelError).
+    (``wrapped``), the one whose length grows least. With several PathWraps OpenSim iterates
+    the wraps against each other over its current path (:mod:`myodyn.geometry.wrap_passes`).
+
+    ``inactive_wraps``: the positions (from 0) in OpenSim's PathWrapSet of PathWraps over wrap
+    objects that are not active: OpenSim skips them, but counts them for its several-wrap rules
+    (two or more PathWraps: up to 8 passes, cylinders adjust their tangent points).
     """
 
     points: tuple
     wraps: tuple = ()
+    inactive_wraps: tuple = ()
 
     def __post_init__(self):
         object.__setattr__(self, "points", tuple(self.points))
@@ -143,27 +129,29 @@ class Path:
                                  f"(first <= last; -1 = the first/last point)")
             wraps.append((cyl, (first, last)))
         object.__setattr__(self, "wraps", tuple(wraps))
-        if len(wraps) > 1:
-            self._check_several_wraps()
+        inactive = tuple(int(i) for i in self.inactive_wraps)
+        if len(set(inactive)) != len(inactive) or any(not 0 <= i < len(wraps) + len(inactive) for i in inactive):
+            raise ModelError(f"path inactive_wraps {self.inactive_wraps!r}: distinct positions "
+                             f"0..{len(wraps) + len(inactive) - 1} in the PathWrapSet expected")
+        object.__setattr__(self, "inactive_wraps", inactive)
+
+    @property
+    def wrap_set_size(self):
+        """The number of PathWraps in OpenSim's PathWrapSet (inactive wrap objects included)."""
+        return len(self.wraps) + len(self.inactive_wraps)
+
+    def wrap_layout(self):
+        """The path's shape for :mod:`~myodyn.geometry.wrap_passes` (points, conditional points, wraps with
+        0-based ranges, whether OpenSim's first two PathWraps are this path's first two wraps)."""
+        from .wrap_passes import _Layout
+        conditional = [isinstance(p, ConditionalPathPoint) for p in self.points]
+        return _Layout(len(self.points), conditional, [(c, self._range(r)) for c, r in self.wraps],
+                       0 not in self.inactive_wraps and 1 not in self.inactive_wraps, [p.body for p in self.points])
 
     def _range(self, rng):
         """A wrap range as 0-based point indices (first, last)."""
         first, last = rng
         return (first - 1 if first >= 1 else 0), (last - 1 if last >= 1 else len(self.points) - 1)
-
-    def _check_several_wraps(self):
-        spans = [(c, self._range(r)) for c, r in self.wraps]
-        for i, (ci, (a, b)) in enumerate(spans):
-            for cj, (c, d) in spans[i + 1:]:
-                if max(a, c) < min(b, d):
-                    raise ModelError(
-                        f"path wraps over {ci.name} and {cj.name} share path segments (points {a + 1}..{b + 1} and "
-                        f"{c + 1}..{d + 1}): OpenSim then iterates the wraps against each other (up to 8 passes, "
-                        f"GeometryPath::applyWrapObjects), which myodyn does not reproduce; give them ranges that "
-                        f"share no segment")
-            problem = planar_wrap_problem(self.points, ci, (a, b))
-            if problem:
-                raise ModelError(problem)
 
     def bodies(self) -> set[str]:
         return {p.body for p in self.points} | {c.body for c, _ in self.wraps}
@@ -188,6 +176,19 @@ class Path:
                 last_index = op.where(on, j, last_index)
         return total, segments, actives
 
+    def frozen_length(self, skeleton, q, tangent_q):
+        """(l, symbols, values): :meth:`length` with ``tangent_q`` as an expression in q, ``tangent_q`` and
+        ``symbols`` (CasADi SX), whose ``values`` are expressions in ``tangent_q``: take the derivative in q,
+        then substitute. Several PathWraps: the passes' result is such a symbol (their derivative Functions
+        are not evaluated for dl/dq); else no symbols."""
+        if self.wrap_set_size <= 1:
+            return self.length(skeleton, q, tangent_q), [], []
+        import casadi as ca
+        from .wrap_passes import several_wraps_length, state_size
+        s = ca.SX.sym("wrap_state", state_size(self))
+        l_frozen, values = several_wraps_length(self, skeleton, q, tangent_q, state_symbol=s)
+        return l_frozen, [s], [values]
+
     def length(self, skeleton, q, tangent_q=None):
         """l_MT(q), m: the distances between consecutive active points in ground, with the
         wrapped segments (see the class docstring) replaced by their wrapped lengths.
@@ -196,7 +197,11 @@ class Path:
         surface path between them) are computed at ``tangent_q`` and r1, r2 held fixed in the
         wrap object's body; the value at q = tangent_q is the same, and its derivative in q is
         OpenSim's moment arm (``GeometryPath::computeMomentArm``: unit tension along the
-        current path) and lengthening speed."""
+        current path) and lengthening speed. With several PathWraps:
+        :func:`~myodyn.geometry.wrap_passes.several_wraps_length`."""
+        if self.wrap_set_size > 1:
+            from .wrap_passes import several_wraps_length
+            return several_wraps_length(self, skeleton, q, tangent_q)
         total, segments, actives = self._segments(skeleton, q)
         frozen = tangent_q is not None
         segments_t = self._segments(skeleton, tangent_q)[1] if frozen else segments
