@@ -139,18 +139,19 @@ def test_arm26_lengths_and_moment_arms_over_a_pose_grid():
     for _, row in grid.iterrows():
         q = [row[c] for c in names]
         for m in ARM26_SUPPORTED:
-            assert float(f[m].length(q, par)) == pytest.approx(row[f"/forceset/{m}|length"], abs=1e-10), (m, q)
+            assert float(f[m].length(q, par)) == pytest.approx(row[f"/forceset/{m}|length"], abs=2e-12), (m, q)
             arms = np.array(f[m].moment_arms(q, par)).ravel()
             for j, c in enumerate(names):
-                assert arms[j] == pytest.approx(row[f"/forceset/{m}|moment_arm_{c}"], abs=1e-10), (m, c, q)
+                assert arms[j] == pytest.approx(row[f"/forceset/{m}|moment_arm_{c}"], abs=5e-13), (m, c, q)
 
 
 def test_arm26_trilong_over_a_fine_pose_grid():
     """TRIlong, whose three wraps OpenSim iterates against each other (GeometryPath::applyWrapObjects), on
     171 poses over both coordinates' ranges (shoulder every 15 deg): none, one, two and all three wraps on
-    OpenSim's current path. Length and both moment arms (OpenSim's computeMomentArm) within 1e-10 m; measured
-    1.2e-15 m (lengths) and 1.3e-15 m (moment arms); the issue asks for 1e-6 m. The tolerance leaves room
-    for OpenSim's discrete steps (tangent-point restarts at 0.1 deg, the 0.5 mm pass test) on another libm."""
+    OpenSim's current path. Length and both moment arms (OpenSim's computeMomentArm) within 1e-14 m; measured
+    1.2e-15 m (lengths) and 1.3e-15 m (moment arms); the issue asks for 1e-6 m. (A different discrete step on
+    another libm, a tangent-point restart at 0.1 deg or the 0.5 mm pass test, would move the length by far
+    more than any tolerance short of the issue's: it is a failure worth seeing.)"""
     grid = pd.read_csv(REF / "opensim" / "arm26_TRIlong_grid.csv")
     assert sorted(grid["/forceset/TRIlong|path_points"].unique()) == [5, 7, 9, 11]
     model = _arm26()
@@ -160,8 +161,8 @@ def test_arm26_trilong_over_a_fine_pose_grid():
     arms = np.array([np.array(f.moment_arms(row, par)).ravel() for row in q])
     err_l = np.abs(lengths - grid["/forceset/TRIlong|length"].to_numpy())
     err_r = np.abs(arms - grid[[f"/forceset/TRIlong|moment_arm_{c}" for c in names]].to_numpy())
-    assert err_l.max() <= 1e-10, f"length differs by up to {err_l.max():.3g} m"
-    assert err_r.max() <= 1e-10, f"moment arm differs by up to {err_r.max():.3g} m"
+    assert err_l.max() <= 1e-14, f"length differs by up to {err_l.max():.3g} m"
+    assert err_r.max() <= 1e-14, f"moment arm differs by up to {err_r.max():.3g} m"
 
 
 def test_arm26_trilong_floats_and_casadi_agree():
