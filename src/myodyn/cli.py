@@ -9,8 +9,9 @@
                    [--out OUT.csv|OUT.sto] [--plot OUT.png]
     myodyn track MODEL --target TARGET.csv|.sto [--problem PROBLEM.yaml]
                  [--method collocation|shooting|pattern|cmaes] [--mesh 50] [--scheme hermite-simpson|trapezoidal]
-                 [--out SOL.csv|SOL.sto] [--report REPORT.json] [--plot OUT.png] [--quiet]
+                 [--tol 1e-6] [--max-iter 1000] [--out SOL.csv|SOL.sto] [--report REPORT.json] [--plot OUT.png] [--quiet]
     myodyn demo [--out-dir DIR]
+    myodyn --version
     myodyn study STUDY.yaml --out DIR [--workers N] [--scheduler tcp://HOST:8786] [--trajectories]
     myodyn equations MODEL [--latex]
     myodyn inspect MODEL [--points 11]
@@ -19,28 +20,28 @@ from __future__ import annotations
 
 import argparse
 import math
-import re
 import sys
 from pathlib import Path
 
 from .errors import InputError, MyodynError
+from .quantities import argparse_type as _q
 
 
 def _parse_init(items, model):
-    """``NAME=VALUE`` with VALUE in SI or ``30deg`` (angles and angular speeds, ``deg/s``)."""
+    """``NAME=VALUE``, VALUE with its unit as the state's kind asks (:mod:`myodyn.quantities`):
+    angles ``30deg`` or ``0.52rad``, speeds ``deg/s`` or ``rad/s``, fiber lengths ``m``/``cm``/``mm``,
+    activations and normalised tendon forces plain numbers."""
+    from .quantities import parse, state_kind
     out = {}
     for item in items:
         if "=" not in item:
             raise InputError(f"--init {item!r}: expected NAME=VALUE, e.g. elbow_flexion=30deg")
-        name, value = item.split("=", 1)
-        m = re.fullmatch(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg|deg/s|rad|rad/s)?\s*", value)
-        if not m:
-            raise InputError(f"--init {item!r}: value must be a number, optionally with deg, deg/s, rad or rad/s")
-        v = float(m.group(1))
-        if m.group(2) in ("deg", "deg/s"):
-            v = math.radians(v)
-        model.states.index(name.strip(), "state for --init")
-        out[name.strip()] = v
+        name, value = (s.strip() for s in item.split("=", 1))
+        try:
+            kind = state_kind(model, name)
+        except InputError as e:
+            raise InputError(f"--init {item}: {e}") from None
+        out[name] = parse(value, kind, f"--init {item}")
     return out
 
 
@@ -121,21 +122,19 @@ def _load(a):
 
 
 def _parse_reserves(items):
-    """``--reserves 1`` (every free coordinate, N m) or ``--reserves elbow_flexion=10`` (repeatable)."""
+    """``--reserves 1`` (every free coordinate, N m) or ``--reserves elbow_flexion=10`` (repeatable);
+    values in N m, or with the unit (``10N*m``)."""
+    from .quantities import parse
     if not items:
         return None
     if len(items) == 1 and "=" not in items[0]:
-        try:
-            return float(items[0])
-        except ValueError:
-            raise InputError(f"--reserves {items[0]!r}: expected an optimal force in N m or COORDINATE=N_m") from None
+        return parse(items[0], "moment", "--reserves")
     out = {}
     for item in items:
-        name, _, value = item.partition("=")
-        try:
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise InputError(f"--reserves {item!r}: expected COORDINATE=OPTIMAL_FORCE (N m)") from None
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise InputError(f"--reserves {item!r}: with several reserves each is COORDINATE=OPTIMAL_FORCE (N m)")
+        out[name.strip()] = parse(value, "moment", f"--reserves {item}")
     return out
 
 
@@ -171,10 +170,23 @@ def _cmd_track(a):
     model = _load(a)
     target = read_target(a.target) if a.target else None
     problem = load_problem(a.problem, target=target) if a.problem else TrackingProblem(target=target)
-    changes = {k: v for k, v in (("mesh", a.mesh), ("scheme", a.scheme)) if v is not None}
+    changes = {k: v for k, v in (("mesh", a.mesh), ("scheme", a.scheme), ("tol", a.tol), ("max_iter", a.max_iter))
+               if v is not None}
+    if a.method in ("pattern", "cmaes") and {"tol", "max_iter"} & set(changes):
+        raise InputError(f"--tol and --max-iter set the IPOPT/SLSQP solvers of collocation and shooting; --method "
+                         f"{a.method} stops on its mesh size or evaluation budget instead")
+    if a.tol is not None and not 0 < a.tol < 1:
+        raise InputError(f"--tol {a.tol:g}: the solver tolerance must be a number in (0, 1), e.g. 1e-6")
+    if a.max_iter is not None and a.max_iter < 1:
+        raise InputError(f"--max-iter {a.max_iter}: the iteration cap must be an integer >= 1, e.g. 1000")
     problem = replace(problem, **changes) if changes else problem
     options = {"solver": a.solver} if a.method == "shooting" and a.solver else {}
     r = track(model, problem, method=a.method, progress=not a.quiet, **options)
+    if a.method in ("collocation", "shooting"):
+        r.stats.update(tol=problem.tol, max_iter=problem.max_iter)
+        origin = lambda k: "command line" if k in changes else ("problem file" if a.problem else "default")  # noqa: E731
+        print(f"solver settings: tol {problem.tol:g} ({origin('tol')}), max_iter {problem.max_iter} "
+              f"({origin('max_iter')})")
     print(f"{model.name}: {r.report}")
     out = Path(a.out) if a.out else Path(f"{model.name}_tracking.csv")
     r.write(out)
@@ -255,25 +267,41 @@ def _cmd_models(a):
     return 0
 
 
+def _described(add_parser):
+    """``add_parser`` that also makes the one-line ``help`` the subcommand's description."""
+    def add(name, **kw):
+        kw.setdefault("description", kw.get("help"))
+        return add_parser(name, **kw)
+    return add
+
+
 def build_parser():
-    ap = argparse.ArgumentParser(prog="myodyn", description="Neuro-musculoskeletal modeling and simulation.")
-    sub = ap.add_subparsers(dest="command", required=True)
+    from . import __version__
+    ap = argparse.ArgumentParser(prog="myodyn", description="Neuro-musculoskeletal modeling and simulation. "
+                                 "Quantities carry units where a bare number would be ambiguous (30deg, 0.52rad).")
+    ap.add_argument("--version", action="version", version=f"myodyn {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub.add_parser = _described(sub.add_parser)
     s = sub.add_parser("simulate", help="forward dynamics: excitations in, motion out")
     s.add_argument("model", help="built-in model name (elbow, arm2), a model file (.yaml) or an OpenSim .osim file")
     s.add_argument("--excitations", help="CSV (time + one column per muscle), .sto, or an OpenSim ControlSet .xml; muscles not given get 0")
-    s.add_argument("--t-end", type=float, required=True, help="end time, s")
+    s.add_argument("--t-end", type=_q("time", "--t-end"), required=True, help="end time, s (or 500ms)")
     s.add_argument("--init", action="append", default=[], metavar="NAME=VALUE",
-                   help="initial value, e.g. elbow_flexion=30deg (repeatable)")
+                   help="initial value of a state, with its unit (repeatable): angles 30deg or 0.52rad, speeds "
+                        "deg/s or rad/s (elbow_flexion/speed=10deg/s), fiber lengths m, cm or mm; activations "
+                        "and normalized_tendon_force plain numbers (flexor/activation=0.2)")
     s.add_argument("--initial-states", metavar="FILE.sto",
                    help="OpenSim states file: its row at t = 0 (or the closest earlier) gives the initial states it "
                         "has (4.x or pre-4.0 labels); --init overrides; the rest by the usual rule")
-    s.add_argument("--dt", type=float, default=0.001, help="output interval, s (default 0.001)")
-    s.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance (adaptive integrators)")
-    s.add_argument("--atol", type=float, default=1e-8, help="absolute tolerance (adaptive integrators)")
+    s.add_argument("--dt", type=_q("time", "--dt"), default=0.001, help="output interval, s (default %(default)s)")
+    s.add_argument("--rtol", type=float, default=1e-6,
+                   help="relative tolerance, dimensionless (adaptive integrators; default %(default)s)")
+    s.add_argument("--atol", type=float, default=1e-8,
+                   help="absolute tolerance, in each state's SI unit (adaptive integrators; default %(default)s)")
     s.add_argument("--integrator", choices=["auto", "rosenbrock", "bdf", "adams", "rk4"], default="auto",
                    help="auto (default): the compiled 4th-order Rosenbrock if a C compiler is found, else "
                         "CVODES BDF; rosenbrock; bdf or adams (CVODES); rk4 (fixed step)")
-    s.add_argument("--step", type=float, default=1e-4, help="RK4 step, s (default 1e-4)")
+    s.add_argument("--step", type=_q("time", "--step"), default=1e-4, help="RK4 step, s (default %(default)s)")
     s.add_argument("--jit", action="store_true", help="with bdf/adams: compile the CVODES functions to machine code (needs gcc or cc)")
     s.add_argument("--out", help="output table, .csv or .sto (default MODEL_simulation.csv)")
     s.add_argument("--plot", help="figure file, e.g. out.png")
@@ -282,7 +310,7 @@ def build_parser():
                                           "(each is named, with the reason, on stderr)")
     s.add_argument("--skip-unsupported", **skip)
     d = sub.add_parser("demo", help="the elbow through a flexor burst: CSV and figure")
-    d.add_argument("--out-dir", default="myodyn-demo", help="folder for the outputs (default ./myodyn-demo)")
+    d.add_argument("--out-dir", default="myodyn-demo", help="folder for the outputs (default ./%(default)s)")
     d.set_defaults(func=_cmd_demo)
     v = sub.add_parser("inverse", help="inverse dynamics and static optimization: motion in, moments and activations out")
     v.add_argument("model", help="built-in model name, .yaml or .osim file")
@@ -295,13 +323,17 @@ def build_parser():
     unit.add_argument("--in-degrees", action="store_true", help="the motion's angles are in degrees (overrides the file)")
     unit.add_argument("--in-radians", action="store_true", help="the motion's angles are in radians (overrides the file)")
     v.add_argument("--filter", choices=["butterworth", "spline", "none"], default="butterworth",
-                   help="smoothing before differentiation: zero-lag Butterworth low-pass (default), cubic smoothing "
-                        "spline, or none (interpolating quintic spline)")
-    v.add_argument("--cutoff", type=float, default=6.0, help="Butterworth cut-off, Hz (default 6, as OpenSim's tools)")
-    v.add_argument("--spline-lambda", type=float, default=None, help="smoothing spline penalty (default: by GCV)")
-    v.add_argument("--exponent", type=float, default=2.0, help="static optimization: minimise sum a^p (default p = 2)")
+                   help="smoothing before differentiation: zero-lag Butterworth low-pass (default %(default)s), "
+                        "cubic smoothing spline, or none (interpolating quintic spline)")
+    v.add_argument("--cutoff", type=_q("frequency", "--cutoff"), default=6.0,
+                   help="Butterworth cut-off, Hz (default %(default)s, as OpenSim's tools)")
+    v.add_argument("--spline-lambda", type=float, default=None,
+                   help="smoothing spline penalty, s^3 times the data's unit squared (default: by GCV)")
+    v.add_argument("--exponent", type=float, default=2.0,
+                   help="static optimization: minimise sum a^p, p dimensionless (default %(default)s)")
     v.add_argument("--reserves", action="append", default=[], metavar="N_m|COORD=N_m",
-                   help="reserve actuators: one optimal force (N m) for every coordinate, or COORD=N_m (repeatable)")
+                   help="reserve actuators: one optimal force (N m, or 10N*m) for every coordinate, or COORD=N_m "
+                        "(repeatable; default none)")
     v.add_argument("--no-passive-fiber-force", action="store_true",
                    help="leave the passive fiber force out of the muscle force, as OpenSim's StaticOptimization")
     v.add_argument("--out", help="output table, .csv or .sto (default MODEL_inverse.csv)")
@@ -320,7 +352,12 @@ def build_parser():
                         "search) or cmaes (CMA-ES)")
     k.add_argument("--solver", choices=["ipopt", "slsqp"], help="shooting: IPOPT (default) or scipy SLSQP")
     k.add_argument("--mesh", type=int, help="collocation mesh intervals (default 50, or the problem file's)")
-    k.add_argument("--scheme", choices=["hermite-simpson", "trapezoidal"], help="collocation scheme")
+    k.add_argument("--scheme", choices=["hermite-simpson", "trapezoidal"],
+                   help="collocation scheme (default hermite-simpson, or the problem file's)")
+    k.add_argument("--tol", type=float, help="solver tolerance, dimensionless (IPOPT tol and constr_viol_tol; SLSQP "
+                                             "ftol = tol/1000); overrides the problem file's solver.tol (default 1e-6)")
+    k.add_argument("--max-iter", type=int, help="solver iteration cap; overrides the problem file's solver.max_iter "
+                                                "(default 1000)")
     k.add_argument("--out", help="solution table, .csv or .sto (default MODEL_tracking.csv)")
     k.add_argument("--report", help="report as JSON (converged, iterations, objective, errors, wall time)")
     k.add_argument("--plot", help="figure: desired vs achieved angle, excitations, activations, forces")
@@ -339,13 +376,13 @@ def build_parser():
     st.add_argument("--quiet", action="store_true", help="no progress bar")
     st.set_defaults(func=_cmd_study)
     e = sub.add_parser("equations", help="print the model's state equations")
-    e.add_argument("model")
+    e.add_argument("model", help="built-in model name, .yaml or .osim file")
     e.add_argument("--latex", action="store_true", help="LaTeX instead of plain text")
     e.add_argument("--skip-unsupported", **skip)
     e.set_defaults(func=_cmd_equations)
     i = sub.add_parser("inspect", help="bodies, coordinates, muscles and a table of lengths and moment arms")
     i.add_argument("model", help="built-in model name, .yaml or .osim file")
-    i.add_argument("--points", type=int, default=11, help="poses in the table per coordinate (default 11)")
+    i.add_argument("--points", type=int, default=11, help="poses in the table per coordinate (default %(default)s)")
     i.add_argument("--skip-unsupported", **skip)
     i.set_defaults(func=_cmd_inspect)
     m = sub.add_parser("models", help="list the built-in models")
