@@ -284,15 +284,17 @@ def build_parser():
     sub.add_parser = _described(sub.add_parser)
     s = sub.add_parser("simulate", help="forward dynamics: excitations in, motion out")
     s.add_argument("model", help="built-in model name (elbow, arm2), a model file (.yaml) or an OpenSim .osim file")
-    s.add_argument("--excitations", help="CSV (time + one column per muscle), .sto, or an OpenSim ControlSet .xml; muscles not given get 0")
+    s.add_argument("--excitations", help="CSV (time + one column per muscle), .sto, or an OpenSim ControlSet .xml; muscles not given get 0 (default: all 0)")
     s.add_argument("--t-end", type=_q("time", "--t-end"), required=True, help="end time, s (or 500ms)")
     s.add_argument("--init", action="append", default=[], metavar="NAME=VALUE",
                    help="initial value of a state, with its unit (repeatable): angles 30deg or 0.52rad, speeds "
                         "deg/s or rad/s (elbow_flexion/speed=10deg/s), fiber lengths m, cm or mm; activations "
-                        "and normalized_tendon_force plain numbers (flexor/activation=0.2)")
+                        "and normalized_tendon_force plain numbers (flexor/activation=0.2); default: the model's default pose "
+                        "at rest")
     s.add_argument("--initial-states", metavar="FILE.sto",
                    help="OpenSim states file: its row at t = 0 (or the closest earlier) gives the initial states it "
-                        "has (4.x or pre-4.0 labels); --init overrides; the rest by the usual rule")
+                        "has (4.x or pre-4.0 labels); --init overrides; the rest by the usual rule (default: coordinates at their "
+                        "defaults, speeds 0, activation = excitation, muscles in equilibrium)")
     s.add_argument("--dt", type=_q("time", "--dt"), default=0.001, help="output interval, s (default %(default)s)")
     s.add_argument("--rtol", type=float, default=1e-6,
                    help="relative tolerance, dimensionless (adaptive integrators; default %(default)s)")
@@ -304,7 +306,7 @@ def build_parser():
     s.add_argument("--step", type=_q("time", "--step"), default=1e-4, help="RK4 step, s (default %(default)s)")
     s.add_argument("--jit", action="store_true", help="with bdf/adams: compile the CVODES functions to machine code (needs gcc or cc)")
     s.add_argument("--out", help="output table, .csv or .sto (default MODEL_simulation.csv)")
-    s.add_argument("--plot", help="figure file, e.g. out.png")
+    s.add_argument("--plot", help="figure file, e.g. out.png (default: no figure)")
     s.set_defaults(func=_cmd_simulate)
     skip = dict(action="store_true", help=".osim: leave out the muscles whose paths myodyn cannot reproduce "
                                           "(each is named, with the reason, on stderr)")
@@ -337,13 +339,13 @@ def build_parser():
     v.add_argument("--no-passive-fiber-force", action="store_true",
                    help="leave the passive fiber force out of the muscle force, as OpenSim's StaticOptimization")
     v.add_argument("--out", help="output table, .csv or .sto (default MODEL_inverse.csv)")
-    v.add_argument("--plot", help="figure file: moments by source and activations")
+    v.add_argument("--plot", help="figure file: moments by source and activations (default: no figure)")
     v.add_argument("--skip-unsupported", **skip)
     v.set_defaults(func=_cmd_inverse)
     k = sub.add_parser("track", help="tracking: find the excitations that make the model follow a desired motion")
     k.add_argument("model", help="built-in model name, .yaml or .osim file")
     k.add_argument("--target", help="desired motion: CSV or .sto, a 'time' column and /jointset/J/C/value columns (rad); "
-                                    "required unless the problem file names one")
+                                    "required unless the problem file names one (default: the problem file's)")
     k.add_argument("--problem", help="YAML problem file (weights, bounds, initial/final conditions, force caps, solver); "
                                      "default: the reference problem (effort 0.01 sum e^2, e in [0.01, 1], Hermite-Simpson; "
                                      "with first-order activation also 1e-4 int (de/dt)^2, effort.rate_weight)")
@@ -359,8 +361,10 @@ def build_parser():
     k.add_argument("--max-iter", type=int, help="solver iteration cap; overrides the problem file's solver.max_iter "
                                                 "(default 1000)")
     k.add_argument("--out", help="solution table, .csv or .sto (default MODEL_tracking.csv)")
-    k.add_argument("--report", help="report as JSON (converged, iterations, objective, errors, wall time)")
-    k.add_argument("--plot", help="figure: desired vs achieved angle, excitations, activations, forces")
+    k.add_argument("--report", help="report as JSON (converged, iterations, objective, errors, wall time; default: "
+                                    "none, the report is printed)")
+    k.add_argument("--plot", help="figure: desired vs achieved angle, excitations, activations, forces (default: no "
+                                  "figure)")
     k.add_argument("--quiet", action="store_true", help="no solver progress lines")
     k.add_argument("--skip-unsupported", **skip)
     k.set_defaults(func=_cmd_track)
@@ -369,7 +373,7 @@ def build_parser():
     st.add_argument("--out", required=True, help="output folder: results.csv/.parquet, journal, figures, summary.md; "
                                                  "running again resumes a killed study")
     st.add_argument("--workers", type=int, help="local worker processes (default: the CPU count)")
-    st.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786 (pip install 'myodyn[dask]')")
+    st.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786 (pip install 'myodyn[dask]'; default: local workers)")
     st.add_argument("--trajectories", action="store_true",
                     help="keep every case's trajectory in OUT/trajectories (Parquet dataset)")
     st.add_argument("--no-report", action="store_true", help="tables only: no sensitivities, figures or summary")
