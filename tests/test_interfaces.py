@@ -49,7 +49,7 @@ def test_cli_errors_are_messages_not_tracebacks(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("myodyn: error: ") and "outside the allowed range [0, 1]" in err and "Traceback" not in err
     assert main(["simulate", "elbow", "--t-end", "0.5", "--init", "elbow_flexion=thirty"]) == 2
-    assert "value must be a number" in capsys.readouterr().err
+    assert "--init elbow_flexion=thirty: 'thirty' is not a number; expected an angle" in capsys.readouterr().err
 
 
 def test_cli_demo(tmp_path, capsys):
