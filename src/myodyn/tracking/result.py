@@ -72,36 +72,47 @@ class TrackingResult:
         return path
 
     def plot(self, path=None):
-        """Desired and achieved angles (and the replay), excitations, activations, tendon forces."""
+        """Desired and achieved angles (and the replay) with the joints' limits, excitations,
+        activations, tendon forces (one colour per muscle, see :mod:`myodyn.plot`)."""
         import matplotlib
         if path is not None:
             matplotlib.use("Agg", force=False)
         import matplotlib.pyplot as plt
 
+        from ..plot import MANY, _tag, draw_joint_limits, fit_title, muscle_colors, muscle_legend
+
         model, t = self.model, self.time
-        fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True, constrained_layout=True)
-        ax = axes[0]
+        n_c = len(self.resolved.tracked)
+        many = len(model.muscles) > MANY
+        fig, axes = plt.subplots(n_c + 3, 1, figsize=(8 + (2 if many else 0), 2.5 * (n_c + 3) + 0.6), sharex=True,
+                                 layout="constrained")
         for i, j in enumerate(self.resolved.tracked):
-            c = model.coordinate_names[j]
-            ax.plot(t, np.degrees(self.q_hat[:, i]), "k--", lw=1, label=f"{c} desired")
-            ax.plot(t, np.degrees(self.states[j]), label=f"{c} solution")
+            ax, c = axes[i], model.coordinate_names[j]
+            # black and grey: the muscles' colours mean muscles only
+            ax.plot(t, np.degrees(self.q_hat[:, i]), "--", color="0.6", lw=3, label="desired")
+            ax.plot(t, np.degrees(self.states[j]), "k", lw=1.4, label="solution")
             if self.replay is not None:
-                ax.plot(self.replay.time + t[0], np.degrees(self.replay[model.states.names[j]]), ":",
-                        label=f"{c} forward replay")
-        ax.set_ylabel("angle (deg)")
-        ax.legend(loc="best", fontsize="small")
-        ax.set_title(f"{model.name}: {self.report.method}, RMS error {self.stats.get('rms_error_deg', math.nan):.3g} deg")
-        for ax, key, label in ((axes[1], "", "excitation"), (axes[2], "|activation", "activation"),
-                               (axes[3], "|tendon_force", "tendon force (N)")):
+                ax.plot(self.replay.time + t[0], np.degrees(self.replay[model.states.names[j]]), ":", color="k", lw=2,
+                        label="forward replay")
+            draw_joint_limits(ax, model, c)
+            ax.set_ylabel(f"{c} (deg)")
+            ax.legend(loc="best", fontsize="small")
+        colors = muscle_colors(model.muscle_names)
+        for ax, key, label in ((axes[n_c], "", "excitation"), (axes[n_c + 1], "|activation", "activation"),
+                               (axes[n_c + 2], "|tendon_force", "tendon force (N)")):
             for m in model.muscle_names:
                 y = self.table[f"/forceset/{m}{key}"]
                 if key == "" and self.hold:
-                    ax.step(t, y, where="post", label=m)
+                    _tag(ax.step(t, y, where="post", color=colors[m])[0], m)
                 else:
-                    ax.plot(t, y, label=m)
+                    _tag(ax.plot(t, y, color=colors[m])[0], m)
             ax.set_ylabel(label)
-            ax.legend(loc="best", fontsize="small")
+        muscle_legend(fig, axes[n_c:], colors)
         axes[-1].set_xlabel("time (s)")
+        fit_title(fig, f"{model.name}: tracking by {self.report.method}, RMS error "
+                       f"{self.stats.get('rms_error_deg', math.nan):.3g} deg"
+                  + ("" if self.replay is None else
+                     f", forward replay RMS {self.stats.get('replay_rms_error_deg', math.nan):.3g} deg"))
         if path is not None:
             fig.savefig(path, dpi=120)
             plt.close(fig)
