@@ -26,48 +26,51 @@ def muscle_colors(names) -> dict:
 
 
 def _limits(model, coordinate):
-    """[(gid, label, value rad, style)] of a coordinate: its range, and the limits of every
-    CoordinateLimitForce on it (where its spring starts)."""
+    """[(gid prefix, label, (lower, upper) rad, line style)] of a coordinate: its range, and the
+    limits of every CoordinateLimitForce on it (where its spring starts)."""
     from .forces import CoordinateLimitForce
     c = next(c for c in model.skeleton.coordinates if c.name == coordinate)
-    lo, hi = c.range
-    out = [(f"range:{c.name}:lower", f"{c.name} range [{math.degrees(lo):.4g}, {math.degrees(hi):.4g}] deg", lo, ":"),
-           (f"range:{c.name}:upper", None, hi, ":")]
+    out = [(f"range:{c.name}", f"{c.name} range", c.range, ":")]
     for f in model.passive_forces:
         if isinstance(f, CoordinateLimitForce) and f.coordinate == c.name:
-            out += [(f"limit:{f.name}:lower", f"{f.name}: springs beyond {math.degrees(f.lower_limit):.4g}, "
-                     f"{math.degrees(f.upper_limit):.4g} deg", f.lower_limit, "--"),
-                    (f"limit:{f.name}:upper", None, f.upper_limit, "--")]
+            out.append((f"limit:{f.name}", f"{f.name}: springs beyond", (f.lower_limit, f.upper_limit), "--"))
     return out
 
 
 def draw_joint_limits(ax, model, coordinate, color="0.35"):
     """The coordinate's range (dotted) and its limit forces' limits (dashed, the zones beyond them
-    shaded) as horizontal lines in degrees on ``ax``. A line far outside the plotted data (more than
-    the data's span beyond it) is left out so it does not squash the curves; its value stays in the
-    legend's label."""
+    shaded) as horizontal lines in degrees on ``ax``, each pair labelled with its values. A line far
+    outside the plotted data (more than the data's span beyond it) is left out so it does not squash
+    the curves, and its label says "(... off the plot)". Returns {gid: value deg} of the lines drawn."""
     ys = [y for line in ax.get_lines() for y in line.get_ydata()]
     lo, hi = (min(ys), max(ys)) if ys else (-10.0, 10.0)
     reach = max(hi - lo, 20.0)
-    limits = _limits(model, coordinate)
-    drawn = []
-    for gid, label, value, style in limits:
-        v = math.degrees(value)
-        if lo - reach <= v <= hi + reach:
-            line = ax.axhline(v, color=color, ls=style, lw=1.0, label=label)
-            line.set_gid(gid)
-            drawn.append((gid, v))
-        elif label:
-            ax.plot([], [], color=color, ls=style, lw=1.0, label=label + " (off the plot)")
-    vals = dict(drawn)
-    rng = [vals.get(f"range:{coordinate}:lower"), vals.get(f"range:{coordinate}:upper")]
-    for f_gid in {g.rsplit(":", 1)[0] for g, _ in drawn if g.startswith("limit:")}:
-        for side, edge in (("lower", rng[0]), ("upper", rng[1])):
-            v = vals.get(f"{f_gid}:{side}")
-            if v is not None:
-                far = edge if edge is not None else (v - reach if side == "lower" else v + reach)
-                ax.axhspan(min(v, far), max(v, far), color="tab:red", alpha=0.07, lw=0)
-    ax.set_ylim(min([lo] + [v for _, v in drawn]) - 0.04 * reach, max([hi] + [v for _, v in drawn]) + 0.04 * reach)
+    drawn, zones = {}, []
+    for prefix, name, pair, style in _limits(model, coordinate):
+        values = [math.degrees(v) for v in pair]
+        inside = [lo - reach <= v <= hi + reach for v in values]
+        label = f"{name} {values[0]:.4g}, {values[1]:.4g} deg"
+        off = [f"{v:.4g}" for v, ok in zip(values, inside) if not ok]
+        if off:
+            label += f" ({' and '.join(off)} off the plot)"
+        first = True
+        for side, v, ok in zip(("lower", "upper"), values, inside):
+            if ok:
+                line = ax.axhline(v, color=color, ls=style, lw=1.0, label=label if first else None)
+                line.set_gid(f"{prefix}:{side}")
+                drawn[f"{prefix}:{side}"] = v
+                first = False
+        if first:
+            ax.plot([], [], color=color, ls=style, lw=1.0, label=label)
+        if prefix.startswith("limit:"):
+            zones.append((prefix, values, inside))
+    rng = [drawn.get(f"range:{coordinate}:lower"), drawn.get(f"range:{coordinate}:upper")]
+    for prefix, values, inside in zones:           # shade from the spring's start to the range's end
+        for k, (v, ok) in enumerate(zip(values, inside)):
+            if ok:
+                edge = rng[k] if rng[k] is not None else (v - reach if k == 0 else v + reach)
+                ax.axhspan(min(v, edge), max(v, edge), color="tab:red", alpha=0.07, lw=0)
+    ax.set_ylim(min([lo, *drawn.values()]) - 0.04 * reach, max([hi, *drawn.values()]) + 0.04 * reach)
     return drawn
 
 
