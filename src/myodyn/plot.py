@@ -49,7 +49,8 @@ def draw_joint_limits(ax, model, coordinate, color="0.35"):
     for prefix, name, pair, style in _limits(model, coordinate):
         values = [math.degrees(v) for v in pair]
         inside = [lo - reach <= v <= hi + reach for v in values]
-        label = f"{name} {values[0]:.4g}, {values[1]:.4g} deg"
+        label = (f"{name} [{values[0]:.4g}, {values[1]:.4g}] deg" if prefix.startswith("range:")
+                 else f"{name} {values[0]:.4g}, {values[1]:.4g} deg")
         off = [f"{v:.4g}" for v, ok in zip(values, inside) if not ok]
         if off:
             label += f" ({' and '.join(off)} off the plot)"

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MyodynError
+from ..plot import MANY, draw_joint_limits, fit_title
 from .execute import read_trajectory
 from .spec import DELAY, ParameterSpace
 
@@ -56,7 +57,7 @@ def outcome_figures(study, table, out):
     for o in study.outcomes:
         for col in o.columns:
             n = max(1, len(params))
-            fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.4), squeeze=False)
+            fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), squeeze=False, layout="constrained")
             for ax, p in zip(axes[0], params or [None]):
                 if p is None:
                     ax.text(0.5, 0.5, "no parameter varied", ha="center", transform=ax.transAxes)
@@ -82,8 +83,7 @@ def outcome_figures(study, table, out):
                 ax.grid(alpha=0.3)
             if axes[0][0].get_legend_handles_labels()[1]:
                 axes[0][0].legend(fontsize=7)
-            fig.suptitle(f"{study.name}: {o.describe(col)}", fontsize=10)
-            fig.tight_layout()
+            fit_title(fig, f"{study.name}: {o.describe(col)}", fontsize=10)
             f = out / f"fig_{col.replace('/', '_').replace('|', '_')}.png"
             fig.savefig(f, dpi=110)
             plt.close(fig)
@@ -106,20 +106,25 @@ def scenario_figure(study, table, out):
     coord = model.skeleton.coordinate_paths()[0] + "/value"
     forces = [f"/forceset/{m}|tendon_force" for m in model.muscle_names]
     panels = [coord] + [f for f in forces if any(f in d.columns for d in data.values())]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 2.4 * len(panels)), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 2.4 * len(panels) + 0.5), sharex=True, squeeze=False,
+                             layout="constrained")
+    colors = {c: "k" if c == "baseline" else f"C{k % 10}" for k, c in enumerate(cases)}   # one colour per case
     for ax, col in zip(axes[:, 0], panels):
         for c, d in data.items():
             if col not in d.columns:
                 continue
             y = np.degrees(d[col]) if col == coord else d[col]
-            ax.plot(d["time"], y, "k-" if c == "baseline" else "-", lw=2.2 if c == "baseline" else 1.4, label=c)
+            ax.plot(d["time"], y, "-", color=colors[c], lw=2.2 if c == "baseline" else 1.4, label=c)
         ax.set_ylabel(f"{model.coordinate_names[0]} (deg)" if col == coord else
                       f"{col.split('/')[2].split('|')[0]} tendon force (N)")
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8)
+    draw_joint_limits(axes[0, 0], model, model.coordinate_names[0])         # the baseline model's limits
+    if len(data) > MANY:                     # many cases: the legend outside the data
+        axes[0, 0].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    else:
+        axes[0, 0].legend(fontsize=8)
     axes[-1, 0].set_xlabel("time (s)")
-    fig.suptitle(f"{study.name}: scenarios over the baseline", fontsize=10)
-    fig.tight_layout()
+    fit_title(fig, f"{study.name}: scenarios over the baseline", fontsize=10)
     f = Path(out) / "fig_scenarios.png"
     fig.savefig(f, dpi=110)
     plt.close(fig)
