@@ -169,3 +169,29 @@ def test_track_solver_flags_checked(tmp_path, capsys, extra, needle):
     (tmp_path / "t.csv").write_text("time,elbow_flexion\n0,0.5\n1,0.6\n")
     assert main(["track", "elbow", "--target", str(tmp_path / "t.csv"), *extra]) == 2
     assert needle in capsys.readouterr().err
+
+
+# -- messages (item 6) ---------------------------------------------------------------------------
+def test_result_of_another_model_as_excitations_names_its_states(tmp_path, elbow):
+    """A result table of arm2 given to the elbow: its state columns are named as states, not as
+    unknown muscles; a plain unknown column still says it is not a muscle."""
+    import myodyn
+    from myodyn.io.excitations import read_excitations
+
+    arm2 = myodyn.load("arm2")
+    r = myodyn.simulate(arm2, {"BIClong": 0.2}, t_end=0.02, output_dt=0.01)
+    r.write(tmp_path / "arm2.sto")
+    with pytest.raises(InputError, match=r"column '/jointset/shoulder/shoulder_elevation/value' is the angle state of "
+                                         r"coordinate shoulder_elevation, not an excitation, and model elbow has no "
+                                         r"such state \(a result table of another model\?\)"):
+        read_excitations(tmp_path / "arm2.sto", elbow)
+    for col, what in (("/forceset/TRIlong/activation", "the activation state of muscle TRIlong"),
+                      ("/forceset/BRA/fiber_length", "the fiber length state of muscle BRA"),
+                      ("/jointset/shoulder/shoulder_elevation/speed", "the speed state of coordinate shoulder_elevation")):
+        (tmp_path / "e.csv").write_text(f"time,flexor,{col}\n0,0.1,0.2\n1,0.1,0.2\n")
+        with pytest.raises(InputError, match=re.escape(f"column '{col}' is {what}, not an excitation")) as e:
+            read_excitations(tmp_path / "e.csv", elbow)
+        assert "muscles flexor, extensor" in str(e.value) and "is not a muscle" not in str(e.value)
+    (tmp_path / "e.csv").write_text("time,biceps\n0,0.1\n1,0.1\n")
+    with pytest.raises(InputError, match="column 'biceps' is not a muscle of model elbow; muscles are flexor, extensor"):
+        read_excitations(tmp_path / "e.csv", elbow)

@@ -55,6 +55,22 @@ def parse_csv_lines(path, lines, what, header):
     return names, np.array(rows, dtype=float).reshape(-1, len(names))
 
 
+#: the last path element of a muscle state, and what it is called in messages
+_MUSCLE_STATES = {"activation": "activation", "fiber_length": "fiber length",
+                  "normalized_tendon_force": "normalised tendon force"}
+
+
+def _state_of_another_model(col):
+    """What column ``col`` is if it names a state in myodyn's / OpenSim 4's paths (a coordinate's
+    ``/jointset/J/C/value|speed``, a muscle's ``/forceset/M/activation`` ...), else ""."""
+    parts = col.strip("/").split("/")
+    if col.startswith("/jointset/") and len(parts) == 4 and parts[3] in ("value", "speed"):
+        return f"the {'angle' if parts[3] == 'value' else 'speed'} state of coordinate {parts[2]}"
+    if col.startswith("/forceset/") and len(parts) == 3 and parts[2] in _MUSCLE_STATES:
+        return f"the {_MUSCLE_STATES[parts[2]]} state of muscle {parts[1]}"
+    return ""
+
+
 def read_excitations(path, model=None) -> ExcitationFile:
     """Read and check an excitation file; with ``model``, column names must be its muscles.
 
@@ -88,6 +104,12 @@ def read_excitations(path, model=None) -> ExcitationFile:
         if model is not None and (col in model.states.names or "|" in col or col in model.inputs.names[len(model.muscles):]):
             continue          # a state or an output (a solution table written by myodyn): not an excitation
         if model is not None and muscle not in model.muscle_names:
+            what = _state_of_another_model(col)
+            if what:
+                raise InputError(f"{path}: column '{col}' is {what}, not an excitation, and model {model.name} has no "
+                                 f"such state (a result table of another model?); model {model.name}'s states are "
+                                 f"{', '.join(model.states.names)} and its excitations the muscles "
+                                 f"{', '.join(model.muscle_names)} (columns NAME or /forceset/NAME)")
             raise InputError(f"{path}: column '{col}' is not a muscle of model {model.name}; "
                              f"muscles are {', '.join(model.muscle_names)}")
         v = data[:, j]
