@@ -109,7 +109,8 @@ class TrackingResult:
             ax.set_ylabel(label)
         muscle_legend(fig, axes[n_c:], colors)
         axes[-1].set_xlabel("time (s)")
-        fit_title(fig, f"{model.name}: tracking by {self.report.method}, RMS error "
+        fit_title(fig, f"{model.name}: tracking by {self.report.method}"
+                       + ("" if self.success else " (NOT CONVERGED, see the report)") + ", RMS error "
                        f"{self.stats.get('rms_error_deg', math.nan):.3g} deg"
                   + ("" if self.replay is None else
                      f", forward replay RMS {self.stats.get('replay_rms_error_deg', math.nan):.3g} deg"))
