@@ -165,3 +165,38 @@ def test_tracking_figure(elbow):
     angle_colours = {to_rgba(ln.get_color())[:3] for ln in fig.axes[0].get_lines()}
     assert not angle_colours & {next(iter(c)) for c in colours.values()}
     plt.close(fig)
+
+
+def test_study_figures(tmp_path, monkeypatch):
+    """Every figure a study writes, checked by the renderer as it is saved: no text outside; the
+    scenario figure's angle panel carries the joint limits, one colour per case in every panel."""
+    import matplotlib.figure
+
+    from myodyn.study import run, study_from_dict
+
+    seen = {}
+    save = matplotlib.figure.Figure.savefig
+
+    def checked_save(fig, path, *a, **kw):
+        seen[str(path).rsplit("/", 1)[-1]] = (texts_outside(fig), limit_lines(fig.axes[0]),
+                                              [{ln.get_label(): to_rgba(ln.get_color()) for ln in ax.get_lines()
+                                                if not (ln.get_gid() or "").startswith(("limit:", "range:"))}
+                                               for ax in fig.axes])
+        return save(fig, path, *a, **kw)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", checked_save)
+    study = study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.3, "initial": {"elbow_flexion": "30deg"},
+                                                                    "excitations": {"flexor": 0.4, "extensor": 0.01}}},
+                             "vary": {"scenarios": {f"weak_{k}": f"flexor.max_isometric_force *= {k / 10}" for k in (2, 4, 6, 8)},
+                                      "grid": {"flexor/max_isometric_force": {"scale": [0.5, 1.0]}}},
+                             "outcomes": ["peak_angle", "peak_tendon_force"]}, source="figures")
+    run(study, tmp_path / "out", workers=1, progress=False)
+    assert {"fig_scenarios.png", "fig_peak_angle.png", "fig_peak_tendon_force.flexor.png"} <= set(seen)
+    for name, (outside, _, _) in seen.items():
+        assert not outside, (name, outside)
+    _, limits, panels = seen["fig_scenarios.png"]
+    assert len(limits) == 4
+    cases = ["baseline"] + [f"weak_{k}" for k in (2, 4, 6, 8)]
+    for lines in panels:                       # the same case has the same colour in every panel
+        assert {c: lines[c] for c in cases} == {c: panels[0][c] for c in cases}
+    assert len({panels[0][c] for c in cases}) == len(cases)
