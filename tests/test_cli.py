@@ -63,7 +63,8 @@ def test_simulate_cli_reads_angle_and_speed_units(tmp_path, capsys):
                  "--init", "elbow_flexion/speed=-20deg/s", "--out", str(out)]) == 0
     rows = np.genfromtxt(out, delimiter=",", names=True)
     assert rows["time"][-1] == pytest.approx(0.02, abs=1e-12)
-    assert rows["jointsetelbowelbow_flexionvalue"][0] == pytest.approx(math.radians(30), rel=1e-9)   # CSV holds 10 digits
+    # the CSV holds 10 digits
+    assert rows["jointsetelbowelbow_flexionvalue"][0] == pytest.approx(math.radians(30), rel=1e-9)
     assert rows["jointsetelbowelbow_flexionspeed"][0] == pytest.approx(math.radians(-20), rel=1e-9)
     assert main(["simulate", "elbow", "--t-end", "0.1", "--init", "elbow_flexion=30", "--out", str(out)]) == 2
     err = capsys.readouterr().err
@@ -129,7 +130,7 @@ def test_help_shows_every_default_and_unit():
         for a in p._actions:
             if a.option_strings == ["-h", "--help"] or not a.option_strings or a.required or a.nargs == 0:
                 continue
-            rendered = " ".join((a.help % {"default": a.default}).split()) if "%" in a.help else " ".join(a.help.split())
+            rendered = " ".join((a.help % {"default": a.default} if "%" in a.help else a.help).split())
             assert rendered in text, (name, a.dest)
             assert "default" in rendered, f"myodyn {name} {a.option_strings[0]}: no default in its help"
             if a.default not in (None, []):
@@ -187,11 +188,12 @@ def test_result_of_another_model_as_excitations_names_its_states(tmp_path, elbow
         read_excitations(tmp_path / "arm2.sto", elbow)
     for col, what in (("/forceset/TRIlong/activation", "the activation state of muscle TRIlong"),
                       ("/forceset/BRA/fiber_length", "the fiber length state of muscle BRA"),
-                      ("/jointset/shoulder/shoulder_elevation/speed", "the speed state of coordinate shoulder_elevation")):
+                      ("/jointset/shoulder/shoulder_elevation/speed",
+                       "the speed state of coordinate shoulder_elevation")):
         (tmp_path / "e.csv").write_text(f"time,flexor,{col}\n0,0.1,0.2\n1,0.1,0.2\n")
         with pytest.raises(InputError, match=re.escape(f"column '{col}' is {what}, not an excitation")) as e:
             read_excitations(tmp_path / "e.csv", elbow)
         assert "muscles flexor, extensor" in str(e.value) and "is not a muscle" not in str(e.value)
     (tmp_path / "e.csv").write_text("time,biceps\n0,0.1\n1,0.1\n")
-    with pytest.raises(InputError, match="column 'biceps' is not a muscle of model elbow; muscles are flexor, extensor"):
+    with pytest.raises(InputError, match="column 'biceps' is not a muscle of model elbow; muscles are flexor, ext"):
         read_excitations(tmp_path / "e.csv", elbow)

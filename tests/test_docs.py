@@ -48,8 +48,8 @@ def test_problem_file_doc_example_loads_and_is_complete(tmp_path):
 
     path, text = _yaml_block("problem-file.md", tmp_path)
     raw = yaml.safe_load(text)
-    present = {f"{k}.{s}" for k, v in raw.items() if isinstance(v, dict) and k not in ("tracking", "state_bounds", "final",
-                                                                                        "parameters") for s in v} | set(raw)
+    maps = ("tracking", "state_bounds", "final", "parameters")           # mappings of names, not sections
+    present = {f"{k}.{s}" for k, v in raw.items() if isinstance(v, dict) and k not in maps for s in v} | set(raw)
     assert set(YAML_KEYS.values()) <= present, set(YAML_KEYS.values()) - present
     p, default = load_problem(path), TrackingProblem()
     for name in ("effort_weight", "effort_of", "rate_weight", "excitation_bounds", "initial_coordinates",

@@ -93,7 +93,8 @@ def test_six_muscles_one_colour_each_in_every_panel_and_legend_outside(arm2_run)
     assert len({next(iter(c)) for c in colours.values()}) == 6                  # six different colours
     fig.canvas.draw()
     r = fig.canvas.get_renderer()
-    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() and ax.get_legend().get_title().get_text() == "muscles"]
+    legends = [ax.get_legend() for ax in fig.axes
+               if ax.get_legend() and ax.get_legend().get_title().get_text() == "muscles"]
     assert len(legends) == 1
     box = legends[0].get_window_extent(r)
     for ax in fig.axes:                                   # outside every panel's data area
@@ -185,10 +186,11 @@ def test_study_figures(tmp_path, monkeypatch):
         return save(fig, path, *a, **kw)
 
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", checked_save)
-    study = study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.3, "initial": {"elbow_flexion": "30deg"},
-                                                                    "excitations": {"flexor": 0.4, "extensor": 0.01}}},
-                             "vary": {"scenarios": {f"weak_{k}": f"flexor.max_isometric_force *= {k / 10}" for k in (2, 4, 6, 8)},
-                                      "grid": {"flexor/max_isometric_force": {"scale": [0.5, 1.0]}}},
+    task = {"simulate": {"t_end": 0.3, "initial": {"elbow_flexion": "30deg"},
+                         "excitations": {"flexor": 0.4, "extensor": 0.01}}}
+    scenarios = {f"weak_{k}": f"flexor.max_isometric_force *= {k / 10}" for k in (2, 4, 6, 8)}
+    study = study_from_dict({"model": "elbow", "task": task,
+                             "vary": {"scenarios": scenarios, "grid": {"flexor/max_isometric_force": {"scale": [0.5, 1.0]}}},
                              "outcomes": ["peak_angle", "peak_tendon_force"]}, source="figures")
     run(study, tmp_path / "out", workers=1, progress=False)
     assert {"fig_scenarios.png", "fig_peak_angle.png", "fig_peak_tendon_force.flexor.png"} <= set(seen)

@@ -9,7 +9,8 @@
                    [--out OUT.csv|OUT.sto] [--plot OUT.png]
     myodyn track MODEL --target TARGET.csv|.sto [--problem PROBLEM.yaml]
                  [--method collocation|shooting|pattern|cmaes] [--mesh 50] [--scheme hermite-simpson|trapezoidal]
-                 [--tol 1e-6] [--max-iter 1000] [--out SOL.csv|SOL.sto] [--report REPORT.json] [--plot OUT.png] [--quiet]
+                 [--tol 1e-6] [--max-iter 1000] [--out SOL.csv|SOL.sto] [--report REPORT.json] [--plot OUT.png]
+                 [--quiet]
     myodyn demo [--out-dir DIR]
     myodyn --version
     myodyn study STUDY.yaml --out DIR [--workers N] [--scheduler tcp://HOST:8786] [--trajectories]
@@ -184,9 +185,10 @@ def _cmd_track(a):
     r = track(model, problem, method=a.method, progress=not a.quiet, **options)
     if a.method in ("collocation", "shooting"):
         r.stats.update(tol=problem.tol, max_iter=problem.max_iter)
-        origin = lambda k: "command line" if k in changes else ("problem file" if a.problem else "default")  # noqa: E731
-        print(f"solver settings: tol {problem.tol:g} ({origin('tol')}), max_iter {problem.max_iter} "
-              f"({origin('max_iter')})")
+        origin = {k: "command line" if k in changes else ("problem file" if a.problem else "default")
+                  for k in ("tol", "max_iter")}
+        print(f"solver settings: tol {problem.tol:g} ({origin['tol']}), max_iter {problem.max_iter} "
+              f"({origin['max_iter']})")
     print(f"{model.name}: {r.report}")
     out = Path(a.out) if a.out else Path(f"{model.name}_tracking.csv")
     r.write(out)
@@ -284,17 +286,18 @@ def build_parser():
     sub.add_parser = _described(sub.add_parser)
     s = sub.add_parser("simulate", help="forward dynamics: excitations in, motion out")
     s.add_argument("model", help="built-in model name (elbow, arm2), a model file (.yaml) or an OpenSim .osim file")
-    s.add_argument("--excitations", help="CSV (time + one column per muscle), .sto, or an OpenSim ControlSet .xml; muscles not given get 0 (default: all 0)")
+    s.add_argument("--excitations", help="CSV (time + one column per muscle), .sto, or an OpenSim ControlSet .xml; "
+                                         "muscles not given get 0 (default: all 0)")
     s.add_argument("--t-end", type=_q("time", "--t-end"), required=True, help="end time, s (or 500ms)")
     s.add_argument("--init", action="append", default=[], metavar="NAME=VALUE",
                    help="initial value of a state, with its unit (repeatable): angles 30deg or 0.52rad, speeds "
                         "deg/s or rad/s (elbow_flexion/speed=10deg/s), fiber lengths m, cm or mm; activations "
-                        "and normalized_tendon_force plain numbers (flexor/activation=0.2); default: the model's default pose "
-                        "at rest")
+                        "and normalized_tendon_force plain numbers (flexor/activation=0.2); default: the model's "
+                        "default pose at rest")
     s.add_argument("--initial-states", metavar="FILE.sto",
                    help="OpenSim states file: its row at t = 0 (or the closest earlier) gives the initial states it "
-                        "has (4.x or pre-4.0 labels); --init overrides; the rest by the usual rule (default: coordinates at their "
-                        "defaults, speeds 0, activation = excitation, muscles in equilibrium)")
+                        "has (4.x or pre-4.0 labels); --init overrides; the rest by the usual rule (default: "
+                        "coordinates at their defaults, speeds 0, activation = excitation, muscles in equilibrium)")
     s.add_argument("--dt", type=_q("time", "--dt"), default=0.001, help="output interval, s (default %(default)s)")
     s.add_argument("--rtol", type=float, default=1e-6,
                    help="relative tolerance, dimensionless (adaptive integrators; default %(default)s)")
@@ -373,7 +376,8 @@ def build_parser():
     st.add_argument("--out", required=True, help="output folder: results.csv/.parquet, journal, figures, summary.md; "
                                                  "running again resumes a killed study")
     st.add_argument("--workers", type=int, help="local worker processes (default: the CPU count)")
-    st.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786 (pip install 'myodyn[dask]'; default: local workers)")
+    st.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786 (pip install 'myodyn[dask]'; "
+                                        "default: local workers)")
     st.add_argument("--trajectories", action="store_true",
                     help="keep every case's trajectory in OUT/trajectories (Parquet dataset)")
     st.add_argument("--no-report", action="store_true", help="tables only: no sensitivities, figures or summary")

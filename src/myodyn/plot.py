@@ -182,8 +182,9 @@ def plot_inverse(result, path=None, title=None):
     fig, axes = plt.subplots(n, 1, figsize=(8 + (2 if many else 0), 3.2 * n + 0.6), sharex=True,
                              layout="constrained", squeeze=False)
     # sources in black and greys, told apart by line style: colours mean muscles only
-    styles = (("moment", "k", "-", "net (muscles must supply)"), ("inertial_moment", "0.35", "--", "inertial M q'' + c"),
-              ("gravity_moment", "0.35", "-.", "gravity"), ("passive_moment", "0.6", "--", "passive"),
+    styles = (("moment", "k", "-", "net (muscles must supply)"),
+              ("inertial_moment", "0.35", "--", "inertial M q'' + c"), ("gravity_moment", "0.35", "-.", "gravity"),
+              ("passive_moment", "0.6", "--", "passive"),
               ("external_moment", "0.6", "-.", "external"), ("muscle_moment", "0.6", "-", "muscles (distributed)"),
               ("reserve_moment", "k", ":", "reserve"))
     sources = {}                             # one legend of the sources for every moment panel
