@@ -157,6 +157,8 @@ def test_track_tol_and_max_iter_override_the_problem_file(tmp_path, capsys):
     assert report["final_stage_iterations"] <= 2 and report["iterations"] <= 2 * len(report["continuation"])
     assert code == 1 and not report["converged"]
     assert "solver settings: tol 0.001 (command line), max_iter 2 (command line)" in out
+    assert re.search(r"replay: myodyn simulate elbow --excitations \S+s.csv --t-end 0.4 --init elbow_flexion=28.6479deg\)",
+                     out)                                  # the target's first row, 0.5 rad, in the units --init takes
     code = main(["track", "elbow", "--target", str(tmp_path / "t.csv"), "--problem", str(tmp_path / "p.yaml"),
                  "--max-iter", "1", "--quiet", "--out", str(tmp_path / "s.csv"), "--report", str(rep)])
     assert "tol 1e-08 (problem file), max_iter 1 (command line)" in capsys.readouterr().out

@@ -192,8 +192,12 @@ def _cmd_track(a):
     print(f"{model.name}: {r.report}")
     out = Path(a.out) if a.out else Path(f"{model.name}_tracking.csv")
     r.write(out)
+    nq = len(model.coordinate_names)
+    init = " ".join(f"--init {c}={math.degrees(r.states[j, 0]):.6g}deg" for j, c in enumerate(model.coordinate_names))
+    init += "".join(f" --init {c}/speed={math.degrees(r.states[nq + j, 0]):.6g}deg/s"
+                    for j, c in enumerate(model.coordinate_names) if r.states[nq + j, 0] != 0.0)
     print(f"wrote {out} ({r.time.size} rows; replay: myodyn simulate {a.model} --excitations {out} "
-          f"--t-end {r.time[-1] - r.time[0]:g} --init ...)")
+          f"--t-end {r.time[-1] - r.time[0]:g} {init})")
     if a.report:
         r.write_report(a.report)
         print(f"wrote {a.report}")
