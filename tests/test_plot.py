@@ -112,8 +112,8 @@ def test_six_muscles_one_colour_each_in_every_panel_and_legend_outside(arm2_run)
             if gid in drawn:                                   # a line in view, or named as off the plot
                 assert lo <= drawn[gid] <= hi and drawn[gid] == pytest.approx(math.degrees(value), rel=1e-12)
             else:
-                name, v = gid.split(":")[1], f"{math.degrees(value):.4g}"
-                assert any(lab.startswith(name) and lab.endswith("off the plot)") and v in lab.rsplit("(", 1)[1]
+                name, v = "range" if gid.startswith("range:") else gid.split(":")[1], f"{math.degrees(value):.4g}"
+                assert any(lab.startswith(name) and lab.endswith("off plot)") and v in lab.rsplit("(", 1)[1]
                            for lab in labels), (gid, labels)
         assert f"limit:{force.name}:lower" in drawn                                # -20 / 5 deg: near the data
     assert not texts_outside(fig)

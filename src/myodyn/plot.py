@@ -30,10 +30,10 @@ def _limits(model, coordinate):
     limits of every CoordinateLimitForce on it (where its spring starts)."""
     from .forces import CoordinateLimitForce
     c = next(c for c in model.skeleton.coordinates if c.name == coordinate)
-    out = [(f"range:{c.name}", f"{c.name} range", c.range, ":")]
+    out = [(f"range:{c.name}", "range", c.range, ":")]
     for f in model.passive_forces:
         if isinstance(f, CoordinateLimitForce) and f.coordinate == c.name:
-            out.append((f"limit:{f.name}", f"{f.name}: springs beyond", (f.lower_limit, f.upper_limit), "--"))
+            out.append((f"limit:{f.name}", f"{f.name} springs", (f.lower_limit, f.upper_limit), "--"))
     return out
 
 
@@ -41,7 +41,7 @@ def draw_joint_limits(ax, model, coordinate, color="0.35"):
     """The coordinate's range (dotted) and its limit forces' limits (dashed, the zones beyond them
     shaded) as horizontal lines in degrees on ``ax``, each pair labelled with its values. A line far
     outside the plotted data (more than the data's span beyond it) is left out so it does not squash
-    the curves, and its label says "(... off the plot)". Returns {gid: value deg} of the lines drawn."""
+    the curves, and its label says "(... off plot)". Returns {gid: value deg} of the lines drawn."""
     ys = [y for line in ax.get_lines() for y in line.get_ydata()]
     lo, hi = (min(ys), max(ys)) if ys else (-10.0, 10.0)
     reach = max(hi - lo, 20.0)
@@ -53,7 +53,7 @@ def draw_joint_limits(ax, model, coordinate, color="0.35"):
                  else f"{name} {values[0]:.4g}, {values[1]:.4g} deg")
         off = [f"{v:.4g}" for v, ok in zip(values, inside) if not ok]
         if off:
-            label += f" ({' and '.join(off)} off the plot)"
+            label += f" ({' and '.join(off)} off plot)"
         first = True
         for side, v, ok in zip(("lower", "upper"), values, inside):
             if ok:
@@ -97,6 +97,14 @@ def muscle_legend(fig, axes, colors, styles=()):
                           title="muscles")
 
 
+def angle_legend(ax, outside):
+    """An angle panel's legend: inside (best place), or right of the axes when the figure has a
+    column of legends there anyway (many muscles)."""
+    if outside:
+        return ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+    return ax.legend(loc="best", fontsize="small")
+
+
 def _tag(line, muscle):
     line.set_gid(f"muscle:{muscle}")
     return line
@@ -120,14 +128,14 @@ def plot_result(result, path=None, title=None):
     for k, c in enumerate(coords):
         ax = axes[k if per_coord else 0]
         ax.plot(t, [math.degrees(v) for v in result[c]], "k", ls="-" if per_coord else ("-", "--", ":", "-.")[k % 4],
-                lw=1.8, label=c)
+                lw=1.8, label="_" + c if per_coord else c)            # one coordinate per panel: its y label names it
         if per_coord:
             draw_joint_limits(ax, model, c)
             ax.set_ylabel(f"{c} (deg)")
-            ax.legend(loc="best", fontsize="small")
+            angle_legend(ax, many)
     if not per_coord:
         axes[0].set_ylabel("angle (deg)")
-        axes[0].legend(loc="best", fontsize="small")
+        angle_legend(axes[0], many)
     muscle_axes = axes[n_angle:]
     ax = muscle_axes[0]
     for m in model.muscles:

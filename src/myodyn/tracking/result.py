@@ -79,7 +79,7 @@ class TrackingResult:
             matplotlib.use("Agg", force=False)
         import matplotlib.pyplot as plt
 
-        from ..plot import MANY, _tag, draw_joint_limits, fit_title, muscle_colors, muscle_legend
+        from ..plot import MANY, _tag, angle_legend, draw_joint_limits, fit_title, muscle_colors, muscle_legend
 
         model, t = self.model, self.time
         n_c = len(self.resolved.tracked)
@@ -96,7 +96,7 @@ class TrackingResult:
                         label="forward replay")
             draw_joint_limits(ax, model, c)
             ax.set_ylabel(f"{c} (deg)")
-            ax.legend(loc="best", fontsize="small")
+            angle_legend(ax, many)
         colors = muscle_colors(model.muscle_names)
         for ax, key, label in ((axes[n_c], "", "excitation"), (axes[n_c + 1], "|activation", "activation"),
                                (axes[n_c + 2], "|tendon_force", "tendon force (N)")):
