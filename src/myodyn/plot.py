@@ -33,7 +33,7 @@ def _limits(model, coordinate):
     out = [(f"range:{c.name}", "range", c.range, ":")]
     for f in model.passive_forces:
         if isinstance(f, CoordinateLimitForce) and f.coordinate == c.name:
-            out.append((f"limit:{f.name}", f"{f.name} springs", (f.lower_limit, f.upper_limit), "--"))
+            out.append((f"limit:{f.name}", f"{f.name} springs at", (f.lower_limit, f.upper_limit), "--"))
     return out
 
 
