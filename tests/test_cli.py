@@ -142,6 +142,16 @@ def test_help_shows_every_default_and_unit():
     assert {(n, a.dest) for n, p in sub.choices.items() for a in p._actions} >= set(UNITS)
 
 
+def test_track_help_defaults_are_the_problems():
+    from myodyn.tracking import TrackingProblem
+    _, sub = _subparsers()
+    helps = {a.dest: " ".join(a.help.split()) for a in sub.choices["track"]._actions}
+    for name in ("mesh", "scheme", "tol", "max_iter"):
+        shown = re.search(r"\(default ([^ ,)]+)", helps[name]).group(1)
+        want = getattr(TrackingProblem, name)
+        assert (shown == want) if isinstance(want, str) else (float(shown) == want), (name, shown, want)
+
+
 # -- track --tol / --max-iter --------------------------------------------------------------------
 def test_track_tol_and_max_iter_override_the_problem_file(tmp_path, capsys):
     t = np.linspace(0, 0.4, 21)

@@ -353,7 +353,8 @@ def build_parser():
     k.add_argument("model", help="built-in model name, .yaml or .osim file")
     k.add_argument("--target", help="desired motion: CSV or .sto, a 'time' column and /jointset/J/C/value columns (rad); "
                                     "required unless the problem file names one (default: the problem file's)")
-    k.add_argument("--problem", help="YAML problem file (weights, bounds, initial/final conditions, force caps, solver); "
+    k.add_argument("--problem", help="YAML problem file (weights, bounds, initial/final conditions, force caps, solver; "
+                                     "docs/problem-file.md); "
                                      "default: the reference problem (effort 0.01 sum e^2, e in [0.01, 1], Hermite-Simpson; "
                                      "with first-order activation also 1e-4 int (de/dt)^2, effort.rate_weight)")
     k.add_argument("--method", choices=["collocation", "shooting", "pattern", "cmaes"], default="collocation",
@@ -376,7 +377,7 @@ def build_parser():
     k.add_argument("--skip-unsupported", **skip)
     k.set_defaults(func=_cmd_track)
     st = sub.add_parser("study", help="what-ifs, sweeps and Monte Carlo samples over model parameters, with a report")
-    st.add_argument("study", help="study file (YAML): model, task, vary, outcomes")
+    st.add_argument("study", help="study file (YAML): model, task, vary, outcomes (docs/study-file.md)")
     st.add_argument("--out", required=True, help="output folder: results.csv/.parquet, journal, figures, summary.md; "
                                                  "running again resumes a killed study")
     st.add_argument("--workers", type=int, help="local worker processes (default: the CPU count)")
