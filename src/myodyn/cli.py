@@ -184,7 +184,6 @@ def _cmd_track(a):
     options = {"solver": a.solver} if a.method == "shooting" and a.solver else {}
     r = track(model, problem, method=a.method, progress=not a.quiet, **options)
     if a.method in ("collocation", "shooting"):
-        r.stats.update(tol=problem.tol, max_iter=problem.max_iter)
         origin = {k: "command line" if k in changes else ("problem file" if a.problem else "default")
                   for k in ("tol", "max_iter")}
         print(f"solver settings: tol {problem.tol:g} ({origin['tol']}), max_iter {problem.max_iter} "

@@ -23,7 +23,8 @@ def track(model, problem, method="collocation", *, progress=False, replay=True, 
 
     ``progress``: print the solver's iterations while it runs. ``replay``: simulate the solution's
     excitations forward from its initial state and report the error (``replay_rms_error_deg``).
-    ``options`` go to the method (shooting: ``solver``; derivative-free: ``max_evaluations``, ``seed``)."""
+    ``options`` go to the method (shooting: ``solver``; derivative-free: ``max_evaluations``, ``seed``).
+    Collocation and shooting reports hold the solver settings used, ``stats["tol"]`` and ``stats["max_iter"]``."""
     from ..errors import InputError
 
     if isinstance(problem, Target):
@@ -31,12 +32,14 @@ def track(model, problem, method="collocation", *, progress=False, replay=True, 
     if not isinstance(problem, TrackingProblem):
         raise InputError(f"track: problem must be a TrackingProblem or a Target, got {type(problem).__name__}")
     resolved = problem.resolve(model)
-    if method == "collocation":
-        from .collocation import solve_collocation
-        return solve_collocation(resolved, progress=progress, replay=replay, **options)
-    if method == "shooting":
-        from .shooting import solve_shooting
-        return solve_shooting(resolved, progress=progress, replay=replay, **options)
+    if method in ("collocation", "shooting"):
+        if method == "collocation":
+            from .collocation import solve_collocation as solve
+        else:
+            from .shooting import solve_shooting as solve
+        result = solve(resolved, progress=progress, replay=replay, **options)
+        result.stats.update(tol=problem.tol, max_iter=problem.max_iter)     # the solver settings used
+        return result
     if method in ("pattern", "cmaes"):
         from .derivative_free import solve_derivative_free
         return solve_derivative_free(resolved, method, progress=progress, replay=replay, **options)
