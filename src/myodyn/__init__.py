@@ -11,7 +11,6 @@ True
 """
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 
 from .errors import InputError, ModelError, MyodynError, SolverError
@@ -22,6 +21,7 @@ from .inverse import inverse
 from .model import Model
 from .results import Result, SolverReport
 from .simulate import RK4, Adaptive, Rosenbrock, initial_state, simulate
+from . import models  # noqa: E402  (the shipped model files)
 from . import study   # noqa: E402  (myodyn.study.run, read_study: what-ifs, sweeps, Monte Carlo)
 from .tracking import TrackingProblem, TrackingResult, track
 
@@ -29,22 +29,24 @@ __version__ = "0.1.0"
 
 
 def builtin_models() -> list[str]:
-    """Names of the models shipped with myodyn."""
-    return sorted(p.name[:-5] for p in resources.files("myodyn.models").iterdir() if p.name.endswith(".yaml"))
+    """Names of the models shipped with myodyn (``myodyn models`` lists them; see :mod:`myodyn.models`)."""
+    return models.names()
 
 
 def load(name_or_path, skip_unsupported=False) -> Model:
-    """A built-in model by name (``"elbow"``), a model file (``.yaml``/``.yml``) or an OpenSim ``.osim`` file.
+    """A model file (``.yaml``/``.yml``), an OpenSim ``.osim`` file, or a model shipped with myodyn by
+    name (``"elbow"``, ``"arm26"``) or file name (``"arm26.osim"``: used when no such file exists, so a
+    file of that name in the working directory wins).
 
     ``skip_unsupported`` (.osim): leave out the muscles whose paths myodyn cannot reproduce
     (listed with the reason in ``model.omitted``) instead of raising the error that lists them."""
     from .io.model_file import load_model_file
 
     text = str(name_or_path)
-    if text in builtin_models():
-        with resources.as_file(resources.files("myodyn.models") / f"{text}.yaml") as p:
-            return load_model_file(p)
     path = Path(text)
+    shipped = models.path(text)
+    if text in models.names() or (shipped is not None and not path.exists()):
+        path = shipped
     if not path.exists():
         raise ModelError(f"{text}: no such model file, and not a built-in model ({', '.join(builtin_models())})")
     if path.suffix.lower() in (".yaml", ".yml"):

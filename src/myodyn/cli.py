@@ -14,6 +14,7 @@
     myodyn study STUDY.yaml --out DIR [--workers N] [--scheduler tcp://HOST:8786] [--trajectories]
     myodyn equations MODEL [--latex]
     myodyn inspect MODEL [--points 11]
+    myodyn models [--copy DIR [NAME...] [--force]]
 """
 from __future__ import annotations
 
@@ -249,9 +250,15 @@ def _cmd_study(a):
 
 
 def _cmd_models(a):
-    import myodyn
-    for name in myodyn.builtin_models():
-        print(f"{name}: {myodyn.load(name)!r}")
+    from . import models
+    if a.copy is None:
+        if a.names or a.force:
+            raise InputError("models: names and --force go with --copy DIR")
+        for name in a.names or models.names():
+            print(models.describe(name))
+        return 0
+    written = models.copy(a.copy, a.names, force=a.force)
+    print(f"wrote {len(written)} files into {a.copy}: {', '.join(p.name for p in written)}")
     return 0
 
 
@@ -348,7 +355,10 @@ def build_parser():
     i.add_argument("--points", type=int, default=11, help="poses in the table per coordinate (default 11)")
     i.add_argument("--skip-unsupported", **skip)
     i.set_defaults(func=_cmd_inspect)
-    m = sub.add_parser("models", help="list the built-in models")
+    m = sub.add_parser("models", help="list the shipped models (name, kind, coordinates, muscles), or copy them out")
+    m.add_argument("names", nargs="*", metavar="NAME", help="with --copy: only these models (default: all)")
+    m.add_argument("--copy", metavar="DIR", help="write the model files (and their licence notes) into DIR for editing")
+    m.add_argument("--force", action="store_true", help="with --copy: overwrite existing files")
     m.set_defaults(func=_cmd_models)
     return ap
 

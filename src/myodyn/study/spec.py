@@ -483,6 +483,8 @@ def study_from_dict(doc, source="<study>", base_dir=".") -> Study:
     text = None
     if ref not in myodyn.builtin_models():
         p = Path(ref) if Path(ref).is_absolute() else base_dir / ref
+        if not p.exists() and myodyn.models.path(ref) is not None:
+            p = myodyn.models.path(ref)          # a shipped file name (arm26.osim) not beside the study file
         if not p.exists():
             raise InputError(f"{source}: model: '{ref}' is neither a built-in model ({', '.join(myodyn.builtin_models())}) "
                              f"nor a file (looked for {p})")
