@@ -8,7 +8,7 @@ extensor 0.01, output every 1 ms. Timed: the second and later calls of ``myodyn.
 outputs, which a Result computes on first use, timed separately), median of the repeats.
 Accuracy: max elbow-angle error against a reference at rtol = atol = 1e-11.
 If OpenSim (``pip install opensim==4.6``) is importable in a separate process, the same case on
-../shared/models/elbow1dof_Thelen2003Muscle.osim (the model the built-in elbow reproduces)
+src/myodyn/models/elbow1dof_Thelen2003Muscle.osim (the model the built-in elbow reproduces)
 is timed with OpenSim's Manager.integrate at accuracy 1e-5 (its ForwardTool default),
 model loading and equilibration excluded, and the ratio is printed.
 """
@@ -28,7 +28,7 @@ T_END, STEP_T, LOW, HIGH = 1.0, 0.1, 0.01, 0.5
 SAMPLES = "time,flexor,extensor\n0,{lo},{lo}\n{t0},{lo},{lo}\n{t1},{hi},{lo}\n{end},{hi},{lo}\n".format(
     lo=LOW, hi=HIGH, t0=STEP_T - 1e-6, t1=STEP_T, end=T_END)
 INIT = {"elbow_flexion": math.radians(30.0)}
-OSIM = Path(__file__).resolve().parents[2] / "shared" / "models" / "elbow1dof_Thelen2003Muscle.osim"
+OSIM = Path(__file__).resolve().parents[1] / "src" / "myodyn" / "models" / "elbow1dof_Thelen2003Muscle.osim"
 
 
 def time_myodyn(model, exc, repeats, **kw):

@@ -26,7 +26,7 @@ import myodyn
 from myodyn.inverse import Interpolate
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ROOT.parent / "shared" / "models"
+MODELS = ROOT / "src" / "myodyn" / "models"   # the shipped models
 INV = ROOT / "tests" / "reference" / "inverse"
 MOTIONS = {"elbow1dof": "elbow_motion.mot", "arm2dof": "arm_motion.mot"}
 CLASSES = ("Thelen2003Muscle", "DeGrooteFregly2016Muscle", "Millard2012EquilibriumMuscle", "RigidTendonMuscle")

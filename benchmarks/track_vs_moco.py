@@ -37,7 +37,7 @@ from myodyn.tracking import TrackingProblem, minimum_jerk, track
 from myodyn.tracking.result import replay
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ROOT.parent / "shared" / "models"
+MODELS = ROOT / "src" / "myodyn" / "models"   # the shipped models
 TOOL = ROOT.parent / "shared" / "tools" / "moco_elbow_track.py"
 CLASSES = ("DeGrooteFregly2016Muscle", "Thelen2003Muscle", "Millard2012EquilibriumMuscle")
 

@@ -30,7 +30,7 @@ import myodyn
 from myodyn.io import read_excitations
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ROOT.parent / "shared" / "models"
+MODELS = ROOT / "src" / "myodyn" / "models"   # the shipped models
 REF = ROOT / "tests" / "reference"
 # (rtol, atol) tried from the loosest; the first whose error is within OpenSim's is reported
 TOLERANCES = [(r, a) for r in (1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7) for a in (r, r * 1e-2)]

@@ -24,15 +24,13 @@ from myodyn.io.controls import ControlLinear, read_controls
 from myodyn.io.states import read_initial_states
 
 REF = Path(__file__).parent / "reference" / "controls"
-MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
+MODELS = myodyn.models.DIR
 Q = "/jointset/elbow/elbow_flexion/value"
 _models = {}
 
 
 def _model(cls="Thelen2003Muscle"):
     p = MODELS / f"elbow1dof_{cls}.osim"
-    if not p.exists():
-        pytest.skip(f"{p} not found (../shared/models beside the repository)")
     if cls not in _models:
         _models[cls] = myodyn.load(p)
     return _models[cls]
@@ -198,8 +196,6 @@ def test_initial_states_errors(tmp_path):
 def test_states_of_components_left_out_are_ignored_and_named(tmp_path):
     """arm26 without TRIlong (skip_unsupported): its columns are named in the report, not an error."""
     p = MODELS / "arm26.osim"
-    if not p.exists():
-        pytest.skip(f"{p} not found")
     model = myodyn.load(p, skip_unsupported=True)
     if "TRIlong" not in model.omitted:
         pytest.skip("TRIlong loads now: nothing is left out")

@@ -62,12 +62,8 @@ def test_flexor_moment_arm_peaks_near_80_degrees(elbow):
 
 
 def test_arm_moment_arms_are_minus_finite_differences_for_every_muscle_and_coordinate():
-    from pathlib import Path
-
     import myodyn
-    p = Path(__file__).resolve().parents[2] / "shared" / "models" / "arm2dof_Thelen2003Muscle.osim"
-    if not p.exists():
-        pytest.skip(f"{p} not found")
+    p = myodyn.models.DIR / "arm2dof_Thelen2003Muscle.osim"
     model = myodyn.load(p)
     f, par, h = model.system.muscle_functions, model.parameter_values, 1e-6
     rng = np.random.default_rng(1)

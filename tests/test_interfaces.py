@@ -98,9 +98,7 @@ def test_examples_run(tmp_path, capsys, monkeypatch):
 @pytest.mark.parametrize("cls", ["Thelen2003Muscle", "DeGrooteFregly2016Muscle", "Millard2012EquilibriumMuscle",
                                  "RigidTendonMuscle"])
 def test_cli_simulates_and_inspects_osim_files(cls, tmp_path, capsys):
-    model = ROOT.parent / "shared" / "models" / f"elbow1dof_{cls}.osim"
-    if not model.exists():
-        pytest.skip(f"{model} not found")
+    model = myodyn.models.DIR / f"elbow1dof_{cls}.osim"
     exc = ROOT / "tests" / "reference" / "excitations" / "bursts.csv"
     out = tmp_path / "out.sto"
     assert main(["simulate", str(model), "--excitations", str(exc), "--t-end", "0.5", "--init", "elbow_flexion=30deg",

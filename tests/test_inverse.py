@@ -25,7 +25,7 @@ from myodyn.muscle import DeGroote2016Curves, NoActivationDynamics, RigidTendon
 
 REF = Path(__file__).parent / "reference"
 INV = REF / "inverse"
-MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
+MODELS = myodyn.models.DIR
 CLASSES = ["Thelen2003Muscle", "DeGrooteFregly2016Muscle", "Millard2012EquilibriumMuscle", "RigidTendonMuscle"]
 FAMILIES = ["elbow1dof", "arm2dof"]
 Q = "/jointset/elbow/elbow_flexion"
@@ -38,8 +38,6 @@ _models = {}
 
 def _model(family, cls):
     p = MODELS / f"{family}_{cls}.osim"
-    if not p.exists():
-        pytest.skip(f"{p} not found (../shared/models beside the repository)")
     if p not in _models:
         _models[p] = myodyn.load(p)
     return _models[p]
@@ -342,8 +340,6 @@ def test_cli_and_result_outputs(tmp_path):
     from myodyn.cli import main
     mot = INV / "elbow_motion.mot"
     model = str(MODELS / "elbow1dof_Thelen2003Muscle.osim")
-    if not Path(model).exists():
-        pytest.skip("../shared/models not found")
     out, png = tmp_path / "inv.csv", tmp_path / "inv.png"
     assert main(["inverse", model, "--motion", str(mot), "--out", str(out), "--plot", str(png),
                  "--reserves", "1"]) == 0

@@ -22,7 +22,7 @@ from myodyn.cli import main
 from myodyn.inputs import PiecewiseConstant, PiecewiseLinear
 from myodyn.inverse import Motion
 
-MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
+MODELS = myodyn.models.DIR
 REPLAY_DEG = 0.2
 REPLAY_DEG_THELEN = 1.0
 
@@ -31,8 +31,6 @@ def _model(name):
     if name == "elbow":
         return myodyn.load("elbow")
     p = MODELS / f"elbow1dof_{name}.osim"
-    if not p.exists():
-        pytest.skip(f"{p} not found")
     return myodyn.load(p)
 
 

@@ -19,7 +19,7 @@ from conftest import opensim_available
 from myodyn.io import read_excitations
 
 REF = Path(__file__).parent / "reference"
-MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
+MODELS = myodyn.models.DIR
 CLASSES = ["Thelen2003Muscle", "DeGrooteFregly2016Muscle", "Millard2012EquilibriumMuscle", "RigidTendonMuscle"]
 CASES = ["bursts", "sines", "ramps"]
 Q = "/jointset/elbow/elbow_flexion/value"
@@ -27,8 +27,6 @@ Q = "/jointset/elbow/elbow_flexion/value"
 
 def _model_path(cls):
     p = MODELS / f"elbow1dof_{cls}.osim"
-    if not p.exists():
-        pytest.skip(f"{p} not found (../shared/models beside the repository)")
     return p
 
 
@@ -41,8 +39,6 @@ def _simulate(cls, case, family="elbow1dof"):
     key = (family, cls)
     if key not in _models:
         p = MODELS / f"{family}_{cls}.osim"
-        if not p.exists():
-            pytest.skip(f"{p} not found (../shared/models beside the repository)")
         _models[key] = myodyn.load(p)
     model = _models[key]
     exc = read_excitations(REF / "excitations" / f"{case}.csv", model)
@@ -98,8 +94,6 @@ def test_arm_lengths_and_moment_arms_over_a_pose_grid():
     """OpenSim's getLength and computeMomentArm for every arm2dof muscle and coordinate, 49 poses."""
     grid = pd.read_csv(REF / "opensim" / "arm2dof_pose_grid.csv")
     p = MODELS / "arm2dof_Thelen2003Muscle.osim"
-    if not p.exists():
-        pytest.skip(f"{p} not found")
     model = myodyn.load(p)
     f, par = model.system.muscle_functions, model.parameter_values
     names = model.coordinate_names
@@ -119,8 +113,6 @@ ARM26_FORWARD = ["TRIlat", "TRImed", "BICshort", "BRA"]      # BIClong (ellipsoi
 
 def _arm26():
     p = MODELS / "arm26.osim"
-    if not p.exists():
-        pytest.skip(f"{p} not found")
     if "arm26" not in _models:
         _models["arm26"] = myodyn.load(p)
     return _models["arm26"]
@@ -240,8 +232,6 @@ def test_references_reach_both_limit_zones():
 @pytest.mark.skipif(not opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
 def test_stored_references_are_what_opensim_computes(tmp_path):
     """Regenerate the references with OpenSim (in its own process) and compare with the stored ones."""
-    for cls in CLASSES:
-        _model_path(cls)          # skips without ../shared/models
     import subprocess
     import sys
     run = subprocess.run([sys.executable, str(REF / "make_references.py"), "--out", str(tmp_path),
@@ -260,7 +250,6 @@ def test_stored_references_are_what_opensim_computes(tmp_path):
 @pytest.mark.skipif(not opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
 def test_stored_pose_grids_are_what_opensim_computes(tmp_path):
     """Regenerate the pose grids (arm2dof, arm26, arm26 TRIlong) with OpenSim in its own process."""
-    _arm26()                  # skips without ../shared/models
     import subprocess
     import sys
     run = subprocess.run([sys.executable, str(REF / "make_pose_grid.py"), "--out", str(tmp_path)], capture_output=True,

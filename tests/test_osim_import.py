@@ -27,7 +27,7 @@ import myodyn
 from myodyn import ModelError
 
 REF = Path(__file__).parent / "reference" / "osim"
-MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
+MODELS = myodyn.models.DIR
 VARIANTS = ["conditional", "moving", "moving_pwl", "weld_offsets", "customjoint", "customjoint_legacy", "spring",
             "locked", "coordinate_defaults", "muscle_defaults", "tilted_frames", "customjoint_axis"]
 MUSCLES = ["flexor", "extensor"]
@@ -272,16 +272,7 @@ SHARED = ["Thelen2003Muscle", "DeGrooteFregly2016Muscle", "RigidTendonMuscle", "
 
 def _shared(cls):
     path = MODELS / f"elbow1dof_{cls}.osim"
-    if not path.exists():
-        pytest.skip(f"{path} not found (../shared/models beside the repository)")
-    try:
-        return path, myodyn.load(path)
-    except ImportError as e:
-        pytest.skip(f"{cls} import not available: {e}")
-    except ModelError as e:
-        if "not finished" in str(e):
-            pytest.skip(f"{cls}: {e}")
-        raise
+    return path, myodyn.load(path)
 
 
 @pytest.mark.parametrize("cls", SHARED)
@@ -324,9 +315,7 @@ def test_a_chain_of_joints_loads():
 
 
 def _arm26_path():
-    p = Path(__file__).resolve().parents[2] / "shared" / "models" / "arm26.osim"
-    if not p.exists():
-        pytest.skip(f"{p} not found")
+    p = myodyn.models.DIR / "arm26.osim"
     return p
 
 

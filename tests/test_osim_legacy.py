@@ -23,7 +23,7 @@ from conftest import opensim_available
 
 REF = Path(__file__).parent / "reference"
 LEGACY = REF / "osim_legacy"
-MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
+MODELS = myodyn.models.DIR
 FILES = sorted(p.name for p in LEGACY.glob("*.osim"))
 
 
@@ -74,8 +74,6 @@ def test_old_layout_lengths_and_moment_arms_match_opensim(name):
 def test_old_layout_loads_to_the_same_model_as_the_4x_file(name):
     stem = name.rsplit("_v", 1)[0]
     new = MODELS / f"{stem}.osim" if (MODELS / f"{stem}.osim").exists() else REF / "osim" / f"{stem}.osim"
-    if not new.exists():
-        pytest.skip(f"{new} not found (../shared/models beside the repository)")
     old = myodyn.load(LEGACY / name, skip_unsupported=True)
     ref = myodyn.load(new, skip_unsupported=True)
     assert set(old.omitted) == set(ref.omitted)

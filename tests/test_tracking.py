@@ -15,9 +15,9 @@ from myodyn.errors import InputError
 from myodyn.tracking import Target, TrackingProblem, load_problem, minimum_jerk, read_target, track
 
 ROOT = Path(__file__).resolve().parents[1]
-DGF = ROOT.parent / "shared" / "models" / "elbow1dof_DeGrooteFregly2016Muscle.osim"
-THELEN = ROOT.parent / "shared" / "models" / "elbow1dof_Thelen2003Muscle.osim"
-MILLARD = ROOT.parent / "shared" / "models" / "elbow1dof_Millard2012EquilibriumMuscle.osim"
+DGF = myodyn.models.DIR / "elbow1dof_DeGrooteFregly2016Muscle.osim"
+THELEN = myodyn.models.DIR / "elbow1dof_Thelen2003Muscle.osim"
+MILLARD = myodyn.models.DIR / "elbow1dof_Millard2012EquilibriumMuscle.osim"
 REF = ROOT / "tests" / "reference" / "tracking"
 Q = "/jointset/elbow/elbow_flexion/value"
 SPEED = "/jointset/elbow/elbow_flexion/speed"
@@ -319,7 +319,7 @@ def test_module_doctest():
 def test_collocation_tracks_two_coordinates_on_the_arm():
     """arm2dof (two joints, biarticular muscles): a target made by a forward simulation of known
     excitations is reached on both coordinates, and the solution replays forward."""
-    arm = myodyn.load(ROOT.parent / "shared" / "models" / "arm2dof_DeGrooteFregly2016Muscle.osim")
+    arm = myodyn.load(myodyn.models.DIR / "arm2dof_DeGrooteFregly2016Muscle.osim")
     exc = {m: 0.05 for m in arm.muscle_names}
     exc.update(BIClong=myodyn.PiecewiseLinear((0, 0.4, 0.8), (0.05, 0.3, 0.1)),
                TRIlat=myodyn.PiecewiseLinear((0, 0.5, 0.8), (0.05, 0.02, 0.15)))

@@ -569,9 +569,7 @@ def test_stored_wrap_references_are_what_opensim_computes(tmp_path):
     """Regenerate the wrap variants with OpenSim (in its own process) and compare with the stored files."""
     import subprocess
     import sys
-    base = Path(__file__).resolve().parents[2] / "shared" / "models" / "elbow1dof_Thelen2003Muscle.osim"
-    if not base.exists():
-        pytest.skip(f"{base} not found (../shared/models beside the repository)")
+    base = myodyn.models.DIR / "elbow1dof_Thelen2003Muscle.osim"
     run = subprocess.run([sys.executable, str(REF.parent / "make_wrap_variants.py"), "--out", str(tmp_path)],
                          capture_output=True, text=True, cwd=tmp_path)
     assert run.returncode == 0, run.stderr

@@ -401,7 +401,7 @@ def test_stored_references_are_what_opensim_computes(tmp_path):
                          capture_output=True, text=True, cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     assert (tmp_path / "variants.json").read_text() == (REF / "variants.json").read_text()
-    names = VARIANTS + [f"arm26_{m}" for m in ("BIClong", "TRIlong") if (tmp_path / f"arm26_{m}.csv").exists()]
+    names = VARIANTS + [f"arm26_{m}" for m in ("BIClong", "TRIlong")]
     for name in names:
         new, old = pd.read_csv(tmp_path / f"{name}.csv"), pd.read_csv(REF / f"{name}.csv")
         assert list(new.columns) == list(old.columns)

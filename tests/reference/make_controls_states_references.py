@@ -32,7 +32,7 @@ import numpy as np
 import opensim as osim
 
 HERE = Path(__file__).resolve().parent
-MODELS = HERE.parents[2] / "shared" / "models"
+MODELS = HERE.parents[1] / "src" / "myodyn" / "models"   # the shipped models
 OUT = HERE / "controls"
 CONTROLS = {
     "linear": [("flexor.excitation", False, True, [0.0, 0.1, 0.25, 0.4, 0.6, 0.8], [0.05, 0.4, 0.6, 0.1, 0.3, 0.2]),

@@ -37,7 +37,7 @@ import opensim as osim
 import pandas as pd
 
 HERE = Path(__file__).resolve().parent
-ARM26 = HERE.parents[2] / "shared" / "models" / "arm26.osim"
+ARM26 = HERE.parents[1] / "src" / "myodyn" / "models" / "arm26.osim"   # the shipped copy
 # deg: every 6 deg round the circle, every 1 deg where the paths wrap
 GRID = sorted({float(d) for d in range(-180, 180, 6)} | {float(d) for d in range(-110, 31)})
 FINE = [-30.0 + 0.25 * k for k in range(241)]          # -30 .. 30 deg
@@ -214,8 +214,8 @@ def main(argv=None):
         df.to_csv(out / f"{name}.csv", index=False, float_format="%.17g")
         print(f"{name}: wrapped at {int((df['path_points'] > 2).sum())} of {len(df)} poses")
     if (not a.only or "arm26" in a.only) and not Path(a.arm26).exists():
-        print(f"{a.arm26} not found: arm26 references not written")
-    elif not a.only or "arm26" in a.only:
+        raise SystemExit(f"{a.arm26} not found: arm26 references not written")
+    if not a.only or "arm26" in a.only:
         for muscle, df in arm26(a.arm26).items():
             df.to_csv(out / f"arm26_{muscle}.csv", index=False, float_format="%.17g")
             print(f"arm26 {muscle}: ellipsoid wraps at {int(df['wrapped'].sum())} of {len(df)} poses")

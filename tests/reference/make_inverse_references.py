@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-SHARED = HERE.parents[2] / "shared"
+MODELS = HERE.parents[1] / "src" / "myodyn" / "models"   # the shipped models
 CLASSES = ("Thelen2003Muscle", "DeGrooteFregly2016Muscle", "Millard2012EquilibriumMuscle", "RigidTendonMuscle")
 TIMES = np.round(np.arange(0.0, 2.0 + 1e-9, 0.01), 6)
 
@@ -154,17 +154,17 @@ def main(argv=None):
         mot = out / mot_name
         write_mot(mot, fn)
         with tempfile.TemporaryDirectory() as work:
-            table = run_id(osim, SHARED / "models" / f"{family}_Thelen2003Muscle.osim", mot, work)
+            table = run_id(osim, MODELS / f"{family}_Thelen2003Muscle.osim", mot, work)
         pd.DataFrame(table).to_csv(out / f"ID__{family}.csv", index=False, float_format="%.8g")
         for cls in CLASSES:
             with tempfile.TemporaryDirectory() as work:
-                table = run_so(osim, SHARED / "models" / f"{family}_{cls}.osim", mot, work)
+                table = run_so(osim, MODELS / f"{family}_{cls}.osim", mot, work)
             pd.DataFrame(table).to_csv(out / f"SO__{family}_{cls}.csv", index=False, float_format="%.8g")
             print(f"{family}_{cls}: done")
     # the 6 Hz low-pass filter of both tools, on a noisy elbow motion
     mot = out / "elbow_noisy_motion.mot"
     write_mot(mot, noisy_elbow_motion)
-    model = SHARED / "models" / "elbow1dof_Thelen2003Muscle.osim"
+    model = MODELS / "elbow1dof_Thelen2003Muscle.osim"
     with tempfile.TemporaryDirectory() as work:
         table = run_id(osim, model, mot, work, cutoff=6.0)
     pd.DataFrame(table).to_csv(out / "ID6__elbow1dof.csv", index=False, float_format="%.8g")

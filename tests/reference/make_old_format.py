@@ -4,7 +4,7 @@
     python tests/reference/make_old_format.py    (writes tests/reference/osim_legacy/*.osim and *_pose_grid.csv;
                                                  imports OpenSim 4.6 for the grids)
 
-A downgrade writer of our own: it reads a 4.x file from ../shared/models and writes the same model
+A downgrade writer of our own: it reads a 4.x file from src/myodyn/models and writes the same model
 as an OpenSim 2.x (``Version="20302"``) or 3.0 (``"30000"``) document: ground a Body in the BodySet
 (holding Ground's WrapObjectSet), each joint inside its child body (``<Joint><PinJoint>`` ...) with
 ``parent_body``, ``location_in_parent``, ``orientation_in_parent``, ``location``, ``orientation`` and a
@@ -18,7 +18,7 @@ or ``x_location`` (3.0) functions and ``x_coordinate``. Joint frames must be off
 Then OpenSim 4.6 loads each written file (upgrading it on load); what it makes of the muscles',
 coordinates' and bodies' properties is stored (*_properties.json), and its musculotendon lengths and
 moment arms over a grid of poses: 7 values across each coordinate's range (all
-combinations; 25 for a model with one coordinate). Besides ../shared/models, the import tests' own
+combinations; 25 for a model with one coordinate). Besides src/myodyn/models, the import tests' own
 4.x variants (tests/reference/osim) are written too: conditional and moving path points, wraps,
 tilted joint frames, welds, a spring. arm26 is CC BY 3.0 (OpenSim Development Team; Holzbaur et al. 2005), its credits
 element is kept in the written files.
@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-MODELS = HERE.parents[2] / "shared" / "models"
+MODELS = HERE.parents[1] / "src" / "myodyn" / "models"   # the shipped models
 OUT = HERE / "osim_legacy"
 # (model file stem, document version)
 WRITTEN = [("elbow1dof_Thelen2003Muscle", 20302), ("elbow1dof_Thelen2003Muscle", 30000),

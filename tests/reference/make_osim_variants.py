@@ -37,7 +37,7 @@ import opensim as osim
 import pandas as pd
 
 HERE = Path(__file__).resolve().parent
-BASE = HERE.parents[2] / "shared" / "models" / "elbow1dof_Thelen2003Muscle.osim"
+BASE = HERE.parents[1] / "src" / "myodyn" / "models" / "elbow1dof_Thelen2003Muscle.osim"
 COORD = "/jointset/elbow/elbow_flexion"
 EXCITATION = {"flexor": 0.2, "extensor": 0.1}
 Q0 = math.radians(60.0)

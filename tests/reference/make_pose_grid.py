@@ -19,7 +19,7 @@ import numpy as np
 import opensim as osim
 
 HERE = Path(__file__).resolve().parent
-MODELS = HERE.parents[2] / "shared" / "models"
+MODELS = HERE.parents[1] / "src" / "myodyn" / "models"   # the shipped models
 GRIDS = {"arm2dof_pose_grid.csv": MODELS / "arm2dof_Thelen2003Muscle.osim", "arm26_pose_grid.csv": MODELS / "arm26.osim"}
 
 

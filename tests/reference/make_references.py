@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-SHARED = HERE.parents[2] / "shared"
+SHARED = HERE.parents[2] / "shared"   # ../shared/tools: the OpenSim runner
+MODELS = HERE.parents[1] / "src" / "myodyn" / "models"   # the shipped models
 T_END = 2.0
 
 
@@ -97,7 +98,7 @@ def arm26_four_muscles(folder):
     """A temporary copy of arm26.osim with TRIlong and BIClong switched off (appliesForce false)."""
     import tempfile
     import xml.etree.ElementTree as ET
-    tree = ET.parse(SHARED / "models" / "arm26.osim")
+    tree = ET.parse(MODELS / "arm26.osim")
     for m in tree.getroot().find("Model/ForceSet/objects"):
         if m.get("name") in ARM26_OFF:
             m.find("appliesForce").text = "false"
@@ -116,9 +117,9 @@ def main(argv=None):
     arm_exc = write_arm_excitations(Path(a.excitations_out))
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(m, exc, ["elbow_flexion=30deg"]) for m in sorted((SHARED / "models").glob("elbow1dof_*.osim"))]
+    jobs = [(m, exc, ["elbow_flexion=30deg"]) for m in sorted((MODELS).glob("elbow1dof_*.osim"))]
     jobs += [(m, arm_exc, ["shoulder_elevation=10deg", "elbow_flexion=30deg"])
-             for m in sorted((SHARED / "models").glob("arm2dof_*.osim"))]
+             for m in sorted((MODELS).glob("arm2dof_*.osim"))]
     jobs += [(arm26_four_muscles(out), {k: v for k, v in arm_exc.items() if k != "arm_ramps"},
               ["r_shoulder_elev=10deg", "r_elbow_flex=30deg"])]
     for model, cases_, init in jobs:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
-MODEL = ROOT.parent / "shared" / "models" / "elbow1dof_DeGrooteFregly2016Muscle.osim"
+MODEL = ROOT / "src" / "myodyn" / "models" / "elbow1dof_DeGrooteFregly2016Muscle.osim"
 TOOL = ROOT.parent / "shared" / "tools" / "moco_elbow_track.py"
 
 
