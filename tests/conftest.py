@@ -13,6 +13,17 @@ from myodyn.model import Model
 from myodyn.muscle import FiberLength, FirstOrderActivation, Muscle, Thelen2003Curves
 from myodyn.skeleton import Body, Coordinate, PinJoint, Skeleton
 
+# the model files shipped in myodyn/models (elbow1dof_*, arm2dof_*, arm26.osim): present wherever myodyn is
+MODELS = myodyn.models.DIR
+
+
+def model_path(name):
+    """The shipped file of model ``name`` (``"arm26"`` or ``"arm26.osim"``); a missing one fails the test."""
+    p = myodyn.models.path(name)
+    assert p is not None and p.exists(), f"{name}: not among the shipped models {myodyn.models.names()}"
+    return p
+
+
 FOREARM = dict(mass=1.5, mass_center=(0.16, 0.0, 0.0), inertia=(0.0015, 0.015, 0.015, 0, 0, 0))
 
 

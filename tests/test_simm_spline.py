@@ -3,7 +3,7 @@
 Reference values come from OpenSim 4.6 itself: tests/reference/simm_spline_opensim.py
 (imports opensim + numpy only; OpenSim cannot share a process with casadi) builds
 opensim.SimmSpline objects from the same points, reads the three default curves of the
-RigidTendonMuscles in /work/shared/models/elbow1dof_RigidTendonMuscle.osim, and evaluates the
+RigidTendonMuscles in src/myodyn/models/elbow1dof_RigidTendonMuscle.osim, and evaluates the
 elbow model. Its output is pasted below unchanged. Values are printed with repr (17
 significant digits); agreement is required to OSIM_ABS = 1e-10 (the reproduction is in fact
 bitwise, see test_bitwise_equal_to_opensim).

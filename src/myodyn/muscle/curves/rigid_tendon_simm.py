@@ -5,7 +5,7 @@ default points are those of ``RigidTendonMuscle::constructProperties`` (opensim-
 ``OpenSim/Actuators/RigidTendonMuscle.cpp``, unchanged between tag 4.6 and master; author
 Ajay Seth). They are the classic SIMM / Delp (1990) curves. A ``.osim`` file may replace any
 of them (``<active_force_length_curve>``, ``<passive_force_length_curve>``,
-``<force_velocity_curve>``); the reference models in /work/shared/models do not, so they use
+``<force_velocity_curve>``); the shipped reference models (myodyn/models) do not, so they use
 these defaults.
 
 How OpenSim 4.6 RigidTendonMuscle computes its force
