@@ -194,11 +194,16 @@ def test_initial_states_errors(tmp_path):
 
 
 def test_states_of_components_left_out_are_ignored_and_named(tmp_path):
-    """arm26 without TRIlong (skip_unsupported): its columns are named in the report, not an error."""
-    p = MODELS / "arm26.osim"
+    """arm26 without TRIlong (skip_unsupported): its columns are named in the report, not an error.
+    TRIlong loads since several wraps on one path are supported, so this copy wraps it over a WrapSphere."""
+    text = (MODELS / "arm26.osim").read_text()
+    i = text.index('<WrapEllipsoid name="TRIlonghh">')
+    j = text.index("</WrapEllipsoid>", i)
+    p = tmp_path / "arm26_sphere.osim"
+    p.write_text(text[:i] + f"<WrapSphere name=\"TRIlonghh\"><radius>0.02</radius></WrapSphere>"
+                 + text[j + len("</WrapEllipsoid>"):])
     model = myodyn.load(p, skip_unsupported=True)
-    if "TRIlong" not in model.omitted:
-        pytest.skip("TRIlong loads now: nothing is left out")
+    assert set(model.omitted) == {"TRIlong"} and "WrapSphere 'TRIlonghh'" in model.omitted["TRIlong"]
     s = tmp_path / "arm.sto"
     names = ["r_shoulder_elev", "r_elbow_flex", "r_shoulder_elev_u", "r_elbow_flex_u", "TRIlong.activation",
              "TRIlong.fiber_length", "BRA.activation"]
@@ -230,8 +235,7 @@ def test_opensims_own_arm26_forward_inputs_read():
 def test_states_of_a_switched_off_muscle_are_ignored_and_named(tmp_path):
     """A muscle with appliesForce false is not in myodyn's model; OpenSim still writes its states."""
     src = (MODELS / "elbow1dof_Thelen2003Muscle.osim").read_text()
-    if "<appliesForce>" in src.split('<Thelen2003Muscle name="extensor">')[1].split("</Thelen2003Muscle>")[0]:
-        pytest.skip("the extensor already says appliesForce")
+    assert "<appliesForce>" not in src.split('<Thelen2003Muscle name="extensor">')[1].split("</Thelen2003Muscle>")[0]
     osim = tmp_path / "off.osim"
     osim.write_text(src.replace('<Thelen2003Muscle name="extensor">',
                                 '<Thelen2003Muscle name="extensor"><appliesForce>false</appliesForce>'))
