@@ -266,7 +266,8 @@ def build_parser():
     ap = argparse.ArgumentParser(prog="myodyn", description="Neuro-musculoskeletal modeling and simulation.")
     sub = ap.add_subparsers(dest="command", required=True)
     s = sub.add_parser("simulate", help="forward dynamics: excitations in, motion out")
-    s.add_argument("model", help="built-in model name (elbow, arm2), a model file (.yaml) or an OpenSim .osim file")
+    s.add_argument("model", help="a shipped model by name (`myodyn models` lists them: elbow, arm26, "
+                                 "elbow1dof_Thelen2003Muscle, ...), a model file (.yaml) or an OpenSim .osim file")
     s.add_argument("--excitations", help="CSV (time + one column per muscle), .sto, or an OpenSim ControlSet .xml; muscles not given get 0")
     s.add_argument("--t-end", type=float, required=True, help="end time, s")
     s.add_argument("--init", action="append", default=[], metavar="NAME=VALUE",
