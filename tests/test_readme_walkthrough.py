@@ -7,9 +7,11 @@ Blocks come from README.md itself, so they cannot drift. Rules (also stated in t
 * a block preceded by ``<!-- walkthrough: file NAME -->`` is written to NAME in the folder;
 * ``pip install ...`` lines are not run: the wheel is installed with its ``study`` extra.
 
-The full run (``-m walkthrough``: build a wheel, make a venv, install, run the blocks) takes minutes,
-so the default test run deselects it and ``.ci/run`` runs it once; the block checks below run always.
-Time it took (2 shared cores): see the report printed with ``-s`` and tests/README_walkthrough.md.
+The full run (``-m walkthrough``: build a wheel, make a venv, install, run the blocks) takes about two
+minutes, so the default test run deselects it and ``.ci/run`` runs it once; the block checks below run
+always. Measured on 2 shared cores with an empty compile cache (MYODYN_CACHE): 126 s in all, of which
+68 s wheel + venv + install (dependencies from pip's cache) and 57 s for the blocks; ``-s`` prints
+the time of each block.
 """
 import os
 import re
