@@ -24,7 +24,8 @@ from pathlib import Path
 
 import opensim as osim
 
-MODEL = os.environ.get("MYODYN_MILLARD_MODEL", str(Path(__file__).resolve().parents[2] / "src" / "myodyn" / "models" / "elbow1dof_Millard2012EquilibriumMuscle.osim"))
+MODEL = os.environ.get("MYODYN_MILLARD_MODEL", str(Path(__file__).resolve().parents[2] / "src" / "myodyn" / "models"
+                                                    / "elbow1dof_Millard2012EquilibriumMuscle.osim"))
 
 # Sample points: inside each curve's domain (including segment joints and ends) and outside it.
 # Segment joints: active 0.4441, 0.58705, 0.84, 1.0, 1.43115, 1.8123; force-velocity -1, -0.9, 0, 0.9, 1;

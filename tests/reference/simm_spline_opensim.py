@@ -29,7 +29,8 @@ from pathlib import Path
 import numpy as np
 import opensim as osim
 
-MODEL = sys.argv[1] if len(sys.argv) > 1 else str(Path(__file__).resolve().parents[2] / "src" / "myodyn" / "models" / "elbow1dof_RigidTendonMuscle.osim")
+MODEL = sys.argv[1] if len(sys.argv) > 1 else str(Path(__file__).resolve().parents[2] / "src" / "myodyn" / "models"
+                                                   / "elbow1dof_RigidTendonMuscle.osim")
 
 POINT_SETS = {
     "two": ((-0.5, 1.5), (2.0, -1.0)),
