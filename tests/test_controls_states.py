@@ -24,15 +24,13 @@ from myodyn.io.controls import ControlLinear, read_controls
 from myodyn.io.states import read_initial_states
 
 REF = Path(__file__).parent / "reference" / "controls"
-MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
+MODELS = myodyn.models.DIR
 Q = "/jointset/elbow/elbow_flexion/value"
 _models = {}
 
 
 def _model(cls="Thelen2003Muscle"):
     p = MODELS / f"elbow1dof_{cls}.osim"
-    if not p.exists():
-        pytest.skip(f"{p} not found (../shared/models beside the repository)")
     if cls not in _models:
         _models[cls] = myodyn.load(p)
     return _models[cls]
@@ -196,13 +194,16 @@ def test_initial_states_errors(tmp_path):
 
 
 def test_states_of_components_left_out_are_ignored_and_named(tmp_path):
-    """arm26 without TRIlong (skip_unsupported): its columns are named in the report, not an error."""
-    p = MODELS / "arm26.osim"
-    if not p.exists():
-        pytest.skip(f"{p} not found")
+    """arm26 without TRIlong (skip_unsupported): its columns are named in the report, not an error.
+    TRIlong loads since several wraps on one path are supported, so this copy wraps it over a WrapSphere."""
+    text = (MODELS / "arm26.osim").read_text()
+    i = text.index('<WrapEllipsoid name="TRIlonghh">')
+    j = text.index("</WrapEllipsoid>", i)
+    p = tmp_path / "arm26_sphere.osim"
+    p.write_text(text[:i] + f"<WrapSphere name=\"TRIlonghh\"><radius>0.02</radius></WrapSphere>"
+                 + text[j + len("</WrapEllipsoid>"):])
     model = myodyn.load(p, skip_unsupported=True)
-    if "TRIlong" not in model.omitted:
-        pytest.skip("TRIlong loads now: nothing is left out")
+    assert set(model.omitted) == {"TRIlong"} and "WrapSphere 'TRIlonghh'" in model.omitted["TRIlong"]
     s = tmp_path / "arm.sto"
     names = ["r_shoulder_elev", "r_elbow_flex", "r_shoulder_elev_u", "r_elbow_flex_u", "TRIlong.activation",
              "TRIlong.fiber_length", "BRA.activation"]
@@ -234,8 +235,7 @@ def test_opensims_own_arm26_forward_inputs_read():
 def test_states_of_a_switched_off_muscle_are_ignored_and_named(tmp_path):
     """A muscle with appliesForce false is not in myodyn's model; OpenSim still writes its states."""
     src = (MODELS / "elbow1dof_Thelen2003Muscle.osim").read_text()
-    if "<appliesForce>" in src.split('<Thelen2003Muscle name="extensor">')[1].split("</Thelen2003Muscle>")[0]:
-        pytest.skip("the extensor already says appliesForce")
+    assert "<appliesForce>" not in src.split('<Thelen2003Muscle name="extensor">')[1].split("</Thelen2003Muscle>")[0]
     osim = tmp_path / "off.osim"
     osim.write_text(src.replace('<Thelen2003Muscle name="extensor">',
                                 '<Thelen2003Muscle name="extensor"><appliesForce>false</appliesForce>'))

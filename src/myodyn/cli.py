@@ -16,6 +16,7 @@
     myodyn study STUDY.yaml --out DIR [--workers N] [--scheduler tcp://HOST:8786] [--trajectories]
     myodyn equations MODEL [--latex]
     myodyn inspect MODEL [--points 11]
+    myodyn models [--copy DIR [NAME...] [--force]]
 """
 from __future__ import annotations
 
@@ -266,9 +267,15 @@ def _cmd_study(a):
 
 
 def _cmd_models(a):
-    import myodyn
-    for name in myodyn.builtin_models():
-        print(f"{name}: {myodyn.load(name)!r}")
+    from . import models
+    if a.copy is None:
+        if a.names or a.force:
+            raise InputError("models: names and --force go with --copy DIR")
+        for name in a.names or models.names():
+            print(models.describe(name))
+        return 0
+    written = models.copy(a.copy, a.names, force=a.force)
+    print(f"wrote {len(written)} files into {a.copy}: {', '.join(p.name for p in written)}")
     return 0
 
 
@@ -288,7 +295,8 @@ def build_parser():
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     sub.add_parser = _described(sub.add_parser)
     s = sub.add_parser("simulate", help="forward dynamics: excitations in, motion out")
-    s.add_argument("model", help="built-in model name (elbow, arm2), a model file (.yaml) or an OpenSim .osim file")
+    s.add_argument("model", help="a shipped model by name (`myodyn models` lists them: elbow, arm26, "
+                                 "elbow1dof_Thelen2003Muscle, ...), a model file (.yaml) or an OpenSim .osim file")
     s.add_argument("--excitations", help="CSV (time + one column per muscle), .sto, or an OpenSim ControlSet .xml; "
                                          "muscles not given get 0 (default: all 0)")
     s.add_argument("--t-end", type=_q("time", "--t-end"), required=True, help="end time, s (or 500ms)")
@@ -397,7 +405,10 @@ def build_parser():
     i.add_argument("--points", type=int, default=11, help="poses in the table per coordinate (default %(default)s)")
     i.add_argument("--skip-unsupported", **skip)
     i.set_defaults(func=_cmd_inspect)
-    m = sub.add_parser("models", help="list the built-in models")
+    m = sub.add_parser("models", help="list the shipped models (name, kind, coordinates, muscles), or copy them out")
+    m.add_argument("names", nargs="*", metavar="NAME", help="with --copy: only these models (default: all)")
+    m.add_argument("--copy", metavar="DIR", help="write the model files (and their licence notes) into DIR for editing")
+    m.add_argument("--force", action="store_true", help="with --copy: overwrite existing files")
     m.set_defaults(func=_cmd_models)
     return ap
 
