@@ -407,8 +407,8 @@ def build_parser():
     i.set_defaults(func=_cmd_inspect)
     m = sub.add_parser("models", help="list the shipped models (name, kind, coordinates, muscles), or copy them out")
     m.add_argument("names", nargs="*", metavar="NAME", help="with --copy: only these models (default: all)")
-    m.add_argument("--copy", metavar="DIR", help="write the model files (and their licence notes) into DIR for editing")
-    m.add_argument("--force", action="store_true", help="with --copy: overwrite existing files")
+    m.add_argument("--copy", metavar="DIR", help="write the model files (and their licence notes) into DIR for editing (default: none, list them)")
+    m.add_argument("--force", action="store_true", help="with --copy: overwrite existing files (default: an error naming them)")
     m.set_defaults(func=_cmd_models)
     return ap
 
