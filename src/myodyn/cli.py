@@ -3,20 +3,23 @@
     myodyn simulate MODEL --excitations EXC.csv|EXC.sto|CONTROLS.xml --t-end T [--init elbow_flexion=30deg]...
                     [--initial-states STATES.sto]
                     [--dt 0.001] [--rtol R] [--atol A] [--integrator auto|rosenbrock|bdf|adams|rk4] [--step H]
-                    [--out OUT.csv|OUT.sto] [--plot OUT.png]
+                    [--out OUT.csv|OUT.sto] [--plot OUT.png] [--verbose|--quiet]
     myodyn inverse MODEL --motion MOTION.mot|.sto|.csv [--method static|dynamic|id] [--in-degrees]
                    [--filter butterworth|spline|none] [--cutoff 6] [--exponent 2] [--reserves N_m]
-                   [--out OUT.csv|OUT.sto] [--plot OUT.png]
+                   [--out OUT.csv|OUT.sto] [--plot OUT.png] [--verbose|--quiet]
     myodyn track MODEL --target TARGET.csv|.sto [--problem PROBLEM.yaml]
                  [--method collocation|shooting|pattern|cmaes] [--mesh 50] [--scheme hermite-simpson|trapezoidal]
                  [--tol 1e-6] [--max-iter 1000] [--out SOL.csv|SOL.sto] [--report REPORT.json] [--plot OUT.png]
-                 [--quiet]
-    myodyn demo [--out-dir DIR]
+                 [--verbose|--quiet]
+    myodyn demo [--out-dir DIR] [--verbose|--quiet]
     myodyn --version
-    myodyn study STUDY.yaml --out DIR [--workers N] [--scheduler tcp://HOST:8786] [--trajectories]
+    myodyn study STUDY.yaml --out DIR [--workers N] [--scheduler tcp://HOST:8786] [--trajectories] [--quiet]
     myodyn equations MODEL [--latex]
     myodyn inspect MODEL [--points 11]
     myodyn models [--copy DIR [NAME...] [--force]]
+
+Progress (``myodyn.progress``): lines on stderr by default (a model compiling, each solver stage),
+``--verbose`` adds the solvers' own output (stdout), ``--quiet`` leaves only the results' summary.
 """
 from __future__ import annotations
 
@@ -183,7 +186,7 @@ def _cmd_track(a):
         raise InputError(f"--max-iter {a.max_iter}: the iteration cap must be an integer >= 1, e.g. 1000")
     problem = replace(problem, **changes) if changes else problem
     options = {"solver": a.solver} if a.method == "shooting" and a.solver else {}
-    r = track(model, problem, method=a.method, progress=not a.quiet, **options)
+    r = track(model, problem, method=a.method, **options)
     if a.method in ("collocation", "shooting"):
         origin = {k: "command line" if k in changes else ("problem file" if a.problem else "default")
                   for k in ("tol", "max_iter")}
@@ -259,7 +262,7 @@ def _cmd_study(a):
     from .study import read_study, run
     study = read_study(a.study)
     table = run(study, a.out, workers=a.workers, scheduler=a.scheduler, trajectories=a.trajectories,
-                progress=not a.quiet, report=not a.no_report)
+                progress=_progress(a) is not False, report=not a.no_report)
     failed = int((table["status"] != "ok").sum())
     print(f"{study.name}: {len(table)} cases ({failed} failed); wrote {Path(a.out) / 'results.csv'}"
           + ("" if a.no_report else f" and {Path(a.out) / 'summary.md'}"))
@@ -277,6 +280,20 @@ def _cmd_models(a):
     written = models.copy(a.copy, a.names, force=a.force)
     print(f"wrote {len(written)} files into {a.copy}: {', '.join(p.name for p in written)}")
     return 0
+
+
+def _progress_flags(parser, what="progress lines"):
+    """``--verbose`` / ``--quiet`` (see :mod:`myodyn.progress`): the run's ``progress=`` setting."""
+    g = parser.add_mutually_exclusive_group()
+    g.add_argument("--verbose", action="store_true", help=f"{what} and the solvers' own output (IPOPT's banner and "
+                                                          f"iteration table, on stdout)")
+    g.add_argument("--quiet", action="store_true", help=f"no {what} (default: {what} on stderr: compiling a model, "
+                                                        f"each solver stage); the results' summary stays")
+
+
+def _progress(a):
+    """The ``progress=`` value of the command's flags: True (default), "verbose" or False (--quiet)."""
+    return False if getattr(a, "quiet", False) else ("verbose" if getattr(a, "verbose", False) else True)
 
 
 def _described(add_parser):
@@ -325,8 +342,10 @@ def build_parser():
     skip = dict(action="store_true", help=".osim: leave out the muscles whose paths myodyn cannot reproduce "
                                           "(each is named, with the reason, on stderr)")
     s.add_argument("--skip-unsupported", **skip)
+    _progress_flags(s)
     d = sub.add_parser("demo", help="the elbow through a flexor burst: CSV and figure")
     d.add_argument("--out-dir", default="myodyn-demo", help="folder for the outputs (default ./%(default)s)")
+    _progress_flags(d)
     d.set_defaults(func=_cmd_demo)
     v = sub.add_parser("inverse", help="inverse dynamics and static optimization: motion in, moments and activations out")
     v.add_argument("model", help="built-in model name, .yaml or .osim file")
@@ -355,6 +374,7 @@ def build_parser():
     v.add_argument("--out", help="output table, .csv or .sto (default MODEL_inverse.csv)")
     v.add_argument("--plot", help="figure file: moments by source and activations (default: no figure)")
     v.add_argument("--skip-unsupported", **skip)
+    _progress_flags(v)
     v.set_defaults(func=_cmd_inverse)
     k = sub.add_parser("track", help="tracking: find the excitations that make the model follow a desired motion")
     k.add_argument("model", help="built-in model name, .yaml or .osim file")
@@ -380,7 +400,7 @@ def build_parser():
                                     "none, the report is printed)")
     k.add_argument("--plot", help="figure: desired vs achieved angle, excitations, activations, forces (default: no "
                                   "figure)")
-    k.add_argument("--quiet", action="store_true", help="no solver progress lines")
+    _progress_flags(k)
     k.add_argument("--skip-unsupported", **skip)
     k.set_defaults(func=_cmd_track)
     st = sub.add_parser("study", help="what-ifs, sweeps and Monte Carlo samples over model parameters, with a report")
@@ -393,7 +413,8 @@ def build_parser():
     st.add_argument("--trajectories", action="store_true",
                     help="keep every case's trajectory in OUT/trajectories (Parquet dataset)")
     st.add_argument("--no-report", action="store_true", help="tables only: no sensitivities, figures or summary")
-    st.add_argument("--quiet", action="store_true", help="no progress bar")
+    st.add_argument("--quiet", action="store_true", help="no progress bar and no compile messages (default: both on "
+                                                         "stderr)")
     st.set_defaults(func=_cmd_study)
     e = sub.add_parser("equations", help="print the model's state equations")
     e.add_argument("model", help="built-in model name, .yaml or .osim file")
@@ -414,9 +435,11 @@ def build_parser():
 
 
 def main(argv=None):
+    from .progress import using
     a = build_parser().parse_args(argv)
     try:
-        return a.func(a)
+        with using(_progress(a)):
+            return a.func(a)
     except MyodynError as e:
         print(f"myodyn: error: {e}", file=sys.stderr)
         return 2

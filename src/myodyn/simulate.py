@@ -378,7 +378,7 @@ def _with_note(result, note):
 
 
 def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, *, integrator=None,
-             rtol=None, atol=None, external=None, parameters=None, initial_states=None) -> Result:
+             rtol=None, atol=None, external=None, parameters=None, initial_states=None, progress=None) -> Result:
     """Integrate the model from an initial state under excitations.
 
     ``excitations``: {muscle name or /forceset/NAME: number or signal} (missing muscles get 0),
@@ -389,8 +389,18 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     overrides of the parameter vector (no recompilation). ``initial_states``: an OpenSim states
     file (.sto) or :func:`myodyn.io.states.read_initial_states`' result, its row at t = 0 used as
     ForwardTool uses it; ``initial`` entries override it; the report says where each state came
-    from. Returns a :class:`Result` sampled every ``output_dt`` s on [0, t_end].
+    from. ``progress`` (:mod:`myodyn.progress`; default: lines on stderr): a line when the model's C
+    code compiles (the first run of a model: its size and the expected time) and when the default
+    integrator runs uncompiled. Returns a :class:`Result` sampled every ``output_dt`` s on [0, t_end].
     """
+    from . import progress as _progress
+    with _progress.using(progress):
+        return _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, atol, external, parameters,
+                         initial_states)
+
+
+def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, atol, external, parameters,
+              initial_states):
     _check_times(t_end, output_dt)
     states_note = None
     if initial_states is not None:             # an OpenSim states file: given states as given, the rest by rule
@@ -407,6 +417,8 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
             integrator = Adaptive(rtol=integrator.rtol, atol=integrator.atol)
             slow_note = (f"CVODES in CasADi's virtual machine, not the compiled Rosenbrock: {model.slow_to_compile} "
                          f"(pass integrator=myodyn.Rosenbrock() to compile anyway)")
+            from .progress import current
+            current()(f"integrating with {slow_note}; this may take minutes")
     elif rtol is not None or atol is not None:
         raise InputError("give rtol/atol either in the integrator object or as arguments, not both")
     sys = model.system

@@ -66,14 +66,17 @@ def _strategy(method):
 
 
 def inverse(model, motion, method="static", *, times=None, smoothing=Butterworth(), in_degrees=None,
-            external=None, parameters=None) -> InverseResult:
+            external=None, parameters=None, progress=None) -> InverseResult:
     """Inverse dynamics and muscle distribution over a given motion.
 
     ``motion``: a ``.mot``/``.sto``/``.csv`` path (read with ``smoothing`` and ``in_degrees``, see
     :func:`myodyn.inverse.read_motion`), a :class:`Motion`, or a function q(t) (rad) sampled at
     ``times`` (s). ``method``: "static", "dynamic", a strategy object, or None (inverse dynamics
     only). ``external``: {coordinate: number or signal} external moments, N m. ``parameters``:
-    overrides of the model's parameters (as :func:`myodyn.simulate`).
+    overrides of the model's parameters (as :func:`myodyn.simulate`). ``progress``
+    (:mod:`myodyn.progress`; default: lines on stderr): the dynamic method's line per stage
+    ("dynamic optimization stage k of N": objective, constraint violation, iterations) and every
+    ``myodyn.progress.EVERY`` IPOPT iterations; ``"verbose"`` adds IPOPT's output, ``False`` nothing.
 
     Columns: ``time``; per coordinate ``/jointset/J/C/value`` (rad), ``/speed``, ``|acceleration``
     (the smoothed motion), ``|moment`` (N m: M q'' + c - g - passive - external, the net moment
@@ -84,7 +87,12 @@ def inverse(model, motion, method="static", *, times=None, smoothing=Butterworth
     ``/forceset/NAME/activation``, ``/forceset/NAME|tendon_force`` (N) and the active and passive
     fiber forces.
     """
-    strategy = _strategy(method)
+    from .. import progress as _progress
+    with _progress.using(progress):
+        return _inverse(model, motion, _strategy(method), times, smoothing, in_degrees, external, parameters)
+
+
+def _inverse(model, motion, strategy, times, smoothing, in_degrees, external, parameters):
     wall0 = _time.perf_counter()
     mot = as_motion(motion, model, times=times, smoothing=smoothing, in_degrees=in_degrees)
     p = model.parameter_vector(parameters)

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .. import progress as _progress
 from ..continuation import SMOOTHING_STAGES, WARM_START, has_kinks, smoothed
 from ..errors import InputError, ModelError, SolverError
 from ..results import SolverReport
@@ -58,6 +59,8 @@ class DynamicOptimization:
     ``reserves``: None, an optimal force N m for a reserve on every free coordinate, or
     {coordinate: optimal force}. ``tol``: IPOPT tolerance. ``replay``: simulate the excitations
     forward and report the largest coordinate error (deg). ``max_iter``: IPOPT iterations.
+    ``verbose``: IPOPT's own output (as ``myodyn.inverse(..., progress="verbose")``); progress lines
+    per stage follow :mod:`myodyn.progress`.
     """
 
     reserves: object = None
@@ -293,7 +296,9 @@ def solve_dynamic(strategy, model, motion, p, parts):
     held[:-1] = h
     weights = np.array([held if i in act else w for i in range(n_m)])
     J = ca.sum2(ca.sum1(ca.DM(weights) * E ** 2)) + (ca.mtimes(ca.sum1(Rr ** 2), ca.DM(w)) if n_r else 0)
-    ipopt = {"tol": strategy.tol, "max_iter": strategy.max_iter, "print_level": 5 if strategy.verbose else 0,
+    report = _progress.current()
+    ipopt = {"tol": strategy.tol, "max_iter": strategy.max_iter,
+             "print_level": 5 if strategy.verbose else _progress.ipopt_print_level(),
              "sb": "yes", "mu_strategy": "adaptive",
              # curves that are C1 but not C2 (Millard's Bezier pieces) can stall the dual residual once the
              # problem is feasible and the objective settled: accept that, feasible to 1e-6 (reported as such)
@@ -306,8 +311,12 @@ def solve_dynamic(strategy, model, motion, p, parts):
         J_sx, g_sx = f_sx(w_sx, b_sx)
         nlp = {"x": w_sx, "p": b_sx, "f": J_sx, "g": g_sx}
 
+    monitor, cb = _progress.ipopt_monitor("dynamic optimization", n_z, int(g.numel()), 1)
+    if cb is not None:
+        cb.bounds = (0.0, 0.0)
+
     def make(name, **extra):
-        return ca.nlpsol(name, "ipopt", nlp, {"print_time": False, "ipopt": {**ipopt, **extra}})
+        return ca.nlpsol(name, "ipopt", nlp, {"print_time": False, **monitor, "ipopt": {**ipopt, **extra}})
 
     solver = make("dynamic_distribution")
     first = make("dynamic_distribution_first", max_iter=min(strategy.max_iter, FIRST_ATTEMPT_ITERATIONS)) \
@@ -323,28 +332,45 @@ def solve_dynamic(strategy, model, motion, p, parts):
     if homotopy:                                  # the helper reserves are held at 0 ...
         lbz[sizes[3]:], ubz[sizes[3]:] = 0.0, 0.0
 
-    def run(slv, x0, b_val, warm=None):
-        start = {} if warm is None else {"lam_x0": warm[0], "lam_g0": warm[1]}
-        out = slv(x0=x0 / z_scale, p=b_val, lbx=lbz / z_scale, ubx=ubz / z_scale, lbg=0, ubg=0, **start)
-        return out, slv.stats()
-
     stages = STAGES if kinks else (0.0,)
-    sol, stats = run(first, z0, stages[0])
+    report(f"dynamic optimization: {n_z} variables, {g.numel()} constraints on {n_t} nodes; "
+           + (f"{len(stages)} stages through blended muscle kinks" if kinks else "one solve") + "; solving with IPOPT")
+
+    def run(slv, x0, b_val, warm=None, what=""):
+        start = {} if warm is None else {"lam_x0": warm[0], "lam_g0": warm[1]}
+        if cb is not None:
+            cb.restart()
+        t_solve = _time.perf_counter()
+        out = slv(x0=x0 / z_scale, p=b_val, lbx=lbz / z_scale, ubx=ubz / z_scale, lbg=0, ubg=0, **start)
+        st = slv.stats()
+        gv = np.array(out["g"]).ravel()
+        k = stages.index(b_val) + 1
+        report(f"dynamic optimization stage {k} of {len(stages)}" + (f" ({what})" if what else "")
+               + f": objective {float(out['f']):.6g}, constraint violation {float(np.max(np.abs(gv), initial=0.0)):.3g}, "
+               f"{st.get('iter_count', -1)} iterations ({st.get('return_status', '?')}), "
+               f"{_time.perf_counter() - t_solve:.1f} s")
+        return out, st
+
+    def label(b_val, what=""):
+        return ", ".join(x for x in (f"kinks blended at b = {b_val:g}" if kinks else "", what) if x)
+
+    sol, stats = run(first, z0, stages[0], what=label(stages[0], "from the static-optimization guess"
+                                                     + (", helper reserves at 0" if homotopy else "")))
     iterations, solves = int(stats.get("iter_count", -1)), 1
     if homotopy and not stats.get("success", False):
         # ... unless that fails: then first with them, and again without them from there
         lbz[sizes[3]:], ubz[sizes[3]:] = -np.inf, np.inf
-        sol, st = run(solver, z0, stages[0])
+        sol, st = run(solver, z0, stages[0], what=label(stages[0], f"again, with {HOMOTOPY_RESERVE:g} N m helper reserves"))
         iterations += int(st.get("iter_count", -1))
         lbz[sizes[3]:], ubz[sizes[3]:] = 0.0, 0.0
         z1 = np.array(sol["x"]).ravel() * z_scale
         z1[sizes[3]:] = 0.0
-        sol, stats = run(solver, z1, stages[0])
+        sol, stats = run(solver, z1, stages[0], what=label(stages[0], "without the helper reserves, from there"))
         iterations, solves = iterations + int(stats.get("iter_count", -1)), 3
     stage_notes = [f"b = {stages[0]:g}: {stats.get('return_status', '?')}"]
     for b_val in stages[1:]:                      # the continuation, each stage warm from the last
         sol, stats = run(warm_solver, np.array(sol["x"]).ravel() * z_scale, b_val,
-                         (np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel()))
+                         (np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel()), label(b_val))
         iterations += int(stats.get("iter_count", -1))
         stage_notes.append(f"b = {b_val:g}: {stats.get('return_status', '?')} ({stats.get('iter_count', -1)} iterations)")
     sol = dict(sol, x=np.array(sol["x"]).ravel() * z_scale)

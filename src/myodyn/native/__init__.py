@@ -15,6 +15,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .. import progress as _progress
 from ..errors import SolverError
 
 DRIVER = "rosenbrock.c"
@@ -58,7 +59,8 @@ def _build(code: str, name: str, extra_sources=()) -> Path:
         (folder / fname).write_text(text)
     tmp = folder / f"{name}.{os.getpid()}.so"
     cmd = [cc, *flags, "-o", str(tmp), str(folder / f"{name}.c"), *(str(folder / f) for f, _ in extra_sources), "-lm"]
-    run = subprocess.run(cmd, capture_output=True, text=True)
+    with _progress.compiling(f"the model's {name}", len(code) + sum(len(t) for _, t in extra_sources), flags, tmp):
+        run = subprocess.run(cmd, capture_output=True, text=True)
     if run.returncode != 0:
         raise SolverError(f"compiling {name} failed ({' '.join(cmd)}): {run.stderr.strip()[-500:]}")
     os.replace(tmp, lib)
@@ -196,7 +198,9 @@ class CompiledRosenbrock:
             (folder / DRIVER).write_text(driver)
             tmp = folder / f"model.{os.getpid()}.so"
             cmd = [cc, *flags, "-o", str(tmp), str(folder / "model.c"), str(folder / DRIVER), "-lm"]
-            run = subprocess.run(cmd, capture_output=True, text=True)
+            with _progress.compiling("the model for the Rosenbrock integrator", len(code) + len(driver), flags, tmp,
+                                     "CVODES needs no compiler: integrator=myodyn.Adaptive(), --integrator bdf"):
+                run = subprocess.run(cmd, capture_output=True, text=True)
             if run.returncode != 0:
                 raise SolverError(f"compiling the model failed ({' '.join(cmd)}): {run.stderr.strip()[-500:]}")
             os.replace(tmp, lib)

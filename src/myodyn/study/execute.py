@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import progress as _progress
 from ..errors import InputError, MyodynError
 from .outcomes import evaluate_all
 from .tasks import CaseInput, TaskOutput, task_factory
@@ -88,7 +89,8 @@ def run_cases(study, cases, keep=(), baseline=None) -> list:
                 system = {p: v for p, v in c.values.items() if kinds.get(p) == "system"}
                 inputs.append(CaseInput(c.id, model.parameter_vector(system),
                                         {p: v for p, v in c.values.items() if kinds.get(p) == "task"}, c.id in keep))
-            outs = task.run(model, inputs, needs)
+            with _progress.using(False):      # the study's bar speaks for its cases (no lines per solve)
+                outs = task.run(model, inputs, needs)
         except MyodynError as e:
             outs = [TaskOutput(f"{type(e).__name__}: {e}") for _ in group]
         wall = (time.perf_counter() - t0) / max(1, len(group))

@@ -18,13 +18,22 @@ from .result import REPORT_KEYS, TrackingResult
 METHODS = ("collocation", "shooting", "pattern", "cmaes")
 
 
-def track(model, problem, method="collocation", *, progress=False, replay=True, **options) -> TrackingResult:
+def track(model, problem, method="collocation", *, progress=None, replay=True, **options) -> TrackingResult:
     """Solve ``problem`` (a :class:`TrackingProblem`) on ``model`` by ``method`` (see :data:`METHODS`).
 
-    ``progress``: print the solver's iterations while it runs. ``replay``: simulate the solution's
+    ``progress`` (:mod:`myodyn.progress`; default: progress lines on stderr): one line per stage
+    ("collocation stage k of N": objective, constraint violation, iterations) and every
+    ``myodyn.progress.EVERY`` iterations; ``"verbose"`` adds IPOPT's own output, ``False`` prints
+    nothing, a callable receives the lines. ``replay``: simulate the solution's
     excitations forward from its initial state and report the error (``replay_rms_error_deg``).
     ``options`` go to the method (shooting: ``solver``; derivative-free: ``max_evaluations``, ``seed``).
     Collocation and shooting reports hold the solver settings used, ``stats["tol"]`` and ``stats["max_iter"]``."""
+    from .. import progress as _progress
+    with _progress.using(progress):
+        return _track(model, problem, method, replay, options)
+
+
+def _track(model, problem, method, replay, options):
     from ..errors import InputError
 
     if isinstance(problem, Target):
@@ -37,12 +46,12 @@ def track(model, problem, method="collocation", *, progress=False, replay=True, 
             from .collocation import solve_collocation as solve
         else:
             from .shooting import solve_shooting as solve
-        result = solve(resolved, progress=progress, replay=replay, **options)
+        result = solve(resolved, replay=replay, **options)
         result.stats.update(tol=problem.tol, max_iter=problem.max_iter)     # the solver settings used
         return result
     if method in ("pattern", "cmaes"):
         from .derivative_free import solve_derivative_free
-        return solve_derivative_free(resolved, method, progress=progress, replay=replay, **options)
+        return solve_derivative_free(resolved, method, replay=replay, **options)
     raise InputError(f"track: method must be one of {', '.join(METHODS)}, got {method!r}")
 
 

@@ -49,6 +49,7 @@ import time as _time
 import casadi as ca
 import numpy as np
 
+from .. import progress as _progress
 from ..continuation import SMOOTHING_STAGES, WARM_START, has_kinks, smoothed
 from ..errors import InputError
 from .result import finish
@@ -171,7 +172,7 @@ def _guess(resolved, times, E0=0.1):
     return X, E, np.clip(V, -1.0, 1.0), A
 
 
-def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_options=None):
+def solve_collocation(resolved, progress=None, replay=True, guess=None, ipopt_options=None):
     """Solve by direct collocation; returns a :class:`TrackingResult` (see the module docstring).
 
     On a model with kinks (Thelen/Winters activation, Thelen 2003 force-velocity) a continuation
@@ -181,31 +182,45 @@ def solve_collocation(resolved, progress=False, replay=True, guess=None, ipopt_o
     stalls on the exact model, from a cold start and from the last stage's solution alike (measured:
     1000 iterations without convergence on the Thelen and Millard elbows). Its many iterations make
     the expanded (SX) NLP pay for its longer set-up there. The report counts every stage's iterations
-    and the whole wall time."""
-    wall0 = _time.perf_counter()
-    kinks = has_kinks(resolved.model)
-    nlp = _NLP(resolved, kinks, ipopt_options, progress)
-    if not kinks:
-        return nlp.result(nlp.solve(guess), replay, wall0)
-    stages_b = SMOOTHING_STAGES if guess is None else SMOOTHING_STAGES[-1:]
-    iterations, stages, warm = 0, [], None
-    for b in stages_b:
-        sol = nlp.solve(guess, b, warm)
-        iterations += sol["iterations"]
-        stages.append(f"b = {b:g}: {sol['status']} ({sol['iterations']} iterations)")
-        guess, warm = sol["decision"], sol["multipliers"]
-    r = nlp.result(sol, replay, wall0, iterations, "continuation through blended kinks: " + "; ".join(stages[:-1]))
-    r.stats["continuation"] = stages
-    return r
+    and the whole wall time.
+
+    ``progress`` (:mod:`myodyn.progress`): a line per stage ("stage k of N") with its objective,
+    constraint violation (NLP units), iterations and time, and one every ``progress.EVERY`` iterations."""
+    with _progress.using(progress) as report:
+        wall0 = _time.perf_counter()
+        kinks = has_kinks(resolved.model)
+        nlp = _NLP(resolved, kinks, ipopt_options)
+        if not kinks:
+            sol = nlp.solve(guess)
+            report(_stage_line(1, 1, sol))
+            return nlp.result(sol, replay, wall0)
+        stages_b = SMOOTHING_STAGES if guess is None else SMOOTHING_STAGES[-1:]
+        iterations, stages, warm = 0, [], None
+        for k, b in enumerate(stages_b):
+            sol = nlp.solve(guess, b, warm)
+            report(_stage_line(k + 1, len(stages_b), sol, f"kinks blended at b = {b:g}"))
+            iterations += sol["iterations"]
+            stages.append(f"b = {b:g}: {sol['status']} ({sol['iterations']} iterations)")
+            guess, warm = sol["decision"], sol["multipliers"]
+        r = nlp.result(sol, replay, wall0, iterations, "continuation through blended kinks: " + "; ".join(stages[:-1]))
+        r.stats["continuation"] = stages
+        return r
+
+
+def _stage_line(k, n, sol, what=""):
+    """``collocation stage k of n (what): objective, constraint violation, iterations (status), time``."""
+    return (f"collocation stage {k} of {n}{f' ({what})' if what else ''}: objective {sol['objective']:.6g}, "
+            f"constraint violation {sol['violation']:.3g}, {sol['iterations']} iterations ({sol['status']}), "
+            f"{sol['solve_time']:.2f} s")
 
 
 class _NLP:
     """The collocation NLP of one problem, built once (``b``, the kinks' sharpness, a parameter) and
     solved by :meth:`solve` for any b and start."""
 
-    def __init__(self, resolved, kinks, ipopt_options, progress):
+    def __init__(self, resolved, kinks, ipopt_options):
         t_build = _time.perf_counter()
-        self.resolved, self.kinks, self.progress = resolved, kinks, progress
+        self.resolved, self.kinks = resolved, kinks
         pr, model = resolved.problem, resolved.model
         sys_ = model.system
         nq, n_x, n_m = sys_.n_q, sys_.n_x, len(model.muscles)
@@ -304,28 +319,30 @@ class _NLP:
         self.ubz = np.concatenate([xhi.ravel(order="F"), np.full(n_m * n_t, e_hi), np.full(n_v * n_t, 1.0),
                                    np.full(nq * n_t, np.inf)])
         ipopt = {"tol": pr.tol, "constr_viol_tol": pr.tol, "max_iter": pr.max_iter, "mu_strategy": "adaptive",
-                 "print_level": 5 if progress else 0, "sb": "yes"}
+                 "print_level": _progress.ipopt_print_level(), "sb": "yes"}
+        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
+        monitor, self.monitor = _progress.ipopt_monitor("collocation", n_z, int(gg.numel()), 1)
+        if self.monitor is not None:
+            self.monitor.bounds = (self.lbg, self.ubg)
         if kinks:          # expanded once to SX; a cold solver for the first stage, a warm one for the rest
             f = ca.Function("collocation_nlp", [w_sym, b_sym], [J, gg]).expand()
             w_sx, b_sx = ca.SX.sym("w", n_z), ca.SX.sym("b")
             J_sx, g_sx = f(w_sx, b_sx)
             nlp = {"x": w_sx, "p": b_sx, "f": J_sx, "g": g_sx}
             self.solver = ca.nlpsol("tracking_collocation", "ipopt", nlp, {
-                "print_time": False, "ipopt": {**ipopt, **(ipopt_options or {})}})
+                "print_time": False, **monitor, "ipopt": {**ipopt, **(ipopt_options or {})}})
             self.warm_solver = ca.nlpsol("tracking_collocation_warm", "ipopt", nlp, {
-                "print_time": False, "ipopt": {**ipopt, **WARM_START, **(ipopt_options or {})}})
+                "print_time": False, **monitor, "ipopt": {**ipopt, **WARM_START, **(ipopt_options or {})}})
         else:
             self.solver = ca.nlpsol("tracking_collocation", "ipopt", {"x": w_sym, "p": b_sym, "f": J, "g": gg}, {
-                "expand": EXPAND, "print_time": False, "ipopt": {**ipopt, **(ipopt_options or {})}})
-        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
+                "expand": EXPAND, "print_time": False, **monitor, "ipopt": {**ipopt, **(ipopt_options or {})}})
         self.terms = ca.Function("terms", [w_sym, b_sym], [track, effort, rate])
         self.z_scale, self.sizes, self.times, self.hs, self.act_m = z_scale, sizes, times, hs, act_m
         self.dims = (n_x, n_m, n_v, nq, n_t, N)
         self.n_constraints = int(gg.numel())
         self.setup = _time.perf_counter() - t_build
-        if progress:
-            print(f"direct collocation ({pr.scheme}, {N} intervals): {n_z} variables, {gg.numel()} constraints; "
-                  f"set up in {self.setup:.2f} s; IPOPT iterations:", flush=True)
+        _progress.current()(f"direct collocation ({pr.scheme}, {N} intervals): {n_z} variables, {gg.numel()} "
+                            f"constraints; set up in {self.setup:.2f} s; solving with IPOPT")
 
     def solve(self, guess=None, b=0.0, warm=None):
         """One IPOPT solve from ``guess`` (X, E, V, A) or the default guess, the kinks at sharpness b;
@@ -335,6 +352,8 @@ class _NLP:
         z0 = np.clip(np.concatenate([Xg.ravel(order="F"), Eg.ravel(order="F"), Vg.ravel(order="F"),
                                      Ag.ravel(order="F")]), self.lbz, self.ubz)
         ts = _time.perf_counter()
+        if self.monitor is not None:
+            self.monitor.restart()
         solver, start = (self.solver, {}) if warm is None else (self.warm_solver, {"lam_x0": warm[0], "lam_g0": warm[1]})
         sol = solver(x0=z0 / self.z_scale, p=b, lbx=self.lbz / self.z_scale, ubx=self.ubz / self.z_scale,
                      lbg=self.lbg, ubg=self.ubg, **start)

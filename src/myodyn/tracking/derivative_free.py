@@ -32,6 +32,7 @@ import time as _time
 import casadi as ca
 import numpy as np
 
+from .. import progress as _progress
 from ..errors import InputError
 from .result import finish
 from .shooting import ShootingProblem
@@ -111,12 +112,13 @@ class Stage:
         return self.obj.evaluations
 
 
-def pattern_search(obj, w0, lo, hi, delta0=0.25, mesh_tol=1e-4, max_evaluations=20000, progress=False):
+def pattern_search(obj, w0, lo, hi, delta0=0.25, mesh_tol=1e-4, max_evaluations=20000, progress=None):
     """Pattern search from w0 in the box [lo, hi]: a complete poll of the 2n positive basis (step
     ``delta`` times the box width, clipped to the box) around the base point, with Hooke-Jeeves
     pattern moves (after a success, the next poll is centred at the extrapolated point
     b + (b - b_previous) and accepted if it beats b). Success doubles delta, failure halves it.
-    Returns (w, value, polls, message, converged)."""
+    Returns (w, value, polls, message, converged). ``progress``: a :class:`myodyn.progress.Reporter`
+    for a line every 25 polls, or None."""
     base = np.clip(np.asarray(w0, dtype=float), lo, hi)
     f_base = float(obj.values(base[:, None])[0])
     width = hi - lo
@@ -150,9 +152,9 @@ def pattern_search(obj, w0, lo, hi, delta0=0.25, mesh_tol=1e-4, max_evaluations=
         else:
             previous = None
             delta /= 2
-        if progress and polls % 25 == 0:
-            print(f"  pattern search poll {polls:5d}: objective {f_base:.6g}, mesh size {delta:.3g}, "
-                  f"{_count(obj)} evaluations", flush=True)
+        if progress is not None and polls % 25 == 0:
+            progress(f"  pattern search poll {polls}: penalised objective {f_base:.6g}, mesh size {delta:.3g}, "
+                     f"{_count(obj)} evaluations")
     converged = delta < mesh_tol
     msg = (f"mesh size below {mesh_tol:g}" if converged else f"evaluation budget {max_evaluations} spent "
            f"(mesh size {delta:.3g})")
@@ -163,9 +165,9 @@ def _count(obj):
     return obj.obj.evaluations if isinstance(obj, Stage) else obj.evaluations
 
 
-def cma_search(obj, w0, lo, hi, sigma0=0.3, tolfun=1e-11, max_evaluations=20000, seed=1, progress=False):
+def cma_search(obj, w0, lo, hi, sigma0=0.3, tolfun=1e-11, max_evaluations=20000, seed=1, progress=None):
     """CMA-ES (``cma`` package) in coordinates scaled to the box [0, 1]^n. Returns (w, value,
-    iterations, message, converged)."""
+    iterations, message, converged). ``progress``: a reporter for a line every 50 generations, or None."""
     try:
         import cma
     except ImportError:
@@ -178,26 +180,33 @@ def cma_search(obj, w0, lo, hi, sigma0=0.3, tolfun=1e-11, max_evaluations=20000,
         X = es.ask()
         f = obj.values(np.array([lo + width * x for x in X]).T)
         es.tell(X, list(f))
-        if progress and es.countiter % 50 == 0:
-            print(f"  CMA-ES generation {es.countiter:5d}: best {es.result.fbest:.6g}, sigma {es.sigma:.3g}, "
-                  f"{_count(obj)} evaluations", flush=True)
+        if progress is not None and es.countiter % 50 == 0:
+            progress(f"  CMA-ES generation {es.countiter}: best penalised objective {es.result.fbest:.6g}, "
+                     f"sigma {es.sigma:.3g}, {_count(obj)} evaluations")
     stop = es.stop()
     converged = any(k in stop for k in ("tolfun", "tolx", "tolfunhist", "tolstagnation"))
     return lo + width * np.asarray(es.result.xbest), float(es.result.fbest), es.countiter, \
         "stopped on " + ", ".join(f"{k}" for k in stop), converged
 
 
-def solve_derivative_free(resolved, method, progress=False, replay=True, max_evaluations=MAX_EVALUATIONS, seed=1,
+def solve_derivative_free(resolved, method, progress=None, replay=True, max_evaluations=MAX_EVALUATIONS, seed=1,
                           guess=None, continuation=True):
-    """Solve by ``method`` = ``"pattern"`` or ``"cmaes"``; a :class:`TrackingResult`."""
+    """Solve by ``method`` = ``"pattern"`` or ``"cmaes"``; a :class:`TrackingResult`. ``progress``
+    (:mod:`myodyn.progress`): a line per stage of the horizon continuation ("stage k of N": penalised
+    objective, evaluations; the last stage also the constraint violation) and every 25 polls / 50
+    generations of the last stage."""
+    with _progress.using(progress) as report:
+        return _solve_derivative_free(resolved, method, report, replay, max_evaluations, seed, guess, continuation)
+
+
+def _solve_derivative_free(resolved, method, report, replay, max_evaluations, seed, guess, continuation):
     wall0 = _time.perf_counter()
     pr = resolved.problem
     sp = ShootingProblem(resolved)
     obj = PenaltyObjective(sp)
     w0 = sp.guess() if guess is None else np.asarray(guess, dtype=float)
-    if progress:
-        print(f"{method}: {sp.n_w} variables ({pr.nodes} excitation nodes per muscle), penalty {PENALTY:g} on "
-              f"{sp.lbg.size} constraints, up to {max_evaluations} evaluations", flush=True)
+    report(f"{method}: {sp.n_w} variables ({pr.nodes} excitation nodes per muscle), penalty {PENALTY:g} on "
+           f"{sp.lbg.size} constraints, up to {max_evaluations} evaluations")
     if method not in ("pattern", "cmaes"):
         raise InputError(f"derivative-free method must be 'pattern' or 'cmaes', got {method!r}")
     label = "pattern search (2n basis, complete poll, Hooke-Jeeves moves)" if method == "pattern" else "CMA-ES"
@@ -205,7 +214,8 @@ def solve_derivative_free(resolved, method, progress=False, replay=True, max_eva
     # constant guess sees the arm fall or fly in every trial; grow the horizon node by node instead
     w, iters = w0.copy(), 0
     stages = list(range(1, sp.n_nodes)) if continuation else [sp.n_nodes - 1]
-    for k in stages:
+    inner = report if report.enabled else None
+    for n_stage, k in enumerate(stages):
         stage = Stage(obj, k)
         last = k == sp.n_nodes - 1
         budget = max_evaluations if last else obj.evaluations + STAGE_EVALUATIONS * stage.P.shape[1]
@@ -213,17 +223,17 @@ def solve_derivative_free(resolved, method, progress=False, replay=True, max_eva
         if method == "pattern":
             v, fw, it, msg, ok = pattern_search(stage, v0, stage.lo, stage.hi, delta0=0.1 if k > 1 else 0.25,
                                                 mesh_tol=1e-4 if last else STAGE_MESH_TOL,
-                                                max_evaluations=min(budget, max_evaluations), progress=progress and last)
+                                                max_evaluations=min(budget, max_evaluations), progress=inner if last else None)
         else:
             v, fw, it, msg, ok = cma_search(stage, v0, stage.lo, stage.hi, sigma0=0.3 if k == 1 else 0.03,
                                             tolfun=1e-11 if last else 1e-8,
                                             max_evaluations=min(budget, max_evaluations) - obj.evaluations,
-                                            seed=seed, progress=progress and last)
+                                            seed=seed, progress=inner if last else None)
         w = stage.P @ v
         iters += it
-        if progress:
-            print(f"  {method}: horizon {sp.t_nodes[k]:.3g} s, objective {fw:.6g}, {obj.evaluations} evaluations",
-                  flush=True)
+        report(f"{method} stage {n_stage + 1} of {len(stages)} (horizon {sp.t_nodes[k]:.3g} s): penalised objective "
+               f"{fw:.6g}" + (f", constraint violation {sp.violation(w):.3g}" if last else "")
+               + f", {obj.evaluations} evaluations in all, {_time.perf_counter() - wall0:.1f} s")
         if obj.evaluations >= max_evaluations and not last:
             msg, ok = f"evaluation budget {max_evaluations} spent at horizon {sp.t_nodes[k]:.3g} s", False
             break

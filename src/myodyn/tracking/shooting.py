@@ -39,6 +39,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .. import progress as _progress
 from ..errors import InputError
 from .result import finish
 
@@ -174,9 +175,15 @@ class ShootingProblem:
         self.ubg = np.concatenate(ubg) if ubg else np.zeros(0)
         self.w, self.J_expr = w, J
         self.jit = _jit_options() if jit else {}
+        if self.jit:
+            report, t_jit = _progress.current(), _time.perf_counter()
+            report("compiling the shooting objective and constraints with CasADi's jit (gcc -O1; ~3 s on the "
+                   "reference problem, for every solve: not cached); the run waits for it")
         self.f = ca.Function("shooting_objective", [w], [J, ca.gradient(J, w)], self.jit)
         self.terms = ca.Function("shooting_terms", [w], [track, effort, rate])
         self.gf = ca.Function("shooting_constraints", [w], [self.g_expr, ca.jacobian(self.g_expr, w)], self.jit)
+        if self.jit:
+            report(f"compiled the shooting functions in {_progress.duration(_time.perf_counter() - t_jit)}")
         self.traj = ca.Function("shooting_trajectory", [w], [Xall])
         e_lo, e_hi = pr.excitation_bounds
         self.lbw = np.full(n_m * n_nodes, e_lo)
@@ -268,20 +275,30 @@ def _initial_equilibrium(model, x_fixed, p, e_lo, e_hi):
     return ca.Function("initial_equilibrium", [e], [ca.vertcat(*out)])
 
 
-def solve_shooting(resolved, progress=False, replay=True, solver="ipopt", step=STEP, guess=None):
-    """Solve by single shooting with ``solver`` = ``"ipopt"`` or ``"slsqp"``; a :class:`TrackingResult`."""
+def solve_shooting(resolved, progress=None, replay=True, solver="ipopt", step=STEP, guess=None):
+    """Solve by single shooting with ``solver`` = ``"ipopt"`` or ``"slsqp"``; a :class:`TrackingResult`.
+    ``progress`` (:mod:`myodyn.progress`): a line every ``progress.EVERY`` iterations and one at the end
+    ("shooting stage 1 of 1": objective, constraint violation, iterations, time)."""
     if solver not in ("ipopt", "slsqp"):
         raise InputError(f"shooting: solver must be 'ipopt' or 'slsqp', got {solver!r}")
+    with _progress.using(progress) as report:
+        return _solve_shooting(resolved, report, replay, solver, step, guess)
+
+
+def _solve_shooting(resolved, report, replay, solver, step, guess):
     wall0 = _time.perf_counter()
     pr = resolved.problem
     sp = ShootingProblem(resolved, step=step)
     w0 = np.clip(sp.guess() if guess is None else np.asarray(guess, dtype=float), sp.lbw, sp.ubw)
-    if progress:
-        print(f"single shooting ({solver}): {sp.n_w} variables, {sp.lbg.size} constraints, {pr.nodes} excitation "
-              f"nodes, RK4 step {sp.h * 1e3:.3g} ms", flush=True)
+    report(f"single shooting ({solver}): {sp.n_w} variables, {sp.lbg.size} constraints, {pr.nodes} excitation "
+           f"nodes, RK4 step {sp.h * 1e3:.3g} ms")
     if solver == "ipopt":
         nlp = {"x": sp.w, "f": sp.J_expr, "g": sp.g_expr}
-        opts = {"print_time": False, "ipopt": {"tol": pr.tol, "max_iter": pr.max_iter, "print_level": 5 if progress else 0,
+        monitor, cb = _progress.ipopt_monitor("shooting", sp.n_w, int(sp.lbg.size))
+        if cb is not None:
+            cb.bounds = (sp.lbg, sp.ubg)
+        opts = {"print_time": False, **monitor, "ipopt": {"tol": pr.tol, "max_iter": pr.max_iter,
+                                               "print_level": _progress.ipopt_print_level(),
                                                "sb": "yes", "hessian_approximation": "limited-memory",
                                                "limited_memory_max_history": LBFGS_HISTORY,
                                                "mu_strategy": "adaptive"}}
@@ -308,8 +325,9 @@ def solve_shooting(resolved, progress=False, replay=True, solver="ipopt", step=S
 
         def callback(w):
             count[0] += 1
-            if progress:
-                print(f"  SLSQP iteration {count[0]:4d}: objective {sp.objective(w)[0]:.6g}", flush=True)
+            if report.enabled and (report.verbose or count[0] % _progress.EVERY == 0):
+                report(f"  shooting iteration {count[0]}: objective {sp.objective(w)[0]:.6g}, constraint violation "
+                       f"{sp.violation(w):.3g}")
 
         res = minimize(sp.objective, w0, jac=True, method="SLSQP", bounds=Bounds(sp.lbw, sp.ubw), constraints=cons,
                        callback=callback, options={"maxiter": pr.max_iter, "ftol": pr.tol * 1e-3})
@@ -317,11 +335,14 @@ def solve_shooting(resolved, progress=False, replay=True, solver="ipopt", step=S
         success, status, iters = bool(res.success), f"SLSQP: {res.message}", int(res.nit)
     wall = _time.perf_counter() - wall0
     tr, ef, rt = (float(v) for v in sp.terms(w))
+    violation = sp.violation(w)
+    report(f"shooting stage 1 of 1 ({solver}): objective {tr + ef:.6g}, constraint violation {violation:.3g}, "
+           f"{iters} iterations ({status}), {wall:.2f} s")
     t, X, E = sp.trajectory(w)
     notes = [f"single shooting ({solver}; {pr.nodes} piecewise-linear excitation nodes, RK4 step {sp.h * 1e3:.3g} ms, "
              f"exact gradients by automatic differentiation)"]
     result = finish(resolved, f"shooting ({solver})", t, X, E, success, status, iters, tr + ef,
-                    {"tracking": tr, "effort": ef, "rate": rt}, sp.violation(w), wall, notes, do_replay=replay,
+                    {"tracking": tr, "effort": ef, "rate": rt}, violation, wall, notes, do_replay=replay,
                     extra={"nodes": pr.nodes, "rk4_step_s": sp.h, "n_variables": sp.n_w})
     result.decision = w
     return result
