@@ -209,7 +209,7 @@ def ipopt_monitor(label: str, n_x: int, n_g: int, n_p: int = 0, every: int = EVE
         def __init__(self):
             ca.Callback.__init__(self)
             self.calls, self.bounds = 0, (-np.inf, np.inf)
-            self.construct(f"{label}_progress", {})
+            self.construct("myodyn_" + "".join(c if c.isalnum() else "_" for c in label) + "_progress", {})
 
         def get_n_in(self):
             return ca.nlpsol_n_out()

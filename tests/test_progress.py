@@ -1,0 +1,147 @@
+"""What long runs say while they run (issue 13 item 3, :mod:`myodyn.progress`).
+
+The command line prints progress lines on stderr by default ("collocation stage 1 of 1" with the
+objective, constraint violation and iterations), IPOPT's own banner and table only with --verbose,
+and no progress at all with --quiet; the API takes the same setting as ``progress=``. A model's
+first compile says so, with its size and the expected time, and a warm cache says nothing.
+"""
+import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import myodyn
+from myodyn import progress
+from myodyn.inverse import Motion
+from myodyn.tracking import TrackingProblem, minimum_jerk
+
+SRC = str(Path(myodyn.__file__).resolve().parents[1])
+DGF = "elbow1dof_DeGrooteFregly2016Muscle"
+BANNER = "This is Ipopt"
+
+
+def _cli(args, cwd, **env):
+    environment = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", ""), **env}
+    environment.pop("MYODYN_PROGRESS", None)
+    run = subprocess.run([sys.executable, "-m", "myodyn.cli", *args], cwd=cwd, env=environment,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    return run.stdout, run.stderr
+
+
+@pytest.fixture(scope="module")
+def target(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("track")
+    t = np.linspace(0.0, 1.0, 101)
+    q = np.radians(30 + 60 * (10 * t**3 - 15 * t**4 + 6 * t**5))
+    np.savetxt(folder / "target.csv", np.c_[t, q], delimiter=",", header="time,elbow_flexion", comments="")
+    return folder
+
+
+STAGE = re.compile(r"collocation stage 1 of 1: objective (\S+), constraint violation (\S+), (\d+) iterations")
+
+
+def test_cli_track_prints_stage_lines_by_default_ipopt_only_verbose_nothing_quiet(target):
+    args = ["track", DGF, "--target", "target.csv", "--out", "sol.csv", "--report", "report.json"]
+    out, err = _cli(args, target)
+    m = STAGE.search(err)
+    assert m, err
+    assert BANNER not in out + err and "iter    objective" not in out
+    import json
+    report = json.loads((target / "report.json").read_text())
+    # the stage line holds the solve's own numbers (the report's objective and iteration count)
+    assert float(m.group(1)) == pytest.approx(report["objective"], rel=1e-5)
+    assert int(m.group(3)) == report["iterations"]
+    assert "stage" not in out                      # progress on stderr only: stdout is the summary
+
+    out, err = _cli(args + ["--verbose"], target)
+    assert BANNER in out and "iter    objective" in out and STAGE.search(err)
+
+    out, err = _cli(args + ["--quiet"], target)
+    assert err == ""
+    assert BANNER not in out and "stage" not in out and "wrote sol.csv" in out
+
+
+def test_compile_message_on_a_cold_cache_only(tmp_path):
+    cache = tmp_path / "cache"
+    args = ["simulate", "elbow", "--t-end", "0.05", "--out", "a.csv"]
+    out, err = _cli(args, tmp_path, MYODYN_CACHE=str(cache))
+    m = re.search(r"compiling the model for the Rosenbrock integrator \((\S+) MB of generated C, -O2\): about "
+                  r"[\d.]+ (s|min) \(([^)]*)\); the run waits for it", err)
+    assert m, err
+    assert "as measured by benchmarks/compile_time.py" in m.group(3)        # no record of this machine yet
+    assert re.search(r"compiled the model for the Rosenbrock integrator in [\d.]+ s", err), err
+    assert "compiling" not in out
+    c_bytes = sum(f.stat().st_size for f in cache.glob("*/model.c")) + sum(f.stat().st_size
+                                                                          for f in cache.glob("*/rosenbrock.c"))
+    assert float(m.group(1)) == pytest.approx(c_bytes / 1e6, abs=0.006)    # the size it states is the code's
+    assert (cache / "compile_times.json").exists()
+
+    out, err = _cli(args, tmp_path, MYODYN_CACHE=str(cache))            # warm: nothing to say
+    assert "compil" not in err + out
+    out, err = _cli(args + ["--quiet"], tmp_path, MYODYN_CACHE=str(tmp_path / "cold2"))
+    assert err == ""                                                      # --quiet: not even the compile
+
+
+def test_compile_estimate_uses_this_machines_records(tmp_path, monkeypatch):
+    monkeypatch.setenv("MYODYN_CACHE", str(tmp_path))
+    seconds, how = progress.compile_estimate(2_000_000, ["-O2"])
+    assert seconds == pytest.approx(2 * progress.DEFAULT_SECONDS_PER_MB["-O2"]) and "benchmarks" in how
+    for s in (10.0, 12.0, 30.0):                  # three compiles of 1 MB: median rate 12 s/MB
+        progress._record(1_000_000, ["-O2", "-shared"], s)
+    seconds, how = progress.compile_estimate(2_000_000, ["-O2"])
+    assert seconds == pytest.approx(24.0) and "median of this machine's last 3 compiles" in how
+    assert progress.compile_estimate(2_000_000, ["-O1"])[1].endswith("benchmarks/compile_time.py")
+
+
+def test_api_progress_switch(capsys):
+    model = myodyn.load("elbow")              # Thelen/Winters kinks: a continuation of 5 stages
+    problem = TrackingProblem(target=minimum_jerk("elbow_flexion", math.radians(30), math.radians(90)), mesh=10,
+                              max_iter=30)
+    lines = []
+    r = myodyn.track(model, problem, progress=lines.append)
+    stages = [s for s in lines if re.match(r"collocation stage \d of 5", s)]
+    assert [s.split(" of ")[0] for s in stages] == [f"collocation stage {k}" for k in range(1, 6)]
+    assert f"objective {r.stats['objective']:.6g}," in stages[-1]
+    assert capsys.readouterr().err == ""          # a callable takes the lines instead of stderr
+
+    myodyn.track(model, problem, progress=False, replay=False)
+    assert capsys.readouterr().err == ""
+    myodyn.track(model, problem, progress=True, replay=False)
+    err = capsys.readouterr().err
+    assert "collocation stage 5 of 5" in err and BANNER not in err
+    with progress.using(False):                   # a block's choice reaches the calls inside
+        myodyn.track(model, problem, replay=False)
+    assert capsys.readouterr().err == ""
+    with pytest.raises(myodyn.InputError, match="progress must be None, True, False, 'on', 'off', 'verbose'"):
+        myodyn.track(model, problem, progress="loud")
+
+
+def test_dynamic_inverse_reports_its_stages():
+    model = myodyn.load(DGF)
+    r = myodyn.simulate(model, {"flexor": myodyn.Sine(0.3, 0.2, 2.0), "extensor": 0.1}, t_end=0.3,
+                        initial={"elbow_flexion": 0.9}, output_dt=0.01, progress=False)
+    cp = "/jointset/elbow/elbow_flexion"
+    motion = Motion(r.time, r[f"{cp}/value"][:, None], r[f"{cp}/speed"][:, None], r[f"{cp}|acceleration"][:, None],
+                    ("elbow_flexion",), "forward simulation", "exact samples")
+    lines = []
+    res = myodyn.inverse(model, motion, method=myodyn.DynamicOptimization(replay=False), progress=lines.append)
+    stage = [s for s in lines if s.startswith("dynamic optimization stage 1 of 1")]
+    assert len(stage) == 1, lines
+    assert f"objective {res.report.stats['objective']:.6g}," in stage[0]
+    assert f"{res.report.stats['iterations']} iterations" in stage[0]
+
+
+def test_resolve_spellings(monkeypatch):
+    monkeypatch.delenv("MYODYN_PROGRESS", raising=False)
+    assert progress.resolve(None).enabled and not progress.resolve(None).verbose
+    assert progress.resolve("verbose").verbose and not progress.resolve(False).enabled
+    monkeypatch.setenv("MYODYN_PROGRESS", "off")
+    assert not progress.resolve(None).enabled
+    monkeypatch.setenv("MYODYN_PROGRESS", "verbose")
+    assert progress.resolve(None).verbose
