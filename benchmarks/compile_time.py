@@ -61,11 +61,18 @@ if __name__ == "__main__":
     if "--large" in sys.argv:
         names.append(arm26_cylinders_only(tempfile.mkdtemp()))
     rows = main(names)
-    total_mb, total_s = sum(r[1] for r in rows), sum(r[3] for r in rows)
-    lines = [f"{n:40s} {mb:7.2f} MB of C  compiler {s:6.1f} s  {s / mb:5.1f} s/MB  (with code generation {w:6.1f} s)"
-             for n, mb, w, s in rows]
-    lines.append(f"all: {total_mb:.2f} MB in {total_s:.1f} s: {total_s / total_mb:.1f} s/MB (gcc -O2, this machine, "
-                 f"2 cores shared with other jobs)")
-    print(lines[-1])
     out = Path(__file__).parent / "results" / "compile_time.txt"
+    ran = {r[0] for r in rows}
+    kept = [line for line in (out.read_text().splitlines() if out.exists() else [])
+            if line.split() and line.split()[0] not in ran and line.endswith(")") and " MB of C " in line]
+    lines = kept + [f"{n:40s} {mb:7.2f} MB of C  compiler {s:6.1f} s  {s / mb:5.1f} s/MB  (with code generation "
+                    f"{w:6.1f} s)" for n, mb, w, s in rows]
+    from myodyn.progress import COMPILE_TIME
+    a, c, k = COMPILE_TIME["-O2"]
+    lines.append(f"gcc -O2 on this machine (2 cores shared with other jobs); rows of earlier runs kept. "
+                 f"myodyn.progress.COMPILE_TIME fit: {a:g} s + {c:g} s x MB^{k:g}")
+    for line in lines[:-1]:
+        mb, secs = float(line.split()[1]), float(line.split()[6])
+        lines[-1] += f"\n  {line.split()[0]}: measured {secs:.1f} s, fit {a + c * mb ** k:.1f} s"
     out.write_text("\n".join(lines) + "\n")
+    print(lines[-1])

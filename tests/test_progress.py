@@ -74,7 +74,7 @@ def test_compile_message_on_a_cold_cache_only(tmp_path):
     m = re.search(r"compiling the model for the Rosenbrock integrator \((\S+) MB of generated C, -O2\): about "
                   r"[\d.]+ (s|min) \(([^)]*)\); the run waits for it", err)
     assert m, err
-    assert "as measured by benchmarks/compile_time.py" in m.group(3)        # no record of this machine yet
+    assert m.group(3).endswith("fitted by benchmarks/compile_time.py")     # no record of this machine yet
     assert re.search(r"compiled the model for the Rosenbrock integrator in [\d.]+ s", err), err
     assert "compiling" not in out
     c_bytes = sum(f.stat().st_size for f in cache.glob("*/model.c")) + sum(f.stat().st_size
@@ -90,13 +90,15 @@ def test_compile_message_on_a_cold_cache_only(tmp_path):
 
 def test_compile_estimate_uses_this_machines_records(tmp_path, monkeypatch):
     monkeypatch.setenv("MYODYN_CACHE", str(tmp_path))
+    a, c, k = progress.COMPILE_TIME["-O2"]
     seconds, how = progress.compile_estimate(2_000_000, ["-O2"])
-    assert seconds == pytest.approx(2 * progress.DEFAULT_SECONDS_PER_MB["-O2"]) and "benchmarks" in how
-    for s in (10.0, 12.0, 30.0):                  # three compiles of 1 MB: median rate 12 s/MB
-        progress._record(1_000_000, ["-O2", "-shared"], s)
+    assert seconds == pytest.approx(a + c * 2 ** k) and how.endswith("fitted by benchmarks/compile_time.py")
+    fitted_1mb = a + c
+    for f in (1.0, 2.0, 5.0):                     # three compiles of 1 MB, 1, 2 and 5 times the fit: median 2
+        progress._record(1_000_000, ["-O2", "-shared"], f * fitted_1mb)
     seconds, how = progress.compile_estimate(2_000_000, ["-O2"])
-    assert seconds == pytest.approx(24.0) and "median of this machine's last 3 compiles" in how
-    assert progress.compile_estimate(2_000_000, ["-O1"])[1].endswith("benchmarks/compile_time.py")
+    assert seconds == pytest.approx(2 * (a + c * 2 ** k), rel=1e-3)        # records keep 3 decimals of s
+    assert "times 2, the median of measured / fitted of this machine's last 3 compiles" in how
 
 
 def test_api_progress_switch(capsys):

@@ -19,11 +19,12 @@ compile that takes 15 s, or a solve of minutes, in silence looks like a hang. In
 :func:`using` block every call below inherits the choice (a tracking solve's forward replay, a
 study's cases: their workers run with progress off, the study draws its own bar).
 
-The compile estimate (:func:`compile_estimate`): seconds = size of the generated C (MB) times
-seconds per MB at the optimisation level used. The rate is the median of this machine's last
-compiles at that level (each compile is timed and recorded in the cache folder,
-``compile_times.json``), or, before there are any, :data:`DEFAULT_SECONDS_PER_MB`, measured by
-``python benchmarks/compile_time.py`` (``benchmarks/results/compile_time.txt``).
+The compile estimate (:func:`compile_estimate`): seconds = a + c MB^k in the size of the generated C,
+with (a, c, k) of :data:`COMPILE_TIME` for the optimisation level used, fitted to the compiles timed
+by ``python benchmarks/compile_time.py`` (``benchmarks/results/compile_time.txt``: 0.05 to 7.4 MB; gcc's
+time per MB grows with the size of the one big function, 13 s/MB at 0.1 MB, 40 s/MB at 7.4 MB), times
+this machine's factor: the median of measured / predicted over its last compiles at that level (each
+compile is timed and recorded in the cache folder, ``compile_times.json``), 1 before there are any.
 """
 from __future__ import annotations
 
@@ -37,9 +38,11 @@ import time
 #: solver iterations between two progress lines within one stage
 EVERY = 25
 
-#: gcc seconds per MB of generated C before this machine has timed a compile of its own, by optimisation
-#: flag (benchmarks/results/compile_time.txt: 7 models, 0.2-1.3 MB; -O1 measured 40 % faster than -O2)
-DEFAULT_SECONDS_PER_MB = {"-O2": 9.0, "-O1": 5.5}
+#: gcc time to compile MB megabytes of generated C, a + c MB^k seconds: (a, c, k) by optimisation flag, fitted to
+#: benchmarks/results/compile_time.txt (gcc 12 -O2; 0.46 MB in 7.6 s, 7.4 MB in 293 s, 0.05 MB in 0.6-1.4 s; the
+#: fit predicts 15 min for the 17 MB of arm26 with its ellipsoid wraps, where 23 min were seen before gcc ran
+#: out of memory). Other levels use -O2's (an upper bound: -O1 compiled 40 % faster)
+COMPILE_TIME = {"-O2": (0.3, 21.0, 1.32)}
 #: compile times kept per machine (the estimate takes the median rate of the last ones at the same level)
 KEEP = 20
 
@@ -155,18 +158,22 @@ def _record(n_bytes, flags, seconds):
         pass
 
 
+def _law(n_bytes, level):
+    a, c, k = COMPILE_TIME.get(level, COMPILE_TIME["-O2"])
+    return a + c * (n_bytes / 1e6) ** k
+
+
 def compile_estimate(n_bytes: int, flags) -> tuple[float, str]:
     """(seconds, how the figure was made) for compiling ``n_bytes`` of generated C with ``flags``."""
     level = _level(flags)
-    rates = sorted(r["seconds"] / (r["bytes"] / 1e6) for r in _records()
-                   if isinstance(r, dict) and r.get("level") == level and r.get("bytes", 0) > 1e5)
-    if rates:
-        rate = rates[len(rates) // 2]
-        how = f"{rate:.1f} s per MB at {level}, the median of this machine's last {len(rates)} compiles"
-    else:
-        rate = DEFAULT_SECONDS_PER_MB.get(level, DEFAULT_SECONDS_PER_MB["-O2"])
-        how = f"{rate:g} s per MB at {level}, as measured by benchmarks/compile_time.py"
-    return n_bytes / 1e6 * rate, how
+    a, c, k = COMPILE_TIME.get(level, COMPILE_TIME["-O2"])
+    how = f"{a:g} s + {c:g} s x MB^{k:g}, gcc {level} as fitted by benchmarks/compile_time.py"
+    factors = sorted(r["seconds"] / _law(r["bytes"], level) for r in _records()
+                     if isinstance(r, dict) and r.get("level") == level and r.get("bytes", 0) > 0)
+    factor = factors[len(factors) // 2] if factors else 1.0
+    if factors:
+        how += f", times {factor:.2g}, the median of measured / fitted of this machine's last {len(factors)} compiles"
+    return factor * _law(n_bytes, level), how
 
 
 @contextlib.contextmanager
