@@ -22,6 +22,7 @@ from .model import Model
 from .results import Result, SolverReport
 from .simulate import RK4, Adaptive, Rosenbrock, initial_state, simulate
 from . import models  # noqa: E402  (the shipped model files)
+from . import progress  # noqa: E402  (progress=: what long runs print, myodyn.progress.using)
 from . import study   # noqa: E402  (myodyn.study.run, read_study: what-ifs, sweeps, Monte Carlo)
 from .tracking import TrackingProblem, TrackingResult, track
 
