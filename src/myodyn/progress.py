@@ -8,7 +8,8 @@ progress lines by default, ``--verbose``, ``--quiet``):
 * ``True`` / ``"on"``: progress lines on **stderr** (never stdout, so results piped from stdout stay
   clean): a line when a model's C code starts compiling (its size and the expected time) and when it is
   done; one line per stage of a continuation or solve (objective, constraint violation, iterations,
-  status, time) and one every :data:`EVERY` solver iterations;
+  status, time) and, within a long stage, one every :data:`EVERY` solver iterations but at most one per
+  :data:`MIN_INTERVAL` seconds;
 * ``False`` / ``"off"``: nothing;
 * ``"verbose"``: the lines and the solvers' own output (IPOPT's banner and iteration table, which
   IPOPT writes to stdout);
@@ -35,8 +36,10 @@ import os
 import sys
 import time
 
-#: solver iterations between two progress lines within one stage
+#: solver iterations between two progress lines within one stage ...
 EVERY = 25
+#: ... and at least this many seconds (a stage of 3000 quick iterations: a line per 5 s, not 120 lines)
+MIN_INTERVAL = 5.0
 
 #: gcc time to compile MB megabytes of generated C, a + c MB^k seconds: (a, c, k) by optimisation flag, fitted to
 #: benchmarks/results/compile_time.txt (gcc 12 -O2; 0.46 MB in 7.6 s, 7.4 MB in 293 s, 0.05 MB in 0.6-1.4 s; the
@@ -172,7 +175,8 @@ def compile_estimate(n_bytes: int, flags) -> tuple[float, str]:
                      if isinstance(r, dict) and r.get("level") == level and r.get("bytes", 0) > 0)
     factor = factors[len(factors) // 2] if factors else 1.0
     if factors:
-        how += f", times {factor:.2g}, the median of measured / fitted of this machine's last {len(factors)} compiles"
+        how += (f", times {factor:.2g}, measured / fitted of this machine's last compile" if len(factors) == 1 else
+                f", times {factor:.2g}, the median of measured / fitted of this machine's last {len(factors)} compiles")
     return factor * _law(n_bytes, level), how
 
 
@@ -202,8 +206,9 @@ def ipopt_print_level() -> int:
 
 def ipopt_monitor(label: str, n_x: int, n_g: int, n_p: int = 0, every: int = EVERY):
     """(options, monitor) for ``casadi.nlpsol(..., "ipopt", nlp, {**options, ...})``: with the reporter
-    in force when the solver is built, one line every ``every`` iterations (objective and largest
-    constraint violation, in the NLP's units); ({}, None) when it is off. Set ``monitor.bounds =
+    in force when the solver is built, one line every ``every`` iterations, at most one per
+    :data:`MIN_INTERVAL` s (objective and largest constraint violation, in the NLP's units); ({}, None)
+    when it is off. Set ``monitor.bounds =
     (lbg, ubg)`` and call ``monitor.restart()`` before each solve; keep ``monitor`` alive as long as the
     solver. IPOPT's own output: ``"print_level": ipopt_print_level()``."""
     report = current()
@@ -215,7 +220,7 @@ def ipopt_monitor(label: str, n_x: int, n_g: int, n_p: int = 0, every: int = EVE
     class Monitor(ca.Callback):
         def __init__(self):
             ca.Callback.__init__(self)
-            self.calls, self.bounds = 0, (-np.inf, np.inf)
+            self.calls, self.bounds, self.last = 0, (-np.inf, np.inf), time.perf_counter()
             self.construct("myodyn_" + "".join(c if c.isalnum() else "_" for c in label) + "_progress", {})
 
         def get_n_in(self):
@@ -237,7 +242,9 @@ def ipopt_monitor(label: str, n_x: int, n_g: int, n_p: int = 0, every: int = EVE
 
         def eval(self, arg):
             self.calls += 1
-            if self.calls > 1:              # the first call is IPOPT's iteration 0, the start
+            now = time.perf_counter()
+            if self.calls > 1 and now - self.last >= MIN_INTERVAL:     # the first call is iteration 0, the start
+                self.last = now
                 g = np.asarray(arg[ca.nlpsol_out().index("g")]).ravel()
                 lo, hi = self.bounds
                 viol = float(np.max(np.maximum(lo - g, g - hi), initial=0.0))
@@ -247,7 +254,7 @@ def ipopt_monitor(label: str, n_x: int, n_g: int, n_p: int = 0, every: int = EVE
             return [0]
 
         def restart(self):
-            self.calls = 0
+            self.calls, self.last = 0, time.perf_counter()
 
     monitor = Monitor()
     return {"iteration_callback": monitor, "iteration_callback_step": every}, monitor

@@ -76,7 +76,7 @@ def inverse(model, motion, method="static", *, times=None, smoothing=Butterworth
     overrides of the model's parameters (as :func:`myodyn.simulate`). ``progress``
     (:mod:`myodyn.progress`; default: lines on stderr): the dynamic method's line per stage
     ("dynamic optimization stage k of N": objective, constraint violation, iterations) and every
-    ``myodyn.progress.EVERY`` IPOPT iterations; ``"verbose"`` adds IPOPT's output, ``False`` nothing.
+    ``myodyn.progress.EVERY`` IPOPT iterations (at most one per 5 s); ``"verbose"`` adds IPOPT's output, ``False`` nothing.
 
     Columns: ``time``; per coordinate ``/jointset/J/C/value`` (rad), ``/speed``, ``|acceleration``
     (the smoothed motion), ``|moment`` (N m: M q'' + c - g - passive - external, the net moment

@@ -24,12 +24,16 @@ from .tasks import CaseInput, TaskOutput, register_task
 def run(path_or_study, out, workers=None, scheduler=None, trajectories=False, progress=True, report=True):
     """Read (if a path), run, analyse and report a study into folder ``out``; returns the results
     table. Writes ``results.csv``/``.parquet``, ``sensitivity_local.csv``,
-    ``sensitivity_global.csv`` (Monte Carlo studies), figures and ``summary.md``."""
+    ``sensitivity_global.csv`` (Monte Carlo studies), figures and ``summary.md``. ``progress``: a
+    progress bar on stderr (the cases' own solves print nothing); False: nothing, not even a compile."""
+    from .. import progress as _progress
     study = read_study(path_or_study) if not isinstance(path_or_study, Study) else path_or_study
-    table = run_study(study, out, workers=workers, scheduler=scheduler, trajectories=trajectories, progress=progress)
-    if report:
-        from .report import write_report
-        write_report(study, table, out, progress=progress)
+    with _progress.using(None if progress else False):    # progress=False: no compile messages either
+        table = run_study(study, out, workers=workers, scheduler=scheduler, trajectories=trajectories,
+                          progress=progress)
+        if report:
+            from .report import write_report
+            write_report(study, table, out, progress=progress)
     return table
 
 

@@ -23,7 +23,7 @@ def track(model, problem, method="collocation", *, progress=None, replay=True, *
 
     ``progress`` (:mod:`myodyn.progress`; default: progress lines on stderr): one line per stage
     ("collocation stage k of N": objective, constraint violation, iterations) and every
-    ``myodyn.progress.EVERY`` iterations; ``"verbose"`` adds IPOPT's own output, ``False`` prints
+    ``myodyn.progress.EVERY`` iterations (at most one per 5 s); ``"verbose"`` adds IPOPT's own output, ``False`` prints
     nothing, a callable receives the lines. ``replay``: simulate the solution's
     excitations forward from its initial state and report the error (``replay_rms_error_deg``).
     ``options`` go to the method (shooting: ``solver``; derivative-free: ``max_evaluations``, ``seed``).

@@ -185,7 +185,7 @@ def solve_collocation(resolved, progress=None, replay=True, guess=None, ipopt_op
     and the whole wall time.
 
     ``progress`` (:mod:`myodyn.progress`): a line per stage ("stage k of N") with its objective,
-    constraint violation (NLP units), iterations and time, and one every ``progress.EVERY`` iterations."""
+    constraint violation (NLP units), iterations and time, and one every ``progress.EVERY`` iterations (at most one per 5 s)."""
     with _progress.using(progress) as report:
         wall0 = _time.perf_counter()
         kinks = has_kinks(resolved.model)

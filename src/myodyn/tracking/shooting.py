@@ -277,7 +277,7 @@ def _initial_equilibrium(model, x_fixed, p, e_lo, e_hi):
 
 def solve_shooting(resolved, progress=None, replay=True, solver="ipopt", step=STEP, guess=None):
     """Solve by single shooting with ``solver`` = ``"ipopt"`` or ``"slsqp"``; a :class:`TrackingResult`.
-    ``progress`` (:mod:`myodyn.progress`): a line every ``progress.EVERY`` iterations and one at the end
+    ``progress`` (:mod:`myodyn.progress`): a line every ``progress.EVERY`` iterations (at most one per 5 s) and one at the end
     ("shooting stage 1 of 1": objective, constraint violation, iterations, time)."""
     if solver not in ("ipopt", "slsqp"):
         raise InputError(f"shooting: solver must be 'ipopt' or 'slsqp', got {solver!r}")
@@ -321,11 +321,13 @@ def _solve_shooting(resolved, report, replay, solver, step, guess):
         if hi_f.any():
             cons.append({"type": "ineq", "fun": lambda w: sp.ubg[hi_f] - sp.constraints(w)[0][hi_f],
                          "jac": lambda w: -sp.constraints(w)[1][hi_f]})
-        count = [0]
+        count, last = [0], [_time.perf_counter()]
 
         def callback(w):
             count[0] += 1
-            if report.enabled and (report.verbose or count[0] % _progress.EVERY == 0):
+            if report.enabled and (report.verbose or (count[0] % _progress.EVERY == 0
+                                                      and _time.perf_counter() - last[0] >= _progress.MIN_INTERVAL)):
+                last[0] = _time.perf_counter()
                 report(f"  shooting iteration {count[0]}: objective {sp.objective(w)[0]:.6g}, constraint violation "
                        f"{sp.violation(w):.3g}")
 
