@@ -124,6 +124,20 @@ def test_api_progress_switch(capsys):
         myodyn.track(model, problem, progress="loud")
 
 
+def test_iteration_lines_every_25_iterations(monkeypatch):
+    monkeypatch.setattr(progress, "MIN_INTERVAL", 0.0)          # no time floor: a line at 25, 50, ...
+    model = myodyn.load("elbow")
+    problem = TrackingProblem(target=minimum_jerk("elbow_flexion", math.radians(30), math.radians(90)), mesh=10,
+                              max_iter=60)
+    lines = []
+    myodyn.track(model, problem, progress=lines.append, replay=False)
+    stages = [int(re.search(r"(\d+) iterations", s).group(1)) for s in lines if s.startswith("collocation stage")]
+    iteration_lines = [s for s in lines if re.match(r"  collocation iteration \d+: objective \S+, constraint "
+                                                     r"violation \S+$", s)]
+    assert len(stages) == 5 and max(stages) >= 25
+    assert len(iteration_lines) == sum(k // progress.EVERY for k in stages)
+
+
 def test_dynamic_inverse_reports_its_stages():
     model = myodyn.load(DGF)
     r = myodyn.simulate(model, {"flexor": myodyn.Sine(0.3, 0.2, 2.0), "extensor": 0.1}, t_end=0.3,
