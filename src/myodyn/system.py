@@ -43,12 +43,32 @@ COORDINATE_OUTPUTS = ("muscle_moment", "passive_moment", "gravity_moment", "exte
 def _path_jacobian(path, skeleton, q, l_MT):
     """dl_MT/dq (1, n_q): the exact derivative of the length, except that wrap tangent points are
     held fixed in their wrap object's body, as OpenSim's moment arms (the two agree wherever
-    OpenSim's wrapped length is stationary in its tangent points)."""
+    OpenSim's wrapped length is stationary in its tangent points).
+
+    The wraps' results at the tangent pose enter the derivative as symbols, substituted afterwards:
+    CasADi's AD would otherwise differentiate an ellipsoid's wrap call (a call node) with zero seeds,
+    evaluating and generating its whole derivative for nothing."""
     if not getattr(path, "wraps", ()):
         return ca.jacobian(l_MT, q)
     q_t = ca.SX.sym("q_tangent", q.numel())
-    frozen = path.length(skeleton, [q[i] for i in range(q.numel())], tangent_q=[q_t[i] for i in range(q.numel())])
-    return ca.substitute(ca.jacobian(frozen, q), q_t, q)
+    symbols, values = [], []
+
+    def hold(w):
+        out = []
+        for v in w:
+            n = len(v) if isinstance(v, tuple) else 1
+            sym = ca.SX.sym(f"held{len(symbols)}", n)
+            symbols.append(sym)
+            values.append(ca.vertcat(*v) if isinstance(v, tuple) else v)
+            out.append(tuple(sym[i] for i in range(n)) if isinstance(v, tuple) else sym)
+        return type(w)(*out)
+
+    frozen = path.length(skeleton, [q[i] for i in range(q.numel())], tangent_q=[q_t[i] for i in range(q.numel())],
+                         hold=hold)
+    dl = ca.jacobian(frozen, q)
+    if symbols:
+        dl = ca.substitute([dl], symbols, [ca.SX(v) for v in values])[0]
+    return ca.substitute(dl, q_t, q)
 
 
 @dataclass

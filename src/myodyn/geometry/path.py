@@ -188,7 +188,7 @@ class Path:
                 last_index = op.where(on, j, last_index)
         return total, segments, actives
 
-    def length(self, skeleton, q, tangent_q=None):
+    def length(self, skeleton, q, tangent_q=None, hold=None):
         """l_MT(q), m: the distances between consecutive active points in ground, with the
         wrapped segments (see the class docstring) replaced by their wrapped lengths.
 
@@ -196,7 +196,8 @@ class Path:
         surface path between them) are computed at ``tangent_q`` and r1, r2 held fixed in the
         wrap object's body; the value at q = tangent_q is the same, and its derivative in q is
         OpenSim's moment arm (``GeometryPath::computeMomentArm``: unit tension along the
-        current path) and lengthening speed."""
+        current path) and lengthening speed. ``hold``: with ``tangent_q``, a function applied to each
+        wrap's result (a CylinderWrap or EllipsoidWrap) before use (see ``system._path_jacobian``)."""
         total, segments, actives = self._segments(skeleton, q)
         frozen = tangent_q is not None
         segments_t = self._segments(skeleton, tangent_q)[1] if frozen else segments
@@ -210,6 +211,8 @@ class Path:
                 if not lo < j <= hi:
                     continue
                 w = cyl.wrap(skeleton, tangent_q if frozen else q, a_t, b_t, frame_t)
+                if frozen and hold is not None:
+                    w = hold(w)
                 present = 1.0 if on is None else on
                 if not isinstance(start, (int, float)) or start < lo:
                     present = present * (start >= lo)

@@ -194,34 +194,63 @@ def _switch(name, cases, default):
     return ca.Function(name, args, [outs] if isinstance(outs, ca.MX) else list(outs), {"never_inline": True})
 
 
+def _step_function(step, n_state, params, name):
+    """One ``step(state, params)`` as a never-inlined ``casadi.Function`` (state, params vectors) -> state:
+    called on SX it stays one call node, so its code (and its derivatives' code) is generated once."""
+    xs = ca.SX.sym("s", n_state)
+    ps = ca.SX.sym("p", len(params))
+    ys = step(tuple(xs[i] for i in range(n_state)), tuple(ps[i] for i in range(len(params))))
+    return ca.Function(f"{name}_step", [xs, ps], [ca.vertcat(*[y * 1.0 for y in ys])], {"never_inline": True})
+
+
 def _loop(step, state, params, blocks, name):
     """``state = step(state, params)`` sum(blocks) times; ``state[0]`` is the "finished" flag, and a finished
     state is a fixed point of ``step`` (OpenSim's loop has stopped: the iterate is frozen).
 
-    On numbers the loop stops as soon as every entry is finished. On symbols each block of iterations is
-    a ``casadi.Function`` behind a ``Switch`` that skips it (identity) when the state is finished: the
-    result is the same, only the work is OpenSim's (call this only inside a cached Function builder: it
-    makes new Functions)."""
+    On numbers the loop stops as soon as every entry is finished. On symbols one iteration is a
+    never-inlined ``casadi.Function`` and each block of iterations a Function of that many calls of it
+    behind a ``Switch`` that skips the block (identity) when the state is finished: the result is the
+    same, only the work is OpenSim's, and the generated code holds one iteration (call this only inside
+    a cached Function builder: it makes new Functions)."""
     if not op.is_symbolic(*state, *params):
         for _ in range(sum(blocks)):
             if _all(state[0]):
                 break
             state = step(state, params)
         return state
-    xs = [ca.SX.sym(f"s{i}") for i in range(len(state))]
-    ps = [ca.SX.sym(f"p{i}") for i in range(len(params))]
-    same = ca.Function(f"{name}_done", xs + ps, [x * 1.0 for x in xs])
+    one = _step_function(step, len(state), params, name)
+    xs, ps = ca.SX.sym("s", len(state)), ca.SX.sym("p", len(params))
+    same = ca.Function(f"{name}_done", [xs, ps], [xs * 1.0])
     switches = {}
     for size in sorted(set(blocks)):
-        ys = tuple(xs)
+        ys = xs
         for _ in range(size):
-            ys = step(ys, ps)
-        body = ca.Function(f"{name}_block{size}", xs + ps, [y * 1.0 for y in ys])
+            ys = one(ys, ps)
+        body = ca.Function(f"{name}_block{size}", [xs, ps], [ys])
         switches[size] = _switch(f"{name}_skip{size}", [body], same)
-    state = tuple(x * 1.0 for x in state)
+    x = ca.vertcat(*[v * 1.0 for v in state])
+    pv = ca.vertcat(*params)
     for size in blocks:
-        state = tuple(switches[size](state[0], *state, *params))
-    return state
+        x = switches[size](x[0], x, pv)
+    return tuple(x[i] for i in range(len(state)))
+
+
+def _repeat(step, state, params, count, name):
+    """``state = step(state, params)`` ``count`` times, ``state[0]`` the "going on" flag that ``step`` updates
+    first (a state whose flag is off is a fixed point). On numbers the loop stops once the flag is off
+    everywhere; on symbols every iteration is a call of one never-inlined ``casadi.Function``."""
+    if not op.is_symbolic(*state, *params):
+        for _ in range(count):
+            state = step(state, params)
+            if not np.any(state[0]):
+                break
+        return state
+    one = _step_function(step, len(state), params, name)
+    x = ca.vertcat(*[v * 1.0 for v in state])
+    pv = ca.vertcat(*params)
+    for _ in range(count):
+        x = one(x, pv)
+    return tuple(x[i] for i in range(len(state)))
 
 
 # -- closest point on the ellipse / ellipsoid (Eberly, Graphics Gems IV, as OpenSim) --------------------
@@ -406,6 +435,43 @@ def _tangent_point(A, pe, r, p, vs, vs4):
         ee = (_dot(vs, r) + vs4, e1, _dot(nr, r) + d, _dot(nr, p) + d)
         return ee, ee[0] * ee[0] + ee[1] * ee[1] + ee[2] * ee[2] + ee[3] * ee[3]
 
+    def damping(state, params):
+        """One pass of calcTangentPoint's damping loop: a step of dd (J J^T + alpha diag)^-1 (-J e) / 16,
+        added to the previous ones (OpenSim's), then alpha x 4; skipped once the sum of squares decreased."""
+        go, r0, r1, r2, d, e0, e1, e2, e3, ssq, ssqo, alpha, vt0, vt1, vt2, vt3 = state
+        r, ee, vt = (r0, r1, r2), (e0, e1, e2, e3), (vt0, vt1, vt2, vt3)
+        JJ = [tuple(params[4 * i:4 * i + 4]) for i in range(4)]
+        v, dd = tuple(params[16:20]), params[20]
+        p, vs, vs4 = tuple(params[21:24]), tuple(params[24:27]), params[27]
+        go = _and(go, ssq >= ssqo)
+        M = [[JJ[i][j] if i != j else JJ[i][i] * (1.0 + alpha) for j in range(4)] for i in range(4)]
+        x = _solve4(M, v)
+        vt = tuple(op.where(go, dd * x[i] / 16.0, vt[i]) for i in range(4))
+        r = tuple(op.where(go, r[i] + vt[i], r[i]) for i in range(3))
+        d = op.where(go, d + vt[3], d)
+        ee_n, ssq_n = residual(r, d, p, vs, vs4)
+        ee = tuple(op.where(go, n, o) for n, o in zip(ee_n, ee))
+        ssqo = op.where(go, ssq, ssqo)
+        ssq = op.where(go, ssq_n, ssq)
+        alpha = op.where(go, alpha * 4.0, alpha)
+        return (go, *r, d, *ee, ssq, ssqo, alpha, *vt)
+
+    def doubling(state, params):
+        """One pass of calcTangentPoint's line search: double the step factor and move by it, while the sum
+        of squares does not increase."""
+        go, r0, r1, r2, d, e0, e1, e2, e3, ssq, ssqo, fakt = state
+        r, ee = (r0, r1, r2), (e0, e1, e2, e3)
+        vt, p, vs, vs4 = tuple(params[0:4]), tuple(params[4:7]), tuple(params[7:10]), params[10]
+        go = _and(go, ssq <= ssqo)
+        fakt = op.where(go, fakt * 2.0, fakt)
+        r = tuple(op.where(go, r[i] + vt[i] * fakt, r[i]) for i in range(3))
+        d = op.where(go, d + vt[3] * fakt, d)
+        ee_n, ssq_n = residual(r, d, p, vs, vs4)
+        ee = tuple(op.where(go, n, o) for n, o in zip(ee_n, ee))
+        ssqo = op.where(go, ssq, ssqo)
+        ssq = op.where(go, ssq_n, ssq)
+        return (go, *r, d, *ee, ssq, ssqo, fakt)
+
     def outer(state, params):
         """One iteration of calcTangentPoint's outer loop (a finished state is returned unchanged)."""
         finished, r0, r1, r2, d, e0, e1, e2, e3, ssq, ssqo, alpha, capped = state
@@ -419,40 +485,20 @@ def _tangent_point(A, pe, r, p, vs, vs4):
         v = [-(J[i][0] * ee[0] + J[i][1] * ee[1] + J[i][2] * ee[2] + J[i][3] * ee[3]) for i in range(4)]
         JJ = [[J[i][0] * J[j][0] + J[i][1] * J[j][1] + J[i][2] * J[j][2] + J[i][3] * J[j][3] for j in range(4)]
               for i in range(4)]
-        diag = [JJ[i][i] for i in range(4)]
         # damping loop: steps (accumulated, as OpenSim) until the sum of squares decreases
-        go = active                                 # ssq >= ssqo holds on entry (ssqo = ssq)
-        vt = (0.0, 0.0, 0.0, 0.0)
-        for _k in range(_LM_DAMP):
-            go = _and(go, ssq >= ssqo)
-            if not op.is_symbolic(go) and not bool(go):
-                break
-            M = [[JJ[i][j] if i != j else diag[i] * (1.0 + alpha) for j in range(4)] for i in range(4)]
-            x = _solve4(M, v)
-            vt = tuple(op.where(go, dd * x[i] / 16.0, vt[i]) for i in range(4))
-            r = tuple(op.where(go, r[i] + vt[i], r[i]) for i in range(3))
-            d = op.where(go, d + vt[3], d)
-            ee_n, ssq_n = residual(r, d, p, vs, vs4)
-            ee = tuple(op.where(go, n, o) for n, o in zip(ee_n, ee))
-            ssqo = op.where(go, ssq, ssqo)
-            ssq = op.where(go, ssq_n, ssq)
-            alpha = op.where(go, alpha * 4.0, alpha)
+        # (go holds on entry: ssq >= ssqo, ssqo = ssq)
+        flat_jj = tuple(JJ[i][j] for i in range(4) for j in range(4))
+        damp = (active, *r, d, *ee, ssq, ssqo, alpha, 0.0, 0.0, 0.0, 0.0)
+        go, *r, d, e0, e1, e2, e3, ssq, ssqo, alpha, vt0, vt1, vt2, vt3 = _repeat(
+            damping, damp, (*flat_jj, *v, dd, *p, *vs, vs4), _LM_DAMP, "ellipsoid_tangent_damping")
+        r, ee, vt = tuple(r), (e0, e1, e2, e3), (vt0, vt1, vt2, vt3)
         capped = _or(capped, _and(go, ssq >= ssqo))
         alpha = op.where(active, alpha / 8.0, alpha)
         # line search: double the step while the sum of squares does not increase, then undo the last
-        fakt = 0.5
-        go = active
-        for _k in range(_LM_DOUBLE):
-            go = _and(go, ssq <= ssqo)
-            if not op.is_symbolic(go) and not bool(go):
-                break
-            fakt = op.where(go, fakt * 2.0, fakt)
-            r = tuple(op.where(go, r[i] + vt[i] * fakt, r[i]) for i in range(3))
-            d = op.where(go, d + vt[3] * fakt, d)
-            ee_n, ssq_n = residual(r, d, p, vs, vs4)
-            ee = tuple(op.where(go, n, o) for n, o in zip(ee_n, ee))
-            ssqo = op.where(go, ssq, ssqo)
-            ssq = op.where(go, ssq_n, ssq)
+        go, *r, d, e0, e1, e2, e3, ssq, ssqo, fakt = _repeat(
+            doubling, (active, *r, d, *ee, ssq, ssqo, 0.5), (*vt, *p, *vs, vs4), _LM_DOUBLE,
+            "ellipsoid_tangent_doubling")
+        r, ee = tuple(r), (e0, e1, e2, e3)
         capped = _or(capped, _and(go, ssq <= ssqo))
         r = tuple(op.where(active, r[i] - vt[i] * fakt, r[i]) for i in range(3))
         d = op.where(active, d - vt[3] * fakt, d)
@@ -493,6 +539,47 @@ def _tangent(A, pe, r, p, vs, vs4):
 
 
 # -- surface path (WrapEllipsoid::CalcDistanceOnEllipsoid) ---------------------------------------------
+def _polyline_point(A, k, dphi, ar1, vsy, a0):
+    """Interior point k of OpenSim's surface polyline (scaled units): where the ray from a0 at angle
+    k dphi from ar1 (towards vsy, in the wrapping plane) leaves the ellipsoid. ``k`` a number or array."""
+    phi = k * dphi
+    cph, sph = op.cos(phi), op.sin(phi)
+    ray = tuple(cph * ar1[i] + sph * vsy[i] for i in range(3))
+    f1 = tuple(ray[i] / A[i] for i in range(3))
+    f2 = tuple(a0[i] / A[i] for i in range(3))
+    aa = _dot(f1, f1)
+    bb = 2.0 * _dot(f1, f2)
+    cc = _dot(f2, f2) - 1.0
+    disc = bb * bb - 4.0 * aa * cc
+    mu3 = (-bb + op.sqrt(disc)) / (2.0 * aa)
+    return tuple(a0[i] + mu3 * ray[i] for i in range(3))
+
+
+def _polyline_point_sx(A, k, vec):
+    """:func:`_polyline_point` on symbols, ``vec`` = (dphi, ar1 (3,), vsy (3,), a0 (3,))."""
+    v = [vec[i] for i in range(10)]
+    return _polyline_point(A, k, v[0], tuple(v[1:4]), tuple(v[4:7]), tuple(v[7:10]))
+
+
+@functools.lru_cache(maxsize=None)
+def _polyline_function(A):
+    """The sum of the polyline's segments w_k -> w_{k+1}, k = 1 .. 498 (w_k = r2 for k >= N) as one
+    never-inlined Function (n_seg, (dphi, ar1, vsy, a0) (10,), r2 (3,)) -> length: a C loop over k."""
+    k, n_seg, vec, r2 = ca.SX.sym("k"), ca.SX.sym("n_seg"), ca.SX.sym("vec", 10), ca.SX.sym("r2", 3)
+    here = _polyline_point_sx(A, k, vec)
+    nxt = _polyline_point_sx(A, k + 1.0, vec)
+    pt = tuple(op.where(k < n_seg, here[i], r2[i]) for i in range(3))
+    pn = tuple(op.where(k + 1.0 < n_seg, nxt[i], r2[i]) for i in range(3))
+    dv = _sub(pn, pt)
+    sq = _dot(dv, dv)
+    used = _and(k < n_seg, sq > 0.0)
+    seg = ca.Function("ellipsoid_polyline_segment", [k, n_seg, vec, r2], [op.where(used, op.sqrt(_safe(used, sq)), 0.0)])
+    ks = ca.DM(np.arange(1, _MAX_SEGMENTS, dtype=float)).T
+    n_m, vec_m, r2_m = ca.MX.sym("n_seg"), ca.MX.sym("vec", 10), ca.MX.sym("r2", 3)
+    total = ca.sum2(seg.map(_MAX_SEGMENTS - 1)(ks, n_m, vec_m, r2_m))
+    return ca.Function("ellipsoid_polyline", [n_m, vec_m, r2_m], [total], {"never_inline": True})
+
+
 def _surface_path(A, factor, r1, r2, vs, vs4, far):
     """OpenSim's polyline from r1 to r2 (scaled units): (length, N, w1, w_{N-1}, phi0)."""
     symbolic = op.is_symbolic(*r1, *r2, *vs, vs4)
@@ -515,27 +602,20 @@ def _surface_path(A, factor, r1, r2, vs, vs4, far):
     dphi = op.where(far, -(2.0 * math.pi - phi0), phi0) / n_seg
     vsz = _unit(_cross(ar1, ar2))
     vsy = _cross(vsz, ar1)
-    k = np.arange(1, _MAX_SEGMENTS, dtype=float)               # interior point numbers 1 .. 498
     if symbolic:
-        k = ca.DM(k).T
-    phi = k * dphi
-    cph, sph = op.cos(phi), op.sin(phi)
-    ray = tuple(cph * ar1[i] + sph * vsy[i] for i in range(3))
-    f1 = tuple(ray[i] / A[i] for i in range(3))
-    f2 = tuple(a0[i] / A[i] for i in range(3))
-    aa = _dot(f1, f1)
-    bb = 2.0 * _dot(f1, f2)
-    cc = _dot(f2, f2) - 1.0
-    disc = bb * bb - 4.0 * aa * cc
-    mu3 = (-bb + op.sqrt(disc)) / (2.0 * aa)
-    s = tuple(a0[i] + mu3 * ray[i] for i in range(3))
+        vec = ca.vertcat(dphi, *ar1, *vsy, *a0)
+        segments = _polyline_function(A)
+        w1 = tuple(op.where(1.0 < n_seg, x, y) for x, y in zip(_polyline_point_sx(A, 1.0, vec), r2))
+        length = _norm(_sub(w1, r1)) + segments(n_seg, vec, ca.vertcat(*r2))
+        w_last = tuple(op.where(n_seg >= 2.0, x, 0.0) for x in _polyline_point_sx(A, n_seg - 1.0, vec))
+        length = op.where(length_m < _SEGMENT, chord, length)
+        return length, n_seg, w1, w_last, phi0, length_m
+    k = np.arange(1, _MAX_SEGMENTS, dtype=float)               # interior point numbers 1 .. 498
+    s = _polyline_point(A, k, dphi, ar1, vsy, a0)
     interior = k < n_seg                                      # points 1 .. N-1
     pts = tuple(op.where(interior, s[i], r2[i]) for i in range(3))
     # segments: r1 -> w1, w_k -> w_{k+1} (k = 1 .. 497), w_498 -> r2, w_k = r2 for k >= N
-    if symbolic:
-        nxt = tuple(ca.horzcat(pts[i][:, 1:], r2[i]) for i in range(3))
-    else:
-        nxt = tuple(np.append(pts[i][1:], r2[i]) for i in range(3))
+    nxt = tuple(np.append(pts[i][1:], r2[i]) for i in range(3))
     first = _norm(_sub((pts[0][0], pts[1][0], pts[2][0]), r1))
     dv = _sub(nxt, pts)
     sq = _dot(dv, dv)
@@ -654,22 +734,14 @@ def _geometry(A, sums, factor, axis, sign, P1, P2):
     mu_b = op.where(_and(mu_b > _MU_BLEND_MIN, fade < 1.0), _MU_BLEND_MIN + fade * (mu_b - _MU_BLEND_MIN), mu_b)
     use_fan = mu_b < _MU_BLEND_MAX
     sv_mid = _add(s1, _scale(0.5, r1r2))
-    tt = np.arange(1, _FAN_SAMPLES - 1, dtype=float) / _FAN_SAMPLES
-    if op.is_symbolic(*s1, *r1r2):
-        tt = ca.DM(tt).T
-    samples = tuple(s1[i] + tt * r1r2[i] for i in range(3))
-    cs, fan_ok = _closest(A, sums, samples, n=_FAN_SAMPLES - 2)
-    blades = _unit(_sub(cs, samples))
-    vsum = _unit(tuple(_sum(b) for b in blades))
-    tip = _add(sv_mid, vsum)
-    c1_fan, ok_a = _closest(A, sums, tip)
+    c1_fan, fan_ok, ok_a = _fan(A, sums, s1, r1r2, sv_mid, use_fan)
     blend = (mu_b - _MU_BLEND_MIN) / (_MU_BLEND_MAX - _MU_BLEND_MIN)
     pure_fan = mu_b <= _MU_BLEND_MIN
     mix = _add(_scale(blend, c1_f), _scale(1.0 - blend, c1_fan))
     c1_mix, ok_b = _closest(A, sums, mix)
     c1 = _pick(use_fan, _pick(pure_fan, c1_fan, c1_mix), c1_f)
     fan_weight = op.where(use_fan, op.where(pure_fan, 1.0, 1.0 - blend), -1.0)    # -1: OpenSim's -Infinity
-    converged = _and(_all_or(fan_ok, use_fan), op.where(use_fan, _and(ok_a, op.where(pure_fan, 1.0, ok_b)), 1.0))
+    converged = _and(_or(fan_ok, _not(use_fan)), op.where(use_fan, _and(ok_a, op.where(pure_fan, 1.0, ok_b)), 1.0))
     start = c1
     if sign != 0:
         flip = (c1[axis] >= 0.0) if sign < 0 else (c1[axis] < 0.0)
@@ -706,6 +778,66 @@ def _geometry(A, sums, factor, axis, sign, P1, P2):
 
     frans = op.where(use_fan, 1.0 - fan_weight, 1.0)
     return r1, r2, theta, arc, n_seg, far, frans, converged, capped
+
+
+def _fan_c1(A, sums, s1, r1r2, sv_mid):
+    """The fan technique's c1: the mean direction from 298 chord samples s1 + (i/300) r1r2 to their closest
+    surface points, added to the chord's midpoint ``sv_mid`` and projected on the surface. Returns
+    (c1 (3,), every sample's closest point converged, the projection converged)."""
+    tt = np.arange(1, _FAN_SAMPLES - 1, dtype=float) / _FAN_SAMPLES
+    if op.is_symbolic(*s1, *r1r2):
+        out = _blades_function(A, sums)(ca.vertcat(*s1), ca.vertcat(*r1r2))
+        vsum, fan_ok = _unit((out[0], out[1], out[2])), out[3] > 0.5
+    else:
+        blade_sum, fan_ok = _blades(A, sums, tt, s1, r1r2)
+        vsum = _unit(blade_sum)
+    tip = _add(sv_mid, vsum)
+    c1_fan, ok_a = _closest(A, sums, tip)
+    return c1_fan, fan_ok, ok_a
+
+
+def _blades(A, sums, tt, s1, r1r2):
+    """The fan's blades: the sum of the unit vectors from the chord samples s1 + tt r1r2 (tt numbers or a
+    CasADi row) to their closest surface points, and whether every closest point converged."""
+    samples = tuple(s1[i] + tt * r1r2[i] for i in range(3))
+    cs, ok = _closest(A, sums, samples)
+    blades = _unit(_sub(cs, samples))
+    return tuple(_sum(b) for b in blades), _all_or(ok, True)
+
+
+@functools.lru_cache(maxsize=None)
+def _blades_function(A, sums):
+    """:func:`_blades` over the 298 samples as one never-inlined Function (a C loop over the samples):
+    (s1 (3,), r1r2 (3,)) -> (blade sum (3,), all converged)."""
+    t, s1, r1r2 = ca.SX.sym("t"), ca.SX.sym("s1", 3), ca.SX.sym("r1r2", 3)
+    samples = tuple(s1[i] + t * r1r2[i] for i in range(3))
+    cs, ok = _closest(A, sums, samples)
+    blade = ca.Function("ellipsoid_fan_blade", [t, s1, r1r2], [ca.vertcat(*_unit(_sub(cs, samples)), ok * 1.0)])
+    tt = ca.DM(np.arange(1, _FAN_SAMPLES - 1, dtype=float) / _FAN_SAMPLES).T
+    s1_m, r1r2_m = ca.MX.sym("s1", 3), ca.MX.sym("r1r2", 3)
+    all_b = blade.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m)
+    out = ca.vertcat(ca.sum2(all_b[0:3, :]), ca.mmin(all_b[3, :]))
+    return ca.Function("ellipsoid_fan_blades", [s1_m, r1r2_m], [out], {"never_inline": True})
+
+
+@functools.lru_cache(maxsize=None)
+def _fan_function(A, sums):
+    """:func:`_fan_c1` behind a Switch on "the fan is used": (use, s1 (3,), r1r2 (3,), sv_mid (3,)) ->
+    (c1 (3,), fan converged, projection converged); unused, it returns zeros and "converged"."""
+    s1, r1r2, mid = ca.SX.sym("s1", 3), ca.SX.sym("r1r2", 3), ca.SX.sym("mid", 3)
+    c1, ok, ok_a = _fan_c1(A, sums, tuple(s1[i] for i in range(3)), tuple(r1r2[i] for i in range(3)),
+                           tuple(mid[i] for i in range(3)))
+    fan = ca.Function("ellipsoid_fan", [s1, r1r2, mid], [ca.vertcat(*c1, ok * 1.0, ok_a * 1.0)])
+    unused = ca.Function("ellipsoid_no_fan", [s1, r1r2, mid], [ca.DM([0.0, 0.0, 0.0, 1.0, 1.0])])
+    return _switch("ellipsoid_fan_if_used", [unused], fan)
+
+
+def _fan(A, sums, s1, r1r2, sv_mid, use_fan):
+    """:func:`_fan_c1`, evaluated (on symbols) only where ``use_fan``."""
+    if op.is_symbolic(*s1, *r1r2, *sv_mid, use_fan):
+        out = _fan_function(A, sums)(use_fan * 1.0, ca.vertcat(*s1), ca.vertcat(*r1r2), ca.vertcat(*sv_mid))
+        return (out[0], out[1], out[2]), out[3] > 0.5, out[4] > 0.5
+    return _fan_c1(A, sums, s1, r1r2, sv_mid)
 
 
 _GEOMETRY_OUT = 13
