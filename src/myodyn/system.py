@@ -71,6 +71,38 @@ def _path_jacobian(path, skeleton, q, l_MT):
     return ca.substitute(dl, q_t, q)
 
 
+def _has_ellipsoid(path):
+    from .geometry import WrapEllipsoid
+    return any(isinstance(w, WrapEllipsoid) for w, _ in getattr(path, "wraps", ()))
+
+
+def _held_path(path, skeleton, q):
+    """The path's length and dl_MT/dq (as :func:`_path_jacobian`) with its ellipsoid wraps' results as
+    symbols h: (length, dl_dq (1, n_q), h, h's values at q). Differentiated in q with h fixed, they give
+    the Jacobian of the dynamics without the derivative of OpenSim's iterative ellipsoid wrap (the
+    tangent points' motion along the surface; cylinders are differentiated exactly)."""
+    from .geometry.wrap_ellipsoid import EllipsoidWrap
+    q_t = ca.SX.sym("q_tangent", q.numel())
+    symbols, values = [], []
+
+    def hold(w):
+        if not isinstance(w, EllipsoidWrap):
+            return w
+        flat = [w.length, w.straight, w.wrapped, w.status, *w.r1, *w.r2, w.theta, w.arc]
+        sym = ca.SX.sym(f"held{len(symbols)}", len(flat))
+        symbols.append(sym)
+        values.append(ca.vertcat(*flat))
+        e = [sym[i] for i in range(len(flat))]
+        return EllipsoidWrap(e[0], e[1], e[2], e[3], tuple(e[4:7]), tuple(e[7:10]), e[10], e[11])
+
+    qs, qts = [q[i] for i in range(q.numel())], [q_t[i] for i in range(q.numel())]
+    frozen = path.length(skeleton, qs, tangent_q=qts, hold=hold)
+    dl = ca.jacobian(frozen, q)
+    h, hv = ca.vertcat(*symbols), ca.vertcat(*values)
+    length, dl, hv = ca.substitute([frozen, dl, hv], [q_t], [q])
+    return length, dl, h, hv
+
+
 @dataclass
 class MuscleFunctions:
     """Per-muscle compiled helpers for initialisation (static equilibrium)."""
@@ -107,6 +139,7 @@ class System:
         tau_muscle = [0.0] * nq
         xdot_muscles = []
         self.muscle_functions = {}
+        geometry_symbols, geometry_values, geometry_held, held_symbols, held_values = [], [], [], [], []
         i_x, i_p = 2 * nq, 0
         for k, m0 in enumerate(model.muscles):
             keys = m0.parameters + tuple(getattr(m0.activation, "parameters", ()))
@@ -117,6 +150,18 @@ class System:
 
             l_MT = m.path.length(sk, q_list)
             dl_dq = _path_jacobian(m.path, sk, q, l_MT)
+            l_geom, dl_geom = l_MT, dl_dq
+            if _has_ellipsoid(m.path):
+                # the dynamics see symbols for this path's length and its derivative (substituted below),
+                # so that a Jacobian can also be formed with the ellipsoid wraps' results held fixed
+                l_sym, dl_sym = ca.SX.sym(f"{m.name}_l_MT"), ca.SX.sym(f"{m.name}_dl_dq", 1, nq)
+                held_l, held_dl, h_sym, h_val = _held_path(m.path, sk, q)
+                geometry_symbols += [l_sym, dl_sym]
+                geometry_values += [l_MT, dl_dq]
+                geometry_held += [held_l, held_dl]
+                held_symbols.append(h_sym)
+                held_values.append(h_val)
+                l_MT, dl_dq = l_sym, dl_sym
             v_MT = ca.mtimes(dl_dq, qd)
             a, info, ds = m.compute(u[k], s, l_MT, v_MT)
             xdot_muscles += list(ds)
@@ -152,9 +197,9 @@ class System:
                 xn = step(xn, a_s, l_s, v_s, p)
             newton = ca.Function(f"{m.name}_newton", [xp, a_s, l_s, v_s, p], [xn, residual(xn, a_s, l_s, v_s, p)])
             self.muscle_functions[m.name] = MuscleFunctions(
-                length=ca.Function(f"{m.name}_length", [q, p], [l_MT]),
-                moment_arms=ca.Function(f"{m.name}_moment_arms", [q, p], [-dl_dq.T]),
-                speed=ca.Function(f"{m.name}_speed", [q, qd, p], [v_MT]),
+                length=ca.Function(f"{m.name}_length", [q, p], [l_geom]),
+                moment_arms=ca.Function(f"{m.name}_moment_arms", [q, p], [-dl_geom.T]),
+                speed=ca.Function(f"{m.name}_speed", [q, qd, p], [ca.mtimes(dl_geom, qd)]),
                 residual=residual,
                 residual_grid=residual.map(EQUILIBRIUM_GRID),
                 newton=newton,
@@ -191,11 +236,20 @@ class System:
                 names.append(f"{cpath}|{key}")
 
         xdot = ca.vertcat(qd_dot, qdd, *xdot_muscles)
+        outputs = ca.vertcat(*outputs)
+        self.held = None
+        if geometry_symbols:
+            open_xdot = xdot
+            xdot, outputs = ca.substitute([xdot, outputs], geometry_symbols, geometry_values)
+            h = ca.vertcat(*held_symbols)
+            held_xdot = ca.substitute([open_xdot], geometry_symbols, geometry_held)[0]
+            self.held = (ca.Function("rhs_held", [t, x, u, p, h], [held_xdot], ["t", "x", "u", "p", "h"], ["xdot"]),
+                         ca.Function("held_values", [x], [ca.vertcat(*held_values)], ["x"], ["h"]))
         self.t, self.x, self.u, self.p, self.xdot = t, x, u, p, xdot
         self.rhs = ca.Function("rhs", [t, x, u, p], [xdot], ["t", "x", "u", "p"], ["xdot"])
         self.jacobian = ca.Function("jac_x", [t, x, u, p], [ca.jacobian(xdot, x)], ["t", "x", "u", "p"], ["df_dx"])
         self.output_names = tuple(names)
-        self.outputs = ca.Function("outputs", [t, x, u, p], [ca.vertcat(*outputs)], ["t", "x", "u", "p"], ["y"])
+        self.outputs = ca.Function("outputs", [t, x, u, p], [outputs], ["t", "x", "u", "p"], ["y"])
 
     # -- inverse problems (built on first use) ------------------------------------------------
     def _symbolic_muscles(self, p):

@@ -194,6 +194,10 @@ def _switch(name, cases, default):
     return ca.Function(name, args, [outs] if isinstance(outs, ca.MX) else list(outs), {"never_inline": True})
 
 
+import os
+_INLINE_STEPS = os.environ.get("H3_INLINE", "") == "1"
+
+
 def _step_function(step, n_state, params, name):
     """One ``step(state, params)`` as a never-inlined ``casadi.Function`` (state, params vectors) -> state:
     called on SX it stays one call node, so its code (and its derivatives' code) is generated once."""
@@ -225,7 +229,10 @@ def _loop(step, state, params, blocks, name):
     for size in sorted(set(blocks)):
         ys = xs
         for _ in range(size):
-            ys = one(ys, ps)
+            if _INLINE_STEPS:
+                ys = ca.vertcat(*step(tuple(ys[i] for i in range(len(state))), tuple(ps[i] for i in range(len(params)))))
+            else:
+                ys = one(ys, ps)
         body = ca.Function(f"{name}_block{size}", [xs, ps], [ys])
         switches[size] = _switch(f"{name}_skip{size}", [body], same)
     x = ca.vertcat(*[v * 1.0 for v in state])

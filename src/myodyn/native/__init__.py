@@ -160,7 +160,7 @@ STATUS_MESSAGES = {1: "too many steps", 2: "step size fell below 1e-14 s", 3: "s
 class CompiledRosenbrock:
     """Compiled drivers bound to one system: ``integrate`` (adaptive Rosenbrock) and ``rk4``."""
 
-    def __init__(self, rhs: ca.Function, n_x: int, n_c: int):
+    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None):
         cc = compiler()
         if cc is None:
             raise SolverError("the Rosenbrock integrator needs a C compiler (cc, gcc or clang) on the PATH; "
@@ -171,8 +171,15 @@ class CompiledRosenbrock:
         # common subexpressions (e.g. a muscle's lengths shared by its curves) computed once: ~10 %
         # fewer instructions in the Millard models, the same values
         f_rhs = ca.Function("myodyn_rhs", [t, x, c, p], [ca.cse(f)])
-        f_jac = ca.Function("myodyn_jac", [t, x, c, p],
-                            ca.cse([ca.densify(ca.jacobian(f, x)), ca.densify(ca.jacobian(f, t)), f]))
+        if held is None:
+            jx, jt = ca.jacobian(f, x), ca.jacobian(f, t)
+        else:
+            # the Jacobian with the ellipsoid wraps' results held fixed (see System.held): (rhs_held, values)
+            rhs_held, values = held
+            h = ca.SX.sym("h", rhs_held.size1_in(4))
+            fh = rhs_held(t, x, c, p, h)
+            jx, jt = ca.substitute([ca.jacobian(fh, x), ca.jacobian(fh, t)], [h], [values(x)])
+        f_jac = ca.Function("myodyn_jac", [t, x, c, p], ca.cse([ca.densify(jx), ca.densify(jt), f]))
         cg = ca.CodeGenerator("model.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
         cg.add(f_rhs)
         cg.add(f_jac)
