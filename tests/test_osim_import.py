@@ -353,7 +353,6 @@ def test_arm26_skip_unsupported_leaves_out_exactly_that_muscle():
     (wrap, rng), = {m.name: m.path.wraps for m in model.muscles}["BIClong"]
     assert (type(wrap).__name__, wrap.name, wrap.quadrant, rng) == ("WrapEllipsoid", "BIClonghh", "-y", (2, 3))
     assert wrap.dimensions == pytest.approx((0.025, 0.02, 0.02))
-    assert "wrap over ellipsoids" in model.slow_to_compile
     axes = {j.name: j.axis for j in model.skeleton.joints}          # the tilted axes, normalised
     assert axes["r_shoulder"] == pytest.approx((-0.05889802, 0.0023, 0.99826136), abs=1e-8)
     assert axes["r_elbow"] == pytest.approx((0.04940001, 0.03660001, 0.99810825), abs=1e-8)

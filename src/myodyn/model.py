@@ -132,14 +132,6 @@ class Model:
             p[self.parameters.index(key, "parameter")] = float(value)
         return p
 
-    @property
-    def slow_to_compile(self) -> str:
-        """Why generating and compiling C for this model would take minutes ("" if it would not):
-        paths that wrap over ellipsoids (OpenSim's iterative algorithm, ~17 MB of C per wrap)."""
-        from .geometry import WrapEllipsoid
-        names = sorted({m.name for m in self.muscles for w, _ in m.path.wraps if isinstance(w, WrapEllipsoid)})
-        return f"the paths of {', '.join(names)} wrap over ellipsoids" if names else ""
-
     # -- compiled system ---------------------------------------------------------------------
     @cached_property
     def system(self):

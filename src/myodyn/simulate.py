@@ -399,14 +399,8 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     """
     _check_times(t_end, output_dt)
     defaulted = integrator is None
-    slow_note = None
     if defaulted:
         integrator = default_integrator(1e-6 if rtol is None else rtol, 1e-8 if atol is None else atol)
-        if isinstance(integrator, Rosenbrock) and model.slow_to_compile:
-            # generated C for a WrapEllipsoid is ~17 MB and takes minutes to compile: CVODES in CasADi's VM
-            integrator = Adaptive(rtol=integrator.rtol, atol=integrator.atol)
-            slow_note = (f"CVODES in CasADi's virtual machine, not the compiled Rosenbrock: {model.slow_to_compile} "
-                         f"(pass integrator=myodyn.Rosenbrock() to compile anyway)")
     elif rtol is not None or atol is not None:
         raise InputError("give rtol/atol either in the integrator object or as arguments, not both")
     sys = model.system
@@ -482,7 +476,7 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
     data = lambda: np.vstack([X, U, outputs(times, X, U, p).full()]).T   # noqa: E731  (evaluated on first use)
     result = Result(times, names, data, report, model=model, source=source)
-    return _with_note(result, slow_note) if slow_note else result
+    return result
 
 
 # ------------------------------------------------------------------------------------------------

@@ -187,7 +187,7 @@ class SimulateTask:
                 for i in idx:
                     out[i] = TaskOutput(str(e))
                 continue
-            if compiler() is not None and not getattr(model, "slow_to_compile", ""):
+            if compiler() is not None:
                 self._run_batch(model, [cases[i] for i in idx], exc, needs, out, idx)
             else:
                 for i in idx:
