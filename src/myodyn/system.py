@@ -54,14 +54,7 @@ def _path_jacobian(path, skeleton, q, l_MT):
     symbols, values = [], []
 
     def hold(w):
-        out = []
-        for v in w:
-            n = len(v) if isinstance(v, tuple) else 1
-            sym = ca.SX.sym(f"held{len(symbols)}", n)
-            symbols.append(sym)
-            values.append(ca.vertcat(*v) if isinstance(v, tuple) else v)
-            out.append(tuple(sym[i] for i in range(n)) if isinstance(v, tuple) else sym)
-        return type(w)(*out)
+        return _held_symbols(w, symbols, values)
 
     frozen = path.length(skeleton, [q[i] for i in range(q.numel())], tangent_q=[q_t[i] for i in range(q.numel())],
                          hold=hold)
@@ -71,29 +64,38 @@ def _path_jacobian(path, skeleton, q, l_MT):
     return ca.substitute(dl, q_t, q)
 
 
+def _held_symbols(value, symbols, values):
+    """``value`` (a wrap's result, a NamedTuple of numbers and 3-tuples, or a flat tuple) with every entry
+    replaced by a new SX symbol; appends the symbols and their values to ``symbols`` and ``values``."""
+    out = []
+    for v in value:
+        n = len(v) if isinstance(v, tuple) else 1
+        sym = ca.SX.sym(f"held{len(symbols)}", n)
+        symbols.append(sym)
+        values.append(ca.vertcat(*v) if isinstance(v, tuple) else v)
+        out.append(tuple(sym[i] for i in range(n)) if isinstance(v, tuple) else sym)
+    return type(value)(*out) if hasattr(value, "_fields") else tuple(out)
+
+
 def _has_ellipsoid(path):
     from .geometry import WrapEllipsoid
     return any(isinstance(w, WrapEllipsoid) for w, _ in getattr(path, "wraps", ()))
 
 
 def _held_path(path, skeleton, q):
-    """The path's length and dl_MT/dq (as :func:`_path_jacobian`) with its ellipsoid wraps' results as
-    symbols h: (length, dl_dq (1, n_q), h, h's values at q). Differentiated in q with h fixed, they give
-    the Jacobian of the dynamics without the derivative of OpenSim's iterative ellipsoid wrap (the
-    tangent points' motion along the surface; cylinders are differentiated exactly)."""
-    from .geometry.wrap_ellipsoid import EllipsoidWrap
+    """The path's length and dl_MT/dq (as :func:`_path_jacobian`) with its ellipsoid wraps' results (on a
+    path with several wraps: OpenSim's passes' final state) as symbols h: (length, dl_dq (1, n_q), h,
+    h's values at q). Differentiated in q with h fixed, they give the Jacobian of the dynamics without
+    the derivative of OpenSim's iterative ellipsoid wrap (the tangent points' motion along the surface;
+    a single cylinder's wrap is differentiated exactly)."""
+    from .geometry.wrap import CylinderWrap
     q_t = ca.SX.sym("q_tangent", q.numel())
     symbols, values = [], []
 
     def hold(w):
-        if not isinstance(w, EllipsoidWrap):
+        if isinstance(w, CylinderWrap):
             return w
-        flat = [w.length, w.straight, w.wrapped, w.status, *w.r1, *w.r2, w.theta, w.arc]
-        sym = ca.SX.sym(f"held{len(symbols)}", len(flat))
-        symbols.append(sym)
-        values.append(ca.vertcat(*flat))
-        e = [sym[i] for i in range(len(flat))]
-        return EllipsoidWrap(e[0], e[1], e[2], e[3], tuple(e[4:7]), tuple(e[7:10]), e[10], e[11])
+        return _held_symbols(w, symbols, values)
 
     qs, qts = [q[i] for i in range(q.numel())], [q_t[i] for i in range(q.numel())]
     frozen = path.length(skeleton, qs, tangent_q=qts, hold=hold)
