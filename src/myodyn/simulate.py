@@ -306,9 +306,6 @@ def _adaptive(sys, strategy, grid, schedule, x0, p):
     return X, F.stats()
 
 
-_HELD_JACOBIAN = os.environ.get("H3_HELD", "1") == "1"
-
-
 def _compiled_rosenbrock(sys):
     """The system's compiled Rosenbrock driver, built (code generation + C compiler) on first use."""
     from . import native as _native
@@ -320,7 +317,7 @@ def _compiled_rosenbrock(sys):
         p_s = ca.SX.sym("p", sys.n_p)
         rhs = ca.Function("rhs_c", [t, x, c, p_s], [sys.rhs(t, x, u, p_s)])
         held = None
-        if sys.held is not None and _HELD_JACOBIAN:
+        if sys.held is not None:
             rhs_held, values = sys.held
             h = ca.SX.sym("h", rhs_held.size1_in(4))
             held = (ca.Function("rhs_held_c", [t, x, c, p_s, h], [rhs_held(t, x, u, p_s, h)]), values)

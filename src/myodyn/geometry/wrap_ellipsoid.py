@@ -115,7 +115,7 @@ _LM_DAMP = 6                           # our cap on the damping loop (OpenSim: 1
 _LM_DOUBLE = 24                        # our cap on the step-doubling loop (OpenSim: 1000)
 # in CasADi, blocks of iterations skipped once the iterate is frozen (typically 5-19 Newton and 3-8
 # tangent-point iterations are needed)
-_NEWTON_BLOCKS = (8, 8, 16, 32)
+_NEWTON_BLOCKS = (4, 4, 4, 4, 8, 8, 16, 16)
 _LM_BLOCKS = (2, 2, 2, 2, 2, 4, 4, 8, 8, 16)
 assert sum(_NEWTON_BLOCKS) == _NEWTON and sum(_LM_BLOCKS) == _LM_OUTER
 
@@ -194,10 +194,6 @@ def _switch(name, cases, default):
     return ca.Function(name, args, [outs] if isinstance(outs, ca.MX) else list(outs), {"never_inline": True})
 
 
-import os
-_INLINE_STEPS = os.environ.get("H3_INLINE", "") == "1"
-
-
 def _step_function(step, n_state, params, name):
     """One ``step(state, params)`` as a never-inlined ``casadi.Function`` (state, params vectors) -> state:
     called on SX it stays one call node, so its code (and its derivatives' code) is generated once."""
@@ -207,7 +203,7 @@ def _step_function(step, n_state, params, name):
     return ca.Function(f"{name}_step", [xs, ps], [ca.vertcat(*[y * 1.0 for y in ys])], {"never_inline": True})
 
 
-def _loop(step, state, params, blocks, name):
+def _loop(step, state, params, blocks, name, inline=False):
     """``state = step(state, params)`` sum(blocks) times; ``state[0]`` is the "finished" flag, and a finished
     state is a fixed point of ``step`` (OpenSim's loop has stopped: the iterate is frozen).
 
@@ -215,7 +211,8 @@ def _loop(step, state, params, blocks, name):
     never-inlined ``casadi.Function`` and each block of iterations a Function of that many calls of it
     behind a ``Switch`` that skips the block (identity) when the state is finished: the result is the
     same, only the work is OpenSim's, and the generated code holds one iteration (call this only inside
-    a cached Function builder: it makes new Functions)."""
+    a cached Function builder: it makes new Functions). ``inline``: the blocks hold the iterations'
+    expressions instead of calls (for a small step: twice as fast, the closest-point Newton steps)."""
     if not op.is_symbolic(*state, *params):
         for _ in range(sum(blocks)):
             if _all(state[0]):
@@ -229,7 +226,7 @@ def _loop(step, state, params, blocks, name):
     for size in sorted(set(blocks)):
         ys = xs
         for _ in range(size):
-            if _INLINE_STEPS:
+            if inline:
                 ys = ca.vertcat(*step(tuple(ys[i] for i in range(len(state))), tuple(ps[i] for i in range(len(params)))))
             else:
                 ys = one(ys, ps)
@@ -298,7 +295,8 @@ def _closest_on_ellipse(a, b, u, v):
         return done, op.where(done, t, t - f / _safe(_not(done), fp)), P, Q
 
     done = _or(near_x, near_y)                     # those do not iterate
-    done, _, P, Q = _loop(newton, (done, t, t + a2, t + b2), (a2u2, b2v2), _NEWTON_BLOCKS, "ellipse_newton")
+    done, _, P, Q = _loop(newton, (done, t, t + a2, t + b2), (a2u2, b2v2), _NEWTON_BLOCKS, "ellipse_newton",
+                           inline=True)
     xg, yg = a2 * u / P, b2 * v / Q
     x = op.where(near_x, op.where(near_y, xb, xu), op.where(near_y, xv, xg))
     y = op.where(near_x, op.where(near_y, yb, yu), op.where(near_y, yv, yg))
@@ -326,7 +324,7 @@ def _closest_general(A, u, v, w):
 
     done = inside < 0                               # all False, elementwise
     done, _, P, Q, R = _loop(newton, (done, t, t + a2, t + b2, t + c2), (a2u2, b2v2, c2w2), _NEWTON_BLOCKS,
-                             "ellipsoid_newton")
+                             "ellipsoid_newton", inline=True)
     return a2 * u / P, b2 * v / Q, c2 * w / R, done
 
 
@@ -568,27 +566,41 @@ def _polyline_point_sx(A, k, vec):
     return _polyline_point(A, k, v[0], tuple(v[1:4]), tuple(v[4:7]), tuple(v[7:10]))
 
 
+_POLYLINE_BLOCK = 16                   # segments per block of the polyline loop (blocks past N are skipped)
+
+
 @functools.lru_cache(maxsize=None)
 def _polyline_function(A):
     """The sum of the polyline's segments w_k -> w_{k+1}, k = 1 .. 498 (w_k = r2 for k >= N) as one
-    never-inlined Function (n_seg, (dphi, ar1, vsy, a0) (10,), r2 (3,)) -> length: a C loop over k."""
-    k, n_seg, vec, r2 = ca.SX.sym("k"), ca.SX.sym("n_seg"), ca.SX.sym("vec", 10), ca.SX.sym("r2", 3)
-    here = _polyline_point_sx(A, k, vec)
-    nxt = _polyline_point_sx(A, k + 1.0, vec)
-    pt = tuple(op.where(k < n_seg, here[i], r2[i]) for i in range(3))
-    pn = tuple(op.where(k + 1.0 < n_seg, nxt[i], r2[i]) for i in range(3))
-    dv = _sub(pn, pt)
-    sq = _dot(dv, dv)
-    used = _and(k < n_seg, sq > 0.0)
-    seg = ca.Function("ellipsoid_polyline_segment", [k, n_seg, vec, r2], [op.where(used, op.sqrt(_safe(used, sq)), 0.0)])
-    ks = ca.DM(np.arange(1, _MAX_SEGMENTS, dtype=float)).T
+    never-inlined Function (n_seg, (dphi, ar1, vsy, a0) (10,), r2 (3,)) -> length: a C loop over blocks of
+    16 segments, a block past N skipped (its segments are all unused)."""
+    k0, n_seg, vec, r2 = ca.SX.sym("k0"), ca.SX.sym("n_seg"), ca.SX.sym("vec", 10), ca.SX.sym("r2", 3)
+    pts = []
+    for j in range(_POLYLINE_BLOCK + 1):
+        k = k0 + float(j)
+        s = _polyline_point_sx(A, k, vec)
+        pts.append(tuple(op.where(k < n_seg, s[i], r2[i]) for i in range(3)))
+    total = 0.0
+    for j in range(_POLYLINE_BLOCK):
+        dv = _sub(pts[j + 1], pts[j])
+        sq = _dot(dv, dv)
+        used = _and(k0 + float(j) < n_seg, sq > 0.0)
+        total = total + op.where(used, op.sqrt(_safe(used, sq)), 0.0)
+    block = ca.Function("ellipsoid_polyline_block", [k0, n_seg, vec, r2], [total])
+    skipped = ca.Function("ellipsoid_polyline_none", [k0, n_seg, vec, r2], [ca.SX(0.0)])
+    maybe = _switch("ellipsoid_polyline_block_if_used", [skipped], block)
+    n_blocks = -(-(_MAX_SEGMENTS - 1) // _POLYLINE_BLOCK)
+    starts = np.arange(n_blocks, dtype=float) * _POLYLINE_BLOCK + 1.0
     n_m, vec_m, r2_m = ca.MX.sym("n_seg"), ca.MX.sym("vec", 10), ca.MX.sym("r2", 3)
-    total = ca.sum2(seg.map(_MAX_SEGMENTS - 1)(ks, n_m, vec_m, r2_m))
+    ks = ca.DM(starts).T
+    use = ks < n_m                                                     # the block has used segments
+    total = ca.sum2(maybe.map(n_blocks)(use, ks, n_m, vec_m, r2_m))
     return ca.Function("ellipsoid_polyline", [n_m, vec_m, r2_m], [total], {"never_inline": True})
 
 
-def _surface_path(A, factor, r1, r2, vs, vs4, far):
-    """OpenSim's polyline from r1 to r2 (scaled units): (length, N, w1, w_{N-1}, phi0)."""
+def _surface_path(A, factor, r1, r2, vs, vs4, far, needed=None):
+    """OpenSim's polyline from r1 to r2 (scaled units): (length, N, w1, w_{N-1}, phi0). ``needed``: on
+    symbols, a condition outside which the length is not used (its loop is then skipped)."""
     symbolic = op.is_symbolic(*r1, *r2, *vs, vs4)
     chord = _norm(_sub(r1, r2))
     length_m = chord / factor
@@ -613,7 +625,8 @@ def _surface_path(A, factor, r1, r2, vs, vs4, far):
         vec = ca.vertcat(dphi, *ar1, *vsy, *a0)
         segments = _polyline_function(A)
         w1 = tuple(op.where(1.0 < n_seg, x, y) for x, y in zip(_polyline_point_sx(A, 1.0, vec), r2))
-        length = _norm(_sub(w1, r1)) + segments(n_seg, vec, ca.vertcat(*r2))
+        n_used = n_seg if needed is None else op.where(needed, n_seg, 0.0)
+        length = _norm(_sub(w1, r1)) + segments(n_used, vec, ca.vertcat(*r2))
         w_last = tuple(op.where(n_seg >= 2.0, x, 0.0) for x in _polyline_point_sx(A, n_seg - 1.0, vec))
         length = op.where(length_m < _SEGMENT, chord, length)
         return length, n_seg, w1, w_last, phi0, length_m
@@ -779,7 +792,7 @@ def _geometry(A, sums, factor, axis, sign, P1, P2):
         back1 = _dot(_unit(_sub(P1, r1)), _unit(_sub(w1, r1))) > 0.0
         back2 = _dot(_unit(_sub(P2, r2)), _unit(_sub(w_last, r2))) > 0.0
         far = _and(n_seg >= 2.0, chord_m >= _SEGMENT, _or(back1, back2))
-        arc_far, _, _, _, _, _ = _surface_path(A, factor, r1, r2, vs, vs4, True)
+        arc_far, _, _, _, _, _ = _surface_path(A, factor, r1, r2, vs, vs4, True, needed=far)
         arc = op.where(far, arc_far, arc)
         theta = op.where(far, -(2.0 * math.pi - phi0), phi0)
 

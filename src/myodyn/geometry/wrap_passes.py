@@ -47,7 +47,8 @@ import functools
 import casadi as ca
 
 from .. import _ops as op
-from .wrap import MANDATORY, WRAPPED, WrapCylinder
+from .wrap import MANDATORY, WRAPPED, CylinderWrap, WrapCylinder
+from .wrap_ellipsoid import EllipsoidWrap
 
 __all__ = ["MAX_PASSES", "LENGTH_CHANGE", "several_wraps_length", "wrap_passes"]
 
@@ -242,7 +243,31 @@ def _cache_node(state, index, nodes, cond):
 
 
 def _wrap_segment(obj, frame, a, b, single_wrap):
-    """The wrap object's own wrap of the ground segment a -> b and OpenSim's insideRadius test."""
+    """The wrap object's own wrap of the ground segment a -> b and OpenSim's insideRadius test. On CasADi
+    symbols one call of a never-inlined Function per wrap object (its code is generated once, not once per
+    segment tried in every pass)."""
+    flat = list(a) + list(b) + list(frame[0]) + [c for ax in frame[1] for c in ax]
+    if not op.is_symbolic(*flat):
+        return _wrap_segment_direct(obj, frame, a, b, single_wrap)
+    out = _segment_function(obj, single_wrap)(op.vcat([x * 1.0 for x in flat]))
+    o = [out[i] for i in range(out.numel())]
+    kind = CylinderWrap if isinstance(obj, WrapCylinder) else EllipsoidWrap
+    return kind(o[0], o[1], o[2], o[3], tuple(o[4:7]), tuple(o[7:10]), o[10], o[11]), o[12] > 0.5
+
+
+@functools.lru_cache(maxsize=None)
+def _segment_function(obj, single_wrap):
+    """:func:`_wrap_segment_direct` as a never-inlined Function (a, b, frame origin, axes) (18,) -> (the wrap's
+    12 fields, inside) (13,)."""
+    v = ca.SX.sym("segment", 18)
+    e = [v[i] for i in range(18)]
+    frame = (tuple(e[6:9]), (tuple(e[9:12]), tuple(e[12:15]), tuple(e[15:18])))
+    w, inside = _wrap_segment_direct(obj, frame, tuple(e[0:3]), tuple(e[3:6]), single_wrap)
+    out = [w.length, w.straight, w.wrapped, w.status, *w.r1, *w.r2, w.theta, w.arc, inside]
+    return ca.Function(f"wrap_segment_{obj.name}", [v], [ca.vertcat(*[x * 1.0 for x in out])], {"never_inline": True})
+
+
+def _wrap_segment_direct(obj, frame, a, b, single_wrap):
     la, lb = obj.to_local(frame, a), obj.to_local(frame, b)
     if isinstance(obj, WrapCylinder):
         w = obj.wrap(None, None, a, b, frame, single_wrap=single_wrap)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 from importlib import resources
@@ -18,6 +19,8 @@ import numpy as np
 from ..errors import SolverError
 
 DRIVER = "rosenbrock.c"
+#: generated model code (bytes) above which the compiled integrator is built with -O1 instead of -O2
+LARGE_CODE = 400_000
 
 
 def compiler() -> str | None:
@@ -74,6 +77,77 @@ def _inline_fmin_fmax(code: str) -> str:
     for name, op in (("fmax", ">="), ("fmin", "<=")):
         code = code.replace(f"  return {name}(x, y);", f"  return (x {op} y || y != y) ? x : y;")
     return code
+
+
+_DEFINITION = re.compile(r"^/\* [^\n]*\*/\nstatic int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
+                         r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n", re.M)
+_HELPER = re.compile(r"^(casadi_real|casadi_int|void|int) (casadi_\w+\()", re.M)
+_EXPORT = re.compile(r"^CASADI_SYMBOL_EXPORT [^\n]*\{(?:[^{}]*)\}\n", re.M)
+_PROTOTYPE = "int %s(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);\n"
+
+
+def split_units(code: str, n: int) -> list[str]:
+    """CasADi-generated C as ``n`` translation units that compile in parallel and link into one library:
+    the shared preamble (constants, helper functions made static) in each, CasADi's internal functions
+    ``casadi_fN`` made external and spread over the units by size (with prototypes for all in each), the
+    exported entry points in the first. The code as one unit when it has no internal functions."""
+    found = list(_DEFINITION.finditer(code))
+    if n < 2 or len(found) < 2:
+        return [code]
+    pre = _HELPER.sub(r"static \1 \2", code[:found[0].start()])
+    bodies, exported, pos = [], [], found[0].start()
+    for m in found:
+        exported.append(code[pos:m.start()])
+        end = code.index("\n}\n", m.end()) + 3
+        bodies.append((m.group(1), code[m.start():end].replace("\nstatic int casadi_f", "\nint casadi_f", 1)))
+        pos = end
+    exported.append(code[pos:])
+    head = "".join(_PROTOTYPE % name for name, _ in bodies)
+    units = [[] for _ in range(n)]
+    sizes = [0] * n
+    units[0].append("".join(exported))
+    sizes[0] += len(units[0][0])
+    for name, body in sorted(bodies, key=lambda b: -len(b[1])):       # largest first, to the smallest unit
+        k = sizes.index(min(sizes))
+        units[k].append(body)
+        sizes[k] += len(body)
+    plain = _EXPORT.sub("", pre)
+    return [(pre if k == 0 else plain) + head + "".join(u) for k, u in enumerate(units)]
+
+
+def _compile_units(cc, flags, folder, name, units, extra=()):
+    """Compile C ``units`` (texts) in parallel, one process each, and link them with the ``extra`` files into
+    folder/name.so (via a temporary name); raises SolverError with the compiler's message on failure."""
+    objects, procs = [], []
+    for k, text in enumerate(units):
+        src = folder / f"{name}_{k}.c"
+        src.write_text(text)
+        obj = folder / f"{name}_{k}.{os.getpid()}.o"
+        objects.append(obj)
+        procs.append(subprocess.Popen([cc, *[f for f in flags if f != "-shared"], "-c", "-o", str(obj), str(src)],
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+    errors = [p.communicate()[1] for p in procs]
+    failed = [e for p, e in zip(procs, errors) if p.returncode != 0]
+    tmp = folder / f"{name}.{os.getpid()}.so"
+    if not failed:
+        cmd = [cc, *flags, "-o", str(tmp), *map(str, objects), *map(str, extra), "-lm"]
+        run = subprocess.run(cmd, capture_output=True, text=True)
+        if run.returncode != 0:
+            failed = [run.stderr]
+    for obj in objects:
+        obj.unlink(missing_ok=True)
+    if failed:
+        raise SolverError(f"compiling {name} failed ({cc} {' '.join(flags)}): {failed[0].strip()[-500:]}")
+    os.replace(tmp, folder / f"{name}.so")
+
+
+def _units() -> int:
+    """How many translation units (compiler processes) to use: the CPUs this process may run on, at most 4."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:
+        n = os.cpu_count() or 1
+    return max(1, min(4, n))
 
 
 _MAP_LOOP = """
@@ -185,9 +259,12 @@ class CompiledRosenbrock:
         cg.add(f_jac)
         code = _inline_fmin_fmax(cg.dump())
         driver = (resources.files("myodyn.native") / DRIVER).read_text()
-        # -O1 compiles 40 % faster but runs 20-35 % slower; the build is cached. -fno-math-errno lets sqrt
-        # be one instruction (no errno): 25 % less time per step, bitwise the same results
-        flags = ["-O2", "-fno-math-errno", "-shared", "-fPIC"]
+        # -O1 compiles 40 % faster but runs 20-35 % slower; the build is cached. Past LARGE_CODE bytes (arm26
+        # with its wraps: 2 MB) -O1: -O2 takes twice as long (100 s vs 53 s) for the same speed there (the
+        # wrap loops' calls dominate). -fno-math-errno lets sqrt be one instruction (no errno): 25 % less
+        # time per step, bitwise the same results
+        level = "-O1" if len(code) > LARGE_CODE else "-O2"
+        flags = [level, "-fno-math-errno", "-shared", "-fPIC"]
         key = hashlib.sha1((code + driver + cc + " ".join(flags)).encode()).hexdigest()[:20]
         folder = cache_dir() / key
         lib = folder / "model.so"
@@ -199,14 +276,9 @@ class CompiledRosenbrock:
                 folder = Path(tempfile.gettempdir()) / "myodyn-cache" / key
                 lib = folder / "model.so"
                 folder.mkdir(parents=True, exist_ok=True)
-            (folder / "model.c").write_text(code)
             (folder / DRIVER).write_text(driver)
-            tmp = folder / f"model.{os.getpid()}.so"
-            cmd = [cc, *flags, "-o", str(tmp), str(folder / "model.c"), str(folder / DRIVER), "-lm"]
-            run = subprocess.run(cmd, capture_output=True, text=True)
-            if run.returncode != 0:
-                raise SolverError(f"compiling the model failed ({' '.join(cmd)}): {run.stderr.strip()[-500:]}")
-            os.replace(tmp, lib)
+            # the generated functions in parallel translation units (compile time grows faster than the size)
+            _compile_units(cc, flags, folder, "model", split_units(code, _units()), [folder / DRIVER])
         self.lib = ctypes.CDLL(str(lib))
         fn = self.lib.myodyn_integrate
         dp = ctypes.POINTER(ctypes.c_double)
