@@ -368,8 +368,14 @@ def _pass(layout, order, points, actives, frames, state, single_wrap):
     results = []
     done = state[0] > 0.5
     old = state
+    symbolic = op.is_symbolic(*state, *_flatten(points, actives, frames))
     for k in order:
-        state, code = _wrap_step(layout, k, points, actives, frames, state, single_wrap)
+        if symbolic:        # one Function per wrap, shared by the passes in either order
+            out, code = _step_function(layout, k, single_wrap)(op.vcat([x * 1.0 for x in state]),
+                                                               op.vcat(_flatten(points, actives, frames)))
+            state = tuple(out[i] for i in range(out.numel()))
+        else:
+            state, code = _wrap_step(layout, k, points, actives, frames, state, single_wrap)
         results.append(code)
     for j in range(len(layout.wraps)):            # calcLengthAfterPathComputation asks every point's location
         w = _wrap_fields(state, j)
@@ -381,6 +387,18 @@ def _pass(layout, order, points, actives, frames, state, single_wrap):
     state = (converged, _where(converged, state[1], length)) + tuple(state[2:])
     state = tuple(_where(done, a, b) for a, b in zip(old, state))       # a finished state is frozen
     return state, results
+
+
+@functools.lru_cache(maxsize=None)
+def _step_function(layout, k, single_wrap):
+    """:func:`_wrap_step` of wrap k as a never-inlined casadi.Function (state, params) -> (state, code)."""
+    ns = _HEAD + _WRAP_FIELDS * len(layout.wraps)
+    npar = 4 * layout.n + 12 * len(layout.wraps)
+    s, p = ca.SX.sym("state", ns), ca.SX.sym("params", npar)
+    points, actives, frames = _unflatten(layout, [p[i] for i in range(npar)])
+    state, code = _wrap_step(layout, k, points, actives, frames, tuple(s[i] for i in range(ns)), single_wrap)
+    return ca.Function(f"wrap_step_{k}", [s, p], [ca.vertcat(*[x * 1.0 for x in state]), code * 1.0],
+                       {"never_inline": True})
 
 
 def _flatten(points, actives, frames):
