@@ -321,7 +321,9 @@ def _compiled_rosenbrock(sys):
             rhs_held, values = sys.held
             h = ca.SX.sym("h", rhs_held.size1_in(4))
             held = (ca.Function("rhs_held_c", [t, x, c, p_s, h], [rhs_held(t, x, u, p_s, h)]), values)
-        native = cache["rosenbrock"] = _native.CompiledRosenbrock(rhs, sys.n_x, c.shape[0], held)
+        # with ellipsoid wraps (held results) the outputs too: CasADi's virtual machine takes ~10 ms per sample
+        native = cache["rosenbrock"] = _native.CompiledRosenbrock(rhs, sys.n_x, c.shape[0], held,
+                                                                  sys.outputs if held is not None else None)
     return native
 
 
@@ -462,7 +464,12 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     U = schedule(times)
     key = ("outputs", times.size)
     cache = _cache(sys)
-    outputs = cache.get(key) or _remember(cache, key, sys.outputs.map(times.size))
+    native = cache.get("rosenbrock")
+    native_out = native is not None and native.outputs is not None
+    if native_out:
+        outputs = native.outputs
+    else:
+        outputs = cache.get(key) or _remember(cache, key, sys.outputs.map(times.size))
     ok = bool(np.all(np.isfinite(X)))
     messages = [f"no excitation given for {', '.join(missing)}: held at 0"] if missing else []
     if not ok:
@@ -471,7 +478,8 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
                           message="; ".join(messages) or "integrated to t_end",
                           stats={k: v for k, v in dict(stats).items() if isinstance(v, (int, float, bool, str))})
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
-    data = lambda: np.vstack([X, U, outputs(times, X, U, p).full()]).T   # noqa: E731  (evaluated on first use)
+    data = lambda: np.vstack([X, U, np.asarray(outputs(times, X, U, p)[0] if native_out else  # noqa: E731
+                                               outputs(times, X, U, p).full())]).T       # (evaluated on first use)
     result = Result(times, names, data, report, model=model, source=source)
     return result
 

@@ -234,7 +234,10 @@ STATUS_MESSAGES = {1: "too many steps", 2: "step size fell below 1e-14 s", 3: "s
 class CompiledRosenbrock:
     """Compiled drivers bound to one system: ``integrate`` (adaptive Rosenbrock) and ``rk4``."""
 
-    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None):
+    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, outputs=None):
+        """``rhs`` (t, x, c, p) -> x'; ``held``: (rhs_held, values) to form the Jacobian with some results
+        held fixed (see ``System.held``); ``outputs``: a (t, x, u, p) -> y Function compiled into the same
+        library, evaluated over many columns by :attr:`outputs` (a :class:`MappedFunction`)."""
         cc = compiler()
         if cc is None:
             raise SolverError("the Rosenbrock integrator needs a C compiler (cc, gcc or clang) on the PATH; "
@@ -257,7 +260,14 @@ class CompiledRosenbrock:
         cg = ca.CodeGenerator("model.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
         cg.add(f_rhs)
         cg.add(f_jac)
+        if outputs is not None:
+            args = outputs.sx_in() if outputs.is_a("SXFunction") else outputs.mx_in()
+            f_out = ca.Function("myodyn_outputs", args, outputs.call(args))
+            cg.add(f_out)
         code = _inline_fmin_fmax(cg.dump())
+        if outputs is not None:
+            code += "#include <stdlib.h>\n" + _MAP_LOOP % {"name": "myodyn_outputs", "n_in": f_out.n_in(),
+                                                           "n_out": f_out.n_out()}
         driver = (resources.files("myodyn.native") / DRIVER).read_text()
         # -O1 compiles 40 % faster but runs 20-35 % slower; the build is cached. Past LARGE_CODE bytes (arm26
         # with its wraps: 2 MB) -O1: -O2 takes twice as long (100 s vs 53 s) for the same speed there (the
@@ -295,6 +305,7 @@ class CompiledRosenbrock:
                        ctypes.c_double, ctypes.c_long, dp, ctypes.POINTER(ctypes.c_int)]
         bt.restype = ctypes.c_int
         self._fn, self._rk4, self._batch, self.n_x, self.n_c, self.path = fn, rk, bt, n_x, n_c, lib
+        self.outputs = MappedFunction(self.lib, "myodyn_outputs", f_out) if outputs is not None else None
 
     def integrate(self, x0, p, seg_t, seg_c, stops, tout, rtol, atol, h0=1e-4, max_step=np.inf, max_steps=10_000_000):
         """States at ``tout`` (n_x, n_out) and stats. Segments: boundaries (n_seg + 1,) and
