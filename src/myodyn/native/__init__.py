@@ -262,7 +262,7 @@ class CompiledRosenbrock:
         cg.add(f_jac)
         if outputs is not None:
             args = outputs.sx_in() if outputs.is_a("SXFunction") else outputs.mx_in()
-            f_out = ca.Function("myodyn_outputs", args, outputs.call(args))
+            f_out = ca.Function("myodyn_outputs", args, ca.cse(outputs.call(args)))
             cg.add(f_out)
         code = _inline_fmin_fmax(cg.dump())
         if outputs is not None:

@@ -1,0 +1,56 @@
+"""arm26 whole (all six muscles: ellipsoid wraps and TRIlong's three wraps included) in the compiled
+Rosenbrock, the default integrator, against OpenSim 4.6.
+
+References: tests/reference/arm26/arm26_six__CASE.csv, written by tests/reference/make_arm26_references.py
+(OpenSim 4.6, integrator accuracy 1e-8, 1 s, r_shoulder_elev 10 deg, r_elbow_flex 30 deg at rest, the
+excitation histories exc_CASE.csv of that script: steps, bursts, sines, co-contraction). The issue asks
+for 0.5 deg; at the default tolerances (rtol 1e-6, atol 1e-8) myodyn's largest joint-angle error over
+the four cases is 5.6e-4 deg (steps 3.2e-4, bursts 5.6e-4, sines 2.3e-4, co-contraction 2.4e-4), so the
+test holds it to 2e-3 deg. Activations (a first-order ODE of the same excitations) to 1e-6 (measured
+< 1e-7). No compile cache in CI: the first test builds arm26's C (2 MB, -O1, two translation units in
+parallel: ~25 s of CPU).
+"""
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import myodyn
+from myodyn.io import read_excitations
+from myodyn.native import compiler
+
+REF = Path(__file__).parent / "reference" / "arm26"
+MODEL = Path(__file__).resolve().parents[2] / "shared" / "models" / "arm26.osim"
+CASES = ["steps", "bursts", "sines", "cocontraction"]
+INIT = {"r_shoulder_elev": math.radians(10), "r_elbow_flex": math.radians(30)}
+ANGLES = ["/jointset/r_shoulder/r_shoulder_elev/value", "/jointset/r_elbow/r_elbow_flex/value"]
+
+pytestmark = pytest.mark.skipif(compiler() is None, reason="the compiled Rosenbrock needs a C compiler")
+_model = {}
+
+
+def _arm26():
+    if not MODEL.exists():
+        pytest.skip(f"{MODEL} not found (../shared/models beside the repository)")
+    if "m" not in _model:
+        _model["m"] = myodyn.load(MODEL)
+    return _model["m"]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_arm26_six_muscles_in_the_compiled_rosenbrock_match_opensim(case):
+    model = _arm26()
+    assert model.muscle_names == ["TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA"]
+    ref = pd.read_csv(REF / f"arm26_six__{case}.csv")
+    r = myodyn.simulate(model, read_excitations(REF / f"exc_{case}.csv"), t_end=1.0, initial=INIT, output_dt=0.01)
+    assert r.report.success and r.report.method.startswith("rosenbrock"), r.report
+    assert "CVODES" not in r.report.message
+    got = r.to_dataframe()
+    assert np.allclose(got["time"], ref["time"])
+    err = np.degrees(np.abs(got[ANGLES].to_numpy() - ref[ANGLES].to_numpy())).max()
+    assert err <= 2e-3, f"{case}: joint angles differ by up to {err:.3g} deg"
+    acts = [c for c in ref.columns if c.endswith("/activation")]
+    assert len(acts) == 6
+    assert np.abs(got[acts].to_numpy() - ref[acts].to_numpy()).max() <= 1e-6
