@@ -7,7 +7,7 @@ excitation histories exc_CASE.csv of that script: steps, bursts, sines, co-contr
 for 0.5 deg; at the default tolerances (rtol 1e-6, atol 1e-8) myodyn's largest joint-angle error over
 the four cases is 5.6e-4 deg (steps 3.2e-4, bursts 5.6e-4, sines 2.3e-4, co-contraction 2.4e-4), so the
 test holds it to 2e-3 deg. Activations (a first-order ODE of the same excitations) to 1e-6 (measured
-< 1e-7). No compile cache in CI: the first test builds arm26's C (2 MB, -O1, two translation units in
+<= 2.2e-7). No compile cache in CI: the first test builds arm26's C (2 MB, -O1, two translation units in
 parallel: ~25 s of CPU).
 """
 import math

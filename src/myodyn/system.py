@@ -8,6 +8,15 @@ Layout of the flat vectors (see ``Model.states``, ``Model.inputs``, ``Model.para
 
 Built once with CasADi SX from the physics functions; ``rhs``, ``jacobian`` and
 ``outputs`` are compiled ``casadi.Function``s that solvers call (or embed) directly.
+
+``held`` (None without ellipsoid wraps): (``rhs_held`` (t, x, u, p, h) -> x', ``held_values`` x -> h),
+the dynamics with the results of the paths' ellipsoid wraps (and, on paths with several wraps,
+OpenSim's passes) as an input h: rhs_held(t, x, u, p, held_values(x)) is rhs(t, x, u, p) (to rounding),
+and its Jacobian in x at fixed h is the compiled Rosenbrock's iteration matrix. That leaves out the
+tangent points' sliding along the surface (a few per cent of the muscle-length entries), so the
+derivative of OpenSim's iterative wrap is never generated: on arm26 the exact Jacobian cost ~10 ms per
+evaluation and 3x the C code; with the held one the integration converges to OpenSim's trajectory
+(5e-4 deg at rtol 1e-6) in about as many steps (the error control sees no difference).
 """
 from __future__ import annotations
 

@@ -56,14 +56,25 @@ dependent) are not reproduced.
 
 On numbers a segment that does not wrap returns at once and the loops stop as soon as every iterate
 is frozen (the fan's 298 closest points are one numpy vector). In CasADi the whole wrap is one
-never-inlined call behind a ``Switch`` on "wraps" (a segment that does not wrap costs ~20 us with
-its derivative); inside, the closest-point and tangent-point routines are ``casadi.Function`` call
-nodes (inlined, the fan alone would be ~10^6 nodes), their iterations are grouped in blocks behind
-Switches that skip a block once the iterate is frozen, and the closest point evaluates only the
-branch OpenSim takes; derivatives pass through all of them. One wrap: ~200 SX instructions in the
-caller's expression; a wrapping segment takes ~2-3 ms to evaluate and 8-12 ms with dl/dq (CasADi's
-virtual machine). Generated C (length and dl/dq) gives the same numbers in 2.1 ms, but is 17 MB and
-takes ~12 min to compile with gcc -O1.
+never-inlined call behind a ``Switch`` on "wraps", and inside every loop is a loop in the generated C,
+not unrolled code, so each piece of code (and of its derivative) exists once per ellipsoid:
+
+* a fixed-count iteration (:func:`_loop`) is one step Function, blocks of calls of it (or, for the
+  small closest-point Newton steps, of its expressions: twice as fast) behind Switches that skip a
+  block once the iterate is frozen; the tangent point's damping (6) and step-doubling (24) passes
+  are calls of one Function each (:func:`_repeat`);
+* the fan's 298 closest points are a ``Function.map`` (a C loop), behind a Switch on "the fan is
+  used" (Frans' technique alone needs none of them);
+* the surface polyline (up to 499 segments) is a map over blocks of 16 segments, a block past N
+  skipped; the far side's polyline is computed only where it is taken.
+
+Generated C for arm26's BIClong (length, moment arms, rhs and Jacobian of the 5-muscle model) went
+from 17 MB (the rhs alone; ~12 min with gcc -O1) to 0.27 MB (rhs) + 0.8 MB (Jacobian). In C a
+wrapping segment costs ~0.1-0.3 ms, mostly the fan's closest points (~0.4 us each; the polyline
+~2 us); a segment that does not wrap, the Switch only. Values are the float numbers (the loop
+bodies are the same expressions; sums over the fan and the polyline are added in another order:
+<= 3e-15 in scaled units). The compiled integrator's Jacobian holds the wrap's results fixed
+(:func:`myodyn.system._held_path`), so the wrap's derivative is not generated there.
 
 Agreement with OpenSim 4.6 (``tests/test_wrap_ellipsoid.py``, 14 models, 2,500 poses, arm26's
 BIClong and TRIlong): length, tangent points and surface path to <= 3e-16 m.

@@ -1,6 +1,7 @@
 """Compiled integrators: the model's functions as CasADi-generated C, with a C driver, built
 once per model with the system's C compiler and cached on disk (``MYODYN_CACHE`` or
 ``~/.cache/myodyn``). Needs a C compiler (``cc``/``gcc``); callers fall back to CVODES without one.
+Large generated code is split into translation units compiled in parallel (:func:`split_units`).
 """
 from __future__ import annotations
 
