@@ -14,9 +14,11 @@ the dynamics with the results of the paths' ellipsoid wraps (and, on paths with 
 OpenSim's passes) as an input h: rhs_held(t, x, u, p, held_values(x)) is rhs(t, x, u, p) (to rounding),
 and its Jacobian in x at fixed h is the compiled Rosenbrock's iteration matrix. That leaves out the
 tangent points' sliding along the surface (a few per cent of the muscle-length entries), so the
-derivative of OpenSim's iterative wrap is never generated: on arm26 the exact Jacobian cost ~10 ms per
-evaluation and 3x the C code; with the held one the integration converges to OpenSim's trajectory
-(5e-4 deg at rtol 1e-6) in about as many steps (the error control sees no difference).
+derivative of OpenSim's iterative wrap is never generated: on arm26 (5 muscles, BIClong's ellipsoid)
+the exact Jacobian cost ~10 ms per evaluation in C (~0.5 ms held) and 3x the C code. The price is the
+Rosenbrock method's order (its coefficients assume the exact Jacobian): on that model under constant
+excitations 0.5 at rtol 1e-6, 3147 steps held against 1330 exact (the same end state to 6e-6 rad); the
+integration still converges to OpenSim's trajectory (six muscles: 5.6e-4 deg at rtol 1e-6).
 """
 from __future__ import annotations
 
