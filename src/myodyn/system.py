@@ -18,7 +18,10 @@ derivative of OpenSim's iterative wrap is never generated: on arm26 (5 muscles, 
 the exact Jacobian cost ~10 ms per evaluation in C (~0.5 ms held) and 3x the C code. The price is the
 Rosenbrock method's order (its coefficients assume the exact Jacobian): on that model under constant
 excitations 0.5 at rtol 1e-6, 3147 steps held against 1330 exact (the same end state to 6e-6 rad); the
-integration still converges to OpenSim's trajectory (six muscles: 5.6e-4 deg at rtol 1e-6).
+integration still converges to OpenSim's trajectory (six muscles: 5.6e-4 deg at rtol 1e-6). Forward
+differences of the ellipsoid results in q (step 1e-4 rad) added to the held Jacobian were tried: 1415
+steps on that model, but at wrap onsets and polyline steps they are spiky, and on arm26's "bursts" case
+the error grew to 0.05 deg (the embedded error estimate assumes the Jacobian too): not used.
 """
 from __future__ import annotations
 
