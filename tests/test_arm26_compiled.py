@@ -54,3 +54,25 @@ def test_arm26_six_muscles_in_the_compiled_rosenbrock_match_opensim(case):
     acts = [c for c in ref.columns if c.endswith("/activation")]
     assert len(acts) == 6
     assert np.abs(got[acts].to_numpy() - ref[acts].to_numpy()).max() <= 1e-6
+
+
+def test_cli_simulates_arm26_in_the_compiled_rosenbrock(tmp_path, capsys):
+    """``myodyn simulate`` passes its default integrator explicitly: the compiled Rosenbrock there too (no
+    fallback for ellipsoid models), with the same numbers as the API (0.3 s of the steps case, 1 ms outputs)."""
+    from myodyn.cli import main
+    from myodyn.io.sto import read_sto
+    _arm26()
+    out = tmp_path / "out.sto"
+    code = main(["simulate", str(MODEL), "--excitations", str(REF / "exc_steps.csv"), "--t-end", "0.3",
+                 "--init", "r_shoulder_elev=10deg", "--init", "r_elbow_flex=30deg", "--out", str(out)])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "rosenbrock" in printed and "CVODES" not in printed, printed
+    header, names, data = read_sto(out)
+    ref = pd.read_csv(REF / "arm26_six__steps.csv")
+    ref = ref[ref["time"] <= 0.3 + 1e-9]
+    times = data[:, names.index("time")]
+    scale = math.pi / 180 if header.get("inDegrees", "no").lower() == "yes" else 1.0
+    for name in ANGLES:
+        got = np.interp(ref["time"], times, data[:, names.index(name)] * scale)
+        assert np.degrees(np.abs(got - ref[name].to_numpy())).max() <= 2e-3, name
