@@ -18,6 +18,7 @@ import pandas as pd
 import pytest
 
 import myodyn
+from conftest import opensim_available
 from myodyn.io import read_excitations
 from myodyn.native import compiler
 
@@ -76,3 +77,20 @@ def test_cli_simulates_arm26_in_the_compiled_rosenbrock(tmp_path, capsys):
     for name in ANGLES:
         got = np.interp(ref["time"], times, data[:, names.index(name)] * scale)
         assert np.degrees(np.abs(got - ref[name].to_numpy())).max() <= 2e-3, name
+
+
+@pytest.mark.skipif(not opensim_available(), reason="needs OpenSim 4.6 (pip install opensim==4.6)")
+def test_stored_reference_is_what_opensim_computes(tmp_path):
+    """One case regenerated with OpenSim (its own process, make_arm26_references.py) equals the stored file;
+    the excitation histories are the script's."""
+    import subprocess
+    import sys
+    script = REF.parent / "make_arm26_references.py"
+    run = subprocess.run([sys.executable, str(script), "--out", str(tmp_path), "--cases", "cocontraction"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    for case in CASES:
+        assert (tmp_path / f"exc_{case}.csv").read_text() == (REF / f"exc_{case}.csv").read_text()
+    new, old = (pd.read_csv(d / "arm26_six__cocontraction.csv") for d in (tmp_path, REF))
+    assert list(new.columns) == list(old.columns)
+    np.testing.assert_allclose(new.to_numpy(), old.to_numpy(), rtol=1e-7, atol=1e-12)

@@ -1,14 +1,15 @@
 #!/usr/bin/env python3
 """OpenSim 4.6 forward references for arm26 with every muscle myodyn loads (tests and benchmark).
 
-    python tests/reference/make_arm26_references.py [--out tests/reference/arm26] [--accuracy 1e-8]
+    python tests/reference/make_arm26_references.py [--out tests/reference/arm26] [--muscles six|five]
+                                                    [--cases steps,bursts,sines,cocontraction]
 
 Needs ``pip install opensim==4.6``. Writes four excitation histories of our own (1 s, every 5 ms,
 one column per arm26 muscle) to OUT/exc_CASE.csv, and for each the OpenSim trajectory (../shared/
 tools/osim_forward.py: OpenSim in its own process, integrator accuracy 1e-8, output every 10 ms,
 from r_shoulder_elev = 10 deg, r_elbow_flex = 30 deg at rest, activation = excitation(0), muscles
-equilibrated) to OUT/arm26_MUSCLES__CASE.csv, MUSCLES = ``five`` (TRIlong switched off:
-appliesForce false, while myodyn cannot load it) or ``six`` (all). The cases keep the elbow inside
+equilibrated) to OUT/arm26_MUSCLES__CASE.csv, MUSCLES = ``six`` (all; the stored references) or
+``five`` (TRIlong switched off: appliesForce false, for a build that cannot load it). The cases keep the elbow inside
 its range (0 .. 130 deg): stronger drives take the 5-muscle arm past 180 deg, where OpenSim's
 states become NaN.
 """
@@ -96,13 +97,16 @@ def run(model, exc, out, accuracy=1e-8, dt=0.01, drop=()):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default=str(HERE / "arm26"))
-    ap.add_argument("--muscles", default="five", choices=["five", "six"])
+    ap.add_argument("--muscles", default="six", choices=["five", "six"])
+    ap.add_argument("--cases", default=",".join(cases()))
     a = ap.parse_args(argv)
     out = Path(a.out)
     exc = write_excitations(out)
     off = ("TRIlong",) if a.muscles == "five" else ()
     model = model_with(off)
     for case, path in exc.items():
+        if case not in a.cases.split(","):
+            continue
         target = out / f"arm26_{a.muscles}__{case}.csv"
         print(f"{target.name}: {run(model, path, target, drop=off)}")
 
