@@ -164,6 +164,31 @@ def test_arm26_trilong_over_a_fine_pose_grid():
     assert err_r.max() <= 1e-10, f"moment arm differs by up to {err_r.max():.3g} m"
 
 
+def test_arm26_trilong_floats_and_casadi_agree():
+    """The passes run on floats (numpy) and in CasADi (a Function per pass, Switches) to the same numbers:
+    poses with none, one, two and three wraps on the path (measured: equal to the last bit)."""
+    model = _arm26()
+    path = {m.name: m.path for m in model.muscles}["TRIlong"]
+    f, par = model.system.muscle_functions["TRIlong"], model.parameter_values
+    for q in ([-1.2, 0.2], [-1.2, 2.0], [1.6, 0.4], [1.6, 2.0], [2.4, 1.9]):
+        assert float(path.length(model.skeleton, q)) == pytest.approx(float(f.length(q, par)), abs=1e-15), q
+
+
+def test_arm26_trilong_over_its_ellipsoid_alone_is_still_a_several_wrap_path():
+    """TRIlong with its two cylinders inactive (tests/reference/ellipsoid/arm26_TRIlong.csv, OpenSim 4.6):
+    OpenSim still counts three PathWraps (passes; the ellipsoid is the same as alone). Path.inactive_wraps
+    keeps that count; the length agrees to 1e-12 m (measured 1.7e-16 m)."""
+    import dataclasses
+    ref = pd.read_csv(REF / "ellipsoid" / "arm26_TRIlong.csv")
+    model = _arm26()
+    path = {m.name: m.path for m in model.muscles}["TRIlong"]
+    alone = dataclasses.replace(path, wraps=(path.wraps[1],), inactive_wraps=(0, 2))
+    assert alone.wrap_set_size == 3
+    got = np.array([float(alone.length(model.skeleton, [a, b])) for a, b in zip(ref["shoulder"], ref["elbow"])])
+    err = np.abs(got - ref["length"].to_numpy())
+    assert err.max() <= 1e-12, f"length differs by up to {err.max():.3g} m"
+
+
 @pytest.mark.parametrize("case", ["arm_bursts", "arm_sines"])
 def test_arm26_forward_matches_opensim(case):
     """arm26 with four muscles (OpenSim's reference has TRIlong and BIClong switched off; BIClong's
@@ -229,3 +254,18 @@ def test_stored_references_are_what_opensim_computes(tmp_path):
         new, old = pd.read_csv(tmp_path / p.name), pd.read_csv(p)
         assert list(new.columns) == list(old.columns)
         np.testing.assert_allclose(new.to_numpy(), old.to_numpy(), rtol=1e-7, atol=1e-9, err_msg=p.name)
+
+
+@pytest.mark.skipif(not opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
+def test_stored_pose_grids_are_what_opensim_computes(tmp_path):
+    """Regenerate the pose grids (arm2dof, arm26, arm26 TRIlong) with OpenSim in its own process."""
+    _arm26()                  # skips without ../shared/models
+    import subprocess
+    import sys
+    run = subprocess.run([sys.executable, str(REF / "make_pose_grid.py"), "--out", str(tmp_path)], capture_output=True,
+                         text=True)
+    assert run.returncode == 0, run.stderr
+    for name in ("arm2dof_pose_grid.csv", "arm26_pose_grid.csv", "arm26_TRIlong_grid.csv"):
+        new, old = pd.read_csv(tmp_path / name), pd.read_csv(REF / "opensim" / name)
+        assert list(new.columns) == list(old.columns)
+        np.testing.assert_allclose(new.to_numpy(), old.to_numpy(), rtol=1e-12, atol=1e-15, err_msg=name)

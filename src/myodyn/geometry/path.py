@@ -6,7 +6,8 @@ in their body as functions of a coordinate (:class:`MovingPathPoint`).
 
 A path may wrap over cylinders (:class:`~myodyn.geometry.wrap.WrapCylinder`) and ellipsoids
 (:class:`~myodyn.geometry.wrap_ellipsoid.WrapEllipsoid`), OpenSim's PathWrap: see :class:`Path`
-for how the wrapped segment is chosen.
+for how the wrapped segment is chosen, and :mod:`~myodyn.geometry.wrap_passes` for paths with
+several PathWraps (OpenSim iterates them against each other).
 
 ``length`` is a pure function of the generalised coordinates q; the lengthening speed
 v_MT = (dl_MT/dq) q' and the moment arms r(q) = -dl_MT/dq come from its exact derivative
@@ -86,7 +87,7 @@ class MovingPathPoint(PathPoint):
 class Path:
     """A path through two or more points, straight between them except where it wraps.
 
-    ``points``: the path points in order. ``wraps``: (WrapCylinder, (first, last)) pairs, the
+    ``points``: the path points in order. ``wraps``: (WrapCylinder or WrapEllipsoid, (first, last)) pairs, the
     range being path-point numbers counted from 1 as in OpenSim's PathWrap ``range``; a value
     below 1 means the first (last) point, so (-1, -1) is the whole path.
 
@@ -130,8 +131,8 @@ class Path:
         object.__setattr__(self, "wraps", tuple(wraps))
         inactive = tuple(int(i) for i in self.inactive_wraps)
         if len(set(inactive)) != len(inactive) or any(not 0 <= i < len(wraps) + len(inactive) for i in inactive):
-            raise ModelError(f"path inactive_wraps {self.inactive_wraps!r}: distinct positions 0..{len(wraps) + len(inactive) - 1} "
-                             f"in the PathWrapSet expected")
+            raise ModelError(f"path inactive_wraps {self.inactive_wraps!r}: distinct positions "
+                             f"0..{len(wraps) + len(inactive) - 1} in the PathWrapSet expected")
         object.__setattr__(self, "inactive_wraps", inactive)
 
     @property
@@ -174,6 +175,19 @@ class Path:
                 last = tuple(op.where(on, b, a) for a, b in zip(last, pos))
                 last_index = op.where(on, j, last_index)
         return total, segments, actives
+
+    def frozen_length(self, skeleton, q, tangent_q):
+        """(l, symbols, values): :meth:`length` with ``tangent_q`` as an expression in q, ``tangent_q`` and
+        ``symbols`` (CasADi SX), whose ``values`` are expressions in ``tangent_q``: take the derivative in q,
+        then substitute. Several PathWraps: the passes' result is such a symbol (their derivative Functions
+        are not evaluated for dl/dq); else no symbols."""
+        if self.wrap_set_size <= 1:
+            return self.length(skeleton, q, tangent_q), [], []
+        import casadi as ca
+        from .wrap_passes import several_wraps_length, state_size
+        s = ca.SX.sym("wrap_state", state_size(self))
+        l_frozen, values = several_wraps_length(self, skeleton, q, tangent_q, state_symbol=s)
+        return l_frozen, [s], [values]
 
     def length(self, skeleton, q, tangent_q=None, hold=None):
         """l_MT(q), m: the distances between consecutive active points in ground, with the
