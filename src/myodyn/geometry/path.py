@@ -202,7 +202,7 @@ class Path:
         OpenSim's passes' final state) before use (see ``system._path_jacobian``)."""
         if self.wrap_set_size > 1:
             from .wrap_passes import several_wraps_length
-            return several_wraps_length(self, skeleton, q, tangent_q, hold)
+            return several_wraps_length(self, skeleton, q, tangent_q, hold=hold)
         total, segments, actives = self._segments(skeleton, q)
         frozen = tangent_q is not None
         segments_t = self._segments(skeleton, tangent_q)[1] if frozen else segments
