@@ -316,7 +316,14 @@ def _compiled_rosenbrock(sys):
         x = ca.SX.sym("x", sys.n_x)
         p_s = ca.SX.sym("p", sys.n_p)
         rhs = ca.Function("rhs_c", [t, x, c, p_s], [sys.rhs(t, x, u, p_s)])
-        native = cache["rosenbrock"] = _native.CompiledRosenbrock(rhs, sys.n_x, c.shape[0])
+        held = None
+        if sys.held is not None:
+            rhs_held, values = sys.held
+            h = ca.SX.sym("h", rhs_held.size1_in(4))
+            held = (ca.Function("rhs_held_c", [t, x, c, p_s, h], [rhs_held(t, x, u, p_s, h)]), values)
+        # with ellipsoid wraps (held results) the outputs too: CasADi's virtual machine takes ~10 ms per sample
+        native = cache["rosenbrock"] = _native.CompiledRosenbrock(rhs, sys.n_x, c.shape[0], held,
+                                                                  sys.outputs if held is not None else None)
     return native
 
 
@@ -399,14 +406,8 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
         states_note = provenance(model, states, initial)
         initial = {**states.values, **(initial or {})}
     defaulted = integrator is None
-    slow_note = None
     if defaulted:
         integrator = default_integrator(1e-6 if rtol is None else rtol, 1e-8 if atol is None else atol)
-        if isinstance(integrator, Rosenbrock) and model.slow_to_compile:
-            # generated C for a WrapEllipsoid is ~17 MB and takes minutes to compile: CVODES in CasADi's VM
-            integrator = Adaptive(rtol=integrator.rtol, atol=integrator.atol)
-            slow_note = (f"CVODES in CasADi's virtual machine, not the compiled Rosenbrock: {model.slow_to_compile} "
-                         f"(pass integrator=myodyn.Rosenbrock() to compile anyway)")
     elif rtol is not None or atol is not None:
         raise InputError("give rtol/atol either in the integrator object or as arguments, not both")
     sys = model.system
@@ -472,7 +473,12 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     U = schedule(times)
     key = ("outputs", times.size)
     cache = _cache(sys)
-    outputs = cache.get(key) or _remember(cache, key, sys.outputs.map(times.size))
+    native = cache.get("rosenbrock")
+    native_out = native is not None and native.outputs is not None
+    if native_out:
+        outputs = native.outputs
+    else:
+        outputs = cache.get(key) or _remember(cache, key, sys.outputs.map(times.size))
     ok = bool(np.all(np.isfinite(X)))
     messages = [f"no excitation given for {', '.join(missing)}: held at 0"] if missing else []
     if not ok:
@@ -481,10 +487,11 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
                           message="; ".join(messages) or "integrated to t_end",
                           stats={k: v for k, v in dict(stats).items() if isinstance(v, (int, float, bool, str))})
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
-    data = lambda: np.vstack([X, U, outputs(times, X, U, p).full()]).T   # noqa: E731  (evaluated on first use)
+    data = lambda: np.vstack([X, U, np.asarray(outputs(times, X, U, p)[0] if native_out else  # noqa: E731
+                                               outputs(times, X, U, p).full())]).T       # (evaluated on first use)
     result = Result(times, names, data, report, model=model, source=source)
-    for note in (slow_note, states_note):
-        result = _with_note(result, note) if note else result
+    if states_note:
+        result = _with_note(result, states_note)
     return result
 
 

@@ -47,7 +47,8 @@ import functools
 import casadi as ca
 
 from .. import _ops as op
-from .wrap import MANDATORY, WRAPPED, WrapCylinder
+from .wrap import MANDATORY, WRAPPED, CylinderWrap, WrapCylinder
+from .wrap_ellipsoid import EllipsoidWrap
 
 __all__ = ["MAX_PASSES", "LENGTH_CHANGE", "several_wraps_length", "wrap_passes"]
 
@@ -242,7 +243,31 @@ def _cache_node(state, index, nodes, cond):
 
 
 def _wrap_segment(obj, frame, a, b, single_wrap):
-    """The wrap object's own wrap of the ground segment a -> b and OpenSim's insideRadius test."""
+    """The wrap object's own wrap of the ground segment a -> b and OpenSim's insideRadius test. On CasADi
+    symbols one call of a never-inlined Function per wrap object (its code is generated once, not once per
+    segment tried in every pass)."""
+    flat = list(a) + list(b) + list(frame[0]) + [c for ax in frame[1] for c in ax]
+    if not op.is_symbolic(*flat):
+        return _wrap_segment_direct(obj, frame, a, b, single_wrap)
+    out = _segment_function(obj, single_wrap)(op.vcat([x * 1.0 for x in flat]))
+    o = [out[i] for i in range(out.numel())]
+    kind = CylinderWrap if isinstance(obj, WrapCylinder) else EllipsoidWrap
+    return kind(o[0], o[1], o[2], o[3], tuple(o[4:7]), tuple(o[7:10]), o[10], o[11]), o[12] > 0.5
+
+
+@functools.lru_cache(maxsize=None)
+def _segment_function(obj, single_wrap):
+    """:func:`_wrap_segment_direct` as a never-inlined Function (a, b, frame origin, axes) (18,) -> (the wrap's
+    12 fields, inside) (13,)."""
+    v = ca.SX.sym("segment", 18)
+    e = [v[i] for i in range(18)]
+    frame = (tuple(e[6:9]), (tuple(e[9:12]), tuple(e[12:15]), tuple(e[15:18])))
+    w, inside = _wrap_segment_direct(obj, frame, tuple(e[0:3]), tuple(e[3:6]), single_wrap)
+    out = [w.length, w.straight, w.wrapped, w.status, *w.r1, *w.r2, w.theta, w.arc, inside]
+    return ca.Function(f"wrap_segment_{obj.name}", [v], [ca.vertcat(*[x * 1.0 for x in out])], {"never_inline": True})
+
+
+def _wrap_segment_direct(obj, frame, a, b, single_wrap):
     la, lb = obj.to_local(frame, a), obj.to_local(frame, b)
     if isinstance(obj, WrapCylinder):
         w = obj.wrap(None, None, a, b, frame, single_wrap=single_wrap)
@@ -343,8 +368,14 @@ def _pass(layout, order, points, actives, frames, state, single_wrap):
     results = []
     done = state[0] > 0.5
     old = state
+    symbolic = op.is_symbolic(*state, *_flatten(points, actives, frames))
     for k in order:
-        state, code = _wrap_step(layout, k, points, actives, frames, state, single_wrap)
+        if symbolic:        # one Function per wrap, shared by the passes in either order
+            out, code = _step_function(layout, k, single_wrap)(op.vcat([x * 1.0 for x in state]),
+                                                               op.vcat(_flatten(points, actives, frames)))
+            state = tuple(out[i] for i in range(out.numel()))
+        else:
+            state, code = _wrap_step(layout, k, points, actives, frames, state, single_wrap)
         results.append(code)
     for j in range(len(layout.wraps)):            # calcLengthAfterPathComputation asks every point's location
         w = _wrap_fields(state, j)
@@ -356,6 +387,18 @@ def _pass(layout, order, points, actives, frames, state, single_wrap):
     state = (converged, _where(converged, state[1], length)) + tuple(state[2:])
     state = tuple(_where(done, a, b) for a, b in zip(old, state))       # a finished state is frozen
     return state, results
+
+
+@functools.lru_cache(maxsize=None)
+def _step_function(layout, k, single_wrap):
+    """:func:`_wrap_step` of wrap k as a never-inlined casadi.Function (state, params) -> (state, code)."""
+    ns = _HEAD + _WRAP_FIELDS * len(layout.wraps)
+    npar = 4 * layout.n + 12 * len(layout.wraps)
+    s, p = ca.SX.sym("state", ns), ca.SX.sym("params", npar)
+    points, actives, frames = _unflatten(layout, [p[i] for i in range(npar)])
+    state, code = _wrap_step(layout, k, points, actives, frames, tuple(s[i] for i in range(ns)), single_wrap)
+    return ca.Function(f"wrap_step_{k}", [s, p], [ca.vertcat(*[x * 1.0 for x in state]), code * 1.0],
+                       {"never_inline": True})
 
 
 def _flatten(points, actives, frames):
@@ -451,7 +494,7 @@ def _symbolic_passes(layout, single_wrap, state, params):
     return tuple(out[i] for i in range(out.numel()))
 
 
-def several_wraps_length(path, skeleton, q, tangent_q=None, state_symbol=None):
+def several_wraps_length(path, skeleton, q, tangent_q=None, state_symbol=None, hold=None):
     """l_MT(q), m, of a path with several PathWraps: OpenSim's current path after its passes.
 
     OpenSim measures the path (calcLengthAfterPathComputation, calcPathLengthChange, the directions of
@@ -466,7 +509,9 @@ def several_wraps_length(path, skeleton, q, tangent_q=None, state_symbol=None):
 
     ``state_symbol`` (CasADi SX column, with ``tangent_q``): the passes' result enters as that symbol, and
     the return value is (l, its value in terms of ``tangent_q``): differentiate l in q, then substitute
-    (CasADi would otherwise evaluate the passes' derivative Functions with zero seeds)."""
+    (CasADi would otherwise evaluate the passes' derivative Functions with zero seeds). ``hold``: with
+    ``tangent_q``, a function applied to the passes' final state (a tuple) before use (the same device,
+    as ``system._path_jacobian`` and ``system._held_path`` use it for every wrap)."""
     layout = path.wrap_layout()
     at = q if tangent_q is None else tangent_q
     points = [p.position(skeleton, at) for p in path.points]
@@ -476,6 +521,8 @@ def several_wraps_length(path, skeleton, q, tangent_q=None, state_symbol=None):
     if tangent_q is not None and state_symbol is not None:
         values = ca.vertcat(*[x * 1.0 for x in state])
         state = tuple(state_symbol[i] for i in range(values.numel()))
+    if tangent_q is not None and hold is not None:
+        state = hold(tuple(state))
     nodes = _nodes(layout, points, actives, frames, state)
     length = _current_length(layout, nodes, state)
     if tangent_q is None:
