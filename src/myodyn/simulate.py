@@ -96,7 +96,8 @@ def _input_signals(model, excitations, external, source=None):
     excitations = {} if excitations is None else excitations
     if not isinstance(excitations, dict):
         raise InputError("excitations: expected a dict {muscle: signal or number}, a CSV/.sto path "
-                         f"(see myodyn.io.read_excitations), got {type(excitations).__name__}")
+                         "(see myodyn.io.read_excitations), a pandas DataFrame or {'time': t, muscle: values}, "
+                         f"got {type(excitations).__name__}")
     signals, missing = [], []
     given = {}
     for key, value in excitations.items():
@@ -106,6 +107,9 @@ def _input_signals(model, excitations, external, source=None):
         if name not in model.muscle_names:
             raise InputError(f"{source or 'excitations'}: unknown muscle '{key}'; the model's muscles are "
                              f"{', '.join(model.muscle_names)}")
+        if isinstance(value, (list, tuple, np.ndarray)):
+            raise InputError(f"{source or 'excitations'}: '{key}' is an array of samples: a dict of arrays needs a "
+                             f"'time' entry, {{'time': t, '{key}': values}} (s)")
         given[name] = value
     for m in model.muscle_names:
         if m in given:
@@ -137,6 +141,11 @@ def _schedule(model, excitations, external, t_end):
         from .io.excitations import read_excitations
         excitations = read_excitations(excitations, model)
         source = excitations.source
+    else:
+        from .io.excitations import excitations_from_data, is_table
+        if is_table(excitations):           # a DataFrame or {"time": t, muscle: values}
+            excitations = excitations_from_data(excitations, model)
+            source = excitations.source
     signals, missing = _input_signals(model, getattr(excitations, "signals", excitations), external, source)
     _check_excitation_bounds(model, signals, t_end)
     return Schedule.build(signals, t_end), source, missing
@@ -382,7 +391,9 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     """Integrate the model from an initial state under excitations.
 
     ``excitations``: {muscle name or /forceset/NAME: number or signal} (missing muscles get 0),
-    or the result of :func:`myodyn.io.read_excitations`. ``initial``: see :func:`initial_state`.
+    a file path (CSV, .sto), a pandas DataFrame (a ``time`` column or a time index, one column per
+    muscle), a dict of arrays with a time vector ({"time": t, "flexor": values, ...}), or the result
+    of :func:`myodyn.io.read_excitations`; samples are interpolated linearly, held past the ends. ``initial``: see :func:`initial_state`.
     ``integrator``: :class:`Rosenbrock` (default where a C compiler exists), :class:`Adaptive`
     (CVODES; the default otherwise) or :class:`RK4`; ``rtol``/``atol`` set the default's tolerances.
     ``external``: {coordinate: signal} external moments, N m. ``parameters``: {name: value}

@@ -1,4 +1,5 @@
-"""Excitation files: CSV (``time`` column + one column per muscle) or OpenSim .sto controls.
+"""Excitation tables: CSV (``time`` column + one column per muscle), OpenSim .sto controls, a pandas
+DataFrame or a dict of arrays with a ``time`` vector.
 
 Columns are named by muscle (``flexor``) or by OpenSim path (``/forceset/flexor``). Samples
 are replayed by linear interpolation and held constant past the ends.
@@ -64,16 +65,32 @@ def read_excitations(path, model=None) -> ExcitationFile:
     if not path.exists():
         raise InputError(f"{path}: excitation file not found")
     names, data = _read_table(path)
+    return excitations_from_table(names, data, str(path), model, row_offset=2)
+
+
+def excitations_from_table(names, data, source, model=None, row_offset=2, row_word="row") -> ExcitationFile:
+    """Check a table of excitations and make one :class:`~myodyn.inputs.PiecewiseLinear` per muscle.
+
+    ``names`` (n_col,) column names, one of them ``time`` (s); ``data`` (n_rows, n_col). Rows are
+    reported as ``row_word`` ``i + row_offset`` (a CSV counts its header as row 1, so 2; a DataFrame
+    or arrays 0). The same rules for a file, a DataFrame and a dict of arrays: a ``time`` column,
+    strictly increasing; muscle columns named ``M`` or ``/forceset/M`` (with ``model``, muscles of
+    it); values finite and in [0, 1]."""
+    names = [str(n) for n in names]
+    data = np.asarray(data, dtype=float).reshape(-1, len(names))
     if "time" not in names:
-        raise InputError(f"{path}: no 'time' column; columns are {names}")
+        raise InputError(f"{source}: no 'time' column; columns are {names}")
     if data.shape[0] == 0:
-        raise InputError(f"{path}: no data rows")
+        raise InputError(f"{source}: no data rows")
     t = data[:, names.index("time")]
+    bad = np.nonzero(~np.isfinite(t))[0]
+    if bad.size:
+        raise InputError(f"{source}: column 'time', {row_word} {int(bad[0]) + row_offset}: time {t[bad[0]]} is not finite")
     bad = np.nonzero(~(np.diff(t) > 0))[0]
     if bad.size:
         i = int(bad[0])
-        raise InputError(f"{path}: column 'time' must increase strictly; row {i + 3} (t = {t[i + 1]:g} s) "
-                         f"does not come after row {i + 2} (t = {t[i]:g} s)")
+        raise InputError(f"{source}: column 'time' must increase strictly; {row_word} {i + 1 + row_offset} "
+                         f"(t = {t[i + 1]:g} s) does not come after {row_word} {i + row_offset} (t = {t[i]:g} s)")
     signals = {}
     for j, col in enumerate(names):
         if col == "time":
@@ -84,17 +101,73 @@ def read_excitations(path, model=None) -> ExcitationFile:
         if model is not None and (col in model.states.names or "|" in col or col in model.inputs.names[len(model.muscles):]):
             continue          # a state or an output (a solution table written by myodyn): not an excitation
         if model is not None and muscle not in model.muscle_names:
-            raise InputError(f"{path}: column '{col}' is not a muscle of model {model.name}; "
+            raise InputError(f"{source}: column '{col}' is not a muscle of model {model.name}; "
                              f"muscles are {', '.join(model.muscle_names)}")
         v = data[:, j]
         out = np.nonzero(~((v >= 0.0) & (v <= 1.0)))[0]
         if out.size:
             i = int(out[0])
-            raise InputError(f"{path}: column '{col}', row {i + 2} (t = {t[i]:g} s): excitation {v[i]:g} is "
-                             f"outside the allowed range [0, 1]")
+            raise InputError(f"{source}: column '{col}', {row_word} {i + row_offset} (t = {t[i]:g} s): excitation "
+                             f"{v[i]:g} is outside the allowed range [0, 1]")
         if muscle in signals:
-            raise InputError(f"{path}: muscle {muscle} has two columns")
-        signals[muscle] = PiecewiseLinear(tuple(t), tuple(v), source=f"{path}: column '{col}'")
+            raise InputError(f"{source}: muscle {muscle} has two columns")
+        signals[muscle] = PiecewiseLinear(tuple(t), tuple(v), source=f"{source}: column '{col}'")
     if not signals:
-        raise InputError(f"{path}: no excitation columns besides 'time'")
-    return ExcitationFile(str(path), signals)
+        raise InputError(f"{source}: no excitation columns besides 'time'")
+    return ExcitationFile(str(source), signals)
+
+
+def is_table(value) -> bool:
+    """True for what :func:`excitations_from_data` reads: a pandas DataFrame, or a dict with a
+    ``time`` entry (a dict without one is {muscle: signal or number})."""
+    if isinstance(value, dict):
+        return "time" in value
+    return hasattr(value, "columns") and hasattr(value, "index") and hasattr(value, "to_numpy")
+
+
+def excitations_from_data(value, model=None, source=None) -> ExcitationFile:
+    """Excitations from a pandas DataFrame or a dict of arrays, checked as a file's (see
+    :func:`excitations_from_table`; errors name the column and the row, counted from 0).
+
+    * DataFrame: a ``time`` column, or else its index is the time (s); one column per muscle;
+    * dict: ``{"time": (n,) s, "flexor": (n,), "/forceset/extensor": (n,), ...}``.
+    """
+    if isinstance(value, dict):
+        source = source or "excitations (dict of arrays)"
+        names, cols = [], []
+        n = None
+        for k, v in value.items():
+            try:
+                a = np.asarray(v, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"{source}: column '{k}': expected an array of numbers, got {type(v).__name__}") from None
+            if a.ndim != 1:
+                raise InputError(f"{source}: column '{k}': expected a 1-D array, got shape {a.shape}")
+            if n is not None and a.size != n:
+                raise InputError(f"{source}: column '{k}' has {a.size} values, column '{names[0]}' {n}; all columns "
+                                 f"need one value per time")
+            n = a.size
+            names.append(str(k))
+            cols.append(a)
+        return excitations_from_table(names, np.column_stack(cols) if cols else np.zeros((0, 0)), source, model,
+                                      row_offset=0, row_word="sample")
+    source = source or "excitations (DataFrame)"
+    names = [str(c) for c in value.columns]
+    if "time" not in names:                      # the index is the time
+        index_name = getattr(value.index, "name", None)
+        try:
+            t = np.asarray(value.index, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{source}: no 'time' column and the index ({index_name or 'unnamed'}) is not numeric "
+                             f"times in s; columns are {names}") from None
+        names = ["time"] + names
+        cols = [t]
+    else:
+        cols = []
+    try:
+        data = value.to_numpy(dtype=float)
+    except (TypeError, ValueError):
+        bad = [c for c in value.columns if not np.issubdtype(np.asarray(value[c]).dtype, np.number)]
+        raise InputError(f"{source}: column '{bad[0] if bad else '?'}' is not numeric") from None
+    data = np.column_stack(cols + [data]) if cols else data
+    return excitations_from_table(names, data, source, model, row_offset=0)

@@ -414,7 +414,7 @@ class Study:
                               "files": files,
                               "spec": self.task_spec, "outcomes": [o.column_names_key for o in self.outcomes],
                               "cases": [(c.id, sorted(c.values.items())) for c in self.cases]},
-                             sort_keys=True, default=str)
+                             sort_keys=True, default=_exact_text)
         self.__dict__["_fingerprint"] = hashlib.sha1(payload.encode()).hexdigest()[:16]
         return self.__dict__["_fingerprint"]
 
@@ -510,3 +510,14 @@ def study_from_dict(doc, source="<study>", base_dir=".") -> Study:
         raise InputError(f"{source}: vary: {DELAY} applies to simulate tasks only, not {kind}")
     factory(study)           # checks the task's fields (files exist, names known) before anything runs
     return study
+
+
+def _exact_text(value):
+    """JSON stand-in for a value of the task (an array, a DataFrame of excitations): its full
+    content, hashed (``str`` would abbreviate a long array and let two tasks share a journal)."""
+    import numpy as np
+    if hasattr(value, "to_csv"):
+        return "table:" + hashlib.sha1(value.to_csv().encode()).hexdigest()
+    if isinstance(value, np.ndarray):
+        return "array:" + hashlib.sha1(np.ascontiguousarray(value, dtype=float).tobytes()).hexdigest()
+    return str(value)

@@ -112,9 +112,14 @@ def _signal(spec, where):
 
 
 # -- simulate --------------------------------------------------------------------------------------
+def _is_table(value):
+    from ..io.excitations import is_table
+    return is_table(value)
+
+
 class SimulateTask:
     """Forward simulation of every case under the same excitations (``excitations``: a CSV/.sto
-    file or {muscle: number or signal}), ``t_end`` s, ``initial`` {state: value, angles may say
+    file, {muscle: number or signal}, {time: [...], muscle: [...]} or a pandas DataFrame), ``t_end`` s, ``initial`` {state: value, angles may say
     deg}, outputs every ``output_dt`` s (default 0.01), ``rtol``/``atol`` (default 1e-6/1e-8).
 
     Cases with the same excitation delay run as one batched call of the compiled Rosenbrock
@@ -153,6 +158,12 @@ class SimulateTask:
                 self.signals = dict(read_excitations(_file(study, exc, f"{where}.excitations"), model).signals)
             except MyodynError as e:
                 raise InputError(f"{where}.excitations: {e}") from None
+        elif _is_table(exc):              # a DataFrame or {time: [...], muscle: [...]}
+            from ..io.excitations import excitations_from_data
+            try:
+                self.signals = dict(excitations_from_data(exc, model, f"{where}.excitations").signals)
+            except MyodynError as e:
+                raise InputError(str(e)) from None
         elif isinstance(exc, dict):
             self.signals = {}
             for m, s in exc.items():
@@ -162,7 +173,8 @@ class SimulateTask:
                                      f"{', '.join(model.muscle_names)}")
                 self.signals[name] = _signal(s, f"{where}.excitations.{m}")
         else:
-            raise InputError(f"{where}.excitations: expected a file name or {{muscle: signal}}, got {exc!r}")
+            raise InputError(f"{where}.excitations: expected a file name, {{muscle: signal}}, {{time: [...], muscle: "
+                             f"[...]}} or a DataFrame, got {exc!r}")
         from ..simulate import _check_excitation_bounds, _input_signals
         sig, _ = _input_signals(model, self.signals, None)
         _check_excitation_bounds(model, sig, self.t_end)
