@@ -11,6 +11,8 @@
                  [--out SOL.csv|SOL.sto] [--report REPORT.json] [--plot OUT.png] [--quiet]
     myodyn demo [--out-dir DIR]
     myodyn study STUDY.yaml --out DIR [--workers N] [--scheduler tcp://HOST:8786] [--trajectories]
+    myodyn run SETUP.xml [--dt 0.001] [--skip-unsupported]     (OpenSim ForwardTool, InverseDynamicsTool,
+                                                                AnalyzeTool + StaticOptimization setups)
     myodyn equations MODEL [--latex]
     myodyn inspect MODEL [--points 11]
 """
@@ -246,6 +248,13 @@ def _cmd_study(a):
     return 0
 
 
+def _cmd_run(a):
+    from .tools import run_setup
+    run = run_setup(a.setup, skip_unsupported=a.skip_unsupported, output_dt=a.dt)
+    print(run.summary())
+    return 0 if run.success else 1
+
+
 def _cmd_models(a):
     import myodyn
     for name in myodyn.builtin_models():
@@ -333,6 +342,12 @@ def build_parser():
     st.add_argument("--no-report", action="store_true", help="tables only: no sensitivities, figures or summary")
     st.add_argument("--quiet", action="store_true", help="no progress bar")
     st.set_defaults(func=_cmd_study)
+    r = sub.add_parser("run", help="run an OpenSim tool setup file (ForwardTool, InverseDynamicsTool, AnalyzeTool with "
+                                   "StaticOptimization); results under OpenSim's file names in its results directory")
+    r.add_argument("setup", help="the setup .xml; its files are relative to its folder, as OpenSim reads them")
+    r.add_argument("--dt", type=float, default=0.001, help="ForwardTool: output interval, s (default 0.001)")
+    r.add_argument("--skip-unsupported", **skip)
+    r.set_defaults(func=_cmd_run)
     e = sub.add_parser("equations", help="print the model's state equations")
     e.add_argument("model")
     e.add_argument("--latex", action="store_true", help="LaTeX instead of plain text")

@@ -243,8 +243,8 @@ def _column_for(model, j, names):
 def read_motion(path, model, smoothing=Butterworth(), in_degrees=None) -> Motion:
     """Read a ``.mot``/``.sto``/``.csv`` motion for ``model`` and smooth and differentiate it.
 
-    ``in_degrees``: None takes the file's word (``inDegrees`` header; radians when a file says
-    nothing), True/False overrides it. ``smoothing``: a strategy (see the module docstring) or
+    ``in_degrees``: None takes the file's word (``inDegrees`` header; a ``.mot`` with no header
+    version, SIMM's format, in degrees as OpenSim reads it; radians when a file says nothing), True/False overrides it. ``smoothing``: a strategy (see the module docstring) or
     ``"butterworth"``, ``"spline"``, ``"none"``. Errors (InputError) name the file, the column and
     the time: missing coordinate, time not increasing, values not finite or outside the
     coordinate's range.
@@ -255,9 +255,9 @@ def read_motion(path, model, smoothing=Butterworth(), in_degrees=None) -> Motion
     suffix = path.suffix.lower()
     if suffix in (".mot", ".sto"):
         from ..io.sto import read_sto
+        from ..io.sto import storage_in_degrees
         header, names, data = read_sto(path)
-        said = header.get("inDegrees")
-        file_degrees = None if said is None else said.strip().lower() == "yes"
+        file_degrees = storage_in_degrees(header, path)      # as OpenSim: a SIMM-era .mot is in degrees
     elif suffix == ".csv":
         names, data, file_degrees = _read_csv(path)
     else:

@@ -26,6 +26,46 @@ def write_sto(path, time, names, values, name="myodyn", in_degrees=False):
     return path
 
 
+def storage_in_degrees(header, path) -> bool | None:
+    """Whether a table's angles are in degrees, as OpenSim's Storage decides: its ``inDegrees``
+    line; without one, a ``.mot`` file with no ``version`` (or version 0, SIMM's format) is in
+    degrees; otherwise None (the file does not say: radians for OpenSim)."""
+    said = header.get("inDegrees")
+    if said is not None:
+        return said.strip().lower() in ("yes", "y")
+    try:
+        version = int(header.get("version", "0"))
+    except ValueError:
+        version = 0
+    if version < 1 and Path(path).suffix.lower() == ".mot":
+        return True
+    return None
+
+
+def write_storage(path, name, labels, time, values, precision=8, in_degrees=False, description="", simm=False):
+    """Write a table as OpenSim's ``Storage::print`` does, so OpenSim's tools and GUI read it
+    like their own: the name line, ``version=1``, ``nRows``, ``nColumns``, ``inDegrees``, the
+    ``description`` (if any), optionally the SIMM motion header (``simm``: ``_states_degrees.mot``),
+    ``endheader``, the labels (``time`` first) and rows of fixed-point numbers with ``precision``
+    decimals in fields ``precision + 8`` wide, separated by tabs. ``values`` (n_rows, n_labels)."""
+    path = Path(path)
+    values = np.asarray(values, dtype=float).reshape(len(time), len(labels))
+    width = precision + 8
+    with open(path, "w") as f:
+        f.write(f"{name}\nversion=1\nnRows={len(time)}\nnColumns={len(labels) + 1}\n"
+                f"inDegrees={'yes' if in_degrees else 'no'}\n")
+        if description:
+            f.write(description)
+        if simm:
+            f.write(f"\n# SIMM Motion File Header:\nname {name}\ndatacolumns {len(labels) + 1}\ndatarows {len(time)}\n"
+                    f"otherdata 1\nrange {time[0]:.6f} {time[-1]:.6f}\n")
+        f.write("endheader\n")
+        f.write("time\t" + "\t".join(labels) + "\n")
+        for t, row in zip(time, values):
+            f.write("\t".join(f"{v:{width}.{precision}f}" for v in (t, *row)) + "\n")
+    return path
+
+
 def read_sto(path):
     """Read a .sto/.mot file: returns (header dict, column names, data (n_rows, n_columns))."""
     path = Path(path)
