@@ -88,7 +88,8 @@ class _Reader:
         return p
 
     def refuse(self, el, why, parent=None):
-        value = self.text(el) if len(el) == 0 else f"<{el[0].tag} ...>"
+        members = _objects(el) or _children(el)
+        value = self.text(el) if not members else ", ".join(f"<{m.tag} name={m.get('name')!r}>" for m in members)
         raise InputError(f"{self.where(el.tag, parent)} {value!r}: {why}")
 
     def only(self, el, allowed, why, parent=None, convert=None):
