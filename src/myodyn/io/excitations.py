@@ -1,5 +1,6 @@
-"""Excitation tables: CSV (``time`` column + one column per muscle), OpenSim .sto controls, a pandas
-DataFrame or a dict of arrays with a ``time`` vector.
+"""Excitation tables: CSV (``time`` column + one column per muscle), OpenSim .sto controls, an
+OpenSim ControlSet .xml (:mod:`myodyn.io.controls`), a pandas DataFrame or a dict of arrays with a
+``time`` vector.
 
 Columns are named by muscle (``flexor``) or by OpenSim path (``/forceset/flexor``). Samples
 are replayed by linear interpolation and held constant past the ends.
@@ -64,6 +65,9 @@ def read_excitations(path, model=None) -> ExcitationFile:
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: excitation file not found")
+    if path.suffix.lower() == ".xml":            # an OpenSim ControlSet (ControlLinear nodes)
+        from .controls import read_controls
+        return read_controls(path, model)
     names, data = _read_table(path)
     return excitations_from_table(names, data, str(path), model, row_offset=2)
 
