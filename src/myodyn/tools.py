@@ -121,6 +121,24 @@ def _forward(setup, model, notes, output_dt):
     if "minimum_integrator_step_size" in setup.settings:
         notes.append(f"minimum_integrator_step_size {setup.settings['minimum_integrator_step_size']:g} s: a floor "
                      f"myodyn's error control does not need")
+    kw = {}
+    states = setup.settings.get("states_file")
+    equilibrate = _get(setup, "solve_for_equilibrium_for_auxiliary_states")
+    if states is not None:
+        from .io.states import read_initial_states
+        init = read_initial_states(states, model, time=ti)
+        if init.time != ti:                    # OpenSim starts at the row's time, no interpolation
+            notes.append(f"initial_time {ti:g} s moved to {init.time:g} s, the states file's row at or before it "
+                         f"(as ForwardTool)")
+            ti = init.time
+        if equilibrate:                        # ForwardTool sets every state, then equilibrateMuscles
+            muscle_states = {n for m in model.muscles for n in model.states.names
+                             if n.startswith(f"/forceset/{m.name}/") and not n.endswith("/activation")}
+            init = replace(init, values={k: v for k, v in init.values.items() if k not in muscle_states})
+        kw["initial_states"] = init
+    elif not equilibrate:
+        notes.append("no states_file and solve_for_equilibrium_for_auxiliary_states false: OpenSim starts the "
+                     "muscles from the model's default states, myodyn from static equilibrium")
     controls = setup.settings.get("controls_file")
     excitations = None
     if controls is not None:
@@ -128,26 +146,9 @@ def _forward(setup, model, notes, output_dt):
         excitations = read_excitations(controls, model)
         if ti != 0.0:                          # simulate starts at 0: the controls move with the start
             from .study.tasks import Delayed
-            excitations = {m: Delayed(s, -ti) for m, s in excitations.signals.items()}
-    kw = {}
-    states = setup.settings.get("states_file")
-    equilibrate = _get(setup, "solve_for_equilibrium_for_auxiliary_states")
-    if states is not None:
-        if ti != 0.0:
-            raise InputError(f"{setup.file}: initial_time {ti:g} s with a states_file: myodyn run starts from a "
-                             f"states file's row at t = 0 only")
-        kw["initial_states"] = states
-        if equilibrate:
-            kw["equilibrate_muscles"] = True
-    elif not equilibrate:
-        notes.append("no states_file and solve_for_equilibrium_for_auxiliary_states false: OpenSim starts the "
-                     "muscles from the model's default states, myodyn from static equilibrium")
-    try:
-        result = myodyn.simulate(model, excitations, t_end=tf - ti, output_dt=min(output_dt, tf - ti),
-                                 integrator=integrator, **kw)
-    except TypeError as e:                      # this build's simulate has no initial_states
-        raise InputError(f"{setup.file}: states_file {states}: initial states from a .sto are not available in "
-                         f"this version of myodyn ({e})") from None
+            excitations = {m: Delayed(sig, -ti) for m, sig in excitations.signals.items()}
+    result = myodyn.simulate(model, excitations, t_end=tf - ti, output_dt=min(output_dt, tf - ti),
+                             integrator=integrator, **kw)
     time = result.time + ti
     labels = _opensim_state_order(model)
     X = np.column_stack([result[n] for n in labels])
