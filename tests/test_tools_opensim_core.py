@@ -157,6 +157,8 @@ def test_forward_arm26(tmp_path):
         print("forward vs OpenSim 4.6 as is (max over time):", vs_osim)
         print("OpenSim 4.6 as is vs std (first/last rows):", osim_vs_std)
         angles = [c for c in labels if c.endswith("/value")]
+        # measured: angles within 1.8e-3 rad (0.1 deg) of OpenSim 4.6 over the second (both at
+        # accuracy 1e-5), every state at the last row within 1.8e-3; both 0.45 rad from the standard
         assert max(vs_osim[c] for c in angles) < np.radians(0.5)     # issue: 0.5 deg
         assert max(abs(ours[c][i] - np.interp(ours["time"][i], osim["time"], osim[c]))
                    for c in labels for i in (0, -1)) < 5e-3           # testForward's tolerance, against 4.6

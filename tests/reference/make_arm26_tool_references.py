@@ -9,10 +9,12 @@ here and run the very setups OpenSim ran.
 
 Written into ``--out``:
 * ``arm26_motion.mot``: a motion as OpenSim users have them (degrees, 120 Hz, 1 s, 8 decimals):
-  r_shoulder_elev = 10 + 25 s(t) deg, r_elbow_flex = 15 + 75 s(t) deg with s(t) the minimum-jerk
-  ramp 10 t^3 - 15 t^4 + 6 t^5, plus 0.2 deg of 25-47 Hz sines (for the 6 Hz low-pass);
+  r_shoulder_elev = 25 + 15 sin(2.5 pi t) deg, r_elbow_flex = 70 + 35 sin(2.5 pi t + 1) deg (fast
+  enough that every muscle, TRIlong included, has work to do), plus 0.2 deg of 25-47 Hz sines
+  (for the 6 Hz low-pass);
 * ``arm26_noTRIlong.osim``: /work/shared/models/arm26.osim with the TRIlong muscle removed (the
-  five muscles myodyn loads while TRIlong's multi-wrap path is not reproduced);
+  same skeleton, quick to load: for the inverse-dynamics and file-layout tests; its static
+  optimization has no solution where the shoulder needs extending, TRIlong being its only extensor);
 * for MODEL in arm26 (all six muscles, from ../shared/models) and arm26_noTRIlong, the outputs of
   OpenSim's InverseDynamicsTool (``forces_to_exclude`` Muscles, 6 Hz) and AnalyzeTool with
   StaticOptimization (exponent 2, use_muscle_physiology, 6 Hz, 0..1 s) run on ``setup_xml``'s
@@ -38,9 +40,9 @@ DURATION = 1.0        # s
 
 def arm26_motion(t):
     """{coordinate: angle in degrees} at times t (s)."""
-    s = 10 * t ** 3 - 15 * t ** 4 + 6 * t ** 5
+    w = 2 * np.pi * 1.5
     noise = 0.1 * (np.sin(2 * np.pi * 25 * t + 0.3) + np.sin(2 * np.pi * 47 * t + 1.1))
-    return {"r_shoulder_elev": 10.0 + 25.0 * s + noise, "r_elbow_flex": 15.0 + 75.0 * s - noise}
+    return {"r_shoulder_elev": 5.0 + 15.0 * np.sin(w * t / 1.5) + noise, "r_elbow_flex": 60.0 + 40.0 * np.sin(w * t + 1.0) - noise}
 
 
 def write_motion(path):

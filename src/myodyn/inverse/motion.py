@@ -96,8 +96,16 @@ class Butterworth:
         if t.size < 8:
             raise InputError(f"{where}: {t.size} samples are too few to filter (need at least 8)")
         b, a = butter(self.order, cutoff, btype="low", fs=fs)
-        qf = filtfilt(b, a, q, axis=0, padtype="odd", padlen=min(t.size // 2, t.size - 1))
-        return Interpolate().derivatives(t, qf, where)
+        # as OpenSim's tools: pad by half the samples (odd reflection about each end, times too;
+        # Storage::pad), filter the padded series, and fit the spline over the padded span, so that
+        # the derivatives at the motion's ends come from the spline running on into the padding
+        pad = min(t.size // 2, t.size - 1)
+        q_ext = np.concatenate([2 * q[:1] - q[pad:0:-1], q, 2 * q[-1:] - q[-2:-pad - 2:-1]], axis=0)
+        t_ext = np.concatenate([2 * t[0] - t[pad:0:-1], t, 2 * t[-1] - t[-2:-pad - 2:-1]])
+        qf = filtfilt(b, a, q_ext, axis=0, padlen=0)
+        qs, qd, qdd = Interpolate().derivatives(t_ext, qf, where)
+        keep = slice(pad, pad + t.size)
+        return qs[keep], qd[keep], qdd[keep]
 
 
 @dataclass(frozen=True)
