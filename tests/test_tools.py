@@ -140,6 +140,32 @@ def test_forward_setup_matches_opensim(tmp_path):
     assert np.allclose(u["BRA"], np.interp(u["time"], c_ref["time"], c_ref["BRA"]), atol=1e-9)
 
 
+def test_forward_setup_from_a_states_file_mid_run(tmp_path):
+    """Restart OpenSim's arm2dof run from its own states file at 0.5 s (the row at or before it, so
+    the start moves to that row, as ForwardTool): the states as given (no equilibrium), the controls
+    from that time on; the rest of OpenSim's run is reproduced."""
+    ref = _table(REF / "arm2dof_forward" / "arm2_states.sto")
+    text = setup_xml("forward", SHARED / "arm2dof_Thelen2003Muscle.osim", REF / "arm2_controls.sto", "Results",
+                     name="arm2")
+    text = (text.replace("<initial_time>0</initial_time>", "<initial_time>0.5</initial_time>")
+            .replace("<states_file />", f"<states_file>{REF / 'arm2dof_forward' / 'arm2_states.sto'}</states_file>")
+            .replace("<solve_for_equilibrium_for_auxiliary_states>true", "<solve_for_equilibrium_for_auxiliary_states>false"))
+    p = tmp_path / "restart.xml"
+    p.write_text(text)
+    run = run_setup(p)
+    t0 = ref["time"][np.searchsorted(ref["time"], 0.5, side="right") - 1]
+    assert t0 < 0.5 and any(f"moved to {t0:g} s" in n for n in run.notes)
+    ours = _table(tmp_path / "Results" / "arm2_states.sto")
+    assert ours["time"][0] == pytest.approx(t0, abs=1e-12) and ours["time"][-1] == pytest.approx(1.0)
+    for c in list(ref)[1:]:
+        assert ours[c][0] == pytest.approx(np.interp(t0, ref["time"], ref[c]), abs=1e-9)   # the file's row, as given
+    later = {"time": ref["time"][ref["time"] >= t0], **{c: ref[c][ref["time"] >= t0] for c in list(ref)[1:]}}
+    err = _compare(ours, later, [c for c in ref if c.endswith("/value")])
+    assert max(err.values()) < 5e-7, err          # rad; measured 9.4e-8 (the full run: 2.8e-5, its start)
+    u, c_ref = _table(tmp_path / "Results" / "arm2_controls.sto"), _table(REF / "arm2_controls.sto")
+    assert np.allclose(u["BRA"], np.interp(u["time"], c_ref["time"], c_ref["BRA"]), atol=1e-9)
+
+
 @pytest.mark.skipif(not opensim_available(), reason="needs OpenSim 4.6 (pip install opensim)")
 def test_opensim_reads_our_files(tmp_path):
     run_setup(_setup(tmp_path, "forward", SHARED / "arm2dof_Thelen2003Muscle.osim", REF / "arm2_controls.sto",

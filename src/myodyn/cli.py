@@ -1,4 +1,4 @@
-"""Command line: ``myodyn simulate | inverse | demo | equations | models``.
+"""Command line: ``myodyn simulate | inverse | track | run | study | demo | equations | inspect | models``.
 
     myodyn simulate MODEL --excitations EXC.csv|EXC.sto|CONTROLS.xml --t-end T [--init elbow_flexion=30deg]...
                     [--initial-states STATES.sto]
