@@ -261,3 +261,20 @@ def test_bad_files_and_forces_are_named(tmp_path):
     p.write_text('<?xml version="1.0"?><OpenSimDocument Version="40000"><CMCTool name="x"/></OpenSimDocument>')
     with pytest.raises(myodyn.InputError, match="expected one of ForwardTool, InverseDynamicsTool, AnalyzeTool.*CMCTool"):
         read_setup(p)
+
+
+def test_mot_without_version_is_in_degrees_as_opensim_reads_it(tmp_path):
+    """Storage: a .mot with no version line (SIMM's format, as OpenSim's arm26_InverseKinematics.mot)
+    is in degrees; with version=1 and no inDegrees line, radians."""
+    from myodyn.inverse import read_motion
+    model = myodyn.load(REF / "arm26_noTRIlong.osim")
+    t = np.arange(0, 0.2001, 1 / 120)
+    rows = "".join(f"{ti:.8f}\t10.0\t{40 + 100 * ti:.8f}\n" for ti in t)
+    simm = tmp_path / "simm.mot"
+    simm.write_text(f"ik\nnRows={t.size}\nnColumns=3\nendheader\ntime\tr_shoulder_elev\tr_elbow_flex\n" + rows)
+    m = read_motion(simm, model, smoothing=None)
+    assert np.allclose(m.q[:, 1], np.radians(40 + 100 * t)) and "degrees" in m.notes[0]
+    v1 = tmp_path / "v1.mot"
+    v1.write_text(f"ik\nversion=1\nnRows={t.size}\nnColumns=3\nendheader\ntime\tr_shoulder_elev\tr_elbow_flex\n" + rows)
+    with pytest.raises(myodyn.InputError, match="look like degrees"):
+        read_motion(v1, model, smoothing=None)
