@@ -6,6 +6,7 @@ upgrades them on load) over a pose grid, *_pose_grid.csv. OpenSim's own old arm2
 only when MYODYN_OPENSIM_CORE points at an export of opensim-core's files.
 """
 import dataclasses
+import json
 import os
 import subprocess
 import sys
@@ -48,25 +49,31 @@ def test_fixtures_cover_both_layouts_and_arm26():
                 "<function>", "<LinearFunction>", "<body>", "<isDisabled>", "<inertia_xx>", "<Vmax>"):
         assert old in text, old
     assert "<JointSet" not in text and "<Ground" not in text and "socket_" not in text
+    assert "<XAttachment>" in (LEGACY / "moving_v20302.osim").read_text()
+    assert "<x_location>" in (LEGACY / "moving_pwl_v30000.osim").read_text()
+    assert "<coordinate>elbow_flexion</coordinate>" in (LEGACY / "conditional_v20302.osim").read_text()
 
 
 @pytest.mark.parametrize("name", FILES)
 def test_old_layout_lengths_and_moment_arms_match_opensim(name):
-    """Every muscle that loads (arm26: TRIlong waits for multi-wrap paths), every pose of the grid:
-    measured max difference 6.4e-16 m (lengths) and 3.3e-16 m (moment arms); the issue asks 1e-6 m."""
+    """OpenSim's reading of the muscles', coordinates' and bodies' properties (*_properties.json), and
+    every muscle that loads (arm26: TRIlong waits for multi-wrap paths), every pose of the grid
+    (7 x 7 for two coordinates, 25 for one): measured max difference 8.3e-16 m (lengths) and
+    5.3e-16 m (moment arms); the issue asks 1e-6 m."""
     model = myodyn.load(LEGACY / name, skip_unsupported=True)
     grid = pd.read_csv(LEGACY / name.replace(".osim", "_pose_grid.csv"))
     assert set(model.muscle_names) | set(model.omitted) == {c.split("|")[0][len("/forceset/"):] for c in grid.columns
                                                              if c.endswith("|length")}
     assert len(model.muscle_names) >= 5 if name.startswith("arm26") else not model.omitted
+    _assert_same_properties(model, json.loads((LEGACY / name.replace(".osim", "_properties.json")).read_text()))
     e_len, e_arm = _grid_errors(model, grid)
-    assert e_len < 1e-13 and e_arm < 1e-13, (e_len, e_arm)      # measured 6.4e-16, 3.3e-16
+    assert e_len < 1e-14 and e_arm < 1e-14, (e_len, e_arm)      # measured 8.3e-16, 5.3e-16
 
 
 @pytest.mark.parametrize("name", FILES)
 def test_old_layout_loads_to_the_same_model_as_the_4x_file(name):
     stem = name.rsplit("_v", 1)[0]
-    new = MODELS / f"{stem}.osim"
+    new = MODELS / f"{stem}.osim" if (MODELS / f"{stem}.osim").exists() else REF / "osim" / f"{stem}.osim"
     if not new.exists():
         pytest.skip(f"{new} not found (../shared/models beside the repository)")
     old = myodyn.load(LEGACY / name, skip_unsupported=True)
@@ -129,14 +136,42 @@ def test_opensims_own_old_arm26_files_match_opensim(rel, tmp_path):
     if not opensim_available():
         pytest.skip("OpenSim 4.6 not importable")
     assert f'Version="{CORE_FILES[rel]}"' in path.read_text()[:200]
-    out = tmp_path / "grid.csv"
+    out, props = tmp_path / "grid.csv", tmp_path / "properties.json"
     code = (f"import sys; sys.path.insert(0, {str(REF)!r}); import opensim; opensim.Logger.setLevelString('error'); "
-            f"import make_old_format as m; m.pose_grid({str(path)!r}, {str(out)!r})")
+            f"import make_old_format as m; m.pose_grid({str(path)!r}, {str(out)!r}); "
+            f"m.properties({str(path)!r}, {str(props)!r})")
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=600)
     model = myodyn.load(path, skip_unsupported=True)
     assert len(model.muscle_names) >= 5
+    _assert_same_properties(model, json.loads(props.read_text()))
     e_len, e_arm = _grid_errors(model, pd.read_csv(out))
-    assert e_len < 1e-13 and e_arm < 1e-13, (e_len, e_arm)      # measured 7.8e-16, 6.5e-16
+    assert e_len < 1e-14 and e_arm < 1e-14, (e_len, e_arm)      # measured 7.8e-16, 6.5e-16
+
+
+def _assert_same_properties(model, info):
+    """The muscles', coordinates' and bodies' properties as OpenSim 4.6 reads the old file (Vmax,
+    Vmax0, damping of 2.x Thelen muscles ignored; minimum_activation 0.01 by default)."""
+    values = dict(zip(model.parameters.names, model.parameter_values))
+    for m in model.muscles:
+        o = info["muscles"][m.name]
+        for key in ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length", "pennation_angle_at_optimal",
+                    "max_contraction_velocity", "activation_time_constant", "deactivation_time_constant"):
+            if key in o:
+                assert values[f"/forceset/{m.name}/{key}"] == o[key], (m.name, key)
+        if o["class"] != "Thelen2003Muscle":
+            continue
+        assert m.activation.minimum_activation == o["minimum_activation"]
+        c = m.curves
+        assert (c.fmax_tendon_strain, c.fmax_muscle_strain, c.kshape_active, c.kshape_passive, c.af, c.flen) == \
+            (o["FmaxTendonStrain"], o["FmaxMuscleStrain"], o["KshapeActive"], o["KshapePassive"], o["Af"], o["Flen"])
+    assert set(info["muscles"]) == set(model.muscle_names) | set(model.omitted)
+    for c in model.skeleton.coordinates:
+        o = info["coordinates"][c.name]
+        assert (tuple(c.range), c.default_value, c.clamped, c.locked) == (tuple(o["range"]), o["default_value"],
+                                                                          o["clamped"], o["locked"])
+    for b in model.skeleton.bodies:
+        o = info["bodies"][b.name]
+        assert (b.mass, tuple(b.mass_center), tuple(b.inertia)) == (o["mass"], tuple(o["mass_center"]), tuple(o["inertia"]))
 
 
 @pytest.mark.skipif(not CORE, reason="MYODYN_OPENSIM_CORE (an export of opensim-core's files) is not set")
@@ -146,3 +181,46 @@ def test_opensims_analyze_arm26_is_refused_as_opensim_refuses_it():
         pytest.skip(f"{path} not in MYODYN_OPENSIM_CORE")
     with pytest.raises(ModelError, match="minimum_activation 0 is below 0.01"):
         myodyn.load(path, skip_unsupported=True)
+
+
+def test_renamed_old_types_are_read_under_their_46_names(tmp_path):
+    """MusclePoint -> PathPoint and a MusclePointSet outside a GeometryPath (Muscle.cpp, <= 20301);
+    GeneralizedForce -> CoordinateActuator (then refused by name, as any unsupported force)."""
+    def old_points(s):
+        s = s.replace("<GeometryPath>", "").replace("</GeometryPath>", "")
+        s = s.replace("PathPointSet", "MusclePointSet").replace("<PathPoint ", "<MusclePoint ")
+        return s.replace("</PathPoint>", "</MusclePoint>").replace("PathWrapSet", "MuscleWrapSet")
+    p = _write(tmp_path, old_points, version="20301")
+    ref = myodyn.load(LEGACY / "elbow1dof_Thelen2003Muscle_v30000.osim")
+    assert dataclasses.replace(myodyn.load(p), source=ref.source) == ref
+    p = _write(tmp_path, lambda s: s.replace("<ForceSet>\n\t\t\t<objects>", "<ForceSet>\n\t\t\t<objects><GeneralizedForce "
+                                             "name='g'><coordinate>elbow_flexion</coordinate></GeneralizedForce>", 1))
+    with pytest.raises(ModelError, match="CoordinateActuator 'g': force type not supported"):
+        myodyn.load(p)
+
+
+def test_moving_path_point_location_of_a_3x_file_is_dropped(tmp_path):
+    """A 3.x MovingPathPoint carried a PathPoint's <location>; OpenSim 4.6 has no such property and
+    takes an axis without a function as Constant 0 (MovingPathPoint::constructProperties)."""
+    text = (LEGACY / "moving_v20302.osim").read_text()
+    z = text[text.index("<ZAttachment>"):text.index("</ZAttachment>") + len("</ZAttachment>")]
+    p = tmp_path / "moving_location.osim"
+    p.write_text(text.replace(z, "<location>0.05 -0.02 0.03</location>"))
+    model = myodyn.load(p)
+    point = model.muscles[1].path.points[-1]
+    assert point.functions[2] is None and point.location == (0.0, 0.0, 0.0)
+    if not opensim_available():
+        return
+    out = tmp_path / "grid.csv"
+    code = (f"import sys; sys.path.insert(0, {str(REF)!r}); import opensim; opensim.Logger.setLevelString('error'); "
+            f"import make_old_format as m; m.pose_grid({str(p)!r}, {str(out)!r})")
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=600)
+    e_len, e_arm = _grid_errors(model, pd.read_csv(out))
+    assert e_len < 1e-14 and e_arm < 1e-14, (e_len, e_arm)
+
+
+def test_moving_path_point_without_a_coordinate_is_refused_as_opensim_refuses_it(tmp_path):
+    p = tmp_path / "moving_no_z.osim"
+    p.write_text((LEGACY / "moving_v20302.osim").read_text().replace("<z_coordinate>elbow_flexion</z_coordinate>", ""))
+    with pytest.raises(ModelError, match=r"MovingPathPoint 'extensor_p2': no <z_coordinate>: OpenSim 4.6 cannot connect"):
+        myodyn.load(p)

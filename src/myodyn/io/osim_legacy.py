@@ -8,7 +8,9 @@ docs/opensim-formulas.md, section 12):
 
 - renamed types (``RegisterTypes_osimSimulation.cpp``): MusclePoint -> PathPoint, MuscleViaPoint
   -> ConditionalPathPoint, MovingMusclePoint -> MovingPathPoint, MusclePointSet -> PathPointSet,
-  MuscleWrap(Set) -> PathWrap(Set), ActuatorSet -> ForceSet; NaturalCubicSpline -> SimmSpline;
+  MuscleWrap(Set) -> PathWrap(Set), ActuatorSet -> ForceSet; NaturalCubicSpline -> SimmSpline; in the
+  ForceSet (``RegisterTypes_osimActuators.cpp``) GeneralizedForce -> CoordinateActuator, Force ->
+  PointActuator, Torque -> TorqueActuator, Schutte1993Muscle/Delp1990Muscle -> ..._Deprecated;
 - Model (< 30501, ``Model.cpp``): the Body named ``ground`` becomes ``<Ground>`` (keeping its
   WrapObjectSet); each body's ``<Joint><XJoint>`` moves into a new JointSet, its
   ``parent_body`` becoming the parent frame and the body the child frame;
@@ -22,7 +24,9 @@ docs/opensim-formulas.md, section 12):
 - path points (< 30505, ``AbstractPathPoint.cpp``, ``ConditionalPathPoint.cpp``,
   ``MovingPathPoint.cpp``): ``<body>`` -> ``socket_parent_frame``; ``coordinate`` ->
   ``socket_coordinate``; ``x_coordinate`` ... -> ``socket_x_coordinate`` ...; ``XAttachment`` ...
-  -> ``x_location`` ... (< 30000);
+  -> ``x_location`` ... (< 30000); a MovingPathPoint's ``location`` (it was a PathPoint in 3.x) is
+  dropped: 4.6 has no such property, an axis without a function is Constant 0; one without an
+  ``x_coordinate`` ... is refused (4.6 cannot connect the socket it makes for it);
 - Muscle (<= 20301, ``Muscle.cpp``): a MusclePointSet/MuscleWrapSet outside a GeometryPath moves
   into one; ``pennation_angle`` -> ``pennation_angle_at_optimal``;
 - Force (< 30509, ``Force.cpp``): ``isDisabled`` -> ``appliesForce`` (negated).
@@ -45,6 +49,9 @@ RENAMED = {"MusclePoint": "PathPoint", "MuscleViaPoint": "ConditionalPathPoint",
            "MovingMusclePoint": "MovingPathPoint", "MusclePointSet": "PathPointSet", "MuscleWrap": "PathWrap",
            "MuscleWrapSet": "PathWrapSet", "ActuatorSet": "ForceSet", "NaturalCubicSpline": "SimmSpline",
            "natCubicSpline": "SimmSpline"}
+# actuator types renamed in RegisterTypes_osimActuators.cpp (applied to the ForceSet's objects only)
+RENAMED_FORCES = {"GeneralizedForce": "CoordinateActuator", "Force": "PointActuator", "Torque": "TorqueActuator",
+                  "Schutte1993Muscle": "Schutte1993Muscle_Deprecated", "Delp1990Muscle": "Delp1990Muscle_Deprecated"}
 JOINTS = ("CustomJoint", "PinJoint", "WeldJoint", "BallJoint", "FreeJoint", "EllipsoidJoint", "SliderJoint",
           "UniversalJoint", "GimbalJoint", "PlanarJoint")
 POINTS = ("PathPoint", "ConditionalPathPoint", "MovingPathPoint")
@@ -107,6 +114,7 @@ class _Upgrade:
         for j in (model.find("JointSet/objects") if model.find("JointSet/objects") is not None else []):
             self.joint(j)
         for f in (model.find("ForceSet/objects") if model.find("ForceSet/objects") is not None else []):
+            f.tag = RENAMED_FORCES.get(f.tag, f.tag)
             self.force(f)
 
     def body(self, b):
@@ -137,7 +145,8 @@ class _Upgrade:
             objects.remove(ground)
             model.insert(list(model).index(bodyset), g)
         jointset = self.new("JointSet", bodyset)
-        jobjects = ET.SubElement(jointset, "objects")
+        jobjects = self.new("objects", bodyset)
+        jointset.append(jobjects)
         model.insert(list(model).index(bodyset) + 1, jointset)
         for b in list(objects):
             holder = b.find("Joint")
@@ -253,9 +262,15 @@ class _Upgrade:
         if p.tag == "ConditionalPathPoint":
             self.rename_child(p, "coordinate", "socket_coordinate")
         if p.tag == "MovingPathPoint":
+            loc = p.find("location")       # a 3.x MovingPathPoint was a PathPoint; 4.6 has no location for it
+            if loc is not None:
+                p.remove(loc)
             for axis in "xyz":
                 if self.version < 30000:
                     self.rename_child(p, f"{axis.upper()}Attachment", f"{axis}_location")
+                if not self.value(p, f"{axis}_coordinate"):
+                    self.fail(p, f"no <{axis}_coordinate>: OpenSim 4.6 cannot connect the upgraded point's "
+                                 f"{axis}_coordinate socket and refuses the file")
                 self.rename_child(p, f"{axis}_coordinate", f"socket_{axis}_coordinate")
 
 
