@@ -188,8 +188,11 @@ def _static_optimization(r, el, s, notes):
     analyses = _objects(el)
     if len(analyses) != 1 or analyses[0].tag != "StaticOptimization":
         names = ", ".join(a.tag for a in analyses) or "none"
+        hint = ("; for inverse dynamics write an InverseDynamicsTool setup (coordinates_file, "
+                "lowpass_cutoff_frequency_for_coordinates, time_range, forces_to_exclude Muscles)"
+                if any(a.tag == "InverseDynamics" for a in analyses) else "")
         raise InputError(f"{r.where('AnalysisSet')}: myodyn runs an AnalyzeTool with exactly one StaticOptimization "
-                         f"analysis; this one has {names}")
+                         f"analysis; this one has {names}{hint}")
     so = analyses[0]
     where = "AnalysisSet><StaticOptimization"
     s["analysis_name"] = so.get("name") or "StaticOptimization"
