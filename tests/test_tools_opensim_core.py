@@ -162,5 +162,8 @@ def test_forward_arm26(tmp_path):
         assert max(vs_osim[c] for c in angles) < np.radians(0.5)     # issue: 0.5 deg
         assert max(abs(ours[c][i] - np.interp(ours["time"][i], osim["time"], osim[c]))
                    for c in labels for i in (0, -1)) < 5e-3           # testForward's tolerance, against 4.6
-    assert max(first_last.values()) < 5e-3 or pytest.xfail(
-        f"the standard is Thelen2003Muscle_Deprecated's run: {max(first_last.values()):.3g} at the first/last rows")
+        # the standard is as far from us as from OpenSim 4.6 (0.45 rad in elbow angle for both)
+        assert all(abs(first_last[c] - osim_vs_std[c]) < 5e-3 for c in labels), (first_last, osim_vs_std)
+    elif max(first_last.values()) >= 5e-3:
+        pytest.xfail(f"the standard is Thelen2003Muscle_Deprecated's run: {max(first_last.values()):.3g} at the "
+                     f"first/last rows (OpenSim 4.6 is as far; install opensim to compare with it)")
