@@ -95,8 +95,8 @@ def run_setup(path, skip_unsupported=False, output_dt=0.001) -> ToolRun:
 
 # -- ForwardTool ---------------------------------------------------------------------------------
 def _opensim_state_order(model):
-    """The model's state names in OpenSim's order (per coordinate its value then its speed, then
-    the muscles' states), and their indices in myodyn's layout."""
+    """The model's state names in OpenSim's order: per coordinate its value then its speed, then
+    the muscles' states in the model's order."""
     names = list(model.states.names)
     order = []
     for cp in model.skeleton.coordinate_paths():
@@ -136,9 +136,11 @@ def _forward(setup, model, notes, output_dt):
                              if n.startswith(f"/forceset/{m.name}/") and not n.endswith("/activation")}
             init = replace(init, values={k: v for k, v in init.values.items() if k not in muscle_states})
         kw["initial_states"] = init
-    elif not equilibrate:
-        notes.append("no states_file and solve_for_equilibrium_for_auxiliary_states false: OpenSim starts the "
-                     "muscles from the model's default states, myodyn from static equilibrium")
+    else:                                       # OpenSim: the muscles' default_activation (and fiber length)
+        notes.append("no states_file: activations start at the excitations' first values (OpenSim: each muscle's "
+                     "default_activation, 0.05 for Thelen2003Muscle)"
+                     + ("" if equilibrate else "; solve_for_equilibrium_for_auxiliary_states false: OpenSim starts "
+                        "the fiber lengths at their defaults, myodyn at static equilibrium"))
     controls = setup.settings.get("controls_file")
     excitations = None
     if controls is not None:
