@@ -21,7 +21,7 @@ from conftest import opensim_available
 
 HERE = Path(__file__).resolve().parent
 REF = HERE / "reference" / "arm26_tools"
-SHARED = HERE.parents[1] / "shared" / "models"
+SHARED = myodyn.models.DIR   # the shipped models
 sys.path.insert(0, str(HERE / "reference"))
 from make_arm26_tool_references import setup_xml  # noqa: E402
 

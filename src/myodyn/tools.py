@@ -111,12 +111,12 @@ def _forward(setup, model, notes, output_dt):
     ti, tf = _get(setup, "initial_time"), _get(setup, "final_time")
     tol = _get(setup, "integrator_error_tolerance")
     integrator = default_integrator(tol, tol)
-    if isinstance(integrator, Rosenbrock) and not model.slow_to_compile:
+    if isinstance(integrator, Rosenbrock):
         integrator = replace(integrator, max_step=_get(setup, "maximum_integrator_step_size"),
                              max_steps=_get(setup, "maximum_number_of_integrator_steps"))
     else:
         integrator = Adaptive(rtol=tol, atol=tol, max_steps=_get(setup, "maximum_number_of_integrator_steps"))
-        notes.append(f"CVODES (BDF): {model.slow_to_compile or 'no compiled Rosenbrock here'}; "
+        notes.append(f"CVODES (BDF): no C compiler for the compiled Rosenbrock here; "
                      f"maximum_integrator_step_size is not imposed on it")
     if "minimum_integrator_step_size" in setup.settings:
         notes.append(f"minimum_integrator_step_size {setup.settings['minimum_integrator_step_size']:g} s: a floor "

@@ -34,6 +34,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 SHARED = HERE.parents[2] / "shared"
+MODELS = HERE.parents[1] / "src" / "myodyn" / "models"   # the shipped models
 RATE = 120.0          # Hz
 DURATION = 1.0        # s
 
@@ -219,8 +220,8 @@ def main(argv=None):
     osim.Logger.removeFileSink()
     osim.Logger.setLevelString("error")
     mot = write_motion(out / "arm26_motion.mot")
-    models = {"arm26": SHARED / "models" / "arm26.osim",
-              "arm26_noTRIlong": write_without_trilong(SHARED / "models" / "arm26.osim", out / "arm26_noTRIlong.osim")}
+    models = {"arm26": MODELS / "arm26.osim",
+              "arm26_noTRIlong": write_without_trilong(MODELS / "arm26.osim", out / "arm26_noTRIlong.osim")}
     for label, model in models.items():
         dest = out / label
         dest.mkdir(exist_ok=True)
@@ -240,7 +241,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as work:
         work = Path(work)
         setup = work / "forward.xml"
-        setup.write_text(setup_xml("forward", SHARED / "models" / "arm2dof_Thelen2003Muscle.osim", controls,
+        setup.write_text(setup_xml("forward", MODELS / "arm2dof_Thelen2003Muscle.osim", controls,
                                    work / "Results", name="arm2"))
         osim.ForwardTool(str(setup)).run()
         _thin(work / "Results" / "arm2_states.sto", dest / "arm2_states.sto", 0.01)
