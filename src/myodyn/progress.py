@@ -181,20 +181,24 @@ def compile_estimate(n_bytes: int, flags) -> tuple[float, str]:
 
 
 @contextlib.contextmanager
-def compiling(what: str, n_bytes: int, flags, output, alternative: str = ""):
+def compiling(what: str, n_bytes: int, flags, output, alternative: str = "", largest=None, units=1):
     """Say that ``what`` (``n_bytes`` of generated C) compiles now and about how long that takes; at
     the end, how long it took, recorded for the next estimate when ``output`` (the library the
-    compiler writes) exists. ``alternative``: what to use instead of waiting."""
+    compiler writes) exists. ``units`` translation units compiled in parallel, the ``largest`` of
+    ``largest`` bytes (the estimate's size: the units compile at once, then link). ``alternative``:
+    what to use instead of waiting."""
     report = current()
-    seconds, how = compile_estimate(n_bytes, flags)
-    report(f"compiling {what} ({n_bytes / 1e6:.2f} MB of generated C, {_level(flags)}): about {duration(seconds)} "
-           f"({how}); the run waits for it, nothing integrates meanwhile; once per model, the library is cached"
-           + (f"; {alternative}" if alternative else ""))
+    size = n_bytes if largest is None or units <= 1 else largest
+    seconds, how = compile_estimate(size, flags)
+    split = f" in {units} units compiled in parallel, the largest {size / 1e6:.2f} MB" if units > 1 else ""
+    report(f"compiling {what} ({n_bytes / 1e6:.2f} MB of generated C{split}, {_level(flags)}): about "
+           f"{duration(seconds)} ({how}); the run waits for it, nothing integrates meanwhile; once per model, the "
+           f"library is cached" + (f"; {alternative}" if alternative else ""))
     t0 = time.perf_counter()
     yield
     took = time.perf_counter() - t0
     if os.path.exists(output):
-        _record(n_bytes, flags, took)
+        _record(size, flags, took)
         report(f"compiled {what} in {duration(took)}")
 
 

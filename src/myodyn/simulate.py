@@ -96,7 +96,8 @@ def _input_signals(model, excitations, external, source=None):
     excitations = {} if excitations is None else excitations
     if not isinstance(excitations, dict):
         raise InputError("excitations: expected a dict {muscle: signal or number}, a CSV/.sto path "
-                         f"(see myodyn.io.read_excitations), got {type(excitations).__name__}")
+                         "(see myodyn.io.read_excitations), a pandas DataFrame or {'time': t, muscle: values}, "
+                         f"got {type(excitations).__name__}")
     signals, missing = [], []
     given = {}
     for key, value in excitations.items():
@@ -106,6 +107,9 @@ def _input_signals(model, excitations, external, source=None):
         if name not in model.muscle_names:
             raise InputError(f"{source or 'excitations'}: unknown muscle '{key}'; the model's muscles are "
                              f"{', '.join(model.muscle_names)}")
+        if isinstance(value, (list, tuple, np.ndarray)):
+            raise InputError(f"{source or 'excitations'}: '{key}' is an array of samples: a dict of arrays needs a "
+                             f"'time' entry, {{'time': t, '{key}': values}} (s)")
         given[name] = value
     for m in model.muscle_names:
         if m in given:
@@ -137,6 +141,11 @@ def _schedule(model, excitations, external, t_end):
         from .io.excitations import read_excitations
         excitations = read_excitations(excitations, model)
         source = excitations.source
+    else:
+        from .io.excitations import excitations_from_data, is_table
+        if is_table(excitations):           # a DataFrame or {"time": t, muscle: values}
+            excitations = excitations_from_data(excitations, model)
+            source = excitations.source
     signals, missing = _input_signals(model, getattr(excitations, "signals", excitations), external, source)
     _check_excitation_bounds(model, signals, t_end)
     return Schedule.build(signals, t_end), source, missing
@@ -316,7 +325,14 @@ def _compiled_rosenbrock(sys):
         x = ca.SX.sym("x", sys.n_x)
         p_s = ca.SX.sym("p", sys.n_p)
         rhs = ca.Function("rhs_c", [t, x, c, p_s], [sys.rhs(t, x, u, p_s)])
-        native = cache["rosenbrock"] = _native.CompiledRosenbrock(rhs, sys.n_x, c.shape[0])
+        held = None
+        if sys.held is not None:
+            rhs_held, values = sys.held
+            h = ca.SX.sym("h", rhs_held.size1_in(4))
+            held = (ca.Function("rhs_held_c", [t, x, c, p_s, h], [rhs_held(t, x, u, p_s, h)]), values)
+        # with ellipsoid wraps (held results) the outputs too: CasADi's virtual machine takes ~10 ms per sample
+        native = cache["rosenbrock"] = _native.CompiledRosenbrock(rhs, sys.n_x, c.shape[0], held,
+                                                                  sys.outputs if held is not None else None)
     return native
 
 
@@ -382,7 +398,9 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     """Integrate the model from an initial state under excitations.
 
     ``excitations``: {muscle name or /forceset/NAME: number or signal} (missing muscles get 0),
-    or the result of :func:`myodyn.io.read_excitations`. ``initial``: see :func:`initial_state`.
+    a file path (CSV, .sto), a pandas DataFrame (a ``time`` column or a time index, one column per
+    muscle), a dict of arrays with a time vector ({"time": t, "flexor": values, ...}), or the result
+    of :func:`myodyn.io.read_excitations`; samples are interpolated linearly, held past the ends. ``initial``: see :func:`initial_state`.
     ``integrator``: :class:`Rosenbrock` (default where a C compiler exists), :class:`Adaptive`
     (CVODES; the default otherwise) or :class:`RK4`; ``rtol``/``atol`` set the default's tolerances.
     ``external``: {coordinate: signal} external moments, N m. ``parameters``: {name: value}
@@ -409,16 +427,8 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
         states_note = provenance(model, states, initial)
         initial = {**states.values, **(initial or {})}
     defaulted = integrator is None
-    slow_note = None
     if defaulted:
         integrator = default_integrator(1e-6 if rtol is None else rtol, 1e-8 if atol is None else atol)
-        if isinstance(integrator, Rosenbrock) and model.slow_to_compile:
-            # generated C for a WrapEllipsoid is ~17 MB and takes minutes to compile: CVODES in CasADi's VM
-            integrator = Adaptive(rtol=integrator.rtol, atol=integrator.atol)
-            slow_note = (f"CVODES in CasADi's virtual machine, not the compiled Rosenbrock: {model.slow_to_compile} "
-                         f"(pass integrator=myodyn.Rosenbrock() to compile anyway)")
-            from .progress import current
-            current()(f"integrating with {slow_note}; this may take minutes")
     elif rtol is not None or atol is not None:
         raise InputError("give rtol/atol either in the integrator object or as arguments, not both")
     sys = model.system
@@ -484,7 +494,12 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
     U = schedule(times)
     key = ("outputs", times.size)
     cache = _cache(sys)
-    outputs = cache.get(key) or _remember(cache, key, sys.outputs.map(times.size))
+    native = cache.get("rosenbrock")
+    native_out = native is not None and native.outputs is not None
+    if native_out:
+        outputs = native.outputs
+    else:
+        outputs = cache.get(key) or _remember(cache, key, sys.outputs.map(times.size))
     ok = bool(np.all(np.isfinite(X)))
     messages = [f"no excitation given for {', '.join(missing)}: held at 0"] if missing else []
     if not ok:
@@ -493,10 +508,11 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
                           message="; ".join(messages) or "integrated to t_end",
                           stats={k: v for k, v in dict(stats).items() if isinstance(v, (int, float, bool, str))})
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
-    data = lambda: np.vstack([X, U, outputs(times, X, U, p).full()]).T   # noqa: E731  (evaluated on first use)
+    data = lambda: np.vstack([X, U, np.asarray(outputs(times, X, U, p)[0] if native_out else  # noqa: E731
+                                               outputs(times, X, U, p).full())]).T       # (evaluated on first use)
     result = Result(times, names, data, report, model=model, source=source)
-    for note in (slow_note, states_note):
-        result = _with_note(result, note) if note else result
+    if states_note:
+        result = _with_note(result, states_note)
     return result
 
 

@@ -8,6 +8,20 @@ Layout of the flat vectors (see ``Model.states``, ``Model.inputs``, ``Model.para
 
 Built once with CasADi SX from the physics functions; ``rhs``, ``jacobian`` and
 ``outputs`` are compiled ``casadi.Function``s that solvers call (or embed) directly.
+
+``held`` (None without ellipsoid wraps): (``rhs_held`` (t, x, u, p, h) -> x', ``held_values`` x -> h),
+the dynamics with the results of the paths' ellipsoid wraps (and, on paths with several wraps,
+OpenSim's passes) as an input h: rhs_held(t, x, u, p, held_values(x)) is rhs(t, x, u, p) (to rounding),
+and its Jacobian in x at fixed h is the compiled Rosenbrock's iteration matrix. That leaves out the
+tangent points' sliding along the surface (a few per cent of the muscle-length entries), so the
+derivative of OpenSim's iterative wrap is never generated: on arm26 (5 muscles, BIClong's ellipsoid)
+the exact Jacobian cost ~10 ms per evaluation in C (~0.5 ms held) and 3x the C code. The price is the
+Rosenbrock method's order (its coefficients assume the exact Jacobian): on that model under constant
+excitations 0.5 at rtol 1e-6, 3147 steps held against 1330 exact (the same end state to 6e-6 rad); the
+integration still converges to OpenSim's trajectory (six muscles: 5.6e-4 deg at rtol 1e-6). Forward
+differences of the ellipsoid results in q (step 1e-4 rad) added to the held Jacobian were tried: 1415
+steps on that model, but at wrap onsets and polyline steps they are spiky, and on arm26's "bursts" case
+the error grew to 0.05 deg (the embedded error estimate assumes the Jacobian too): not used.
 """
 from __future__ import annotations
 
@@ -43,16 +57,66 @@ COORDINATE_OUTPUTS = ("muscle_moment", "passive_moment", "gravity_moment", "exte
 def _path_jacobian(path, skeleton, q, l_MT):
     """dl_MT/dq (1, n_q): the exact derivative of the length, except that wrap tangent points are
     held fixed in their wrap object's body, as OpenSim's moment arms (the two agree wherever
-    OpenSim's wrapped length is stationary in its tangent points)."""
+    OpenSim's wrapped length is stationary in its tangent points).
+
+    The wraps' results at the tangent pose enter the derivative as symbols, substituted afterwards:
+    CasADi's AD would otherwise differentiate an ellipsoid's wrap call (a call node) with zero seeds,
+    evaluating and generating its whole derivative for nothing."""
     if not getattr(path, "wraps", ()):
         return ca.jacobian(l_MT, q)
     q_t = ca.SX.sym("q_tangent", q.numel())
-    frozen, symbols, values = path.frozen_length(skeleton, [q[i] for i in range(q.numel())],
-                                                 [q_t[i] for i in range(q.numel())])
-    jac = ca.jacobian(frozen, q)
+    symbols, values = [], []
+
+    def hold(w):
+        return _held_symbols(w, symbols, values)
+
+    frozen = path.length(skeleton, [q[i] for i in range(q.numel())], tangent_q=[q_t[i] for i in range(q.numel())],
+                         hold=hold)
+    dl = ca.jacobian(frozen, q)
     if symbols:
-        jac = ca.substitute([jac], symbols, values)[0]
-    return ca.substitute(jac, q_t, q)
+        dl = ca.substitute([dl], symbols, [ca.SX(v) for v in values])[0]
+    return ca.substitute(dl, q_t, q)
+
+
+def _held_symbols(value, symbols, values):
+    """``value`` (a wrap's result, a NamedTuple of numbers and 3-tuples, or a flat tuple) with every entry
+    replaced by a new SX symbol; appends the symbols and their values to ``symbols`` and ``values``."""
+    out = []
+    for v in value:
+        n = len(v) if isinstance(v, tuple) else 1
+        sym = ca.SX.sym(f"held{len(symbols)}", n)
+        symbols.append(sym)
+        values.append(ca.vertcat(*v) if isinstance(v, tuple) else v)
+        out.append(tuple(sym[i] for i in range(n)) if isinstance(v, tuple) else sym)
+    return type(value)(*out) if hasattr(value, "_fields") else tuple(out)
+
+
+def _has_ellipsoid(path):
+    from .geometry import WrapEllipsoid
+    return any(isinstance(w, WrapEllipsoid) for w, _ in getattr(path, "wraps", ()))
+
+
+def _held_path(path, skeleton, q):
+    """The path's length and dl_MT/dq (as :func:`_path_jacobian`) with its ellipsoid wraps' results (on a
+    path with several wraps: OpenSim's passes' final state) as symbols h: (length, dl_dq (1, n_q), h,
+    h's values at q). Differentiated in q with h fixed, they give the Jacobian of the dynamics without
+    the derivative of OpenSim's iterative ellipsoid wrap (the tangent points' motion along the surface;
+    a single cylinder's wrap is differentiated exactly)."""
+    from .geometry.wrap import CylinderWrap
+    q_t = ca.SX.sym("q_tangent", q.numel())
+    symbols, values = [], []
+
+    def hold(w):
+        if isinstance(w, CylinderWrap):
+            return w
+        return _held_symbols(w, symbols, values)
+
+    qs, qts = [q[i] for i in range(q.numel())], [q_t[i] for i in range(q.numel())]
+    frozen = path.length(skeleton, qs, tangent_q=qts, hold=hold)
+    dl = ca.jacobian(frozen, q)
+    h, hv = ca.vertcat(*symbols), ca.vertcat(*values)
+    length, dl, hv = ca.substitute([frozen, dl, hv], [q_t], [q])
+    return length, dl, h, hv
 
 
 @dataclass
@@ -91,6 +155,7 @@ class System:
         tau_muscle = [0.0] * nq
         xdot_muscles = []
         self.muscle_functions = {}
+        geometry_symbols, geometry_values, geometry_held, held_symbols, held_values = [], [], [], [], []
         i_x, i_p = 2 * nq, 0
         for k, m0 in enumerate(model.muscles):
             keys = m0.parameters + tuple(getattr(m0.activation, "parameters", ()))
@@ -101,6 +166,18 @@ class System:
 
             l_MT = m.path.length(sk, q_list)
             dl_dq = _path_jacobian(m.path, sk, q, l_MT)
+            l_geom, dl_geom = l_MT, dl_dq
+            if _has_ellipsoid(m.path):
+                # the dynamics see symbols for this path's length and its derivative (substituted below),
+                # so that a Jacobian can also be formed with the ellipsoid wraps' results held fixed
+                l_sym, dl_sym = ca.SX.sym(f"{m.name}_l_MT"), ca.SX.sym(f"{m.name}_dl_dq", 1, nq)
+                held_l, held_dl, h_sym, h_val = _held_path(m.path, sk, q)
+                geometry_symbols += [l_sym, dl_sym]
+                geometry_values += [l_MT, dl_dq]
+                geometry_held += [held_l, held_dl]
+                held_symbols.append(h_sym)
+                held_values.append(h_val)
+                l_MT, dl_dq = l_sym, dl_sym
             v_MT = ca.mtimes(dl_dq, qd)
             a, info, ds = m.compute(u[k], s, l_MT, v_MT)
             xdot_muscles += list(ds)
@@ -136,9 +213,9 @@ class System:
                 xn = step(xn, a_s, l_s, v_s, p)
             newton = ca.Function(f"{m.name}_newton", [xp, a_s, l_s, v_s, p], [xn, residual(xn, a_s, l_s, v_s, p)])
             self.muscle_functions[m.name] = MuscleFunctions(
-                length=ca.Function(f"{m.name}_length", [q, p], [l_MT]),
-                moment_arms=ca.Function(f"{m.name}_moment_arms", [q, p], [-dl_dq.T]),
-                speed=ca.Function(f"{m.name}_speed", [q, qd, p], [v_MT]),
+                length=ca.Function(f"{m.name}_length", [q, p], [l_geom]),
+                moment_arms=ca.Function(f"{m.name}_moment_arms", [q, p], [-dl_geom.T]),
+                speed=ca.Function(f"{m.name}_speed", [q, qd, p], [ca.mtimes(dl_geom, qd)]),
                 residual=residual,
                 residual_grid=residual.map(EQUILIBRIUM_GRID),
                 newton=newton,
@@ -175,11 +252,20 @@ class System:
                 names.append(f"{cpath}|{key}")
 
         xdot = ca.vertcat(qd_dot, qdd, *xdot_muscles)
+        outputs = ca.vertcat(*outputs)
+        self.held = None
+        if geometry_symbols:
+            open_xdot = xdot
+            xdot, outputs = ca.substitute([xdot, outputs], geometry_symbols, geometry_values)
+            h = ca.vertcat(*held_symbols)
+            held_xdot = ca.substitute([open_xdot], geometry_symbols, geometry_held)[0]
+            self.held = (ca.Function("rhs_held", [t, x, u, p, h], [held_xdot], ["t", "x", "u", "p", "h"], ["xdot"]),
+                         ca.Function("held_values", [x], [ca.vertcat(*held_values)], ["x"], ["h"]))
         self.t, self.x, self.u, self.p, self.xdot = t, x, u, p, xdot
         self.rhs = ca.Function("rhs", [t, x, u, p], [xdot], ["t", "x", "u", "p"], ["xdot"])
         self.jacobian = ca.Function("jac_x", [t, x, u, p], [ca.jacobian(xdot, x)], ["t", "x", "u", "p"], ["df_dx"])
         self.output_names = tuple(names)
-        self.outputs = ca.Function("outputs", [t, x, u, p], [ca.vertcat(*outputs)], ["t", "x", "u", "p"], ["y"])
+        self.outputs = ca.Function("outputs", [t, x, u, p], [outputs], ["t", "x", "u", "p"], ["y"])
 
     # -- inverse problems (built on first use) ------------------------------------------------
     def _symbolic_muscles(self, p):

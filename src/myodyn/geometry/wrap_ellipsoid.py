@@ -56,14 +56,25 @@ dependent) are not reproduced.
 
 On numbers a segment that does not wrap returns at once and the loops stop as soon as every iterate
 is frozen (the fan's 298 closest points are one numpy vector). In CasADi the whole wrap is one
-never-inlined call behind a ``Switch`` on "wraps" (a segment that does not wrap costs ~20 us with
-its derivative); inside, the closest-point and tangent-point routines are ``casadi.Function`` call
-nodes (inlined, the fan alone would be ~10^6 nodes), their iterations are grouped in blocks behind
-Switches that skip a block once the iterate is frozen, and the closest point evaluates only the
-branch OpenSim takes; derivatives pass through all of them. One wrap: ~200 SX instructions in the
-caller's expression; a wrapping segment takes ~2-3 ms to evaluate and 8-12 ms with dl/dq (CasADi's
-virtual machine). Generated C (length and dl/dq) gives the same numbers in 2.1 ms, but is 17 MB and
-takes ~12 min to compile with gcc -O1.
+never-inlined call behind a ``Switch`` on "wraps", and inside every loop is a loop in the generated C,
+not unrolled code, so each piece of code (and of its derivative) exists once per ellipsoid:
+
+* a fixed-count iteration (:func:`_loop`) is one step Function, blocks of calls of it (or, for the
+  small closest-point Newton steps, of its expressions: twice as fast) behind Switches that skip a
+  block once the iterate is frozen; the tangent point's damping (6) and step-doubling (24) passes
+  are calls of one Function each (:func:`_repeat`);
+* the fan's 298 closest points are a ``Function.map`` (a C loop), behind a Switch on "the fan is
+  used" (Frans' technique alone needs none of them);
+* the surface polyline (up to 499 segments) is a map over blocks of 16 segments, a block past N
+  skipped; the far side's polyline is computed only where it is taken.
+
+Generated C for arm26's BIClong (length, moment arms, rhs and Jacobian of the 5-muscle model) went
+from 17 MB (the rhs alone; ~12 min with gcc -O1) to 0.27 MB (rhs) + 0.8 MB (Jacobian). In C a
+wrapping segment costs ~0.1-0.3 ms, mostly the fan's closest points (~0.4 us each; the polyline
+~2 us); a segment that does not wrap, the Switch only. Values are the float numbers (the loop
+bodies are the same expressions; sums over the fan and the polyline are added in another order:
+<= 3e-15 in scaled units). The compiled integrator's Jacobian holds the wrap's results fixed
+(:func:`myodyn.system._held_path`), so the wrap's derivative is not generated there.
 
 Agreement with OpenSim 4.6 (``tests/test_wrap_ellipsoid.py``, 14 models, 2,500 poses, arm26's
 BIClong and TRIlong): length, tangent points and surface path to <= 3e-16 m.
@@ -115,7 +126,7 @@ _LM_DAMP = 6                           # our cap on the damping loop (OpenSim: 1
 _LM_DOUBLE = 24                        # our cap on the step-doubling loop (OpenSim: 1000)
 # in CasADi, blocks of iterations skipped once the iterate is frozen (typically 5-19 Newton and 3-8
 # tangent-point iterations are needed)
-_NEWTON_BLOCKS = (8, 8, 16, 32)
+_NEWTON_BLOCKS = (4, 4, 4, 4, 8, 8, 16, 16)
 _LM_BLOCKS = (2, 2, 2, 2, 2, 4, 4, 8, 8, 16)
 assert sum(_NEWTON_BLOCKS) == _NEWTON and sum(_LM_BLOCKS) == _LM_OUTER
 
@@ -194,34 +205,67 @@ def _switch(name, cases, default):
     return ca.Function(name, args, [outs] if isinstance(outs, ca.MX) else list(outs), {"never_inline": True})
 
 
-def _loop(step, state, params, blocks, name):
+def _step_function(step, n_state, params, name):
+    """One ``step(state, params)`` as a never-inlined ``casadi.Function`` (state, params vectors) -> state:
+    called on SX it stays one call node, so its code (and its derivatives' code) is generated once."""
+    xs = ca.SX.sym("s", n_state)
+    ps = ca.SX.sym("p", len(params))
+    ys = step(tuple(xs[i] for i in range(n_state)), tuple(ps[i] for i in range(len(params))))
+    return ca.Function(f"{name}_step", [xs, ps], [ca.vertcat(*[y * 1.0 for y in ys])], {"never_inline": True})
+
+
+def _loop(step, state, params, blocks, name, inline=False):
     """``state = step(state, params)`` sum(blocks) times; ``state[0]`` is the "finished" flag, and a finished
     state is a fixed point of ``step`` (OpenSim's loop has stopped: the iterate is frozen).
 
-    On numbers the loop stops as soon as every entry is finished. On symbols each block of iterations is
-    a ``casadi.Function`` behind a ``Switch`` that skips it (identity) when the state is finished: the
-    result is the same, only the work is OpenSim's (call this only inside a cached Function builder: it
-    makes new Functions)."""
+    On numbers the loop stops as soon as every entry is finished. On symbols one iteration is a
+    never-inlined ``casadi.Function`` and each block of iterations a Function of that many calls of it
+    behind a ``Switch`` that skips the block (identity) when the state is finished: the result is the
+    same, only the work is OpenSim's, and the generated code holds one iteration (call this only inside
+    a cached Function builder: it makes new Functions). ``inline``: the blocks hold the iterations'
+    expressions instead of calls (for a small step: twice as fast, the closest-point Newton steps)."""
     if not op.is_symbolic(*state, *params):
         for _ in range(sum(blocks)):
             if _all(state[0]):
                 break
             state = step(state, params)
         return state
-    xs = [ca.SX.sym(f"s{i}") for i in range(len(state))]
-    ps = [ca.SX.sym(f"p{i}") for i in range(len(params))]
-    same = ca.Function(f"{name}_done", xs + ps, [x * 1.0 for x in xs])
+    one = _step_function(step, len(state), params, name)
+    xs, ps = ca.SX.sym("s", len(state)), ca.SX.sym("p", len(params))
+    same = ca.Function(f"{name}_done", [xs, ps], [xs * 1.0])
     switches = {}
     for size in sorted(set(blocks)):
-        ys = tuple(xs)
+        ys = xs
         for _ in range(size):
-            ys = step(ys, ps)
-        body = ca.Function(f"{name}_block{size}", xs + ps, [y * 1.0 for y in ys])
+            if inline:
+                ys = ca.vertcat(*step(tuple(ys[i] for i in range(len(state))), tuple(ps[i] for i in range(len(params)))))
+            else:
+                ys = one(ys, ps)
+        body = ca.Function(f"{name}_block{size}", [xs, ps], [ys])
         switches[size] = _switch(f"{name}_skip{size}", [body], same)
-    state = tuple(x * 1.0 for x in state)
+    x = ca.vertcat(*[v * 1.0 for v in state])
+    pv = ca.vertcat(*params)
     for size in blocks:
-        state = tuple(switches[size](state[0], *state, *params))
-    return state
+        x = switches[size](x[0], x, pv)
+    return tuple(x[i] for i in range(len(state)))
+
+
+def _repeat(step, state, params, count, name):
+    """``state = step(state, params)`` ``count`` times, ``state[0]`` the "going on" flag that ``step`` updates
+    first (a state whose flag is off is a fixed point). On numbers the loop stops once the flag is off
+    everywhere; on symbols every iteration is a call of one never-inlined ``casadi.Function``."""
+    if not op.is_symbolic(*state, *params):
+        for _ in range(count):
+            state = step(state, params)
+            if not np.any(state[0]):
+                break
+        return state
+    one = _step_function(step, len(state), params, name)
+    x = ca.vertcat(*[v * 1.0 for v in state])
+    pv = ca.vertcat(*params)
+    for _ in range(count):
+        x = one(x, pv)
+    return tuple(x[i] for i in range(len(state)))
 
 
 # -- closest point on the ellipse / ellipsoid (Eberly, Graphics Gems IV, as OpenSim) --------------------
@@ -262,7 +306,8 @@ def _closest_on_ellipse(a, b, u, v):
         return done, op.where(done, t, t - f / _safe(_not(done), fp)), P, Q
 
     done = _or(near_x, near_y)                     # those do not iterate
-    done, _, P, Q = _loop(newton, (done, t, t + a2, t + b2), (a2u2, b2v2), _NEWTON_BLOCKS, "ellipse_newton")
+    done, _, P, Q = _loop(newton, (done, t, t + a2, t + b2), (a2u2, b2v2), _NEWTON_BLOCKS, "ellipse_newton",
+                           inline=True)
     xg, yg = a2 * u / P, b2 * v / Q
     x = op.where(near_x, op.where(near_y, xb, xu), op.where(near_y, xv, xg))
     y = op.where(near_x, op.where(near_y, yb, yu), op.where(near_y, yv, yg))
@@ -290,7 +335,7 @@ def _closest_general(A, u, v, w):
 
     done = inside < 0                               # all False, elementwise
     done, _, P, Q, R = _loop(newton, (done, t, t + a2, t + b2, t + c2), (a2u2, b2v2, c2w2), _NEWTON_BLOCKS,
-                             "ellipsoid_newton")
+                             "ellipsoid_newton", inline=True)
     return a2 * u / P, b2 * v / Q, c2 * w / R, done
 
 
@@ -406,6 +451,43 @@ def _tangent_point(A, pe, r, p, vs, vs4):
         ee = (_dot(vs, r) + vs4, e1, _dot(nr, r) + d, _dot(nr, p) + d)
         return ee, ee[0] * ee[0] + ee[1] * ee[1] + ee[2] * ee[2] + ee[3] * ee[3]
 
+    def damping(state, params):
+        """One pass of calcTangentPoint's damping loop: a step of dd (J J^T + alpha diag)^-1 (-J e) / 16,
+        added to the previous ones (OpenSim's), then alpha x 4; skipped once the sum of squares decreased."""
+        go, r0, r1, r2, d, e0, e1, e2, e3, ssq, ssqo, alpha, vt0, vt1, vt2, vt3 = state
+        r, ee, vt = (r0, r1, r2), (e0, e1, e2, e3), (vt0, vt1, vt2, vt3)
+        JJ = [tuple(params[4 * i:4 * i + 4]) for i in range(4)]
+        v, dd = tuple(params[16:20]), params[20]
+        p, vs, vs4 = tuple(params[21:24]), tuple(params[24:27]), params[27]
+        go = _and(go, ssq >= ssqo)
+        M = [[JJ[i][j] if i != j else JJ[i][i] * (1.0 + alpha) for j in range(4)] for i in range(4)]
+        x = _solve4(M, v)
+        vt = tuple(op.where(go, dd * x[i] / 16.0, vt[i]) for i in range(4))
+        r = tuple(op.where(go, r[i] + vt[i], r[i]) for i in range(3))
+        d = op.where(go, d + vt[3], d)
+        ee_n, ssq_n = residual(r, d, p, vs, vs4)
+        ee = tuple(op.where(go, n, o) for n, o in zip(ee_n, ee))
+        ssqo = op.where(go, ssq, ssqo)
+        ssq = op.where(go, ssq_n, ssq)
+        alpha = op.where(go, alpha * 4.0, alpha)
+        return (go, *r, d, *ee, ssq, ssqo, alpha, *vt)
+
+    def doubling(state, params):
+        """One pass of calcTangentPoint's line search: double the step factor and move by it, while the sum
+        of squares does not increase."""
+        go, r0, r1, r2, d, e0, e1, e2, e3, ssq, ssqo, fakt = state
+        r, ee = (r0, r1, r2), (e0, e1, e2, e3)
+        vt, p, vs, vs4 = tuple(params[0:4]), tuple(params[4:7]), tuple(params[7:10]), params[10]
+        go = _and(go, ssq <= ssqo)
+        fakt = op.where(go, fakt * 2.0, fakt)
+        r = tuple(op.where(go, r[i] + vt[i] * fakt, r[i]) for i in range(3))
+        d = op.where(go, d + vt[3] * fakt, d)
+        ee_n, ssq_n = residual(r, d, p, vs, vs4)
+        ee = tuple(op.where(go, n, o) for n, o in zip(ee_n, ee))
+        ssqo = op.where(go, ssq, ssqo)
+        ssq = op.where(go, ssq_n, ssq)
+        return (go, *r, d, *ee, ssq, ssqo, fakt)
+
     def outer(state, params):
         """One iteration of calcTangentPoint's outer loop (a finished state is returned unchanged)."""
         finished, r0, r1, r2, d, e0, e1, e2, e3, ssq, ssqo, alpha, capped = state
@@ -419,40 +501,20 @@ def _tangent_point(A, pe, r, p, vs, vs4):
         v = [-(J[i][0] * ee[0] + J[i][1] * ee[1] + J[i][2] * ee[2] + J[i][3] * ee[3]) for i in range(4)]
         JJ = [[J[i][0] * J[j][0] + J[i][1] * J[j][1] + J[i][2] * J[j][2] + J[i][3] * J[j][3] for j in range(4)]
               for i in range(4)]
-        diag = [JJ[i][i] for i in range(4)]
         # damping loop: steps (accumulated, as OpenSim) until the sum of squares decreases
-        go = active                                 # ssq >= ssqo holds on entry (ssqo = ssq)
-        vt = (0.0, 0.0, 0.0, 0.0)
-        for _k in range(_LM_DAMP):
-            go = _and(go, ssq >= ssqo)
-            if not op.is_symbolic(go) and not bool(go):
-                break
-            M = [[JJ[i][j] if i != j else diag[i] * (1.0 + alpha) for j in range(4)] for i in range(4)]
-            x = _solve4(M, v)
-            vt = tuple(op.where(go, dd * x[i] / 16.0, vt[i]) for i in range(4))
-            r = tuple(op.where(go, r[i] + vt[i], r[i]) for i in range(3))
-            d = op.where(go, d + vt[3], d)
-            ee_n, ssq_n = residual(r, d, p, vs, vs4)
-            ee = tuple(op.where(go, n, o) for n, o in zip(ee_n, ee))
-            ssqo = op.where(go, ssq, ssqo)
-            ssq = op.where(go, ssq_n, ssq)
-            alpha = op.where(go, alpha * 4.0, alpha)
+        # (go holds on entry: ssq >= ssqo, ssqo = ssq)
+        flat_jj = tuple(JJ[i][j] for i in range(4) for j in range(4))
+        damp = (active, *r, d, *ee, ssq, ssqo, alpha, 0.0, 0.0, 0.0, 0.0)
+        go, *r, d, e0, e1, e2, e3, ssq, ssqo, alpha, vt0, vt1, vt2, vt3 = _repeat(
+            damping, damp, (*flat_jj, *v, dd, *p, *vs, vs4), _LM_DAMP, "ellipsoid_tangent_damping")
+        r, ee, vt = tuple(r), (e0, e1, e2, e3), (vt0, vt1, vt2, vt3)
         capped = _or(capped, _and(go, ssq >= ssqo))
         alpha = op.where(active, alpha / 8.0, alpha)
         # line search: double the step while the sum of squares does not increase, then undo the last
-        fakt = 0.5
-        go = active
-        for _k in range(_LM_DOUBLE):
-            go = _and(go, ssq <= ssqo)
-            if not op.is_symbolic(go) and not bool(go):
-                break
-            fakt = op.where(go, fakt * 2.0, fakt)
-            r = tuple(op.where(go, r[i] + vt[i] * fakt, r[i]) for i in range(3))
-            d = op.where(go, d + vt[3] * fakt, d)
-            ee_n, ssq_n = residual(r, d, p, vs, vs4)
-            ee = tuple(op.where(go, n, o) for n, o in zip(ee_n, ee))
-            ssqo = op.where(go, ssq, ssqo)
-            ssq = op.where(go, ssq_n, ssq)
+        go, *r, d, e0, e1, e2, e3, ssq, ssqo, fakt = _repeat(
+            doubling, (active, *r, d, *ee, ssq, ssqo, 0.5), (*vt, *p, *vs, vs4), _LM_DOUBLE,
+            "ellipsoid_tangent_doubling")
+        r, ee = tuple(r), (e0, e1, e2, e3)
         capped = _or(capped, _and(go, ssq <= ssqo))
         r = tuple(op.where(active, r[i] - vt[i] * fakt, r[i]) for i in range(3))
         d = op.where(active, d - vt[3] * fakt, d)
@@ -493,8 +555,63 @@ def _tangent(A, pe, r, p, vs, vs4):
 
 
 # -- surface path (WrapEllipsoid::CalcDistanceOnEllipsoid) ---------------------------------------------
-def _surface_path(A, factor, r1, r2, vs, vs4, far):
-    """OpenSim's polyline from r1 to r2 (scaled units): (length, N, w1, w_{N-1}, phi0)."""
+def _polyline_point(A, k, dphi, ar1, vsy, a0):
+    """Interior point k of OpenSim's surface polyline (scaled units): where the ray from a0 at angle
+    k dphi from ar1 (towards vsy, in the wrapping plane) leaves the ellipsoid. ``k`` a number or array."""
+    phi = k * dphi
+    cph, sph = op.cos(phi), op.sin(phi)
+    ray = tuple(cph * ar1[i] + sph * vsy[i] for i in range(3))
+    f1 = tuple(ray[i] / A[i] for i in range(3))
+    f2 = tuple(a0[i] / A[i] for i in range(3))
+    aa = _dot(f1, f1)
+    bb = 2.0 * _dot(f1, f2)
+    cc = _dot(f2, f2) - 1.0
+    disc = bb * bb - 4.0 * aa * cc
+    mu3 = (-bb + op.sqrt(disc)) / (2.0 * aa)
+    return tuple(a0[i] + mu3 * ray[i] for i in range(3))
+
+
+def _polyline_point_sx(A, k, vec):
+    """:func:`_polyline_point` on symbols, ``vec`` = (dphi, ar1 (3,), vsy (3,), a0 (3,))."""
+    v = [vec[i] for i in range(10)]
+    return _polyline_point(A, k, v[0], tuple(v[1:4]), tuple(v[4:7]), tuple(v[7:10]))
+
+
+_POLYLINE_BLOCK = 16                   # segments per block of the polyline loop (blocks past N are skipped)
+
+
+@functools.lru_cache(maxsize=None)
+def _polyline_function(A):
+    """The sum of the polyline's segments w_k -> w_{k+1}, k = 1 .. 498 (w_k = r2 for k >= N) as one
+    never-inlined Function (n_seg, (dphi, ar1, vsy, a0) (10,), r2 (3,)) -> length: a C loop over blocks of
+    16 segments, a block past N skipped (its segments are all unused)."""
+    k0, n_seg, vec, r2 = ca.SX.sym("k0"), ca.SX.sym("n_seg"), ca.SX.sym("vec", 10), ca.SX.sym("r2", 3)
+    pts = []
+    for j in range(_POLYLINE_BLOCK + 1):
+        k = k0 + float(j)
+        s = _polyline_point_sx(A, k, vec)
+        pts.append(tuple(op.where(k < n_seg, s[i], r2[i]) for i in range(3)))
+    total = 0.0
+    for j in range(_POLYLINE_BLOCK):
+        dv = _sub(pts[j + 1], pts[j])
+        sq = _dot(dv, dv)
+        used = _and(k0 + float(j) < n_seg, sq > 0.0)
+        total = total + op.where(used, op.sqrt(_safe(used, sq)), 0.0)
+    block = ca.Function("ellipsoid_polyline_block", [k0, n_seg, vec, r2], [total])
+    skipped = ca.Function("ellipsoid_polyline_none", [k0, n_seg, vec, r2], [ca.SX(0.0)])
+    maybe = _switch("ellipsoid_polyline_block_if_used", [skipped], block)
+    n_blocks = -(-(_MAX_SEGMENTS - 1) // _POLYLINE_BLOCK)
+    starts = np.arange(n_blocks, dtype=float) * _POLYLINE_BLOCK + 1.0
+    n_m, vec_m, r2_m = ca.MX.sym("n_seg"), ca.MX.sym("vec", 10), ca.MX.sym("r2", 3)
+    ks = ca.DM(starts).T
+    use = ks < n_m                                                     # the block has used segments
+    total = ca.sum2(maybe.map(n_blocks)(use, ks, n_m, vec_m, r2_m))
+    return ca.Function("ellipsoid_polyline", [n_m, vec_m, r2_m], [total], {"never_inline": True})
+
+
+def _surface_path(A, factor, r1, r2, vs, vs4, far, needed=None):
+    """OpenSim's polyline from r1 to r2 (scaled units): (length, N, w1, w_{N-1}, phi0). ``needed``: on
+    symbols, a condition outside which the length is not used (its loop is then skipped)."""
     symbolic = op.is_symbolic(*r1, *r2, *vs, vs4)
     chord = _norm(_sub(r1, r2))
     length_m = chord / factor
@@ -515,27 +632,21 @@ def _surface_path(A, factor, r1, r2, vs, vs4, far):
     dphi = op.where(far, -(2.0 * math.pi - phi0), phi0) / n_seg
     vsz = _unit(_cross(ar1, ar2))
     vsy = _cross(vsz, ar1)
-    k = np.arange(1, _MAX_SEGMENTS, dtype=float)               # interior point numbers 1 .. 498
     if symbolic:
-        k = ca.DM(k).T
-    phi = k * dphi
-    cph, sph = op.cos(phi), op.sin(phi)
-    ray = tuple(cph * ar1[i] + sph * vsy[i] for i in range(3))
-    f1 = tuple(ray[i] / A[i] for i in range(3))
-    f2 = tuple(a0[i] / A[i] for i in range(3))
-    aa = _dot(f1, f1)
-    bb = 2.0 * _dot(f1, f2)
-    cc = _dot(f2, f2) - 1.0
-    disc = bb * bb - 4.0 * aa * cc
-    mu3 = (-bb + op.sqrt(disc)) / (2.0 * aa)
-    s = tuple(a0[i] + mu3 * ray[i] for i in range(3))
+        vec = ca.vertcat(dphi, *ar1, *vsy, *a0)
+        segments = _polyline_function(A)
+        w1 = tuple(op.where(1.0 < n_seg, x, y) for x, y in zip(_polyline_point_sx(A, 1.0, vec), r2))
+        n_used = n_seg if needed is None else op.where(needed, n_seg, 0.0)
+        length = _norm(_sub(w1, r1)) + segments(n_used, vec, ca.vertcat(*r2))
+        w_last = tuple(op.where(n_seg >= 2.0, x, 0.0) for x in _polyline_point_sx(A, n_seg - 1.0, vec))
+        length = op.where(length_m < _SEGMENT, chord, length)
+        return length, n_seg, w1, w_last, phi0, length_m
+    k = np.arange(1, _MAX_SEGMENTS, dtype=float)               # interior point numbers 1 .. 498
+    s = _polyline_point(A, k, dphi, ar1, vsy, a0)
     interior = k < n_seg                                      # points 1 .. N-1
     pts = tuple(op.where(interior, s[i], r2[i]) for i in range(3))
     # segments: r1 -> w1, w_k -> w_{k+1} (k = 1 .. 497), w_498 -> r2, w_k = r2 for k >= N
-    if symbolic:
-        nxt = tuple(ca.horzcat(pts[i][:, 1:], r2[i]) for i in range(3))
-    else:
-        nxt = tuple(np.append(pts[i][1:], r2[i]) for i in range(3))
+    nxt = tuple(np.append(pts[i][1:], r2[i]) for i in range(3))
     first = _norm(_sub((pts[0][0], pts[1][0], pts[2][0]), r1))
     dv = _sub(nxt, pts)
     sq = _dot(dv, dv)
@@ -654,22 +765,14 @@ def _geometry(A, sums, factor, axis, sign, P1, P2):
     mu_b = op.where(_and(mu_b > _MU_BLEND_MIN, fade < 1.0), _MU_BLEND_MIN + fade * (mu_b - _MU_BLEND_MIN), mu_b)
     use_fan = mu_b < _MU_BLEND_MAX
     sv_mid = _add(s1, _scale(0.5, r1r2))
-    tt = np.arange(1, _FAN_SAMPLES - 1, dtype=float) / _FAN_SAMPLES
-    if op.is_symbolic(*s1, *r1r2):
-        tt = ca.DM(tt).T
-    samples = tuple(s1[i] + tt * r1r2[i] for i in range(3))
-    cs, fan_ok = _closest(A, sums, samples, n=_FAN_SAMPLES - 2)
-    blades = _unit(_sub(cs, samples))
-    vsum = _unit(tuple(_sum(b) for b in blades))
-    tip = _add(sv_mid, vsum)
-    c1_fan, ok_a = _closest(A, sums, tip)
+    c1_fan, fan_ok, ok_a = _fan(A, sums, s1, r1r2, sv_mid, use_fan)
     blend = (mu_b - _MU_BLEND_MIN) / (_MU_BLEND_MAX - _MU_BLEND_MIN)
     pure_fan = mu_b <= _MU_BLEND_MIN
     mix = _add(_scale(blend, c1_f), _scale(1.0 - blend, c1_fan))
     c1_mix, ok_b = _closest(A, sums, mix)
     c1 = _pick(use_fan, _pick(pure_fan, c1_fan, c1_mix), c1_f)
     fan_weight = op.where(use_fan, op.where(pure_fan, 1.0, 1.0 - blend), -1.0)    # -1: OpenSim's -Infinity
-    converged = _and(_all_or(fan_ok, use_fan), op.where(use_fan, _and(ok_a, op.where(pure_fan, 1.0, ok_b)), 1.0))
+    converged = _and(_or(fan_ok, _not(use_fan)), op.where(use_fan, _and(ok_a, op.where(pure_fan, 1.0, ok_b)), 1.0))
     start = c1
     if sign != 0:
         flip = (c1[axis] >= 0.0) if sign < 0 else (c1[axis] < 0.0)
@@ -700,12 +803,72 @@ def _geometry(A, sums, factor, axis, sign, P1, P2):
         back1 = _dot(_unit(_sub(P1, r1)), _unit(_sub(w1, r1))) > 0.0
         back2 = _dot(_unit(_sub(P2, r2)), _unit(_sub(w_last, r2))) > 0.0
         far = _and(n_seg >= 2.0, chord_m >= _SEGMENT, _or(back1, back2))
-        arc_far, _, _, _, _, _ = _surface_path(A, factor, r1, r2, vs, vs4, True)
+        arc_far, _, _, _, _, _ = _surface_path(A, factor, r1, r2, vs, vs4, True, needed=far)
         arc = op.where(far, arc_far, arc)
         theta = op.where(far, -(2.0 * math.pi - phi0), phi0)
 
     frans = op.where(use_fan, 1.0 - fan_weight, 1.0)
     return r1, r2, theta, arc, n_seg, far, frans, converged, capped
+
+
+def _fan_c1(A, sums, s1, r1r2, sv_mid):
+    """The fan technique's c1: the mean direction from 298 chord samples s1 + (i/300) r1r2 to their closest
+    surface points, added to the chord's midpoint ``sv_mid`` and projected on the surface. Returns
+    (c1 (3,), every sample's closest point converged, the projection converged)."""
+    tt = np.arange(1, _FAN_SAMPLES - 1, dtype=float) / _FAN_SAMPLES
+    if op.is_symbolic(*s1, *r1r2):
+        out = _blades_function(A, sums)(ca.vertcat(*s1), ca.vertcat(*r1r2))
+        vsum, fan_ok = _unit((out[0], out[1], out[2])), out[3] > 0.5
+    else:
+        blade_sum, fan_ok = _blades(A, sums, tt, s1, r1r2)
+        vsum = _unit(blade_sum)
+    tip = _add(sv_mid, vsum)
+    c1_fan, ok_a = _closest(A, sums, tip)
+    return c1_fan, fan_ok, ok_a
+
+
+def _blades(A, sums, tt, s1, r1r2):
+    """The fan's blades: the sum of the unit vectors from the chord samples s1 + tt r1r2 (tt numbers or a
+    CasADi row) to their closest surface points, and whether every closest point converged."""
+    samples = tuple(s1[i] + tt * r1r2[i] for i in range(3))
+    cs, ok = _closest(A, sums, samples)
+    blades = _unit(_sub(cs, samples))
+    return tuple(_sum(b) for b in blades), _all_or(ok, True)
+
+
+@functools.lru_cache(maxsize=None)
+def _blades_function(A, sums):
+    """:func:`_blades` over the 298 samples as one never-inlined Function (a C loop over the samples):
+    (s1 (3,), r1r2 (3,)) -> (blade sum (3,), all converged)."""
+    t, s1, r1r2 = ca.SX.sym("t"), ca.SX.sym("s1", 3), ca.SX.sym("r1r2", 3)
+    samples = tuple(s1[i] + t * r1r2[i] for i in range(3))
+    cs, ok = _closest(A, sums, samples)
+    blade = ca.Function("ellipsoid_fan_blade", [t, s1, r1r2], [ca.vertcat(*_unit(_sub(cs, samples)), ok * 1.0)])
+    tt = ca.DM(np.arange(1, _FAN_SAMPLES - 1, dtype=float) / _FAN_SAMPLES).T
+    s1_m, r1r2_m = ca.MX.sym("s1", 3), ca.MX.sym("r1r2", 3)
+    all_b = blade.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m)
+    out = ca.vertcat(ca.sum2(all_b[0:3, :]), ca.mmin(all_b[3, :]))
+    return ca.Function("ellipsoid_fan_blades", [s1_m, r1r2_m], [out], {"never_inline": True})
+
+
+@functools.lru_cache(maxsize=None)
+def _fan_function(A, sums):
+    """:func:`_fan_c1` behind a Switch on "the fan is used": (use, s1 (3,), r1r2 (3,), sv_mid (3,)) ->
+    (c1 (3,), fan converged, projection converged); unused, it returns zeros and "converged"."""
+    s1, r1r2, mid = ca.SX.sym("s1", 3), ca.SX.sym("r1r2", 3), ca.SX.sym("mid", 3)
+    c1, ok, ok_a = _fan_c1(A, sums, tuple(s1[i] for i in range(3)), tuple(r1r2[i] for i in range(3)),
+                           tuple(mid[i] for i in range(3)))
+    fan = ca.Function("ellipsoid_fan", [s1, r1r2, mid], [ca.vertcat(*c1, ok * 1.0, ok_a * 1.0)])
+    unused = ca.Function("ellipsoid_no_fan", [s1, r1r2, mid], [ca.DM([0.0, 0.0, 0.0, 1.0, 1.0])])
+    return _switch("ellipsoid_fan_if_used", [unused], fan)
+
+
+def _fan(A, sums, s1, r1r2, sv_mid, use_fan):
+    """:func:`_fan_c1`, evaluated (on symbols) only where ``use_fan``."""
+    if op.is_symbolic(*s1, *r1r2, *sv_mid, use_fan):
+        out = _fan_function(A, sums)(use_fan * 1.0, ca.vertcat(*s1), ca.vertcat(*r1r2), ca.vertcat(*sv_mid))
+        return (out[0], out[1], out[2]), out[3] > 0.5, out[4] > 0.5
+    return _fan_c1(A, sums, s1, r1r2, sv_mid)
 
 
 _GEOMETRY_OUT = 13

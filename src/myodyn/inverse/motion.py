@@ -96,8 +96,16 @@ class Butterworth:
         if t.size < 8:
             raise InputError(f"{where}: {t.size} samples are too few to filter (need at least 8)")
         b, a = butter(self.order, cutoff, btype="low", fs=fs)
-        qf = filtfilt(b, a, q, axis=0, padtype="odd", padlen=min(t.size // 2, t.size - 1))
-        return Interpolate().derivatives(t, qf, where)
+        # as OpenSim's tools: pad by half the samples (odd reflection about each end, times too;
+        # Storage::pad), filter the padded series, and fit the spline over the padded span, so that
+        # the derivatives at the motion's ends come from the spline running on into the padding
+        pad = min(t.size // 2, t.size - 1)
+        q_ext = np.concatenate([2 * q[:1] - q[pad:0:-1], q, 2 * q[-1:] - q[-2:-pad - 2:-1]], axis=0)
+        t_ext = np.concatenate([2 * t[0] - t[pad:0:-1], t, 2 * t[-1] - t[-2:-pad - 2:-1]])
+        qf = filtfilt(b, a, q_ext, axis=0, padlen=0)
+        qs, qd, qdd = Interpolate().derivatives(t_ext, qf, where)
+        keep = slice(pad, pad + t.size)
+        return qs[keep], qd[keep], qdd[keep]
 
 
 @dataclass(frozen=True)
@@ -243,8 +251,8 @@ def _column_for(model, j, names):
 def read_motion(path, model, smoothing=Butterworth(), in_degrees=None) -> Motion:
     """Read a ``.mot``/``.sto``/``.csv`` motion for ``model`` and smooth and differentiate it.
 
-    ``in_degrees``: None takes the file's word (``inDegrees`` header; radians when a file says
-    nothing), True/False overrides it. ``smoothing``: a strategy (see the module docstring) or
+    ``in_degrees``: None takes the file's word (``inDegrees`` header; a ``.mot`` with no header
+    version, SIMM's format, in degrees as OpenSim reads it; radians when a file says nothing), True/False overrides it. ``smoothing``: a strategy (see the module docstring) or
     ``"butterworth"``, ``"spline"``, ``"none"``. Errors (InputError) name the file, the column and
     the time: missing coordinate, time not increasing, values not finite or outside the
     coordinate's range.
@@ -255,9 +263,9 @@ def read_motion(path, model, smoothing=Butterworth(), in_degrees=None) -> Motion
     suffix = path.suffix.lower()
     if suffix in (".mot", ".sto"):
         from ..io.sto import read_sto
+        from ..io.sto import storage_in_degrees
         header, names, data = read_sto(path)
-        said = header.get("inDegrees")
-        file_degrees = None if said is None else said.strip().lower() == "yes"
+        file_degrees = storage_in_degrees(header, path)      # as OpenSim: a SIMM-era .mot is in degrees
     elif suffix == ".csv":
         names, data, file_degrees = _read_csv(path)
     else:
