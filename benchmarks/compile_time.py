@@ -42,16 +42,22 @@ def main(names):
     for name in names:
         model = myodyn.load(name)
         name = Path(name).stem
+        n_records = len(progress._records())
         t0 = time.perf_counter()
         native = _compiled_rosenbrock(model.system)
         wall = time.perf_counter() - t0
+        records = progress._records()
+        if len(records) == n_records:
+            print(f"{name}: the same code as an earlier model, skipped")
+            continue
+        rec = records[-1]
         folder = Path(native.path).parent
-        mb = sum(f.stat().st_size for f in folder.glob("*.c")) / 1e6
-        rec = [r for r in progress._records() if r["bytes"] == round(mb * 1e6)]
-        compile_s = rec[-1]["seconds"] if rec else wall
-        rows.append((name, mb, wall, compile_s))
-        print(f"{name:40s} {mb:7.2f} MB  code generation + compile {wall:6.1f} s, compiler {compile_s:6.1f} s "
-              f"({compile_s / mb:5.1f} s/MB)", flush=True)
+        units = sorted(folder.glob("model_*.c"))
+        mb = sum(f.stat().st_size for f in units) / 1e6
+        big = max(f.stat().st_size for f in units) / 1e6
+        rows.append((name, mb, len(units), big, rec["level"], rec["seconds"], wall))
+        print(f"{name:40s} {mb:7.2f} MB in {len(units)} units, largest {big:.2f} MB, {rec['level']}: "
+              f"compiler {rec['seconds']:6.1f} s (with code generation {wall:6.1f} s)", flush=True)
     return rows
 
 
@@ -62,17 +68,11 @@ if __name__ == "__main__":
         names.append(arm26_cylinders_only(tempfile.mkdtemp()))
     rows = main(names)
     out = Path(__file__).parent / "results" / "compile_time.txt"
-    ran = {r[0] for r in rows}
-    kept = [line for line in (out.read_text().splitlines() if out.exists() else [])
-            if line.split() and line.split()[0] not in ran and line.endswith(")") and " MB of C " in line]
-    lines = kept + [f"{n:40s} {mb:7.2f} MB of C  compiler {s:6.1f} s  {s / mb:5.1f} s/MB  (with code generation "
-                    f"{w:6.1f} s)" for n, mb, w, s in rows]
-    from myodyn.progress import COMPILE_TIME
-    a, c, k = COMPILE_TIME["-O2"]
-    lines.append(f"gcc -O2 on this machine (2 cores shared with other jobs); rows of earlier runs kept. "
-                 f"myodyn.progress.COMPILE_TIME fit: {a:g} s + {c:g} s x MB^{k:g}")
-    for line in lines[:-1]:
-        mb, secs = float(line.split()[1]), float(line.split()[6])
-        lines[-1] += f"\n  {line.split()[0]}: measured {secs:.1f} s, fit {a + c * mb ** k:.1f} s"
+    from myodyn.progress import COMPILE_TIME, _law
+    lines = [f"{n:40s} {mb:6.2f} MB of C in {u} units, largest {big:5.2f} MB, {lev}: compiler {s:6.1f} s, fit "
+             f"{_law(mb * 1e6, lev):6.1f} s  (with code generation {w:6.1f} s)" for n, mb, u, big, lev, s, w in rows]
+    lines.append("gcc 12 on this machine (2 cores shared with other jobs); units compile in parallel, then link with "
+                 "the driver. Fit (myodyn.progress.COMPILE_TIME, seconds for all the MB of C): "
+                 + "; ".join(f"{lev}: {a:g} s + {c:g} s x MB^{k:g}" for lev, (a, c, k) in COMPILE_TIME.items()))
     out.write_text("\n".join(lines) + "\n")
-    print(lines[-1])
+    print("\n".join(lines))

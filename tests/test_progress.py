@@ -71,15 +71,19 @@ def test_compile_message_on_a_cold_cache_only(tmp_path):
     cache = tmp_path / "cache"
     args = ["simulate", "elbow", "--t-end", "0.05", "--out", "a.csv"]
     out, err = _cli(args, tmp_path, MYODYN_CACHE=str(cache))
-    m = re.search(r"compiling the model for the Rosenbrock integrator \((\S+) MB of generated C, -O2\): about "
-                  r"[\d.]+ (s|min) \(([^)]*)\); the run waits for it", err)
+    m = re.search(r"compiling the model for the Rosenbrock integrator \((\S+) MB of generated C(?: in \d+ units "
+                  r"compiled in parallel, the largest (\S+) MB)?, -O\d\): about [\d.]+ (s|min) \(([^)]*)\); the run "
+                  r"waits for it", err)
     assert m, err
-    assert m.group(3).endswith("fitted by benchmarks/compile_time.py")     # no record of this machine yet
+    assert m.group(4).endswith("fitted by benchmarks/compile_time.py")     # no record of this machine yet
     assert re.search(r"compiled the model for the Rosenbrock integrator in [\d.]+ s", err), err
     assert "compiling" not in out
-    c_bytes = sum(f.stat().st_size for f in cache.glob("*/model.c")) + sum(f.stat().st_size
-                                                                          for f in cache.glob("*/rosenbrock.c"))
-    assert float(m.group(1)) == pytest.approx(c_bytes / 1e6, abs=0.006)    # the size it states is the code's
+    # the sizes it states are the code's: all of it (driver included), and the largest translation unit
+    units = [f.stat().st_size / 1e6 for f in cache.glob("*/model*.c")]
+    driver = sum(f.stat().st_size for f in cache.glob("*/rosenbrock.c")) / 1e6
+    assert max(units) + driver - 0.006 <= float(m.group(1)) <= sum(units) + driver + 0.006
+    if m.group(2):
+        assert float(m.group(2)) == pytest.approx(max(units), abs=0.006)
     assert (cache / "compile_times.json").exists()
 
     out, err = _cli(args, tmp_path, MYODYN_CACHE=str(cache))            # warm: nothing to say

@@ -23,7 +23,7 @@ study's cases: their workers run with progress off, the study draws its own bar)
 The compile estimate (:func:`compile_estimate`): seconds = a + c MB^k in the size of the generated C,
 with (a, c, k) of :data:`COMPILE_TIME` for the optimisation level used, fitted to the compiles timed
 by ``python benchmarks/compile_time.py`` (``benchmarks/results/compile_time.txt``: 0.05 to 7.4 MB; gcc's
-time per MB grows with the size of the one big function, 13 s/MB at 0.1 MB, 40 s/MB at 7.4 MB), times
+time per MB grows with the size of the big functions, 13 s/MB at 0.1 MB, 40 s/MB at 7.4 MB), times
 this machine's factor: the median of measured / predicted over its last compiles at that level (each
 compile is timed and recorded in the cache folder, ``compile_times.json``), 1 before there are any.
 """
@@ -44,8 +44,9 @@ MIN_INTERVAL = 5.0
 #: gcc time to compile MB megabytes of generated C, a + c MB^k seconds: (a, c, k) by optimisation flag, fitted to
 #: benchmarks/results/compile_time.txt (gcc 12 -O2; 0.46 MB in 7.6 s, 7.4 MB in 293 s, 0.05 MB in 0.6-1.4 s; the
 #: fit predicts 15 min for the 17 MB of arm26 with its ellipsoid wraps, where 23 min were seen before gcc ran
-#: out of memory). Other levels use -O2's (an upper bound: -O1 compiled 40 % faster)
-COMPILE_TIME = {"-O2": (0.3, 21.0, 1.32)}
+#: out of memory). -O1 (the compiled Rosenbrock's level above native.LARGE_CODE) the same: arm26 with its
+#: ellipsoid-wrap loops, 2.2 MB at -O1, took 52 s where the -O2 fit says 60 s; other levels use -O2's
+COMPILE_TIME = {"-O2": (0.3, 21.0, 1.32), "-O1": (0.3, 21.0, 1.32)}
 #: compile times kept per machine (the estimate takes the median rate of the last ones at the same level)
 KEEP = 20
 
@@ -184,13 +185,15 @@ def compile_estimate(n_bytes: int, flags) -> tuple[float, str]:
 def compiling(what: str, n_bytes: int, flags, output, alternative: str = "", largest=None, units=1):
     """Say that ``what`` (``n_bytes`` of generated C) compiles now and about how long that takes; at
     the end, how long it took, recorded for the next estimate when ``output`` (the library the
-    compiler writes) exists. ``units`` translation units compiled in parallel, the ``largest`` of
-    ``largest`` bytes (the estimate's size: the units compile at once, then link). ``alternative``:
-    what to use instead of waiting."""
+    compiler writes) exists. ``units`` translation units compiled in parallel, the largest of
+    ``largest`` bytes: said, but the estimate takes the whole size (on a loaded machine the parallel
+    units gained nothing: benchmarks/results/compile_time.txt). ``alternative``: what to use instead
+    of waiting."""
     report = current()
-    size = n_bytes if largest is None or units <= 1 else largest
+    size = n_bytes
     seconds, how = compile_estimate(size, flags)
-    split = f" in {units} units compiled in parallel, the largest {size / 1e6:.2f} MB" if units > 1 else ""
+    split = (f" in {units} units compiled in parallel, the largest {largest / 1e6:.2f} MB"
+             if units > 1 and largest is not None else "")
     report(f"compiling {what} ({n_bytes / 1e6:.2f} MB of generated C{split}, {_level(flags)}): about "
            f"{duration(seconds)} ({how}); the run waits for it, nothing integrates meanwhile; once per model, the "
            f"library is cached" + (f"; {alternative}" if alternative else ""))

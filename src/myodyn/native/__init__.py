@@ -294,7 +294,7 @@ class CompiledRosenbrock:
             units = split_units(code, _units())
             with _progress.compiling("the model for the Rosenbrock integrator", len(code) + len(driver), flags, lib,
                                      "CVODES needs no compiler: integrator=myodyn.Adaptive(), --integrator bdf",
-                                     largest=max(map(len, units)) + len(driver), units=len(units)):
+                                     largest=max(map(len, units)), units=len(units)):
                 _compile_units(cc, flags, folder, "model", units, [folder / DRIVER])
         self.lib = ctypes.CDLL(str(lib))
         fn = self.lib.myodyn_integrate
