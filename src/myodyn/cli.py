@@ -14,8 +14,8 @@
     myodyn demo [--out-dir DIR] [--verbose|--quiet]
     myodyn --version
     myodyn study STUDY.yaml --out DIR [--workers N] [--scheduler tcp://HOST:8786] [--trajectories] [--quiet]
-    myodyn run SETUP.xml [--dt 0.001] [--skip-unsupported]     (OpenSim ForwardTool, InverseDynamicsTool,
-                                                                AnalyzeTool + StaticOptimization setups)
+    myodyn run SETUP.xml [--dt 0.001] [--skip-unsupported] [--verbose|--quiet]
+                   (OpenSim ForwardTool, InverseDynamicsTool, AnalyzeTool + StaticOptimization setups)
     myodyn equations MODEL [--latex]
     myodyn inspect MODEL [--points 11]
     myodyn models [--copy DIR [NAME...] [--force]]
@@ -430,6 +430,7 @@ def build_parser():
     r.add_argument("setup", help="the setup .xml; its files are relative to its folder, as OpenSim reads them")
     r.add_argument("--dt", type=float, default=0.001, help="ForwardTool: output interval, s (default 0.001)")
     r.add_argument("--skip-unsupported", **skip)
+    _progress_flags(r)
     r.set_defaults(func=_cmd_run)
     e = sub.add_parser("equations", help="print the model's state equations")
     e.add_argument("model", help="built-in model name, .yaml or .osim file")
