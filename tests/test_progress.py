@@ -103,6 +103,10 @@ def test_compile_estimate_uses_this_machines_records(tmp_path, monkeypatch):
     seconds, how = progress.compile_estimate(2_000_000, ["-O2"])
     assert seconds == pytest.approx(2 * (a + c * 2 ** k), rel=1e-3)        # records keep 3 decimals of s
     assert "times 2, the median of measured / fitted of this machine's last 3 compiles" in how
+    (tmp_path / "compile_times.json").write_text('[{"bytes": "x"}, 3, {"level": "-O2"}]')   # damaged: ignored
+    assert progress.compile_estimate(2_000_000, ["-O2"])[0] == pytest.approx(a + c * 2 ** k)
+    (tmp_path / "compile_times.json").write_text("not json")
+    assert progress.compile_estimate(2_000_000, ["-O2"])[0] == pytest.approx(a + c * 2 ** k)
 
 
 def test_api_progress_switch(capsys):

@@ -173,7 +173,8 @@ def compile_estimate(n_bytes: int, flags) -> tuple[float, str]:
     a, c, k = COMPILE_TIME.get(level, COMPILE_TIME["-O2"])
     how = f"{a:g} s + {c:g} s x MB^{k:g}, gcc {level} as fitted by benchmarks/compile_time.py"
     factors = sorted(r["seconds"] / _law(r["bytes"], level) for r in _records()
-                     if isinstance(r, dict) and r.get("level") == level and r.get("bytes", 0) > 0)
+                     if isinstance(r, dict) and r.get("level") == level and isinstance(r.get("seconds"), (int, float))
+                     and isinstance(r.get("bytes"), (int, float)) and r["bytes"] > 0)
     factor = factors[len(factors) // 2] if factors else 1.0
     if factors:
         how += (f", times {factor:.2g}, measured / fitted of this machine's last compile" if len(factors) == 1 else
