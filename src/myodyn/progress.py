@@ -141,11 +141,13 @@ def _records_path():
     return cache_dir() / "compile_times.json"
 
 
-def _records():
+def _records() -> list:
+    """This machine's recorded compiles (a list of {"bytes", "level", "seconds"}), [] if none or damaged."""
     try:
-        return json.loads(_records_path().read_text())
+        rows = json.loads(_records_path().read_text())
     except (OSError, ValueError):
         return []
+    return rows if isinstance(rows, list) else []
 
 
 def _record(n_bytes, flags, seconds):
