@@ -408,8 +408,8 @@ def simulate(model, excitations=None, t_end=1.0, initial=None, output_dt=0.001, 
     file (.sto) or :func:`myodyn.io.states.read_initial_states`' result, its row at t = 0 used as
     ForwardTool uses it; ``initial`` entries override it; the report says where each state came
     from. ``progress`` (:mod:`myodyn.progress`; default: lines on stderr): a line when the model's C
-    code compiles (the first run of a model: its size and the expected time) and when the default
-    integrator runs uncompiled. Returns a :class:`Result` sampled every ``output_dt`` s on [0, t_end].
+    code compiles (the first run of a model: its size and the expected time) and when it is done.
+    Returns a :class:`Result` sampled every ``output_dt`` s on [0, t_end].
     """
     from . import progress as _progress
     with _progress.using(progress):
