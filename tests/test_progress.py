@@ -169,3 +169,17 @@ def test_resolve_spellings(monkeypatch):
     assert not progress.resolve(None).enabled
     monkeypatch.setenv("MYODYN_PROGRESS", "verbose")
     assert progress.resolve(None).verbose
+
+
+def test_readme_half_as_strong_starts_where_the_run_it_compares_with_starts(tmp_path, monkeypatch):
+    """Issue 13 item 6: the README's what-if compares like with like: both runs from the same state."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = next(b for b in readme.split("```python\n")[1:] if "half as strong" in b).split("```")[0]
+    monkeypatch.chdir(tmp_path)
+    scope = {}
+    with progress.using(False):
+        exec(compile(block, "README.md", "exec"), scope)
+    result, weak = scope["result"], scope["weak"]
+    for n in ("/jointset/elbow/elbow_flexion/value", "/jointset/elbow/elbow_flexion/speed"):
+        assert result[n][0] == weak[n][0], n                # the same initial angle and speed
+    assert np.max(np.abs(result["elbow_flexion"] - weak["elbow_flexion"])) > 0.1   # and a different motion (rad)
