@@ -12,10 +12,10 @@ Written into ``--out``:
   r_shoulder_elev = 25 + 15 sin(2.5 pi t) deg, r_elbow_flex = 70 + 35 sin(2.5 pi t + 1) deg (fast
   enough that every muscle, TRIlong included, has work to do), plus 0.2 deg of 25-47 Hz sines
   (for the 6 Hz low-pass);
-* ``arm26_noTRIlong.osim``: /work/shared/models/arm26.osim with the TRIlong muscle removed (the
+* ``arm26_noTRIlong.osim``: the shipped arm26.osim (src/myodyn/models) with the TRIlong muscle removed (the
   same skeleton, quick to load: for the inverse-dynamics and file-layout tests; its static
   optimization has no solution where the shoulder needs extending, TRIlong being its only extensor);
-* for MODEL in arm26 (all six muscles, from ../shared/models) and arm26_noTRIlong, the outputs of
+* for MODEL in arm26 (all six muscles, the shipped model) and arm26_noTRIlong, the outputs of
   OpenSim's InverseDynamicsTool (``forces_to_exclude`` Muscles, 6 Hz) and AnalyzeTool with
   StaticOptimization (exponent 2, use_muscle_physiology, 6 Hz, 0..1 s) run on ``setup_xml``'s
   setups, exactly as written by OpenSim: ``MODEL/id.sto``, ``MODEL/so_StaticOptimization_activation.sto``
@@ -33,7 +33,6 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-SHARED = HERE.parents[2] / "shared"
 MODELS = HERE.parents[1] / "src" / "myodyn" / "models"   # the shipped models
 RATE = 120.0          # Hz
 DURATION = 1.0        # s
