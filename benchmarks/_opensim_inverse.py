@@ -33,6 +33,7 @@ def main():
                 run(osim, model, mot, work)
                 walls.append(time.perf_counter() - t0)
         out[key] = statistics.median(walls)
+        out[key + "_walls"] = walls
     print(json.dumps(out))
 
 

@@ -13,7 +13,6 @@ OpenSim references on t in [0.05, 1.95] s. Needs ``pip install opensim==4.6``.
 """
 import argparse
 import json
-import statistics
 import subprocess
 import sys
 import time
@@ -23,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 import myodyn
+from _timing import load_note, spread
 from myodyn.inverse import Interpolate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,7 +49,7 @@ def timed(fn, repeats):
         t0 = time.perf_counter()
         fn()
         walls.append(time.perf_counter() - t0)
-    return first, cold, statistics.median(walls)
+    return first, cold, walls
 
 
 def main(argv=None):
@@ -58,8 +58,9 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "inverse_vs_opensim.txt"))
     a = ap.parse_args(argv)
     lines = [f"myodyn {myodyn.__version__} vs OpenSim 4.6: inverse dynamics (ID) and static optimization (SO), "
-             f"201 instants over 2 s; wall times median of {a.repeats}",
-             f"{'model':44} {'task':3} {'OpenSim s':>10} {'myodyn s':>9} {'ratio':>6} {'1st call s':>10}  agreement"]
+             f"201 instants over 2 s; wall times median of {a.repeats} with their range (min-max); {load_note()}",
+             f"{'model':44} {'task':3} {'OpenSim s':>10} {'(min-max)':>13} {'myodyn s':>9} {'(min-max)':>15} "
+             f"{'ratio':>6} {'1st call s':>10}  agreement"]
     for family, mot_name in MOTIONS.items():
         mot = INV / mot_name
         for cls in CLASSES:
@@ -77,7 +78,8 @@ def main(argv=None):
                     ref = pd.read_csv(INV / f"SO__{family}_{cls}.csv")
                     so = myodyn.StaticOptimization(passive_fiber_force=False)
                     fn = lambda: myodyn.inverse(model, mot, method=so, smoothing=Interpolate())  # noqa: E731
-                r, cold, warm = timed(fn, a.repeats)
+                r, cold, mwalls = timed(fn, a.repeats)
+                warm = spread(mwalls)[1]
                 t_in = (ref["time"] >= 0.05 - 1e-9) & (ref["time"] <= 1.95 + 1e-9)
                 if task == "ID":
                     err = max(np.max(np.abs(r[f"{c}|moment"] - ref[f"{c}|moment"])[t_in])
@@ -87,8 +89,10 @@ def main(argv=None):
                     err = max(np.max(np.abs(r[f"/forceset/{m}/activation"] - ref[f"/forceset/{m}/activation"])[t_in])
                               for m in model.muscle_names)
                     agree = f"activation {err:.2g}"
-                o = osim_t["id_s" if task == "ID" else "so_s"]
-                lines.append(f"{path.stem:44} {task:3} {o:10.3f} {warm:9.4f} {o / warm:6.0f} {cold:10.3f}  {agree}")
+                key = "id_s" if task == "ID" else "so_s"
+                o, (olo, _, ohi), (mlo, _, mhi) = osim_t[key], spread(osim_t[key + "_walls"]), spread(mwalls)
+                lines.append(f"{path.stem:44} {task:3} {o:10.3f} ({olo:5.3f}-{ohi:5.3f}) {warm:9.4f} "
+                             f"({mlo:6.4f}-{mhi:6.4f}) {o / warm:6.0f} {cold:10.3f}  {agree}")
                 print(lines[-1], flush=True)
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text("\n".join(lines) + "\n")

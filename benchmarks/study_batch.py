@@ -1,10 +1,11 @@
 """Batch speed of studies (issue 7 part 6): 10,000 one-second elbow simulations with sampled
 parameters, target under 10 s on a 2-core machine.
 
-    python benchmarks/study_batch.py [--n 10000] [--workers 2] [--rtol 1e-6]
+    python benchmarks/study_batch.py [--n 10000] [--workers 2] [--rtol 1e-6] [--repeats 3]
 
 Two timings: (1) the whole study through ``myodyn.study.run_study`` (worker start-up, initial
-equilibria, batched C integration, outcomes, journal, results table), (2) the batched
+equilibria, batched C integration, outcomes, journal, results table), ``--repeats`` times: the
+median with its range (min-max) and the machine's load average, (2) the batched
 integration alone in this process (``myodyn.simulate.simulate_batch``, 1 and 2 threads), beside
 the cost of the same cases one ``myodyn.simulate`` call at a time (measured on 200 of them).
 Writes ``benchmarks/results/study_batch.txt``.
@@ -24,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import myodyn
+from _timing import fmt, load_note, spread
 from myodyn.simulate import simulate_batch
 from myodyn.study import study_from_dict, run_study
 
@@ -33,6 +35,7 @@ def main():
     ap.add_argument("--n", type=int, default=10_000)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--rtol", type=float, default=1e-6)
+    ap.add_argument("--repeats", type=int, default=3, help="runs of the whole study (median and range)")
     a = ap.parse_args()
     atol = a.rtol * 1e-2
     exc = {"flexor": {"step": {"time": 0.1, "before": 0.01, "after": 0.5}}, "extensor": 0.01}
@@ -51,15 +54,20 @@ def main():
     run_study(study_from_dict({**doc, "vary": {}}), tempfile.mkdtemp(prefix="myodyn-bench-warm-"), workers=1,
               progress=False)
 
-    out = Path(tempfile.mkdtemp(prefix="myodyn-bench-"))
-    cpu0 = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
-    t0 = time.perf_counter()
-    table = run_study(study, out, workers=a.workers, progress=False)
-    t_study = time.perf_counter() - t0
-    cpu1 = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
-    cpu = [(b.ru_utime + b.ru_stime) - (c.ru_utime + c.ru_stime) for b, c in zip(cpu1, cpu0)]
-    ok = int((table["status"] == "ok").sum())
-    shutil.rmtree(out, ignore_errors=True)
+    load_before = load_note()
+    walls, cpus = [], []
+    for _ in range(a.repeats):
+        out = Path(tempfile.mkdtemp(prefix="myodyn-bench-"))
+        cpu0 = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+        t0 = time.perf_counter()
+        table = run_study(study, out, workers=a.workers, progress=False)
+        walls.append(time.perf_counter() - t0)
+        cpu1 = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+        cpus.append([(b.ru_utime + b.ru_stime) - (c.ru_utime + c.ru_stime) for b, c in zip(cpu1, cpu0)])
+        ok = int((table["status"] == "ok").sum())
+        shutil.rmtree(out, ignore_errors=True)
+    t_study = spread(walls)[1]
+    cpu = cpus[walls.index(sorted(walls)[(len(walls) - 1) // 2])]        # the CPU times of the median run
 
     P = np.array([model.parameter_vector(c.values) for c in study.cases])
     signals = {"flexor": myodyn.Step(0.1, 0.01, 0.5), "extensor": 0.01}
@@ -84,19 +92,20 @@ def main():
     err_peak = np.max(np.abs(np.degrees(q.max(axis=1)) - table["peak_angle"].to_numpy()[:m]))
     err_final = np.max(np.abs(np.degrees(q[:, -1]) - table["final_angle"].to_numpy()[:m]))
 
-    load = os.getloadavg()
     lines = [
         f"# benchmarks/study_batch.py: {a.n} one-second elbow simulations with sampled parameters",
-        f"command: python benchmarks/study_batch.py --n {a.n} --workers {a.workers} --rtol {a.rtol:g}",
+        f"command: python benchmarks/study_batch.py --n {a.n} --workers {a.workers} --rtol {a.rtol:g} "
+        f"--repeats {a.repeats}",
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {sys.version.split()[0]}, "
-        f"load average before the run {load[0]:.2f}",
+        f"before the run {load_before}; after it {load_note()}",
         f"integrator: compiled Rosenbrock, rtol {a.rtol:g}, atol {atol:g}; outputs every 0.01 s; "
         f"{np.mean(steps):.0f} steps per case on average ({np.min(steps):.0f}-{np.max(steps):.0f})",
         "",
         f"whole study (myodyn.study.run_study, {a.workers} worker processes, outcomes + journal + tables): "
-        f"{t_study:.2f} s for {len(study.cases)} cases ({a.n} samples + the baseline; {ok} ok), "
-        f"{1e3 * t_study / a.n:.3f} ms per case   <- target < 10 s",
-        f"  CPU time of that run: workers {cpu[1]:.2f} s, parent {cpu[0]:.2f} s, total {sum(cpu):.2f} s "
+        f"{fmt(walls)} for {len(study.cases)} cases ({a.n} samples + the baseline; {ok} ok), "
+        f"{1e3 * t_study / a.n:.3f} ms per case (median)   <- target < 10 s",
+        f"  CPU time of the runs (total): {fmt([sum(c) for c in cpus])}",
+        f"  CPU time of the median run: workers {cpu[1]:.2f} s, parent {cpu[0]:.2f} s, total {sum(cpu):.2f} s "
         f"(= {sum(cpu) / a.workers:.2f} s of wall time on {a.workers} otherwise idle cores)",
         f"accuracy at this tolerance (200 cases against rtol 1e-9): peak_angle within {err_peak:.2g} deg, "
         f"final_angle within {err_final:.2g} deg",

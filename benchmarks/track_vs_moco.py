@@ -65,24 +65,25 @@ def moco_replay(model, problem, names, data):
 
 
 def run_myodyn(model, problem, method, repeats, **options):
-    """(result with replay, wall s): collocation the median of ``repeats`` runs after a warm-up; the
-    slower methods (and failing solves) one run."""
+    """(result with replay, wall s, (min, max) s or None): collocation the median of ``repeats`` runs after a
+    warm-up, with their range; the slower methods (and failing solves) one run."""
     r = track(model, problem, method=method, **options)
     if method != "collocation" or repeats < 1 or not r.success:
-        return r, r.stats["wall_time_s"]
+        return r, r.stats["wall_time_s"], None
     walls = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         track(model, problem, method=method, replay=False, **options)
         walls.append(time.perf_counter() - t0)
-    return r, statistics.median(walls)
+    return r, statistics.median(walls), (min(walls), max(walls))
 
 
-def row(label, s, wall, ratio=None):
+def row(label, s, wall, ratio=None, span=None):
     rr = s.get("replay_rms_error_deg", math.nan)
     return (f"{label:<44} {'yes' if s['converged'] else 'NO ':<4} {s['iterations']:>6} {s['objective']:>11.5g} "
             f"{s['rms_error_deg']:>8.4f} {s['max_error_deg']:>8.4f} {rr:>9.4f} {wall:>9.3f}"
-            + ("" if not ratio else f"  {ratio:.1f}x faster" if ratio >= 1 else f"  {1 / ratio:.1f}x slower"))
+            + ("" if not ratio else f"  {ratio:.1f}x faster" if ratio >= 1 else f"  {1 / ratio:.1f}x slower")
+            + ("" if span is None else f"  (wall {span[0]:.3f}-{span[1]:.3f} s)"))
 
 
 def main(argv=None):
@@ -148,11 +149,11 @@ def main(argv=None):
             variants += [("myodyn CMA-ES (11 nodes)", coarse, "cmaes", {})]
         for label, prob, method, opts in variants:
             try:
-                r, wall = run_myodyn(model, prob, method, a.repeats, **opts)
+                r, wall, span = run_myodyn(model, prob, method, a.repeats, **opts)
             except Exception as e:                       # a failed variant is reported, the rest still run
                 out(f"{label:<44} error: {e}")
                 continue
-            out(row(label, r.stats, wall, moco_wall / wall if moco_wall else None))
+            out(row(label, r.stats, wall, moco_wall / wall if moco_wall else None, span))
         out()
     Path(a.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {a.out}")

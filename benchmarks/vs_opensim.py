@@ -16,7 +16,6 @@ is OpenSim's median wall time over myodyn's. Needs ``pip install opensim==4.6``.
 import argparse
 import json
 import math
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -27,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 import myodyn
+from _timing import load_note, spread
 from myodyn.io import read_excitations
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,7 +48,7 @@ def opensim_run(model, exc_csv, repeats, init, grid):
         run = subprocess.run(cmd, capture_output=True, text=True)
         if run.returncode != 0:
             raise RuntimeError(run.stderr.strip().splitlines()[-1] if run.stderr.strip() else "OpenSim run failed")
-        return json.loads(run.stdout.strip().splitlines()[-1])["wall_s"], pd.read_csv(out)
+        return json.loads(run.stdout.strip().splitlines()[-1])["walls"], pd.read_csv(out)
 
 
 def myodyn_run(model, exc, integrator, repeats, init, grid):
@@ -59,7 +59,7 @@ def myodyn_run(model, exc, integrator, repeats, init, grid):
         t0 = time.perf_counter()
         r = myodyn.simulate(model, exc, **kw)
         walls.append(time.perf_counter() - t0)
-    return statistics.median(walls), r
+    return walls, r
 
 
 def main(argv=None):
@@ -73,7 +73,8 @@ def main(argv=None):
     a.variants = [(v.split("+")[0], v.endswith("+jit")) for v in a.variants.split(",")]
     lines = [f"myodyn {myodyn.__version__} vs OpenSim 4.6: {T_END:g} s forward simulation (excitations "
              f"tests/reference/excitations/CASE.csv); errors: max joint-angle error vs OpenSim at accuracy 1e-8; "
-             f"times: medians of {a.repeats}"]
+             f"times: medians of {a.repeats} (min-max); ratio: OpenSim's median over myodyn's, both of this run; "
+             f"{load_note()}"]
     for path in sorted(MODELS.glob("*.osim")):
         family = next((f for f in FAMILIES if path.stem.startswith(f) and f.startswith(a.models)), None)
         if family is None:
@@ -86,7 +87,8 @@ def main(argv=None):
         ref = pd.read_csv(ref_file)
         qcols = [c for c in ref.columns if c.endswith("/value")]
         try:
-            o_wall, o_traj = opensim_run(path, exc_csv, a.repeats, init, grid)
+            o_walls, o_traj = opensim_run(path, exc_csv, a.repeats, init, grid)
+            o_lo, o_wall, o_hi = spread(o_walls)
         except RuntimeError as e:
             lines.append(f"  {path.stem}: OpenSim not run ({e})")
             continue
@@ -98,25 +100,26 @@ def main(argv=None):
             lines.append(f"  {path.stem}: myodyn cannot load it: {e}")
             continue
         exc = read_excitations(exc_csv, model)
-        line = f"  {path.stem:40s} OpenSim {o_wall * 1e3:7.1f} ms (err {o_err:.1e} deg)"
+        line = f"  {path.stem:40s} OpenSim {o_wall * 1e3:7.1f} ms ({o_lo * 1e3:.0f}-{o_hi * 1e3:.0f}) (err {o_err:.1e} deg)"
         for method, jit in a.variants:
             chosen = None
             for rtol, atol in TOLERANCES:
                 integ = (myodyn.Rosenbrock(rtol=rtol, atol=atol) if method == "rosenbrock"
                          else myodyn.Adaptive(rtol=rtol, atol=atol, method=method, jit=jit))
-                wall, r = myodyn_run(model, exc, integ, 1, init, grid)
+                _, r = myodyn_run(model, exc, integ, 1, init, grid)
                 err = max(math.degrees(np.max(np.abs(r[c] - ref[c]))) for c in qcols)
                 if err <= o_err:
-                    wall, r = myodyn_run(model, exc, integ, a.repeats, init, grid)
-                    chosen = (rtol, atol, wall, err)
+                    walls, r = myodyn_run(model, exc, integ, a.repeats, init, grid)
+                    chosen = (rtol, atol, walls, err)
                     break
             label = method + ("+jit" if jit else "")
             if chosen is None:
                 line += f" | {label}: not within OpenSim's error at rtol >= {TOLERANCES[-1][0]}"
                 continue
-            rtol, atol, wall, err = chosen
-            line += (f" | {label} rtol {rtol:.0e} atol {atol:.0e}: {wall * 1e3:5.1f} ms (err {err:.1e} deg) "
-                     f"{o_wall / wall:4.1f}x")
+            rtol, atol, walls, err = chosen
+            lo, wall, hi = spread(walls)
+            line += (f" | {label} rtol {rtol:.0e} atol {atol:.0e}: {wall * 1e3:5.1f} ms ({lo * 1e3:.1f}-{hi * 1e3:.1f}) "
+                     f"(err {err:.1e} deg) {o_wall / wall:4.1f}x")
         lines.append(line)
     text = "\n".join(lines)
     print(text)

@@ -53,10 +53,17 @@ def _interior(t):
 
 
 # -- agreement with OpenSim ----------------------------------------------------------------------
+ID_TOL = {"elbow1dof": 3e-6, "arm2dof": 5e-4}                     # N m (measured 7.7e-7, 1.52e-4)
+# static optimization, (activation, tendon force / F0): 2-5x the largest measured (2026-12-18), which are
+# elbow1dof 2.2e-6, 1.7e-6 (DeGroote); arm2dof Thelen and RigidTendon 2.4e-5, 1.3e-5; arm2dof DeGroote
+# and Millard 2.1e-3, 1.3e-3 (OpenSim's along-fiber DeGroote force and Millard's pennation call)
+SO_TOL = {"elbow1dof": (1e-5, 5e-6), "arm2dof": (1e-4, 5e-5),
+          ("arm2dof", "DeGrooteFregly2016Muscle"): (5e-3, 4e-3), ("arm2dof", "Millard2012EquilibriumMuscle"): (5e-3, 4e-3)}
 @pytest.mark.parametrize("family", FAMILIES)
 def test_inverse_dynamics_matches_opensim(family):
-    """|moment| = OpenSim's InverseDynamicsTool (Muscles excluded, limit forces in) within 1e-3 N m,
-    from the exact motion function and from the stored .mot file (interpolating quintic spline)."""
+    """|moment| = OpenSim's InverseDynamicsTool (Muscles excluded, limit forces in), from the exact motion
+    function and from the stored .mot file (interpolating quintic spline). Measured: 7.7e-7 N m on the
+    elbow, 1.52e-4 N m on the arm (both inputs); held to ID_TOL, 3-4x that."""
     model = _model(family, "Thelen2003Muscle")
     ref = pd.read_csv(INV / f"ID__{family}.csv")
     t = ref["time"].to_numpy()
@@ -67,7 +74,7 @@ def test_inverse_dynamics_matches_opensim(family):
         np.testing.assert_allclose(r.time, t, atol=1e-12)
         for cp in model.skeleton.coordinate_paths():
             err = np.max(np.abs(r[f"{cp}|moment"] - ref[f"{cp}|moment"])[inside])
-            assert err < 1e-3, f"{family} {cp}: inverse dynamics differs from OpenSim by {err:.3g} N m"
+            assert err < ID_TOL[family], f"{family} {cp}: inverse dynamics differs from OpenSim by {err:.3g} N m"
     if family == "elbow1dof":       # the motion enters both limit zones: the passive part matters
         passive = from_function[f"{Q}|passive_moment"]
         assert passive.max() > 2.0 and passive.min() < -2.0
@@ -76,9 +83,9 @@ def test_inverse_dynamics_matches_opensim(family):
 @pytest.mark.parametrize("cls", CLASSES)
 @pytest.mark.parametrize("family", FAMILIES)
 def test_static_optimization_matches_opensim(family, cls):
-    """Activations within 0.005 of OpenSim's StaticOptimization (issue: 0.02; measured <= 0.0021, the
-    differences being OpenSim's along-fiber DeGroote force and Millard's pennation call), forces
-    within 0.5% of F0. Like OpenSim: no passive fiber force, a >= min_control."""
+    """Activations and forces against OpenSim's StaticOptimization within SO_TOL (issue: activations 0.02;
+    measured <= 0.0021 and 0.0013 F0, on the arm's DeGroote and Millard muscles). Like OpenSim: no passive
+    fiber force, a >= min_control."""
     model = _model(family, cls)
     ref = pd.read_csv(INV / f"SO__{family}_{cls}.csv")
     t = ref["time"].to_numpy()
@@ -86,11 +93,12 @@ def test_static_optimization_matches_opensim(family, cls):
                        method=myodyn.StaticOptimization(passive_fiber_force=False))
     assert r.success, r.report
     inside = _interior(t)
+    tol_a, tol_f = SO_TOL.get((family, cls), SO_TOL[family])
     for m in model.muscles:
         a_err = np.max(np.abs(r[f"/forceset/{m.name}/activation"] - ref[f"/forceset/{m.name}/activation"])[inside])
-        assert a_err < 0.005, f"{cls} {m.name}: activation differs from OpenSim by {a_err:.3g}"
+        assert a_err < tol_a, f"{cls} {m.name}: activation differs from OpenSim by {a_err:.3g}"
         f_err = np.max(np.abs(r[f"/forceset/{m.name}|tendon_force"] - ref[f"/forceset/{m.name}|tendon_force"])[inside])
-        assert f_err < 0.005 * m.max_isometric_force, f"{cls} {m.name}: force differs by {f_err:.3g} N"
+        assert f_err < tol_f * m.max_isometric_force, f"{cls} {m.name}: force differs by {f_err:.3g} N"
         np.testing.assert_array_equal(r[f"/forceset/{m.name}"], r[f"/forceset/{m.name}/activation"])
     # the muscles supply the inverse-dynamics moment
     for cp in model.skeleton.coordinate_paths():
@@ -99,9 +107,9 @@ def test_static_optimization_matches_opensim(family, cls):
 
 def test_default_low_pass_is_opensims():
     """On a noisy motion, the default smoothing (zero-lag Butterworth, 6 Hz, order 3) gives OpenSim's
-    ID and SO with lowpass_cutoff_frequency_for_coordinates = 6: moments within 1e-5 N m, activations
-    within 1e-5 inside (0.004 N m / 5e-4 at the first and last samples, where the two filters start
-    differently); the noise itself would move the moment by far more."""
+    ID and SO with lowpass_cutoff_frequency_for_coordinates = 6: moments within 2e-5 N m (measured 6.3e-6),
+    activations within 1e-5 (measured 2.0e-6) inside (0.004 N m / 5e-4 at the first and last samples, where
+    the two filters start differently); the noise itself would move the moment by far more."""
     model = _model("elbow1dof", "Thelen2003Muscle")
     ref_id = pd.read_csv(INV / "ID6__elbow1dof.csv")
     ref_so = pd.read_csv(INV / "SO6__elbow1dof_Thelen2003Muscle.csv")
@@ -110,7 +118,7 @@ def test_default_low_pass_is_opensims():
     assert "Butterworth low-pass, 6 Hz, order 3" in r.report.message
     inside = _interior(r.time)
     err = np.max(np.abs(r[f"{Q}|moment"] - ref_id[f"{Q}|moment"])[inside])
-    assert err < 1e-5, f"filtered inverse dynamics differs from OpenSim's by {err:.3g} N m"
+    assert err < 2e-5, f"filtered inverse dynamics differs from OpenSim's by {err:.3g} N m"
     for m in model.muscle_names:
         a_err = np.max(np.abs(r[f"/forceset/{m}/activation"] - ref_so[f"/forceset/{m}/activation"])[inside])
         assert a_err < 1e-5, f"{m}: activation differs from OpenSim's by {a_err:.3g}"

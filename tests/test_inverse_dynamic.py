@@ -4,10 +4,11 @@ collocation, with activation dynamics and tendon compliance, that replay the mot
 Round trips start from a forward simulation with known excitations (smooth ones: sines), take
 its exact q, q', q'' as the motion, solve, and replay the recovered excitations with
 myodyn.simulate from the solution's initial state, without feedback. The issue asks for 1 deg.
-DeGroote and RigidTendon solutions replay to 0.01-0.02 deg (trapezoidal collocation on
-5 ms nodes), Millard2012 (through blended activation kinks) to 0.025 deg, held to 0.2 deg here; the built-in elbow (Thelen 2003, a stiffer tendon curve whose
-fast mode the trapezoidal rule follows less well) replays to about 0.75 deg on the motion below
-and is held to the issue's 1 deg.
+Measured maximum replay errors (trapezoidal collocation on 5 ms nodes, 2026-12-18), held to 3-4
+times that in REPLAY_DEG: DeGrooteFregly2016 0.053 deg, RigidTendon 0.017 deg, Millard2012 (through
+blended activation kinks) 0.025 deg, one DeGroote muscle alone 0.0075 deg; the built-in elbow
+(Thelen 2003, a stiffer tendon curve whose fast mode the trapezoidal rule follows less well)
+replays to 0.73 deg and is held to the issue's 1 deg.
 """
 import dataclasses
 import math
@@ -23,8 +24,9 @@ from myodyn.inputs import PiecewiseConstant, PiecewiseLinear
 from myodyn.inverse import Motion
 
 MODELS = myodyn.models.DIR
-REPLAY_DEG = 0.2
-REPLAY_DEG_THELEN = 1.0
+# measured replay errors (deg) in the module docstring; the tolerances 3-4x them (the elbow: the issue's 1 deg)
+REPLAY_DEG = {"DeGrooteFregly2016Muscle": 0.2, "RigidTendonMuscle": 0.06, "Millard2012EquilibriumMuscle": 0.1,
+              "elbow": 1.0, "single DeGroote muscle": 0.03}
 
 
 def _model(name):
@@ -70,10 +72,11 @@ def test_round_trip_recovers_moments_and_excitations_that_replay_the_motion(name
     assert rep.success, rep.message
     assert rep.stats["max_constraint_violation"] < 1e-6
     cp = model.skeleton.coordinate_paths()[0]
-    # inverse dynamics recovers the forward muscle moment; the distribution supplies exactly it
-    np.testing.assert_allclose(res[f"{cp}|moment"], r[f"{cp}|muscle_moment"], atol=1e-7)
-    np.testing.assert_allclose(res[f"{cp}|muscle_moment"], res[f"{cp}|moment"], atol=1e-5)
-    limit = REPLAY_DEG_THELEN if name == "elbow" else REPLAY_DEG
+    # inverse dynamics recovers the forward muscle moment (measured 6e-15 N m: the exact samples); the
+    # distribution supplies it (measured 1.4e-7 N m on RigidTendon, <= 7e-13 N m on the others)
+    np.testing.assert_allclose(res[f"{cp}|moment"], r[f"{cp}|muscle_moment"], atol=1e-12)
+    np.testing.assert_allclose(res[f"{cp}|muscle_moment"], res[f"{cp}|moment"], atol=5e-7)
+    limit = REPLAY_DEG[name]
     assert rep.stats["replay_max_error_deg"] < limit
     assert _replay(model, res) < limit
     assert np.degrees(np.ptp(motion.q)) > 30                    # a real movement
@@ -94,10 +97,11 @@ def test_single_muscle_distribution_is_the_activation_that_moved_it():
     r, motion = _forward(model, {"flexor": myodyn.Sine(0.35, 0.15, 1.5)}, t_end=0.6, q0=1.0)
     res = myodyn.inverse(model, motion, method="dynamic")
     assert res.report.success
+    # measured: activation 0.0062 (the alternating mode), tendon force 8.5e-16 F0 (fixed by the moment: rounding)
     assert np.max(np.abs(res["/forceset/flexor/activation"] - r["/forceset/flexor/activation"])) < 0.01
     f0 = model.muscles[0].max_isometric_force
-    assert np.max(np.abs(res["/forceset/flexor|tendon_force"] - r["/forceset/flexor|tendon_force"])) < 0.002 * f0
-    assert _replay(model, res) < REPLAY_DEG
+    assert np.max(np.abs(res["/forceset/flexor|tendon_force"] - r["/forceset/flexor|tendon_force"])) < 1e-12 * f0
+    assert _replay(model, res) < REPLAY_DEG["single DeGroote muscle"]
 
 
 def test_reserves_act_only_when_the_muscles_are_too_weak():

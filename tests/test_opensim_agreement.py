@@ -3,8 +3,16 @@
 References: tests/reference/opensim/MODEL__CASE.csv, made by tests/reference/make_references.py
 (OpenSim 4.6, integrator accuracy 1e-8, elbow_flexion 30 deg at rest, activation = excitation(0),
 muscles equilibrated). The issue asks for elbow angle 0.5 deg over 2 s, activation 1e-3, tendon
-force 1% of max isometric force, moment arm 1e-4 m; myodyn reaches about 1e-3 deg, 1e-6, 0.002%
-and 1e-6 m, so the tests hold it to tolerances 10x tighter than the issue's (a regression shows).
+force 1% of max isometric force, moment arm 1e-4 m. TOL holds each family to 3-4 times the largest
+difference measured over its classes and cases with either integrator a test may run (compiled
+Rosenbrock, or CVODES without a C compiler), both at rtol = atol = 1e-8 (2026-12-18):
+
+    family      angle deg             activation        tendon force / F0    moment arm m
+    elbow1dof   1.45e-3 / 1.63e-3     5.7e-7 / 5.7e-7   2.8e-5 / 2.0e-5      8.2e-7 / 1.2e-6
+    arm2dof     1.34e-5 / 1.66e-4     5.4e-8 / 3.8e-7   4.4e-6 / 5.3e-6      9.2e-9 / 1.1e-7
+    arm26 (4)   6.9e-5  / 1.9e-4      1.0e-7 / 2.0e-7   1.24e-5 / 2.1e-5     1.04e-7 / 3.0e-7
+    (Rosenbrock / CVODES; elbow1dof's largest angle difference is the RigidTendon elbow's, the others
+    stay below 1.4e-4 deg with Rosenbrock; the built-in arm2: 9.2e-6 / 2.6e-5 deg)
 """
 import math
 from pathlib import Path
@@ -33,6 +41,11 @@ def _model_path(cls):
 _models = {}
 ARM_CASES = ["arm_bursts", "arm_sines", "arm_ramps"]
 ARM_INIT = {"shoulder_elevation": math.radians(10), "elbow_flexion": math.radians(30)}
+# family: (angle deg, activation, tendon force / F0, moment arm m), 3-4x the measured maxima above
+TOL = {"elbow1dof": (5e-3, 2e-6, 1e-4, 4e-6),
+       "arm2dof": (5e-4, 1.5e-6, 2e-5, 4e-7),
+       "arm26": (6e-4, 8e-7, 8e-5, 1e-6)}
+TOL_BUILTIN_ARM2_DEG = 1e-4
 
 
 def _simulate(cls, case, family="elbow1dof"):
@@ -53,45 +66,49 @@ def test_trajectory_matches_opensim(cls, case):
     ref = pd.read_csv(REF / "opensim" / f"elbow1dof_{cls}__{case}.csv")
     model, r = _simulate(cls, case)
     np.testing.assert_allclose(r.time, ref["time"], atol=1e-9)
+    tol_q, tol_a, tol_f, tol_r = TOL["elbow1dof"]
     q_err = np.degrees(np.max(np.abs(r[Q] - ref[Q])))
-    assert q_err < 0.05, f"elbow angle differs by {q_err:.3g} deg"
+    assert q_err < tol_q, f"elbow angle differs by {q_err:.3g} deg"
     # the case reaches into both joint-limit zones (5 and 140 deg) or at least moves a lot
     assert np.degrees(np.ptp(ref[Q])) > 40
     for m in model.muscles:
         p = f"/forceset/{m.name}"
         if f"{p}/activation" in ref:
             a_err = np.max(np.abs(r[f"{p}/activation"] - ref[f"{p}/activation"]))
-            assert a_err < 1e-4, f"{m.name} activation differs by {a_err:.3g}"
+            assert a_err < tol_a, f"{m.name} activation differs by {a_err:.3g}"
         f_err = np.max(np.abs(r[f"{p}|tendon_force"] - ref[f"{p}|tendon_force"]))
-        assert f_err < 0.001 * m.max_isometric_force, f"{m.name} tendon force differs by {f_err:.3g} N"
+        assert f_err < tol_f * m.max_isometric_force, f"{m.name} tendon force differs by {f_err:.3g} N"
         r_err = np.max(np.abs(r[f"{p}|moment_arm_elbow_flexion"] - ref[f"{p}|moment_arm_elbow_flexion"]))
-        assert r_err < 1e-5, f"{m.name} moment arm differs by {r_err:.3g} m"
+        assert r_err < tol_r, f"{m.name} moment arm differs by {r_err:.3g} m"
 
 
 @pytest.mark.parametrize("case", ARM_CASES)
 @pytest.mark.parametrize("cls", CLASSES)
 def test_two_joint_arm_matches_opensim(cls, case):
-    """arm2dof: shoulder and elbow, mono- and biarticular muscles (issue 4's tolerances, 10x tighter)."""
+    """arm2dof: shoulder and elbow, mono- and biarticular muscles (TOL: 3-4x the measured differences)."""
     ref = pd.read_csv(REF / "opensim" / f"arm2dof_{cls}__{case}.csv")
     model, r = _simulate(cls, case, "arm2dof")
     np.testing.assert_allclose(r.time, ref["time"], atol=1e-9)
+    tol_q, tol_a, tol_f, tol_r = TOL["arm2dof"]
     for c in ("/jointset/shoulder/shoulder_elevation/value", "/jointset/elbow/elbow_flexion/value"):
         err = np.degrees(np.max(np.abs(r[c] - ref[c])))
-        assert err < 0.05, f"{c} differs by {err:.3g} deg"
+        assert err < tol_q, f"{c} differs by {err:.3g} deg"
         assert np.degrees(np.ptp(ref[c])) > 30
     for m in model.muscles:
         p = f"/forceset/{m.name}"
         if f"{p}/activation" in ref:
-            assert np.max(np.abs(r[f"{p}/activation"] - ref[f"{p}/activation"])) < 1e-4
+            a_err = np.max(np.abs(r[f"{p}/activation"] - ref[f"{p}/activation"]))
+            assert a_err < tol_a, f"{m.name} activation differs by {a_err:.3g}"
         f_err = np.max(np.abs(r[f"{p}|tendon_force"] - ref[f"{p}|tendon_force"]))
-        assert f_err < 0.001 * m.max_isometric_force, f"{m.name} tendon force differs by {f_err:.3g} N"
+        assert f_err < tol_f * m.max_isometric_force, f"{m.name} tendon force differs by {f_err:.3g} N"
         for c in model.coordinate_names:
             r_err = np.max(np.abs(r[f"{p}|moment_arm_{c}"] - ref[f"{p}|moment_arm_{c}"]))
-            assert r_err < 1e-5, f"{m.name} moment arm about {c} differs by {r_err:.3g} m"
+            assert r_err < tol_r, f"{m.name} moment arm about {c} differs by {r_err:.3g} m"
 
 
 def test_arm_lengths_and_moment_arms_over_a_pose_grid():
-    """OpenSim's getLength and computeMomentArm for every arm2dof muscle and coordinate, 49 poses."""
+    """OpenSim's getLength and computeMomentArm for every arm2dof muscle and coordinate, 49 poses.
+    Measured: lengths <= 6.4e-13 m, moment arms <= 6.2e-13 m (held to 2e-12 m)."""
     grid = pd.read_csv(REF / "opensim" / "arm2dof_pose_grid.csv")
     p = MODELS / "arm2dof_Thelen2003Muscle.osim"
     model = myodyn.load(p)
@@ -100,10 +117,10 @@ def test_arm_lengths_and_moment_arms_over_a_pose_grid():
     for _, row in grid.iterrows():
         q = [row[c] for c in names]
         for m in model.muscles:
-            assert float(f[m.name].length(q, par)) == pytest.approx(row[f"/forceset/{m.name}|length"], abs=1e-10)
+            assert float(f[m.name].length(q, par)) == pytest.approx(row[f"/forceset/{m.name}|length"], abs=2e-12)
             arms = np.array(f[m.name].moment_arms(q, par)).ravel()
             for j, c in enumerate(names):
-                assert arms[j] == pytest.approx(row[f"/forceset/{m.name}|moment_arm_{c}"], abs=1e-9), (m.name, c, q)
+                assert arms[j] == pytest.approx(row[f"/forceset/{m.name}|moment_arm_{c}"], abs=2e-12), (m.name, c, q)
 
 
 # -- Arm26: OpenSim's own arm (3D joint axes, wraps over cylinders) ---------------------------------
@@ -140,7 +157,7 @@ def test_arm26_lengths_and_moment_arms_over_a_pose_grid():
 def test_arm26_trilong_over_a_fine_pose_grid():
     """TRIlong, whose three wraps OpenSim iterates against each other (GeometryPath::applyWrapObjects), on
     171 poses over both coordinates' ranges (shoulder every 15 deg): none, one, two and all three wraps on
-    OpenSim's current path. Length and both moment arms (OpenSim's computeMomentArm) within 1e-14 m; measured
+    OpenSim's current path. Length and both moment arms (OpenSim's computeMomentArm) within 5e-15 m; measured
     1.2e-15 m (lengths) and 1.3e-15 m (moment arms); the issue asks for 1e-6 m. (A different discrete step on
     another libm, a tangent-point restart at 0.1 deg or the 0.5 mm pass test, would move the length by far
     more than any tolerance short of the issue's: it is a failure worth seeing.)"""
@@ -153,8 +170,8 @@ def test_arm26_trilong_over_a_fine_pose_grid():
     arms = np.array([np.array(f.moment_arms(row, par)).ravel() for row in q])
     err_l = np.abs(lengths - grid["/forceset/TRIlong|length"].to_numpy())
     err_r = np.abs(arms - grid[[f"/forceset/TRIlong|moment_arm_{c}" for c in names]].to_numpy())
-    assert err_l.max() <= 1e-14, f"length differs by up to {err_l.max():.3g} m"
-    assert err_r.max() <= 1e-14, f"moment arm differs by up to {err_r.max():.3g} m"
+    assert err_l.max() <= 5e-15, f"length differs by up to {err_l.max():.3g} m"
+    assert err_r.max() <= 5e-15, f"moment arm differs by up to {err_r.max():.3g} m"
 
 
 def test_arm26_trilong_floats_and_casadi_agree():
@@ -170,7 +187,7 @@ def test_arm26_trilong_floats_and_casadi_agree():
 def test_arm26_trilong_over_its_ellipsoid_alone_is_still_a_several_wrap_path():
     """TRIlong with its two cylinders inactive (tests/reference/ellipsoid/arm26_TRIlong.csv, OpenSim 4.6):
     OpenSim still counts three PathWraps (passes; the ellipsoid is the same as alone). Path.inactive_wraps
-    keeps that count; the length agrees to 1e-12 m (measured 1.7e-16 m)."""
+    keeps that count; the length agrees to 1e-15 m (measured 1.7e-16 m)."""
     import dataclasses
     ref = pd.read_csv(REF / "ellipsoid" / "arm26_TRIlong.csv")
     model = _arm26()
@@ -179,14 +196,15 @@ def test_arm26_trilong_over_its_ellipsoid_alone_is_still_a_several_wrap_path():
     assert alone.wrap_set_size == 3
     got = np.array([float(alone.length(model.skeleton, [a, b])) for a, b in zip(ref["shoulder"], ref["elbow"])])
     err = np.abs(got - ref["length"].to_numpy())
-    assert err.max() <= 1e-12, f"length differs by up to {err.max():.3g} m"
+    assert err.max() <= 1e-15, f"length differs by up to {err.max():.3g} m"
 
 
 @pytest.mark.parametrize("case", ["arm_bursts", "arm_sines"])
 def test_arm26_forward_matches_opensim(case):
     """arm26 with four muscles (OpenSim's reference has TRIlong and BIClong switched off; BIClong's
     ellipsoid wrap costs ~10 ms per evaluation in CasADi's VM, too slow for a test of forward
-    dynamics): both joints, activations, tendon forces and moment arms over 2 s, 10x tighter than issue 4."""
+    dynamics): both joints, activations, tendon forces and moment arms over 2 s, held to TOL["arm26"] (3-4x the
+    differences measured, module docstring)."""
     import dataclasses
     ref = pd.read_csv(REF / "opensim" / f"arm26_four_muscles__{case}.csv")
     full = _arm26()
@@ -200,17 +218,20 @@ def test_arm26_forward_matches_opensim(case):
                                                          "r_elbow_flex": math.radians(30)},
                         output_dt=0.02, rtol=1e-8, atol=1e-8)
     np.testing.assert_allclose(r.time, ref["time"], atol=1e-9)
+    tol_q, tol_a, tol_f, tol_r = TOL["arm26"]
     for c in ("/jointset/r_shoulder/r_shoulder_elev/value", "/jointset/r_elbow/r_elbow_flex/value"):
         err = np.degrees(np.max(np.abs(r[c] - ref[c])))
-        assert err < 0.05, f"{c} differs by {err:.3g} deg"
+        assert err < tol_q, f"{c} differs by {err:.3g} deg"
         assert np.degrees(np.ptp(ref[c])) > 20
     for m in model.muscles:
         p = f"/forceset/{m.name}"
-        assert np.max(np.abs(r[f"{p}/activation"] - ref[f"{p}/activation"])) < 1e-4
+        a_err = np.max(np.abs(r[f"{p}/activation"] - ref[f"{p}/activation"]))
+        assert a_err < tol_a, f"{m.name} activation differs by {a_err:.3g}"
         f_err = np.max(np.abs(r[f"{p}|tendon_force"] - ref[f"{p}|tendon_force"]))
-        assert f_err < 0.001 * m.max_isometric_force, f"{m.name} tendon force differs by {f_err:.3g} N"
+        assert f_err < tol_f * m.max_isometric_force, f"{m.name} tendon force differs by {f_err:.3g} N"
         for c in model.coordinate_names:
-            assert np.max(np.abs(r[f"{p}|moment_arm_{c}"] - ref[f"{p}|moment_arm_{c}"])) < 1e-5
+            r_err = np.max(np.abs(r[f"{p}|moment_arm_{c}"] - ref[f"{p}|moment_arm_{c}"]))
+            assert r_err < tol_r, f"{m.name} moment arm about {c} differs by {r_err:.3g} m"
 
 
 def test_builtin_arm2_is_arm2dof():
@@ -220,7 +241,7 @@ def test_builtin_arm2_is_arm2dof():
     exc = read_excitations(REF / "excitations" / "arm_bursts.csv", model)
     r = myodyn.simulate(model, exc, t_end=2.0, initial=ARM_INIT, output_dt=0.02, rtol=1e-8, atol=1e-8)
     for c in ("/jointset/shoulder/shoulder_elevation/value", "/jointset/elbow/elbow_flexion/value"):
-        assert np.degrees(np.max(np.abs(r[c] - ref[c]))) < 0.05
+        assert np.degrees(np.max(np.abs(r[c] - ref[c]))) < TOL_BUILTIN_ARM2_DEG       # measured 9.2e-6 / 2.6e-5 deg
 
 
 def test_references_reach_both_limit_zones():

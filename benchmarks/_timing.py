@@ -1,0 +1,26 @@
+"""Timing summaries shared by the benchmarks: the median of repeated runs with its range, and the
+machine's load when they were taken (a loaded machine stretches wall times, ratios measured in the
+same run less so)."""
+import os
+import statistics
+
+
+def spread(values):
+    """(min, median, max) of repeated timings."""
+    v = sorted(values)
+    return v[0], statistics.median(v), v[-1]
+
+
+def fmt(values, scale=1.0, unit="s", digits=2):
+    """``median unit (min-max of n)``, the values multiplied by ``scale`` (1e3 for ms)."""
+    lo, med, hi = spread(values)
+    return f"{med * scale:.{digits}f} {unit} ({lo * scale:.{digits}f}-{hi * scale:.{digits}f} of {len(values)})"
+
+
+def load_note():
+    """The 1-minute load average against the core count; says so when the timings were taken under load."""
+    load, cores = os.getloadavg()[0], os.cpu_count() or 1
+    note = f"load average {load:.2f} on {cores} cores"
+    if load > 0.5 * cores:
+        note += ": timings taken under load (other processes running), wall times longer than on an idle machine"
+    return note
