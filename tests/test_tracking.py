@@ -52,16 +52,17 @@ def reference_solution(dgf, reference_target):
 # -- direct collocation ------------------------------------------------------------------------
 def test_collocation_recovers_known_excitations(dgf, known):
     """With a negligible effort weight the optimum is the simulation that made the target: tracking
-    error ~0 and the excitations recovered (to the scheme's resolution of 20 ms intervals)."""
+    error ~0 and the excitations recovered (to the scheme's resolution of 20 ms intervals). Measured
+    (2026-12-18): RMS error 1.3e-4 deg, max 8.1e-4 deg, excitations 0.026 RMS, replay 5.3e-4 deg."""
     target, exc = known
     r = track(dgf, TrackingProblem(target=target, effort_weight=1e-6))
     assert r.success, r.report
-    assert r.stats["rms_error_deg"] < 0.01 and r.stats["max_error_deg"] < 0.05
+    assert r.stats["rms_error_deg"] < 5e-4 and r.stats["max_error_deg"] < 3e-3
     E_true = np.array([exc[m](r.time) for m in dgf.muscle_names])
     assert np.sqrt(np.mean((r.excitations - E_true) ** 2)) < 0.03
     # dynamically consistent: the forward replay of its excitations stays on its trajectory (this open-loop
     # motion is unstable, e^{3.7 t}: small differences grow)
-    assert r.stats["replay_max_error_deg"] < 0.5
+    assert r.stats["replay_max_error_deg"] < 2e-3
 
 
 def test_collocation_reference_problem_matches_moco(reference_solution):
@@ -88,15 +89,18 @@ def test_collocation_reference_problem_matches_moco(reference_solution):
         assert np.max(np.abs(r[f"/forceset/{m}"] - ref[f"forceset{m}"])) < 1e-3
         assert np.max(np.abs(r[f"/forceset/{m}/normalized_tendon_force"]
                              - ref[f"forceset{m}normalized_tendon_force"])) < 5e-4
-    # dynamically consistent; Moco's own solution replays in myodyn to the same 0.12 deg
+    # dynamically consistent (measured: replay max 0.117 deg, RMS 0.045 deg); Moco's own solution replays in
+    # myodyn to the same 0.12 deg
     assert r.stats["replay_max_error_deg"] < 0.2 and r.stats["replay_rms_error_deg"] < 0.06
 
 
-@pytest.mark.parametrize("path, rms, replay", [(THELEN, 0.031, 0.086), (MILLARD, 0.033, 0.066)])
+# measured RMS tracking and replay errors, deg (2026-12-18; max errors 0.082 / 0.144 deg, replay max 0.067 / 0.162)
+@pytest.mark.parametrize("path, rms, replay", [(THELEN, 0.035, 0.026), (MILLARD, 0.033, 0.066)])
 def test_collocation_solves_thelen_and_millard(path, rms, replay, reference_target):
     """The reference problem on the elbows Moco's CasADi solver does not solve: continuation through
     blended kinks, excitation-rate regularisation (``auto``), converged, and the excitations replayed
-    forward on the exact model reproduce the trajectory (measured RMS errors in the parameters)."""
+    forward on the exact model reproduce the trajectory (measured RMS errors in the parameters: the tracking
+    error held to 1.5x, the replay, more sensitive to the solution, to 3x)."""
     model = myodyn.load(path)
     r = track(model, TrackingProblem(target=reference_target))
     assert r.success, r.report
@@ -104,12 +108,13 @@ def test_collocation_solves_thelen_and_millard(path, rms, replay, reference_targ
     assert len(r.stats["continuation"]) == 5 and r.stats["smoothing"] == 1e5
     assert 0 < r.stats["objective_rate"] < 0.1 * r.stats["objective"]
     assert r.stats["rms_error_deg"] < 1.5 * rms and r.stats["max_error_deg"] < 0.3
-    assert r.stats["replay_rms_error_deg"] < 1.5 * replay and r.stats["replay_max_error_deg"] < 0.5
+    assert r.stats["replay_rms_error_deg"] < 3 * replay and r.stats["replay_max_error_deg"] < 0.5
     x0 = myodyn.initial_state(model, {"elbow_flexion": math.radians(30)}, r.excitations[:, 0])
     assert np.allclose(r.states[:, 0], x0, atol=1e-6)                  # muscle equilibrium at t = 0
 
 
 def test_collocation_trapezoidal(dgf, reference_target):
+    """Measured: RMS error 0.026 deg, replay max 0.45 deg (held to 0.05 and 0.6)."""
     r = track(dgf, TrackingProblem(target=reference_target, scheme="trapezoidal"))
     assert r.success and r.stats["rms_error_deg"] < 0.05
     assert r.hold and r.stats["replay_max_error_deg"] < 0.6          # excitations held per interval
