@@ -9,8 +9,11 @@ equilibrated); coordinates.csv and muscles.csv: the properties OpenSim holds aft
 invalid_*.osim: models OpenSim loads but myodyn does not support; the ModelError must name the
 element's type, its name and its line.
 
-Tolerances: lengths and moment arms 1e-9 m; forward simulation elbow angle 0.01 deg, tendon force
-0.1% of the muscle's max isometric force. Disagreements with OpenSim are strict xfails with the
+Tolerances, 3-10x the largest differences measured over the variants (2026-12-18): lengths and moment arms
+1e-15 m (measured 1.1e-16 and 2.1e-17 m; outside the coordinate's range, against OpenSim's central
+difference of its lengths, 1e-10 m, measured 2.1e-11 m); forward simulation (rtol 1e-9) elbow angle
+1.5e-5 deg, tendon force 2.5e-6 of the muscle's max isometric force (measured 2.2e-6 deg and 4.2e-7 with
+the compiled Rosenbrock integrator, 4.1e-6 deg and 6.7e-7 with CVODES). Disagreements with OpenSim are strict xfails with the
 numbers in the reason (see KNOWN).
 """
 import functools
@@ -34,9 +37,10 @@ MUSCLES = ["flexor", "extensor"]
 EXCITATION = {"flexor": 0.2, "extensor": 0.1}
 Q = "/jointset/elbow/elbow_flexion/value"
 RANGE = (0.0, 2.6179938779914944)       # elbow_flexion's range in the variants' files (0..150 deg)
-TOL_LENGTH = 1e-9                        # m, lengths and moment arms
-TOL_ANGLE_DEG = 0.01
-TOL_FORCE = 0.001                        # of max isometric force
+TOL_LENGTH = 1e-15                       # m, lengths and moment arms (measured 1.1e-16 m)
+TOL_FD_MOMENT_ARM = 1e-10                # m, against OpenSim's central difference (measured 2.1e-11 m)
+TOL_ANGLE_DEG = 1.5e-5                   # measured 4.1e-6 deg (CVODES), 2.2e-6 deg (Rosenbrock)
+TOL_FORCE = 2.5e-6                       # of max isometric force (measured 6.7e-7, 4.2e-7)
 
 _CUSTOMJOINT = (
     "customjoint.osim, CustomJoint 'elbow' as OpenSim 4.6 writes it (TransformAxis 'rotation1' holds "
@@ -169,7 +173,8 @@ def test_outside_coordinate_range_matches_opensim(variant):
         lengths, arms = _myodyn_at(variant, m, ref["elbow_flexion"])
         dl = np.abs(lengths - ref[f"/forceset/{m}|length"].to_numpy()).max()
         dr = np.abs(arms - ref[f"/forceset/{m}|fd_moment_arm_elbow_flexion"].to_numpy()).max()
-        assert dl <= TOL_LENGTH and dr <= 1e-7, f"{m}: length differs by {dl:.3g} m, moment arm by {dr:.3g} m"
+        assert dl <= TOL_LENGTH and dr <= TOL_FD_MOMENT_ARM, \
+            f"{m}: length differs by {dl:.3g} m, moment arm by {dr:.3g} m"
 
 
 # -- forward simulation --------------------------------------------------------------------------
