@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 import myodyn
+from _timing import load_note
 from myodyn.tracking import TrackingProblem, minimum_jerk, track
 from myodyn.tracking.result import replay
 
@@ -101,7 +102,8 @@ def main(argv=None):
     head = (f"{'solver':<44} {'conv':<4} {'iter':>6} {'objective':>11} {'RMS deg':>8} {'max deg':>8} "
             f"{'replay deg':>9} {'wall s':>9}  than Moco")
     lines = [f"myodyn {myodyn.__version__} vs OpenSim 4.6 Moco (MocoCasADiSolver): the reference elbow tracking "
-             f"problem (issue 6); myodyn wall times median of {a.repeats}", f"reproduce: {cmd.strip()}", ""]
+             f"problem (issue 6); myodyn collocation wall times median of {a.repeats} (min-max), the other methods "
+             f"and Moco one run each; {load_note()}", f"reproduce: {cmd.strip()}", ""]
 
     def out(text=""):
         print(text, flush=True)
