@@ -126,7 +126,7 @@ _LM_DAMP = 6                           # our cap on the damping loop (OpenSim: 1
 _LM_DOUBLE = 24                        # our cap on the step-doubling loop (OpenSim: 1000)
 # in CasADi, blocks of iterations skipped once the iterate is frozen (typically 5-19 Newton and 3-8
 # tangent-point iterations are needed)
-_NEWTON_BLOCKS = (4, 4, 4, 4, 8, 8, 16, 16)
+_NEWTON_BLOCKS = (8, 4, 4, 8, 8, 16, 16)        # the first 8 unconditionally (arm26's fan: 97 % need > 4, 27 % > 8)
 _LM_BLOCKS = (2, 2, 2, 2, 2, 4, 4, 8, 8, 16)
 assert sum(_NEWTON_BLOCKS) == _NEWTON and sum(_LM_BLOCKS) == _LM_OUTER
 
@@ -233,7 +233,7 @@ def _loop(step, state, params, blocks, name, inline=False):
     one = _step_function(step, len(state), params, name)
     xs, ps = ca.SX.sym("s", len(state)), ca.SX.sym("p", len(params))
     same = ca.Function(f"{name}_done", [xs, ps], [xs * 1.0])
-    switches = {}
+    bodies = {}
     for size in sorted(set(blocks)):
         ys = xs
         for _ in range(size):
@@ -241,12 +241,26 @@ def _loop(step, state, params, blocks, name, inline=False):
                 ys = ca.vertcat(*step(tuple(ys[i] for i in range(len(state))), tuple(ps[i] for i in range(len(params)))))
             else:
                 ys = one(ys, ps)
-        body = ca.Function(f"{name}_block{size}", [xs, ps], [ys])
-        switches[size] = _switch(f"{name}_skip{size}", [body], same)
+        bodies[size] = ca.Function(f"{name}_block{size}", [xs, ps], [ys])
+    # the blocks as a chain of Switches "finished? the state : this block, then the next link", so a
+    # finished iterate leaves through one Switch (a Switch per block, each skipped one costing ~250
+    # instructions, was 3/4 of the fan's time in arm26); with ``inline`` the first block runs
+    # unconditionally (a finished state is a fixed point; cheaper than its Switch)
+    first = 1 if inline else 0
+    xm, pm = ca.MX.sym("s", len(state)), ca.MX.sym("p", len(params))
+    tail = None
+    for k in range(len(blocks) - 1, first - 1, -1):
+        y = bodies[blocks[k]](xm, pm)
+        if tail is not None:
+            y = tail(y[0], y, pm)
+        run = ca.Function(f"{name}_rest{k}", [xm, pm], [y])
+        tail = _switch(f"{name}_skip{k}", [run], same)
     x = ca.vertcat(*[v * 1.0 for v in state])
     pv = ca.vertcat(*params)
-    for size in blocks:
-        x = switches[size](x[0], x, pv)
+    if inline:
+        x = bodies[blocks[0]](x, pv)
+    if tail is not None:
+        x = tail(x[0], x, pv)
     return tuple(x[i] for i in range(len(state)))
 
 
@@ -394,7 +408,7 @@ def _closest_function(A, sums, axis):
     if axis >= 0:
         x, y, z, ok = _closest_point(A, sums, u, v, w, axis)
     else:
-        g = ca.Function("ellipsoid_closest_general", [u, v, w], [e * 1.0 for e in _closest_general(A, u, v, w)])
+        g = _general_function(A)
         planes = [_closest_function(A, sums, i) for i in range(3)]
         switch = _switch("ellipsoid_closest_branch", planes, g)
         chosen = _special_axis(sums, u, v, w)
@@ -402,6 +416,13 @@ def _closest_function(A, sums, axis):
         x, y, z, ok = switch(index, u, v, w)
     return ca.Function(f"ellipsoid_closest_{axis % 4}", [u, v, w], [x, y, z, ok * 1.0], ["u", "v", "w"],
                        ["x", "y", "z", "converged"], {"never_inline": True})
+
+
+@functools.lru_cache(maxsize=None)
+def _general_function(A):
+    """:func:`_closest_general` as a casadi.Function (u, v, w) -> (x, y, z, converged)."""
+    u, v, w = (ca.SX.sym(n) for n in "uvw")
+    return ca.Function("ellipsoid_closest_general", [u, v, w], [e * 1.0 for e in _closest_general(A, u, v, w)])
 
 
 def _closest(A, sums, p, axis=-1, n=None):
@@ -844,10 +865,23 @@ def _blades_function(A, sums):
     samples = tuple(s1[i] + t * r1r2[i] for i in range(3))
     cs, ok = _closest(A, sums, samples)
     blade = ca.Function("ellipsoid_fan_blade", [t, s1, r1r2], [ca.vertcat(*_unit(_sub(cs, samples)), ok * 1.0)])
+    # the same blade when no sample has a coordinate within 2e-13 of 0 (findClosestPoint's general branch,
+    # called directly: the branch Switch per sample was ~10 % of arm26's right-hand side)
+    gx, gy, gz, g_ok = _general_function(A)(*samples)
+    plain = ca.Function("ellipsoid_fan_blade_general", [t, s1, r1r2],
+                        [ca.vertcat(*_unit(_sub((gx, gy, gz), samples)), g_ok * 1.0)])
     tt = ca.DM(np.arange(1, _FAN_SAMPLES - 1, dtype=float) / _FAN_SAMPLES).T
+    s1_x, r1r2_x = ca.SX.sym("s1", 3), ca.SX.sym("r1r2", 3)
+    special = _or(*_special_axis(sums, *(s1_x[i] + tt * r1r2_x[i] for i in range(3))))
+    any_special = ca.Function("ellipsoid_fan_special", [s1_x, r1r2_x], [ca.mmax(special * 1.0)])
     s1_m, r1r2_m = ca.MX.sym("s1", 3), ca.MX.sym("r1r2", 3)
-    all_b = blade.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m)
-    out = ca.vertcat(ca.sum2(all_b[0:3, :]), ca.mmin(all_b[3, :]))
+    cases = []
+    for b in (plain, blade):
+        all_b = b.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m)
+        cases.append(ca.Function(f"{b.name()}s", [s1_m, r1r2_m], [ca.vertcat(ca.sum2(all_b[0:3, :]),
+                                                                             ca.mmin(all_b[3, :]))]))
+    switch = _switch("ellipsoid_fan_blades_if_special", [cases[0]], cases[1])
+    out = switch(any_special(s1_m, r1r2_m), s1_m, r1r2_m)
     return ca.Function("ellipsoid_fan_blades", [s1_m, r1r2_m], [out], {"never_inline": True})
 
 
