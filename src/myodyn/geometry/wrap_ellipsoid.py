@@ -59,19 +59,22 @@ is frozen (the fan's 298 closest points are one numpy vector). In CasADi the who
 never-inlined call behind a ``Switch`` on "wraps", and inside every loop is a loop in the generated C,
 not unrolled code, so each piece of code (and of its derivative) exists once per ellipsoid:
 
-* a fixed-count iteration (:func:`_loop`) is one step Function, blocks of calls of it (or, for the
-  small closest-point Newton steps, of its expressions: twice as fast) behind Switches that skip a
-  block once the iterate is frozen; the tangent point's damping (6) and step-doubling (24) passes
-  are calls of one Function each (:func:`_repeat`);
+* a fixed-count iteration (:func:`_loop`, :func:`_repeat`) is one step Function, blocks of calls of it
+  (or, for the small closest-point Newton steps, of its expressions: twice as fast) chained behind
+  Switches, so a frozen iterate leaves the loop through one Switch (a Switch per block cost ~250
+  instructions each); the closest-point Newton's first 8 iterations, and the tangent point's first
+  damping and doubling passes, run unconditionally (a frozen state is a fixed point);
 * the fan's 298 closest points are a ``Function.map`` (a C loop), behind a Switch on "the fan is
-  used" (Frans' technique alone needs none of them);
+  used" (Frans' technique alone needs none of them), calling findClosestPoint's general branch
+  directly unless a sample has a coordinate within 2e-13 of 0 (then a branch Switch per sample);
 * the surface polyline (up to 499 segments) is a map over blocks of 16 segments, a block past N
   skipped; the far side's polyline is computed only where it is taken.
 
 Generated C for arm26's BIClong (length, moment arms, rhs and Jacobian of the 5-muscle model) went
 from 17 MB (the rhs alone; ~12 min with gcc -O1) to 0.27 MB (rhs) + 0.8 MB (Jacobian). In C a
-wrapping segment costs ~0.1-0.3 ms, mostly the fan's closest points (~0.4 us each; the polyline
-~2 us); a segment that does not wrap, the Switch only. Values are the float numbers (the loop
+wrapping segment costs ~0.05-0.2 ms, mostly the fan's closest points (~1,000 instructions, ~0.2 us
+each; arm26's right-hand side: ~640,000 instructions, the fan 60 % of them; 1.43 million before the
+chained loops and -finline-small-functions); a segment that does not wrap, the Switch only. Values are the float numbers (the loop
 bodies are the same expressions; sums over the fan and the polyline are added in another order:
 <= 3e-15 in scaled units). The compiled integrator's Jacobian holds the wrap's results fixed
 (:func:`myodyn.system._held_path`), so the wrap's derivative is not generated there.
@@ -122,8 +125,8 @@ _SEGMENT = 0.001                       # desiredSegLength, m
 _MAX_SEGMENTS = 499
 _NEWTON = 64                           # closest-point Newton iterations (OpenSim's cap)
 _LM_OUTER = 50                         # calcTangentPoint maxit
-_LM_DAMP = 6                           # our cap on the damping loop (OpenSim: 1000)
-_LM_DOUBLE = 24                        # our cap on the step-doubling loop (OpenSim: 1000)
+_LM_DAMP = (1, 1, 2, 2)                # our cap on the damping loop, 6 (OpenSim: 1000), in blocks
+_LM_DOUBLE = (1, 1, 2, 4, 8, 8)        # our cap on the step-doubling loop, 24 (OpenSim: 1000), in blocks
 # in CasADi, blocks of iterations skipped once the iterate is frozen (typically 5-19 Newton and 3-8
 # tangent-point iterations are needed)
 _NEWTON_BLOCKS = (8, 4, 4, 8, 8, 16, 16)        # the first 8 unconditionally (arm26's fan: 97 % need > 4, 27 % > 8)
@@ -264,21 +267,36 @@ def _loop(step, state, params, blocks, name, inline=False):
     return tuple(x[i] for i in range(len(state)))
 
 
-def _repeat(step, state, params, count, name):
-    """``state = step(state, params)`` ``count`` times, ``state[0]`` the "going on" flag that ``step`` updates
+def _repeat(step, state, params, blocks, name):
+    """``state = step(state, params)`` sum(blocks) times, ``state[0]`` the "going on" flag that ``step`` updates
     first (a state whose flag is off is a fixed point). On numbers the loop stops once the flag is off
-    everywhere; on symbols every iteration is a call of one never-inlined ``casadi.Function``."""
+    everywhere; on symbols every iteration is a call of one never-inlined ``casadi.Function``: the first
+    block's calls always, each further block behind a chain of Switches that leaves once the flag is off
+    (as :func:`_loop`; the line search's 24 passes all ran before: ~10 % of arm26's right-hand side)."""
     if not op.is_symbolic(*state, *params):
-        for _ in range(count):
+        for _ in range(sum(blocks)):
             state = step(state, params)
             if not np.any(state[0]):
                 break
         return state
     one = _step_function(step, len(state), params, name)
+    xm, pm = ca.MX.sym("s", len(state)), ca.MX.sym("p", len(params))
+    xs, ps = ca.SX.sym("s", len(state)), ca.SX.sym("p", len(params))
+    same = ca.Function(f"{name}_done", [xs, ps], [xs * 1.0])
+    tail = None
+    for k in range(len(blocks) - 1, 0, -1):
+        y = xm
+        for _ in range(blocks[k]):
+            y = one(y, pm)
+        if tail is not None:
+            y = tail(1.0 - y[0], y, pm)
+        tail = _switch(f"{name}_skip{k}", [ca.Function(f"{name}_rest{k}", [xm, pm], [y])], same)
     x = ca.vertcat(*[v * 1.0 for v in state])
     pv = ca.vertcat(*params)
-    for _ in range(count):
+    for _ in range(blocks[0]):
         x = one(x, pv)
+    if tail is not None:
+        x = tail(1.0 - x[0], x, pv)
     return tuple(x[i] for i in range(len(state)))
 
 

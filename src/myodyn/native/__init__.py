@@ -274,8 +274,10 @@ class CompiledRosenbrock:
         # with its wraps: 2 MB) -O1: -O2 takes twice as long (100 s vs 53 s) for the same speed there (the
         # wrap loops' calls dominate). -fno-math-errno lets sqrt be one instruction (no errno): 25 % less
         # time per step, bitwise the same results
-        level = "-O1" if len(code) > LARGE_CODE else "-O2"
-        flags = [level, "-fno-math-errno", "-shared", "-fPIC"]
+        # With -O1, -finline-small-functions inlines CasADi's helpers (casadi_sq, casadi_fmax, casadi_copy: ~2M
+        # calls per arm26 right-hand side): 14 % fewer instructions there, the same compile time, bitwise the same
+        level = ["-O1", "-finline-small-functions"] if len(code) > LARGE_CODE else ["-O2"]
+        flags = [*level, "-fno-math-errno", "-shared", "-fPIC"]
         key = hashlib.sha1((code + driver + cc + " ".join(flags)).encode()).hexdigest()[:20]
         folder = cache_dir() / key
         lib = folder / "model.so"
