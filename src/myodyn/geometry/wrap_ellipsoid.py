@@ -889,17 +889,16 @@ def _blades_function(A, sums):
     plain = ca.Function("ellipsoid_fan_blade_general", [t, s1, r1r2],
                         [ca.vertcat(*_unit(_sub((gx, gy, gz), samples)), g_ok * 1.0)])
     tt = ca.DM(np.arange(1, _FAN_SAMPLES - 1, dtype=float) / _FAN_SAMPLES).T
-    s1_x, r1r2_x = ca.SX.sym("s1", 3), ca.SX.sym("r1r2", 3)
-    special = _or(*_special_axis(sums, *(s1_x[i] + tt * r1r2_x[i] for i in range(3))))
-    any_special = ca.Function("ellipsoid_fan_special", [s1_x, r1r2_x], [ca.mmax(special * 1.0)])
+    special = ca.Function("ellipsoid_fan_special", [t, s1, r1r2], [_or(*_special_axis(sums, *samples)) * 1.0])
     s1_m, r1r2_m = ca.MX.sym("s1", 3), ca.MX.sym("r1r2", 3)
+    any_special = ca.mmax(special.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m))
     cases = []
     for b in (plain, blade):
         all_b = b.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m)
         cases.append(ca.Function(f"{b.name()}s", [s1_m, r1r2_m], [ca.vertcat(ca.sum2(all_b[0:3, :]),
                                                                              ca.mmin(all_b[3, :]))]))
     switch = _switch("ellipsoid_fan_blades_if_special", [cases[0]], cases[1])
-    out = switch(any_special(s1_m, r1r2_m), s1_m, r1r2_m)
+    out = switch(any_special, s1_m, r1r2_m)
     return ca.Function("ellipsoid_fan_blades", [s1_m, r1r2_m], [out], {"never_inline": True})
 
 
