@@ -884,21 +884,21 @@ def _blades_function(A, sums):
     cs, ok = _closest(A, sums, samples)
     blade = ca.Function("ellipsoid_fan_blade", [t, s1, r1r2], [ca.vertcat(*_unit(_sub(cs, samples)), ok * 1.0)])
     # the same blade when no sample has a coordinate within 2e-13 of 0 (findClosestPoint's general branch,
-    # called directly: the branch Switch per sample was ~10 % of arm26's right-hand side)
+    # called directly: the branch Switch per sample was ~10 % of arm26's right-hand side); it also says
+    # whether its sample is such a special one, and then every blade is done again as above
     gx, gy, gz, g_ok = _general_function(A)(*samples)
+    special = _or(*_special_axis(sums, *samples))
     plain = ca.Function("ellipsoid_fan_blade_general", [t, s1, r1r2],
-                        [ca.vertcat(*_unit(_sub((gx, gy, gz), samples)), g_ok * 1.0)])
+                        [ca.vertcat(*_unit(_sub((gx, gy, gz), samples)), g_ok * 1.0, special * 1.0)])
     tt = ca.DM(np.arange(1, _FAN_SAMPLES - 1, dtype=float) / _FAN_SAMPLES).T
-    special = ca.Function("ellipsoid_fan_special", [t, s1, r1r2], [_or(*_special_axis(sums, *samples)) * 1.0])
-    s1_m, r1r2_m = ca.MX.sym("s1", 3), ca.MX.sym("r1r2", 3)
-    any_special = ca.mmax(special.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m))
-    cases = []
-    for b in (plain, blade):
-        all_b = b.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m)
-        cases.append(ca.Function(f"{b.name()}s", [s1_m, r1r2_m], [ca.vertcat(ca.sum2(all_b[0:3, :]),
-                                                                             ca.mmin(all_b[3, :]))]))
-    switch = _switch("ellipsoid_fan_blades_if_special", [cases[0]], cases[1])
-    out = switch(any_special, s1_m, r1r2_m)
+    s1_m, r1r2_m, q = ca.MX.sym("s1", 3), ca.MX.sym("r1r2", 3), ca.MX.sym("q", 4)
+    all_p = plain.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m)
+    all_b = blade.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m)
+    keep = ca.Function("ellipsoid_fan_blades_general", [q, s1_m, r1r2_m], [q * 1.0])
+    again = ca.Function("ellipsoid_fan_blades_special", [q, s1_m, r1r2_m],
+                        [ca.vertcat(ca.sum2(all_b[0:3, :]), ca.mmin(all_b[3, :]))])
+    switch = _switch("ellipsoid_fan_blades_if_special", [keep], again)
+    out = switch(ca.mmax(all_p[4, :]), ca.vertcat(ca.sum2(all_p[0:3, :]), ca.mmin(all_p[3, :])), s1_m, r1r2_m)
     return ca.Function("ellipsoid_fan_blades", [s1_m, r1r2_m], [out], {"never_inline": True})
 
 
