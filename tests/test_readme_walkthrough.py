@@ -5,7 +5,8 @@ Blocks come from README.md itself, so they cannot drift. Rules (also stated in t
 * ``text``, ``yaml`` and other blocks are not run (``text`` blocks show option syntax);
 * a block preceded by ``<!-- walkthrough: skip: REASON -->`` is not run (the reason is required);
 * a block preceded by ``<!-- walkthrough: file NAME -->`` is written to NAME in the folder;
-* ``pip install ...`` lines are not run: the wheel is installed with its ``study`` extra.
+* ``pip install ...`` lines are not run: the wheel is installed with its ``study`` extra; what follows
+  ``&&`` on such a line runs (except the test command itself).
 
 The full run (``-m walkthrough``: build a wheel, make a venv, install, run the blocks) takes about two
 minutes, so the default test run deselects it and ``.ci/run`` runs it once; the block checks below run
@@ -52,7 +53,16 @@ def readme_blocks(text):
 
 def runnable(code):
     """The block's commands without its ``pip install`` lines (the wheel and its extras are installed)."""
-    return "\n".join(ln for ln in code.splitlines() if not ln.lstrip().startswith("pip install")) + "\n"
+    lines = []
+    for ln in code.splitlines():
+        if ln.lstrip().startswith("pip install"):
+            # `pip install X && CMD`: CMD runs (the quick start's `pip install . && myodyn demo`)
+            rest = ln.split("&&", 1)[1].strip() if "&&" in ln else ""
+            if rest and not rest.startswith("python -m pytest"):
+                lines.append(rest)
+            continue
+        lines.append(ln)
+    return "\n".join(lines) + "\n"
 
 
 def test_readme_blocks_are_runnable_as_written():
