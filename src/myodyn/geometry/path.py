@@ -176,19 +176,6 @@ class Path:
                 last_index = op.where(on, j, last_index)
         return total, segments, actives
 
-    def frozen_length(self, skeleton, q, tangent_q):
-        """(l, symbols, values): :meth:`length` with ``tangent_q`` as an expression in q, ``tangent_q`` and
-        ``symbols`` (CasADi SX), whose ``values`` are expressions in ``tangent_q``: take the derivative in q,
-        then substitute. Several PathWraps: the passes' result is such a symbol (their derivative Functions
-        are not evaluated for dl/dq); else no symbols."""
-        if self.wrap_set_size <= 1:
-            return self.length(skeleton, q, tangent_q), [], []
-        import casadi as ca
-        from .wrap_passes import several_wraps_length, state_size
-        s = ca.SX.sym("wrap_state", state_size(self))
-        l_frozen, values = several_wraps_length(self, skeleton, q, tangent_q, state_symbol=s)
-        return l_frozen, [s], [values]
-
     def length(self, skeleton, q, tangent_q=None, hold=None):
         """l_MT(q), m: the distances between consecutive active points in ground, with the
         wrapped segments (see the class docstring) replaced by their wrapped lengths.

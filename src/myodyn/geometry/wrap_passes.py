@@ -494,7 +494,7 @@ def _symbolic_passes(layout, single_wrap, state, params):
     return tuple(out[i] for i in range(out.numel()))
 
 
-def several_wraps_length(path, skeleton, q, tangent_q=None, state_symbol=None, hold=None):
+def several_wraps_length(path, skeleton, q, tangent_q=None, hold=None):
     """l_MT(q), m, of a path with several PathWraps: OpenSim's current path after its passes.
 
     OpenSim measures the path (calcLengthAfterPathComputation, calcPathLengthChange, the directions of
@@ -507,20 +507,15 @@ def several_wraps_length(path, skeleton, q, tangent_q=None, state_symbol=None, h
     A, B the points' fresh body-frame locations (tangent points fixed in their wrap objects' bodies)
     moved with q; the surface lengths are held constant.
 
-    ``state_symbol`` (CasADi SX column, with ``tangent_q``): the passes' result enters as that symbol, and
-    the return value is (l, its value in terms of ``tangent_q``): differentiate l in q, then substitute
-    (CasADi would otherwise evaluate the passes' derivative Functions with zero seeds). ``hold``: with
-    ``tangent_q``, a function applied to the passes' final state (a tuple) before use (the same device,
-    as ``system._path_jacobian`` and ``system._held_path`` use it for every wrap)."""
+    ``hold``: with ``tangent_q``, a function applied to the passes' final state (a tuple) before use
+    (``system._path_jacobian`` and ``system._held_path`` hold every wrap's result this way, so CasADi never
+    evaluates the passes' derivative Functions)."""
     layout = path.wrap_layout()
     at = q if tangent_q is None else tangent_q
     points = [p.position(skeleton, at) for p in path.points]
     actives = [True if a is None else a for a in (p.active(skeleton, at) for p in path.points)]
     frames = [obj.frame(skeleton, at) for obj, _ in layout.wraps]
     state = wrap_passes(layout, points, actives, frames, single_wrap=path.wrap_set_size <= 1)
-    if tangent_q is not None and state_symbol is not None:
-        values = ca.vertcat(*[x * 1.0 for x in state])
-        state = tuple(state_symbol[i] for i in range(values.numel()))
     if tangent_q is not None and hold is not None:
         state = hold(tuple(state))
     nodes = _nodes(layout, points, actives, frames, state)
@@ -541,12 +536,7 @@ def several_wraps_length(path, skeleton, q, tangent_q=None, state_symbol=None, h
         then = _sub(_select(index, nodes, "fresh"), nd.fresh)
         change = sum(u * (a - b) for u, a, b in zip(unit, now, then))
         length = length + _where(_and(on, other, _not(same)), change, 0.0)
-    return length if state_symbol is None else (length, values)
-
-
-def state_size(path):
-    """The length of the passes' state of ``path`` (see ``state_symbol``)."""
-    return _HEAD + _WRAP_FIELDS * len(path.wraps)
+    return length
 
 
 def _sub(a, b):
