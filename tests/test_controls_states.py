@@ -111,7 +111,7 @@ def test_controlset_names_and_errors(tmp_path):
     with pytest.raises(InputError, match=r"bad.xml: control 'deltoid' is not a muscle of model"):
         read_excitations(bad, model)
     bad.write_text(text.replace("<t>0.25</t>", "<t>0.05</t>"))
-    with pytest.raises(InputError, match=r"ControlLinear 'flexor.excitation': node times must increase strictly; node 3"):
+    with pytest.raises(InputError, match=r"ControlLinear 'flexor.excitation': node time must increase strictly; node 3"):
         read_excitations(bad, model)
     bad.write_text(text.replace("ControlLinear", "ControlLinearish"))
     with pytest.raises(InputError, match="control type not supported"):

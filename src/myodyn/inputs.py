@@ -157,9 +157,9 @@ class Sine(Signal):
         return self.offset + self.amplitude * np.sin(2 * math.pi * self.frequency * np.asarray(t, float) + self.phase)
 
 
-def _set_samples(signal, extra_time, count):
+def _set_samples(signal, extra_time, count, item="sample", first=0):
     """Check and store a sampled signal's ``times`` (strictly increasing, s) and ``values`` (finite),
-    ``extra_time`` more times than values (>= 1 value)."""
+    ``extra_time`` more times than values (>= 1 value); errors count ``item``s from ``first``."""
     t = np.asarray(signal.times, dtype=float).ravel()
     v = np.asarray(signal.values, dtype=float).ravel()
     if v.size == 0 or t.size != v.size + extra_time:
@@ -169,8 +169,8 @@ def _set_samples(signal, extra_time, count):
     bad = np.nonzero(np.diff(t) <= 0)[0]
     if bad.size:
         i = int(bad[0])
-        raise InputError(f"{signal.source}: time must increase strictly; sample {i + 1} (t = {t[i + 1]:g} s) "
-                         f"does not come after sample {i} (t = {t[i]:g} s)")
+        raise InputError(f"{signal.source}: {item} time must increase strictly; {item} {i + 1 + first} "
+                         f"(t = {t[i + 1]:.15g} s) does not come after {item} {i + first} (t = {t[i]:.15g} s)")
     object.__setattr__(signal, "times", tuple(t))
     object.__setattr__(signal, "values", tuple(v))
 

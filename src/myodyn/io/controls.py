@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..inputs import Signal
+from ..inputs import Signal, _set_samples
 from .excitations import ExcitationFile
 
 CONTROLS = ("ControlLinear", "ControlConstant")
@@ -50,19 +50,7 @@ class ControlLinear(Signal):
     source: str = "ControlLinear"
 
     def __post_init__(self):
-        t = np.asarray(self.times, dtype=float).ravel()
-        v = np.asarray(self.values, dtype=float).ravel()
-        if v.size == 0 or t.size != v.size:
-            raise InputError(f"{self.source}: needs at least one node (t, value); got {t.size} times, {v.size} values")
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
-            raise InputError(f"{self.source}: node times and values must be finite numbers")
-        bad = np.nonzero(np.diff(t) <= 0)[0]
-        if bad.size:
-            i = int(bad[0])
-            raise InputError(f"{self.source}: node times must increase strictly; node {i + 2} (t = {t[i + 1]:.17g} s) "
-                             f"does not come after node {i + 1} (t = {t[i]:.17g} s)")
-        object.__setattr__(self, "times", tuple(float(x) for x in t))
-        object.__setattr__(self, "values", tuple(float(x) for x in v))
+        _set_samples(self, extra_time=0, count="at least one node (t, value)", item="node", first=1)
 
     def _line(self, i):
         """(value at t = times[i], slope) of the line through nodes i, i + 1."""
