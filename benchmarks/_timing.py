@@ -3,6 +3,7 @@ machine's load when they were taken (a loaded machine stretches wall times, rati
 same run less so)."""
 import os
 import statistics
+from pathlib import Path
 
 
 def spread(values):
@@ -24,3 +25,11 @@ def load_note():
     if load > 0.5 * cores:
         note += ": timings taken under load (other processes running), wall times longer than on an idle machine"
     return note
+
+
+def write_results(lines, out):
+    """Print the benchmark's lines and write them to ``out`` (its folder made if needed)."""
+    text = "\n".join(lines)
+    print(text)
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    Path(out).write_text(text + "\n")

@@ -39,6 +39,7 @@ import pandas as pd
 
 import myodyn
 from myodyn.io import read_excitations
+from _timing import write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "src" / "myodyn" / "models" / "arm26.osim"   # the shipped copy
@@ -201,10 +202,7 @@ def main(argv=None):
         lines.append(f"whole process ({case}): myodyn simulate (CLI defaults, cache warm) {cli:.2f} s vs OpenSim "
                      f"script (load, equilibrate, Manager.integrate 1e-5, write .sto) {osim_proc:.2f} s: "
                      f"{osim_proc / cli:.1f}x")
-    text = "\n".join(lines)
-    print(text)
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text(text + "\n")
+    write_results(lines, a.out)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import myodyn
-from _timing import fmt, load_note, spread
+from _timing import fmt, load_note, spread, write_results
 
 T_END, STEP_T, LOW, HIGH = 1.0, 0.1, 0.01, 0.5
 # the step as samples (a 1 us ramp), so that OpenSim replays exactly the same file
@@ -111,10 +111,7 @@ def main(argv=None):
                      f"{min(walls) / max(best[2]):.0f}-{max(walls) / min(best[2]):.0f}x)")
     else:
         lines.append(f"  OpenSim not run ({' '.join(table)}); pip install opensim==4.6 for the side-by-side figure")
-    text = "\n".join(lines)
-    print(text)
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text(text + "\n")
+    write_results(lines, a.out)
 
 
 if __name__ == "__main__":

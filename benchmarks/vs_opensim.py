@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 import myodyn
-from _timing import load_note, spread
+from _timing import load_note, spread, write_results
 from myodyn.io import read_excitations
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -121,10 +121,7 @@ def main(argv=None):
             line += (f" | {label} rtol {rtol:.0e} atol {atol:.0e}: {wall * 1e3:5.1f} ms ({lo * 1e3:.1f}-{hi * 1e3:.1f}) "
                      f"(err {err:.1e} deg) {o_wall / wall:4.1f}x")
         lines.append(line)
-    text = "\n".join(lines)
-    print(text)
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text(text + "\n")
+    write_results(lines, a.out)
 
 
 if __name__ == "__main__":

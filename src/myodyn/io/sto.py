@@ -13,13 +13,18 @@ import numpy as np
 from ..errors import InputError
 
 
+def _header(name, n_rows, n_labels, in_degrees):
+    """The first lines of an OpenSim Storage file (version 1), up to ``inDegrees``."""
+    return (f"{name}\nversion=1\nnRows={n_rows}\nnColumns={n_labels + 1}\n"
+            f"inDegrees={'yes' if in_degrees else 'no'}\n")
+
+
 def write_sto(path, time, names, values, name="myodyn", in_degrees=False):
     """Write a table in OpenSim's STO format (version 1), values as given."""
     path = Path(path)
     values = np.asarray(values, dtype=float)
     with open(path, "w") as f:
-        f.write(f"{name}\nversion=1\nnRows={len(time)}\nnColumns={len(names) + 1}\n"
-                f"inDegrees={'yes' if in_degrees else 'no'}\nendheader\n")
+        f.write(_header(name, len(time), len(names), in_degrees) + "endheader\n")
         f.write("time\t" + "\t".join(names) + "\n")
         for t, row in zip(time, values):
             f.write(f"{t:.10g}\t" + "\t".join(f"{v:.10g}" for v in row) + "\n")
@@ -52,8 +57,7 @@ def write_storage(path, name, labels, time, values, precision=8, in_degrees=Fals
     values = np.asarray(values, dtype=float).reshape(len(time), len(labels))
     width = precision + 8
     with open(path, "w") as f:
-        f.write(f"{name}\nversion=1\nnRows={len(time)}\nnColumns={len(labels) + 1}\n"
-                f"inDegrees={'yes' if in_degrees else 'no'}\n")
+        f.write(_header(name, len(time), len(labels), in_degrees))
         if description:
             f.write(description)
         if simm:
