@@ -1,5 +1,6 @@
 """Shared builders: small models made in Python for tests with known answers."""
 import functools
+import pathlib
 import math
 import subprocess
 import sys
@@ -56,3 +57,18 @@ def opensim_available() -> bool:
         return subprocess.run([sys.executable, "-c", "import opensim"], capture_output=True, timeout=120).returncode == 0
     except (OSError, subprocess.TimeoutExpired):
         return False
+
+
+# The OpenSim forward runner the reference scripts call (the project's shared tools, beside the repository;
+# not part of myodyn): tests that regenerate references with it need it and OpenSim.
+OSIM_FORWARD = pathlib.Path(__file__).resolve().parents[2] / "shared" / "tools" / "osim_forward.py"
+
+
+@functools.cache
+def opensim_runner_missing() -> str:
+    """Why the stored references cannot be regenerated here ('' when they can)."""
+    if not OSIM_FORWARD.exists():
+        return f"{OSIM_FORWARD} (the shared OpenSim runner, beside the repository) is not here"
+    if not opensim_available():
+        return "needs OpenSim 4.6 (pip install opensim==4.6)"
+    return ""

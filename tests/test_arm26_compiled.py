@@ -18,7 +18,7 @@ import pandas as pd
 import pytest
 
 import myodyn
-from conftest import opensim_available
+from conftest import opensim_runner_missing
 from myodyn.io import read_excitations
 from myodyn.native import compiler
 
@@ -77,7 +77,7 @@ def test_cli_simulates_arm26_in_the_compiled_rosenbrock(tmp_path, capsys):
         assert np.degrees(np.abs(got - ref[name].to_numpy())).max() <= 2e-3, name
 
 
-@pytest.mark.skipif(not opensim_available(), reason="needs OpenSim 4.6 (pip install opensim==4.6)")
+@pytest.mark.skipif(bool(opensim_runner_missing()), reason=opensim_runner_missing() or "runs")
 def test_stored_reference_is_what_opensim_computes(tmp_path):
     """One case regenerated with OpenSim (its own process, make_arm26_references.py) equals the stored file;
     the excitation histories are the script's."""

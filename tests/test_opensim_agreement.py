@@ -23,7 +23,7 @@ import pytest
 
 import myodyn
 
-from conftest import opensim_available
+from conftest import opensim_available, opensim_runner_missing
 from myodyn.io import read_excitations
 
 REF = Path(__file__).parent / "reference"
@@ -250,7 +250,7 @@ def test_references_reach_both_limit_zones():
 
 
 
-@pytest.mark.skipif(not opensim_available(), reason="OpenSim 4.6 not installed (pip install opensim==4.6)")
+@pytest.mark.skipif(bool(opensim_runner_missing()), reason=opensim_runner_missing() or "runs")
 def test_stored_references_are_what_opensim_computes(tmp_path):
     """Regenerate the references with OpenSim (in its own process) and compare with the stored ones."""
     import subprocess
