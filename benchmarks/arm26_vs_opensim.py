@@ -104,9 +104,9 @@ def myodyn_run(model, exc, rtol, atol, repeats):
 def cold_run(exc, rtol, atol):
     """A new process with an empty compile cache: (process wall s, compile s, simulate s)."""
     code = ("import time; t0 = time.perf_counter(); import math, myodyn; from myodyn.io import read_excitations; "
-            "from myodyn.simulate import _compiled_rosenbrock; "
+            "from myodyn.compiled import compiled_rosenbrock; "
             f"m = myodyn.load({str(MODEL)!r}, skip_unsupported=True); t1 = time.perf_counter(); "
-            "_compiled_rosenbrock(m.system); t2 = time.perf_counter(); "
+            "compiled_rosenbrock(m.system); t2 = time.perf_counter(); "
             f"myodyn.simulate(m, read_excitations({str(exc)!r}), t_end={T_END}, output_dt=0.01, "
             f"initial={{k: math.radians(v) for k, v in {INIT!r}.items()}}, "
             f"integrator=myodyn.Rosenbrock(rtol={rtol}, atol={atol})); "

@@ -37,14 +37,14 @@ def main(names):
     os.environ["MYODYN_PROGRESS"] = "off"
     import myodyn
     from myodyn import progress
-    from myodyn.simulate import _compiled_rosenbrock
+    from myodyn.compiled import compiled_rosenbrock
     rows = []
     for name in names:
         model = myodyn.load(name)
         name = Path(name).stem
         n_records = len(progress._records())
         t0 = time.perf_counter()
-        native = _compiled_rosenbrock(model.system)
+        native = compiled_rosenbrock(model.system)
         wall = time.perf_counter() - t0
         records = progress._records()
         if len(records) == n_records:

@@ -30,6 +30,7 @@ import numpy as np
 from .errors import InputError
 from .io.setup import ToolSetup, read_setup
 from .io.sto import write_storage
+from .simulate import Adaptive, Rosenbrock, default_integrator
 
 #: AbstractTool's defaults (OpenSim 4.6), used when a setup leaves the element out
 DEFAULTS = {"initial_time": 0.0, "final_time": 1.0, "integrator_error_tolerance": 1e-5, "output_precision": 8,
@@ -107,7 +108,6 @@ def _opensim_state_order(model):
 
 def _forward(setup, model, notes, output_dt):
     import myodyn
-    from .simulate import Adaptive, Rosenbrock, default_integrator
     ti, tf = _get(setup, "initial_time"), _get(setup, "final_time")
     tol = _get(setup, "integrator_error_tolerance")
     integrator = default_integrator(tol, tol)

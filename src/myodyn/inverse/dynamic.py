@@ -39,7 +39,9 @@ import numpy as np
 from .. import progress as _progress
 from ..continuation import SMOOTHING_STAGES, WARM_START, has_kinks, smoothed
 from ..errors import InputError, ModelError, SolverError
+from ..initial import initial_state
 from ..results import SolverReport
+from ..simulate import simulate
 
 
 #: upper bound of the normalised tendon-force state in the collocation
@@ -175,7 +177,6 @@ def _guess(model, motion, p, static_cols, tau):
     static optimisation's activations, scaled per node (a few secant steps on one factor) so that
     the muscles in static equilibrium with their elastic tendons supply the moment ``tau``
     (n_q, n_t); the fiber velocities the explicit dynamics give there."""
-    from ..simulate import initial_state
 
     sys_ = model.system
     nq, n_t = sys_.n_q, motion.time.size
@@ -445,7 +446,6 @@ def replay_error(model, motion, p, E, S, ext, held=()):
     muscles in ``held`` (indices) and linear between nodes for the others, and external moments
     ext (n_q, n_t) linear between nodes."""
     from ..inputs import PiecewiseConstant, PiecewiseLinear
-    from ..simulate import simulate
 
     t = motion.time - motion.time[0]                  # simulate starts at t = 0
     nq = model.system.n_q

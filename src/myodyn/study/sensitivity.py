@@ -22,6 +22,10 @@ import math
 import numpy as np
 import pandas as pd
 
+from ..initial import initial_state
+from ..inputs import Schedule
+from ..schedule import input_signals, output_times
+from ..simulate import Adaptive, integrate_cvodes
 from .spec import DELAY, Case, ParameterSpace
 
 
@@ -96,7 +100,7 @@ def local_sensitivities(study, include_structural=False, rel_step=1e-3) -> pd.Da
 # -- exact local sensitivities of forward simulations --------------------------------------------
 class _Augmented:
     """The system with its forward sensitivities: z = [x; vec(S)], S = dx/dp (n_x, n_p), and
-    S' = df/dx S + df/dp, in the shape :func:`myodyn.simulate._adaptive` integrates."""
+    S' = df/dx S + df/dp, in the shape :func:`myodyn.simulate.integrate_cvodes` integrates."""
 
     def __init__(self, sys):
         import casadi as ca
@@ -120,8 +124,6 @@ def exact_local_sensitivities(study) -> pd.DataFrame:
     :func:`local_sensitivities`."""
     import casadi as ca
 
-    from ..inputs import Schedule
-    from ..simulate import Adaptive, _adaptive, _input_signals, _output_times, initial_state
     from .execute import _task
 
     model, task = study.model, _task(study)
@@ -129,7 +131,7 @@ def exact_local_sensitivities(study) -> pd.DataFrame:
         raise ValueError("exact sensitivities are for simulate tasks")
     sys = model.system
     p = model.parameter_values
-    signals, _ = _input_signals(model, task.signals, None)
+    signals, _ = input_signals(model, task.signals, None)
     schedule = Schedule.build(signals, task.t_end)
     u0 = schedule(0.0)[:, 0]
     given = {model.states.index(k) for k in task.initial}
@@ -150,17 +152,9 @@ def exact_local_sensitivities(study) -> pd.DataFrame:
         Jx, Jp = (np.array(ca.Function("j", [x, ps], [ca.jacobian(f, v)])(x0, p)) for v in (x, ps))
         D[idx] = -np.linalg.solve(Jx[np.ix_(idx, idx)], Jp[idx])
     aug = _Augmented(sys)
-    times = _output_times(task.t_end, task.output_dt)
+    times = output_times(task.t_end, task.output_dt)
     strategy = Adaptive(rtol=task.rtol, atol=task.atol)
-    edges = np.concatenate([[0.0], schedule.jumps(), [task.t_end]])
-    Z = np.zeros((aug.n_x, times.size))
-    z = np.concatenate([x0, D.ravel(order="F")])
-    for a, b in zip(edges[:-1], edges[1:]):
-        inside = (times >= a) & (times <= b)
-        grid = np.unique(np.concatenate([[a, b], times[inside], schedule.breaks[(schedule.breaks > a) & (schedule.breaks < b)]]))
-        Zp, _ = _adaptive(aug, strategy, grid, schedule, z, p)
-        Z[:, inside] = Zp[:, np.searchsorted(grid, times[inside])]
-        z = Zp[:, -1]
+    Z, _ = integrate_cvodes(aug, strategy, task.t_end, times, schedule, np.concatenate([x0, D.ravel(order="F")]), p)
     n_x, n_p = sys.n_x, sys.n_p
     X = Z[:n_x]                                              # (n_x, n_t)
     S = Z[n_x:].reshape(n_x, n_p, times.size, order="F")     # (n_x, n_p, n_t)

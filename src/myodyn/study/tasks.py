@@ -21,7 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, MyodynError
-from ..inputs import Signal
+from ..compiled import system_cache
+from ..inputs import Schedule, Signal
+from ..schedule import check_excitation_bounds, input_signals
+from ..simulate import Rosenbrock, simulate_batch
 from .outcomes import Trajectory
 from .spec import DELAY, quantity
 
@@ -175,9 +178,8 @@ class SimulateTask:
         else:
             raise InputError(f"{where}.excitations: expected a file name, {{muscle: signal}}, {{time: [...], muscle: "
                              f"[...]}} or a DataFrame, got {exc!r}")
-        from ..simulate import _check_excitation_bounds, _input_signals
-        sig, _ = _input_signals(model, self.signals, None)
-        _check_excitation_bounds(model, sig, self.t_end)
+        sig, _ = input_signals(model, self.signals, None)
+        check_excitation_bounds(model, sig, self.t_end)
 
     def excitations(self, delay=0.0):
         if not delay:
@@ -211,9 +213,8 @@ class SimulateTask:
         sys = model.system
         if not names:
             return {}
-        from ..simulate import _cache
         key = ("study-outputs", tuple(names))
-        cache = _cache(sys)
+        cache = system_cache(sys)
         fn = cache.get(key)
         if fn is None:
             import casadi as ca
@@ -236,8 +237,6 @@ class SimulateTask:
         return {n: Y[k] for k, n in enumerate(names)}
 
     def _run_batch(self, model, cases, exc, needs, out, idx):
-        from ..inputs import Schedule
-        from ..simulate import _input_signals, simulate_batch
         P = np.array([c.p for c in cases])
         try:
             b = simulate_batch(model, exc, self.t_end, self.initial, self.output_dt, parameters=P,
@@ -246,7 +245,7 @@ class SimulateTask:
             for i in idx:
                 out[i] = TaskOutput(str(e))
             return
-        signals, _ = _input_signals(model, exc, None)
+        signals, _ = input_signals(model, exc, None)
         U = Schedule.build(signals, self.t_end)(b.time)
         states = set(model.states.names)
         keep = any(c.keep for c in cases)
@@ -283,7 +282,6 @@ class SimulateTask:
 
 
 def _rosenbrock(rtol, atol):
-    from ..simulate import Rosenbrock
     return Rosenbrock(rtol=rtol, atol=atol)
 
 

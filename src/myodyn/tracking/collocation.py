@@ -52,6 +52,7 @@ import numpy as np
 from .. import progress as _progress
 from ..continuation import SMOOTHING_STAGES, WARM_START, has_kinks, smoothed
 from ..errors import InputError
+from ..initial import initial_state
 from .result import finish
 
 #: Hermite-Simpson: constrain the midpoint excitations to the mean of their interval's ends
@@ -146,7 +147,6 @@ def scales(resolved):
 def _guess(resolved, times, E0=0.1):
     """(X, E, V, A) on the points: the target's coordinates and their finite-difference speeds and
     accelerations, excitation = activation = E0, muscles in static equilibrium, v~ of the explicit model."""
-    from ..simulate import initial_state
 
     model = resolved.model
     sys_ = model.system

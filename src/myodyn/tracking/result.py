@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import ModelError, SolverError
 from ..results import Result, SolverReport
+from ..simulate import simulate
 
 #: keys every report holds (the CLI's REPORT.json)
 REPORT_KEYS = ("converged", "iterations", "objective", "rms_error_deg", "max_error_deg", "max_constraint_violation",
@@ -148,7 +149,6 @@ def replay(resolved, time, X, E, hold=False, rtol=1e-8, atol=1e-10):
 
     Returns (result, rms, max) with the errors (deg) of every free coordinate against the solution at
     its own times, or (None, inf, inf) with a message if the simulation fails."""
-    from ..simulate import simulate
 
     model = resolved.model
     t = np.asarray(time) - time[0]

@@ -41,6 +41,7 @@ import numpy as np
 
 from .. import progress as _progress
 from ..errors import InputError
+from ..initial import equilibrium
 from .result import finish
 
 #: RK4 step, s
@@ -251,7 +252,6 @@ def _initial_equilibrium(model, x_fixed, p, e_lo, e_hi):
     excitation e: a linear interpolant of equilibria solved on a grid of excitations in [e_lo, e_hi],
     refined by the system's Newton steps on the equilibrium residual (``MuscleFunctions.newton``),
     all symbolic: exact derivatives, compilable."""
-    from ..simulate import _equilibrium
     from .collocation import projection
     sys_ = model.system
     nq = sys_.n_q
@@ -267,7 +267,7 @@ def _initial_equilibrium(model, x_fixed, p, e_lo, e_hi):
         proj = []
         for eg in grid:
             a = float(m.activation.effective(eg)) if m.activation.states else float(eg)
-            proj.append(float(projection(m, _equilibrium(model, m, a, q, qd, p)[0], l_MT)))
+            proj.append(float(projection(m, equilibrium(model, m, a, q, qd, p)[0], l_MT)))
         start = ca.interpolant(f"{m.name}_equilibrium_guess", "linear", [grid], proj)(e[k])
         a = m.activation.effective(e[k]) if m.activation.states else e[k]
         x_eq = f.newton(start, a, l_MT, v_MT, p)[0]

@@ -1,0 +1,235 @@
+"""Initial states: coordinates at their defaults unless given, speeds 0, activation =
+excitation(0), muscle states from static equilibrium (as OpenSim's ``equilibrateMuscles``),
+for one parameter vector (:func:`initial_state`) or many (:func:`initial_states`); the
+equilibrium of one muscle (:func:`equilibrium`) and its helpers over many columns.
+"""
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import brentq
+
+from .compiled import system_cache
+from .errors import InputError, ModelError, SolverError
+from .muscle.musculotendon import MIN_PROJECTION
+from .native import compiled_functions
+from .system import EQUILIBRIUM_GRID
+
+
+def initial_state(model, initial=None, excitation0=None, parameters=None):
+    """x0 (n_x,): coordinates at their defaults unless given, speeds 0, activation = excitation(0),
+    muscle states from static equilibrium (as OpenSim's ``equilibrateMuscles``) unless given.
+
+    ``initial``: {name: value}, names a state path or a short form (``elbow_flexion``,
+    ``elbow_flexion/speed``, ``flexor/activation``), values SI (rad, rad/s, m).
+    """
+    sys = model.system
+    p = model.parameter_vector(parameters) if not isinstance(parameters, np.ndarray) else parameters
+    x0 = np.zeros(sys.n_x)
+    nq = sys.n_q
+    for j, c in enumerate(model.skeleton.coordinates):
+        x0[j] = c.default_value
+    given = set()
+    for key, value in (initial or {}).items():
+        i = model.states.index(key, "state")
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise InputError(f"initial value of {key}: expected a number (SI units), got {value!r}") from None
+        if not math.isfinite(v):
+            raise InputError(f"initial value of {key}: must be finite, got {v}")
+        x0[i] = v
+        given.add(i)
+    for j, c in enumerate(model.skeleton.coordinates):
+        if c.locked and x0[nq + j] != 0.0:
+            raise InputError(f"{model.source}: {c.name} is locked; its initial speed must be 0, got {x0[nq + j]:g} rad/s")
+        if c.clamped and j in given and not c.range[0] <= x0[j] <= c.range[1]:
+            raise InputError(f"{model.source}: initial value of {c.name}, {math.degrees(x0[j]):.4g} deg, is outside its "
+                             f"clamped range [{math.degrees(c.range[0]):.4g}, {math.degrees(c.range[1]):.4g}] deg")
+    u0 = np.zeros(len(model.muscles)) if excitation0 is None else np.asarray(excitation0, dtype=float)
+    i = 2 * nq
+    q, qd = x0[:nq], x0[nq:2 * nq]
+    for k, m in enumerate(model.muscles):
+        n_act = len(m.activation.states)
+        if n_act and i not in given:
+            x0[i] = u0[k]
+        a = float(m.activation.effective(x0[i])) if n_act else float(u0[k])
+        j = i + n_act
+        if m.formulation.states and j not in given:
+            x0[j:j + len(m.formulation.states)] = equilibrium(model, m, a, q, qd, p)
+        i += len(m.states)
+    return x0
+
+
+def equilibrium(model, m, a, q, qd, p):
+    """Muscle states at static equilibrium: solve tendon force = fiber force along the tendon."""
+    f = model.system.muscle_functions[m.name]
+    # p as a CasADi DM once: numpy -> DM conversion was half the cost of each of the ~20 calls
+    p_dm = ca.DM(p)
+    l_MT = float(f.length(q, p_dm))
+    v_MT = float(f.speed(q, qd, p_dm))
+    l_opt = p[model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]   # as overridden, if so
+    lo, hi = MIN_PROJECTION * l_opt, l_MT
+    pose = ", ".join(f"{c}={math.degrees(v):.1f} deg" for c, v in zip(model.coordinate_names, q))
+    where = f"{model.source}: muscle {m.name} at {pose} (l_MT = {l_MT:.4f} m, activation {a:.3g})"
+    if not hi > lo:
+        raise ModelError(f"{where}: no muscle equilibrium, the musculotendon is shorter than the minimum fiber length")
+    grid = np.linspace(lo, hi, EQUILIBRIUM_GRID)
+    r = f.residual_grid(grid, a, l_MT, v_MT, p_dm).full().ravel()
+    sign = np.nonzero(np.sign(r[:-1]) * np.sign(r[1:]) <= 0)[0]
+    if not np.all(np.isfinite(r)) or sign.size == 0:
+        raise ModelError(f"{where}: no muscle equilibrium exists (tendon force never balances fiber force; "
+                         f"tendon_slack_length {p[model.parameters.index(f'/forceset/{m.name}/tendon_slack_length')]:.6g} m, "
+                         f"optimal_fiber_length {l_opt:.6g} m). Choose another pose or muscle parameters.")
+    k = int(sign[-1])  # the longest-tendon root: the fiber on its physiological branch
+    lo, hi = grid[k], grid[k + 1]
+    if r[k] * r[k + 1] >= 0:
+        x_eq = grid[k + (r[k] != 0)]
+    else:
+        guess = lo + (hi - lo) * r[k] / (r[k] - r[k + 1])
+        x_new, r_new = (float(v) for v in f.newton(guess, a, l_MT, v_MT, p_dm))
+        if lo <= x_new <= hi and abs(r_new) < 1e-12:
+            x_eq = x_new
+        else:                  # Newton left the bracket: bisection-safe root finding
+            res = lambda x: float(f.residual(x, a, l_MT, v_MT, p_dm))
+            x_eq = brentq(res, lo, hi, xtol=1e-14, rtol=1e-14)
+    return np.array(f.state_from_projection(x_eq, l_MT, p_dm)).ravel()
+
+
+def initial_states(model, initial=None, excitation0=None, parameters=None):
+    """x0 for many parameter vectors at once: ``parameters`` (n_case, n_p) -> X0 (n_case, n_x).
+
+    The same rule as :func:`initial_state` (coordinates and given states shared by all cases,
+    muscle states from static equilibrium per case), with the equilibrium's sign-change scan and
+    Newton refinement evaluated for all cases in one mapped CasADi call. A case whose scan or
+    Newton step is not clean is solved by :func:`initial_state` itself (so its error, e.g. no
+    equilibrium, is raised there); returns (X0, errors) with errors {case index: message}.
+    """
+    P = np.atleast_2d(np.asarray(parameters, dtype=float))
+    n_case = P.shape[0]
+    sys = model.system
+    # shared part (coordinates, speeds, given states, activations): the first case's rule
+    nq = sys.n_q
+    base = np.zeros(sys.n_x)
+    for j, c in enumerate(model.skeleton.coordinates):
+        base[j] = c.default_value
+    given = set()
+    for key, value in (initial or {}).items():
+        i = model.states.index(key, "state")
+        base[i] = float(value)
+        given.add(i)
+    X0 = np.tile(base, (n_case, 1))
+    u0 = np.zeros(len(model.muscles)) if excitation0 is None else np.asarray(excitation0, dtype=float)
+    q, qd = base[:nq], base[nq:2 * nq]
+    slow = set()
+    i = 2 * nq
+    for k, m in enumerate(model.muscles):
+        n_act = len(m.activation.states)
+        if n_act and i not in given:
+            X0[:, i] = u0[k]
+        a = float(m.activation.effective(X0[0, i])) if n_act else float(u0[k])
+        j = i + n_act
+        if m.formulation.states and j not in given:
+            f = equilibrium_functions(sys, m.name)
+            l_MT = f["length"](q, P.T)[0].ravel()
+            v_MT = f["speed"](q, qd, P.T)[0].ravel()
+            l_opt = P[:, model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]
+            lo, hi = MIN_PROJECTION * l_opt, l_MT
+            ok = hi > lo
+            grid = np.linspace(lo, np.where(ok, hi, lo + 1.0), EQUILIBRIUM_GRID)      # (grid, case)
+            r = f["residual"](grid.T.reshape(1, -1), a, np.repeat(l_MT, EQUILIBRIUM_GRID),
+                              np.repeat(v_MT, EQUILIBRIUM_GRID), np.repeat(P, EQUILIBRIUM_GRID, axis=0).T)[0]
+            r = r.reshape(n_case, EQUILIBRIUM_GRID)
+            change = np.sign(r[:, :-1]) * np.sign(r[:, 1:]) <= 0
+            ok &= np.all(np.isfinite(r), axis=1) & change.any(axis=1)
+            kk = EQUILIBRIUM_GRID - 2 - np.argmax(change[:, ::-1], axis=1)          # the last sign change
+            rows = np.arange(n_case)
+            g_lo, g_hi = grid[kk, rows], grid[kk + 1, rows]
+            r_lo, r_hi = r[rows, kk], r[rows, kk + 1]
+            strict = r_lo * r_hi < 0
+            with np.errstate(divide="ignore", invalid="ignore"):
+                guess = np.where(strict, g_lo + (g_hi - g_lo) * r_lo / (r_lo - r_hi), g_lo)
+            x_new, r_new = (v.ravel() for v in f["newton"](guess, a, l_MT, v_MT, P.T))
+            newton_ok = (g_lo <= x_new) & (x_new <= g_hi) & (np.abs(r_new) < 1e-12)
+            x_eq = np.where(strict, x_new, np.where(r_lo != 0, g_hi, g_lo))
+            redo = np.nonzero(strict & ~newton_ok & ok)[0]
+            if redo.size:            # Newton left the bracket: a bracketing root finder, all cases at once
+                x_b, conv = bracketed_roots(f["residual"], a, l_MT[redo], v_MT[redo], P[redo], g_lo[redo],
+                                             g_hi[redo], r_lo[redo], r_hi[redo])
+                x_eq[redo] = x_b
+                ok[redo[~conv]] = False
+            states = f["state_from_projection"](x_eq, l_MT, P.T)[0].T                 # (case, n_states)
+            X0[:, j:j + len(m.formulation.states)] = states
+            slow |= set(np.nonzero(~ok)[0].tolist())
+        i += len(m.states)
+    errors = {}
+    for c in sorted(slow):               # the scalar path: bisection fallback, or the error it raises
+        try:
+            X0[c] = initial_state(model, initial, u0, P[c])
+        except (ModelError, InputError) as e:
+            X0[c] = np.nan
+            errors[c] = str(e)
+    return X0, errors
+
+
+def equilibrium_functions(sys, muscle):
+    """The muscle's equilibrium helpers evaluated over many columns: compiled C where a compiler
+    exists (:func:`myodyn.native.compiled_functions`, ~50x faster), else CasADi maps. Each takes
+    inputs of shape (rows, n_col) or (rows,) and returns a list of (rows, n_col) arrays."""
+    cache = system_cache(sys)
+    key = ("equilibrium", muscle)
+    if key not in cache:
+        f = sys.muscle_functions[muscle]
+        fns = {k: getattr(f, k) for k in ("length", "speed", "residual", "newton", "state_from_projection")}
+        try:
+            cache[key] = compiled_functions(fns)
+        except SolverError:
+            def mapped(fn):
+                def call(*args):
+                    n = max(np.atleast_2d(np.asarray(a, dtype=float)).shape[1] if np.ndim(a) == 2 else
+                            (np.size(a) if fn.numel_in(k) == 1 else 1) for k, a in enumerate(args))
+                    return [np.asarray(o) for o in fn.map(n)(*args)]
+                return call
+            cache[key] = {k: mapped(fn) for k, fn in fns.items()}
+    return cache[key]
+
+
+def bracketed_roots(residual, a, l_MT, v_MT, P, lo, hi, r_lo, r_hi, xtol=1e-14, max_iter=200):
+    """Roots of the equilibrium residual in [lo, hi] (opposite signs at the ends), one per case,
+    by the Illinois variant of regula falsi with a bisection step whenever it stalls; converged
+    when the bracket is below ``xtol`` (m, as the scalar path's ``brentq``) or a residual is 0.
+    Returns (x (n,), converged (n,) bool)."""
+    n = lo.size
+    lo, hi, r_lo, r_hi = lo.copy(), hi.copy(), r_lo.copy(), r_hi.copy()
+    x = 0.5 * (lo + hi)
+    done = np.zeros(n, dtype=bool)
+    side = np.zeros(n, dtype=int)
+    for it in range(max_iter):
+        act = np.nonzero(~done)[0]
+        if act.size == 0:
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xs = (lo * r_hi - hi * r_lo) / (r_hi - r_lo)
+        bis = ~np.isfinite(xs) | (xs <= lo) | (xs >= hi) | (it % 8 == 7)
+        # only the unfinished cases move: a case's root never depends on which others share the call
+        x = np.where(done, x, np.where(bis, 0.5 * (lo + hi), xs))
+        r = residual(x[act], a, l_MT[act], v_MT[act], P[act].T)[0].ravel()
+        r_all = np.zeros(n)
+        r_all[act] = r
+        left = np.zeros(n, dtype=bool)
+        left[act] = np.sign(r) == np.sign(r_lo[act])      # the root is to the right of x
+        right = np.zeros(n, dtype=bool)
+        right[act] = ~left[act]
+        # Illinois: halve the kept end's residual when the same end is kept twice
+        r_hi = np.where(left & (side == 1), 0.5 * r_hi, r_hi)
+        r_lo = np.where(right & (side == -1), 0.5 * r_lo, r_lo)
+        lo, r_lo = np.where(left, x, lo), np.where(left, r_all, r_lo)
+        hi, r_hi = np.where(right, x, hi), np.where(right, r_all, r_hi)
+        side = np.where(left, 1, np.where(right, -1, side))
+        zero = np.zeros(n, dtype=bool)
+        zero[act] = r == 0
+        done |= zero | (hi - lo <= xtol) | ~np.isfinite(x)
+    finite = np.isfinite(x)
+    return x, done & finite
