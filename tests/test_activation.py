@@ -263,3 +263,18 @@ def test_first_order_switch_smoothing_blends_only_near_the_switch():
     assert FirstOrderActivation(switch_smoothing=0.0).rate(0.2, 0.7) == exact.rate(0.2, 0.7)
     with pytest.raises(ModelError, match="switch_smoothing must be >= 0"):
         FirstOrderActivation(switch_smoothing=-1.0)
+
+
+def test_initial_activation_limited_as_opensim_stores_it():
+    """OpenSim's Millard2012EquilibriumMuscle::setActivation limits the stored state to [a_min, 1];
+    Thelen2003Muscle stores it as given (the emg agreement cases start below a_min and show both)."""
+    import math
+
+    import myodyn
+    from myodyn.muscle import FirstOrderActivation
+    assert FirstOrderActivation(limit_initial=True).initial(0.004) == 0.01
+    assert FirstOrderActivation().initial(0.004) == 0.004
+    for cls, expect in (("Millard2012EquilibriumMuscle", 0.01), ("Thelen2003Muscle", 0.004)):
+        model = myodyn.load(myodyn.models.path(f"elbow1dof_{cls}"))
+        x0 = myodyn.initial_state(model, {"elbow_flexion": math.radians(30)}, [0.004, 0.3])
+        assert x0[model.states.index("flexor/activation", "state")] == expect

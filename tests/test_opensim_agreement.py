@@ -29,7 +29,7 @@ from myodyn.io import read_excitations
 REF = Path(__file__).parent / "reference"
 MODELS = myodyn.models.DIR
 CLASSES = ["Thelen2003Muscle", "DeGrooteFregly2016Muscle", "Millard2012EquilibriumMuscle", "RigidTendonMuscle"]
-CASES = ["bursts", "sines", "ramps"]
+CASES = ["bursts", "sines", "ramps", "steps", "emg", "cocontraction"]
 Q = "/jointset/elbow/elbow_flexion/value"
 
 
@@ -39,7 +39,7 @@ def _model_path(cls):
 
 
 _models = {}
-ARM_CASES = ["arm_bursts", "arm_sines", "arm_ramps"]
+ARM_CASES = ["arm_bursts", "arm_sines", "arm_ramps", "arm_steps", "arm_emg", "arm_cocontraction"]
 ARM_INIT = {"shoulder_elevation": math.radians(10), "elbow_flexion": math.radians(30)}
 # family: (angle deg, activation, tendon force / F0, moment arm m), 3-4x the measured maxima above
 TOL = {"elbow1dof": (5e-3, 2e-6, 1e-4, 4e-6),
@@ -60,6 +60,12 @@ def _simulate(cls, case, family="elbow1dof"):
                                   rtol=1e-8, atol=1e-8)
 
 
+def _reported_activation(muscle, state):
+    """The activation OpenSim's Muscle::getActivation reports: limited to [a_min, 1] (Thelen2003Muscle limits
+    what it reports and uses, not its state: an excitation below a_min at the start shows the difference)."""
+    return np.clip(state, getattr(muscle.activation, "minimum_activation", 0.0), 1.0)
+
+
 @pytest.mark.parametrize("case", CASES)
 @pytest.mark.parametrize("cls", CLASSES)
 def test_trajectory_matches_opensim(cls, case):
@@ -69,12 +75,13 @@ def test_trajectory_matches_opensim(cls, case):
     tol_q, tol_a, tol_f, tol_r = TOL["elbow1dof"]
     q_err = np.degrees(np.max(np.abs(r[Q] - ref[Q])))
     assert q_err < tol_q, f"elbow angle differs by {q_err:.3g} deg"
-    # the case reaches into both joint-limit zones (5 and 140 deg) or at least moves a lot
-    assert np.degrees(np.ptp(ref[Q])) > 40
+    # the case reaches into both joint-limit zones (5 and 140 deg) or at least moves a lot (co-contraction
+    # stiffens the joint: 29 deg)
+    assert np.degrees(np.ptp(ref[Q])) > (25 if case == "cocontraction" else 40)
     for m in model.muscles:
         p = f"/forceset/{m.name}"
         if f"{p}/activation" in ref:
-            a_err = np.max(np.abs(r[f"{p}/activation"] - ref[f"{p}/activation"]))
+            a_err = np.max(np.abs(_reported_activation(m, r[f"{p}/activation"]) - ref[f"{p}/activation"]))
             assert a_err < tol_a, f"{m.name} activation differs by {a_err:.3g}"
         f_err = np.max(np.abs(r[f"{p}|tendon_force"] - ref[f"{p}|tendon_force"]))
         assert f_err < tol_f * m.max_isometric_force, f"{m.name} tendon force differs by {f_err:.3g} N"
@@ -97,7 +104,7 @@ def test_two_joint_arm_matches_opensim(cls, case):
     for m in model.muscles:
         p = f"/forceset/{m.name}"
         if f"{p}/activation" in ref:
-            a_err = np.max(np.abs(r[f"{p}/activation"] - ref[f"{p}/activation"]))
+            a_err = np.max(np.abs(_reported_activation(m, r[f"{p}/activation"]) - ref[f"{p}/activation"]))
             assert a_err < tol_a, f"{m.name} activation differs by {a_err:.3g}"
         f_err = np.max(np.abs(r[f"{p}|tendon_force"] - ref[f"{p}|tendon_force"]))
         assert f_err < tol_f * m.max_isometric_force, f"{m.name} tendon force differs by {f_err:.3g} N"

@@ -54,7 +54,7 @@ def initial_state(model, initial=None, excitation0=None, parameters=None):
     for k, m in enumerate(model.muscles):
         n_act = len(m.activation.states)
         if n_act and i not in given:
-            x0[i] = u0[k]
+            x0[i] = m.activation.initial(float(u0[k]))
         a = float(m.activation.effective(x0[i])) if n_act else float(u0[k])
         j = i + n_act
         if m.formulation.states and j not in given:

@@ -33,8 +33,29 @@ def _smooth_pulse(t, start, end, level, base, edge=0.01):
     return base + (level - base) * np.minimum(up, down)
 
 
+def _step(t, times, levels):
+    """Steps between levels at the given times, each edge one 5 ms sample long (as a file holds them)."""
+    return np.asarray(levels, dtype=float)[np.searchsorted(np.asarray(times), t, side="right")]
+
+
+def _emg_envelope(t, seed, bursts, base=0.03, cutoff=8.0):
+    """A processed-EMG-like envelope: full-wave rectified white noise modulated by bursts
+    [(start, end, level)], low-passed (2nd-order Butterworth, ``cutoff`` Hz, zero phase) and kept in
+    [0, 1]: the sample-to-sample wiggle of a real envelope, not a smooth function."""
+    from scipy.signal import butter, filtfilt
+    rng = np.random.default_rng(seed)
+    fs = 1000.0
+    tt = np.arange(0.0, T_END + 1e-9, 1 / fs)
+    drive = base + sum(_smooth_pulse(tt, a, b, lev, 0.0, edge=0.05) for a, b, lev in bursts)
+    raw = np.abs(rng.standard_normal(tt.size)) * drive * np.sqrt(np.pi / 2)   # mean |N(0,1)| = sqrt(2/pi)
+    b, a = butter(2, cutoff / (fs / 2))
+    env = filtfilt(b, a, raw)
+    return np.clip(np.interp(t, tt, env), 0.0, 1.0)
+
+
 def cases():
-    """Excitation histories (time, flexor, extensor) that reach both joint-limit zones."""
+    """Excitation histories (time, flexor, extensor) that reach both joint-limit zones; steps, EMG-like
+    envelopes and co-contraction for the speed-at-defaults benchmark (issue 14)."""
     t = np.round(np.arange(0.0, T_END + 1e-9, 0.005), 6)
     return {
         # flexor burst drives the elbow into the upper limit zone, extensor burst into the lower one
@@ -44,6 +65,14 @@ def cases():
         # a slow flexor ramp up and down against a constant extensor, then a step of the extensor
         "ramps": (t, np.interp(t, [0, 0.8, 1.4, 2.0], [0.01, 0.5, 0.05, 0.05]),
                   np.where(t < 1.5, 0.05, 0.6)),
+        # steps of either muscle (each edge one sample), flexing, holding, extending
+        "steps": (t, _step(t, [0.3, 0.9, 1.6], [0.02, 0.5, 0.15, 0.02]), _step(t, [0.6, 1.2, 1.6], [0.03, 0.25, 0.6, 0.1])),
+        # EMG-like envelopes: a flexor burst, then an extensor burst, with the other muscle's noise floor
+        "emg": (t, _emg_envelope(t, 1, [(0.2, 0.7, 0.45), (1.5, 1.8, 0.2)]),
+                _emg_envelope(t, 2, [(0.9, 1.3, 0.5)])),
+        # co-contraction: both muscles rise together, the flexor slightly ahead, then relax
+        "cocontraction": (t, np.interp(t, [0, 0.3, 0.6, 1.4, 1.7, 2.0], [0.05, 0.05, 0.7, 0.7, 0.1, 0.1]),
+                          np.interp(t, [0, 0.4, 0.7, 1.2, 1.6, 2.0], [0.05, 0.05, 0.65, 0.8, 0.1, 0.1])),
     }
 
 
@@ -57,7 +86,18 @@ def arm_cases():
     ext = _smooth_pulse(t, 1.0, 1.4, 0.6, 0.02)
     s1, s2 = 0.25 + 0.2 * np.sin(2 * np.pi * 1.2 * t), 0.25 + 0.2 * np.sin(2 * np.pi * 1.2 * t + np.pi)
     ramp = np.interp(t, [0, 0.8, 1.4, 2.0], [0.02, 0.45, 0.05, 0.05])
+    steps_f, steps_e = _step(t, [0.3, 0.9, 1.6], [0.02, 0.45, 0.15, 0.02]), _step(t, [0.6, 1.2, 1.6], [0.03, 0.2, 0.55, 0.1])
+    emg_f = _emg_envelope(t, 3, [(0.2, 0.7, 0.4), (1.5, 1.8, 0.2)])
+    emg_e = _emg_envelope(t, 4, [(0.9, 1.3, 0.45)])
+    co_f = np.interp(t, [0, 0.3, 0.6, 1.4, 1.7, 2.0], [0.05, 0.05, 0.6, 0.6, 0.1, 0.1])
+    co_e = np.interp(t, [0, 0.4, 0.7, 1.2, 1.6, 2.0], [0.05, 0.05, 0.55, 0.7, 0.1, 0.1])
     return {
+        "arm_steps": (t, {"TRIlong": steps_e, "TRIlat": steps_e, "TRImed": steps_e, "BIClong": steps_f,
+                          "BICshort": steps_f, "BRA": steps_f}),
+        "arm_emg": (t, {"TRIlong": emg_e, "TRIlat": 0.8 * emg_e, "TRImed": emg_e, "BIClong": emg_f,
+                        "BICshort": 0.9 * emg_f, "BRA": emg_f}),
+        "arm_cocontraction": (t, {"TRIlong": co_e, "TRIlat": co_e, "TRImed": co_e, "BIClong": co_f, "BICshort": co_f,
+                                  "BRA": co_f}),
         "arm_bursts": (t, {"TRIlong": ext, "TRIlat": ext, "TRImed": ext, "BIClong": flex, "BICshort": flex, "BRA": flex}),
         "arm_sines": (t, {"TRIlong": s2, "TRIlat": s2, "TRImed": 0.5 * s2, "BIClong": s1, "BICshort": s1, "BRA": 0.5 * s1}),
         "arm_ramps": (t, {"TRIlong": 0.05 + 0 * t, "TRIlat": 0.05 + 0 * t, "TRImed": np.where(t < 1.5, 0.05, 0.5),
@@ -111,6 +151,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default=str(HERE / "opensim"))
     ap.add_argument("--only", default="")
+    ap.add_argument("--cases", default="", help="comma-separated case names (default: all)")
     ap.add_argument("--excitations-out", default=str(HERE / "excitations"))
     a = ap.parse_args(argv)
     exc = write_excitations(Path(a.excitations_out))
@@ -120,12 +161,14 @@ def main(argv=None):
     jobs = [(m, exc, ["elbow_flexion=30deg"]) for m in sorted((MODELS).glob("elbow1dof_*.osim"))]
     jobs += [(m, arm_exc, ["shoulder_elevation=10deg", "elbow_flexion=30deg"])
              for m in sorted((MODELS).glob("arm2dof_*.osim"))]
-    jobs += [(arm26_four_muscles(out), {k: v for k, v in arm_exc.items() if k != "arm_ramps"},
+    jobs += [(arm26_four_muscles(out), {k: v for k, v in arm_exc.items() if k in ("arm_bursts", "arm_sines")},
               ["r_shoulder_elev=10deg", "r_elbow_flex=30deg"])]
     for model, cases_, init in jobs:
         if a.only not in model.name:
             continue
         for case, path in cases_.items():
+            if a.cases and case not in a.cases.split(","):
+                continue
             target = out / f"{model.stem}__{case}.csv"
             dt = "0.01" if model.name.startswith("elbow1dof") else "0.02"      # keep the arm files small
             if model.name.startswith("arm26"):

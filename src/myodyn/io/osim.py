@@ -661,7 +661,8 @@ class _Importer:
             activation = self.build(el, FirstOrderActivation,
                                     activation_time_constant=self.number(el, "activation_time_constant", 0.010),
                                     deactivation_time_constant=self.number(el, "deactivation_time_constant", 0.040),
-                                    minimum_activation=self.number(el, "minimum_activation", 0.01))
+                                    minimum_activation=self.number(el, "minimum_activation", 0.01),
+                                    limit_initial=True)
         formulation = self.build(el, FiberLength, fiber_damping=damping if damped else 0.0,
                                  minimum_normalized_fiber_length=l_min)
         return self.build(el, Muscle, name=el.get("name"), path=self.muscle_path(el), curves=curves,

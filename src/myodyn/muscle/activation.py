@@ -66,6 +66,9 @@ class FirstOrderActivation:
     deactivation_time_constant: float = 0.060  # s
     minimum_activation: float = 0.01
     switch_smoothing: float = 0.0
+    # OpenSim's Millard2012EquilibriumMuscle stores an activation set on it limited to [a_min, 1]
+    # (Millard2012EquilibriumMuscle::setActivation clamps it); Thelen2003Muscle stores it as given
+    limit_initial: bool = False
 
     kind = "first_order"
     states = ("activation",)
@@ -86,6 +89,10 @@ class FirstOrderActivation:
     def effective(self, a):
         """The activation the muscle uses (OpenSim limits it to [a_min, 1])."""
         return op.fmin(op.fmax(a, self.minimum_activation), 1.0)
+
+    def initial(self, u: float) -> float:
+        """The activation state a simulation starts from when it starts at excitation ``u``."""
+        return min(max(u, self.minimum_activation), 1.0) if self.limit_initial else u
 
     def equation(self, name: str) -> tuple[str, str]:
         text = (f"d a_{name}/dt = (u - a)/tau,  tau = {self.activation_time_constant:g} (0.5 + 1.5 a) if u > a "
@@ -121,6 +128,10 @@ class SmoothActivation:
 
     def effective(self, a):
         return op.fmin(op.fmax(a, self.minimum_activation), 1.0) if self.minimum_activation > 0 else a
+
+    def initial(self, u: float) -> float:
+        """The activation state a simulation starts from at excitation ``u``: ``u`` itself."""
+        return u
 
     def equation(self, name: str) -> tuple[str, str]:
         text = (f"d a_{name}/dt = [(f + 0.5)/({self.activation_time_constant:g} (0.5 + 1.5 a)) + "
