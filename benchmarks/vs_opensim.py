@@ -1,21 +1,28 @@
-"""Forward simulation, myodyn against OpenSim 4.6, on the same .osim files and excitations.
+"""Forward simulation as users run it, myodyn against OpenSim 4.6, on the same .osim files and excitation files.
 
-    python benchmarks/vs_opensim.py [--models elbow1dof|arm2dof] [--repeats 10]
-                                    [--out benchmarks/results/vs_opensim.txt]
+    python benchmarks/vs_opensim.py [--models elbow1dof|arm2dof|MODEL] [--cases bursts,emg,...] [--repeats 5]
+                                    [--no-first-call] [--out benchmarks/results/vs_opensim.txt]
 
-For each model: OpenSim's Manager.integrate at accuracy 1e-5 (ForwardTool's default), one call
-over the whole 2 s, model loading and equilibration excluded (in its own process:
-_opensim_run.py); myodyn's ``simulate`` second and later calls (compilation excluded; input
-checks, initial equilibrium and integration included; output every 10 ms). Both trajectories
-are checked against OpenSim's accuracy-1e-8 reference in tests/reference/opensim (max elbow
-angle error). myodyn runs at the loosest (rtol, atol) in TOLERANCES whose error is no larger than
-OpenSim's, for each integrator variant (the compiled Rosenbrock; CVODES BDF or Adams, with or
-without jit); the ratio
-is OpenSim's median wall time over myodyn's. Needs ``pip install opensim==4.6``.
+For every shipped elbow1dof_*/arm2dof_* model and every excitation history in tests/reference/excitations
+(bursts, sines, ramps, steps, EMG-like envelopes, co-contraction; 2 s each):
+- OpenSim: ``Manager.integrate`` at accuracy 1e-5 (its default, and ForwardTool's), one call over the 2 s,
+  model loading and equilibration excluded (benchmarks/_opensim_run.py, in its own process), median of
+  REPEATS fresh runs; its error is the largest joint-angle difference from OpenSim's own accuracy-1e-8
+  reference (tests/reference/opensim/MODEL__CASE.csv) on the reference's grid;
+- myodyn at its defaults, the whole call as a user makes it: ``r = myodyn.simulate(model, "CASE.csv",
+  t_end=2.0, initial=...)`` with the excitation file's path, 1 ms output, then ``r.values`` (every column:
+  states, inputs, fiber and tendon forces, moment arms), second and later calls, median and slowest of REPEATS;
+- myodyn at the matched tolerance: the loosest rtol of a ladder (atol = rtol / 100) whose error is within
+  OpenSim's, timed the same way;
+- the ratio: OpenSim's median over myodyn's median, both of this run; the worst case named at the end;
+- the first call on an empty compile cache (a new process, MYODYN_CACHE a new folder): the simulate call's wall
+  time, which integrator ran, from benchmarks/first_call.py's measurement (one excitation history per model).
+Needs ``pip install opensim==4.6``.
 """
 import argparse
 import json
 import math
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -26,18 +33,17 @@ import numpy as np
 import pandas as pd
 
 import myodyn
-from _timing import load_note, spread, write_results
-from myodyn.io import read_excitations
+from _timing import load_note, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "src" / "myodyn" / "models"   # the shipped models
 REF = ROOT / "tests" / "reference"
-# (rtol, atol) tried from the loosest; the first whose error is within OpenSim's is reported
-TOLERANCES = [(r, a) for r in (1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7) for a in (r, r * 1e-2)]
 T_END = 2.0
-# per model family: excitation case, initial angles (deg), output grid (s) of the stored reference
-FAMILIES = {"elbow1dof": ("bursts", {"elbow_flexion": 30.0}, 0.01),
-            "arm2dof": ("arm_bursts", {"shoulder_elevation": 10.0, "elbow_flexion": 30.0}, 0.02)}
+LADDER = [10 ** (-k / 2) for k in range(6, 15)]          # rtol 1e-3 .. 1e-7 (atol = rtol / 100)
+CASES = ["bursts", "sines", "ramps", "steps", "emg", "cocontraction"]
+# per model family: excitation-file prefix, initial angles (deg), the reference's output grid (s)
+FAMILIES = {"elbow1dof": ("", {"elbow_flexion": 30.0}, 0.01),
+            "arm2dof": ("arm_", {"shoulder_elevation": 10.0, "elbow_flexion": 30.0}, 0.02)}
 
 
 def opensim_run(model, exc_csv, repeats, init, grid):
@@ -51,76 +57,115 @@ def opensim_run(model, exc_csv, repeats, init, grid):
         return json.loads(run.stdout.strip().splitlines()[-1])["walls"], pd.read_csv(out)
 
 
-def myodyn_run(model, exc, integrator, repeats, init, grid):
-    kw = dict(t_end=T_END, initial={k: math.radians(v) for k, v in init.items()}, output_dt=grid, integrator=integrator)
-    r = myodyn.simulate(model, exc, **kw)
-    walls = []
+def angle_error(times, values, ref):
+    """Largest joint-angle difference (deg) from the reference, on the reference's grid."""
+    cols = [c for c in ref.columns if c.endswith("/value")]
+    idx = np.searchsorted(times, ref["time"].to_numpy() - 1e-9)
+    return max(math.degrees(np.max(np.abs(values(c)[idx] - ref[c].to_numpy()))) for c in cols)
+
+
+def myodyn_call(model, exc_path, init, **kw):
+    """One whole call as a user makes it; returns (wall s, result)."""
+    t0 = time.perf_counter()
+    r = myodyn.simulate(model, str(exc_path), t_end=T_END, initial=init, progress=False, **kw)
+    r.values                                             # every output column computed
+    return time.perf_counter() - t0, r
+
+
+def timed(model, exc_path, init, repeats, **kw):
+    myodyn_call(model, exc_path, init, **kw)             # the first call (compiles if the cache is cold)
+    walls, r = [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        r = myodyn.simulate(model, exc, **kw)
-        walls.append(time.perf_counter() - t0)
+        w, r = myodyn_call(model, exc_path, init, **kw)
+        walls.append(w)
     return walls, r
+
+
+def first_calls(models, out_dir):
+    """First call per model on an empty cache, via benchmarks/first_call.py (if present)."""
+    script = Path(__file__).parent / "first_call.py"
+    if not script.exists():
+        return {}
+    out = Path(out_dir) / "first_call.json"
+    run = subprocess.run([sys.executable, str(script), "--models", ",".join(m.stem for m in models), "--json", str(out)],
+                         capture_output=True, text=True)
+    if run.returncode != 0 or not out.exists():
+        return {"error": (run.stderr.strip().splitlines() or ["failed"])[-1]}
+    return json.loads(out.read_text())
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--models", default="", help="model family prefix: elbow1dof, arm2dof (default both)")
-    ap.add_argument("--repeats", type=int, default=10)
-    ap.add_argument("--variants", default="rosenbrock,bdf,bdf+jit",
-                    help="myodyn integrators to try: rosenbrock (compiled), bdf, adams (CVODES, each optionally +jit)")
+    ap.add_argument("--models", default="", help="model name prefix: elbow1dof, arm2dof or one model (default: all)")
+    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--no-first-call", action="store_true", help="skip the empty-cache first calls")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "vs_opensim.txt"))
     a = ap.parse_args(argv)
-    a.variants = [(v.split("+")[0], v.endswith("+jit")) for v in a.variants.split(",")]
-    lines = [f"myodyn {myodyn.__version__} vs OpenSim 4.6: {T_END:g} s forward simulation (excitations "
-             f"tests/reference/excitations/CASE.csv); errors: max joint-angle error vs OpenSim at accuracy 1e-8; "
-             f"times: medians of {a.repeats} (min-max); ratio: OpenSim's median over myodyn's, both of this run; "
-             f"{load_note()}"]
-    for path in sorted(MODELS.glob("*.osim")):
-        family = next((f for f in FAMILIES if path.stem.startswith(f) and f.startswith(a.models)), None)
-        if family is None:
-            continue
-        case, init, grid = FAMILIES[family]
-        exc_csv = REF / "excitations" / f"{case}.csv"
-        ref_file = REF / "opensim" / f"{path.stem}__{case}.csv"
-        if not ref_file.exists():
-            continue
-        ref = pd.read_csv(ref_file)
-        qcols = [c for c in ref.columns if c.endswith("/value")]
-        try:
-            o_walls, o_traj = opensim_run(path, exc_csv, a.repeats, init, grid)
-            o_lo, o_wall, o_hi = spread(o_walls)
-        except RuntimeError as e:
-            lines.append(f"  {path.stem}: OpenSim not run ({e})")
-            continue
-        o_err = max(math.degrees(np.max(np.abs(np.interp(ref["time"], o_traj["time"], o_traj[c]) - ref[c])))
-                    for c in qcols)
-        try:
-            model = myodyn.load(path)
-        except (myodyn.ModelError, ImportError) as e:
-            lines.append(f"  {path.stem}: myodyn cannot load it: {e}")
-            continue
-        exc = read_excitations(exc_csv, model)
-        line = f"  {path.stem:40s} OpenSim {o_wall * 1e3:7.1f} ms ({o_lo * 1e3:.0f}-{o_hi * 1e3:.0f}) (err {o_err:.1e} deg)"
-        for method, jit in a.variants:
-            chosen = None
-            for rtol, atol in TOLERANCES:
-                integ = (myodyn.Rosenbrock(rtol=rtol, atol=atol) if method == "rosenbrock"
-                         else myodyn.Adaptive(rtol=rtol, atol=atol, method=method, jit=jit))
-                _, r = myodyn_run(model, exc, integ, 1, init, grid)
-                err = max(math.degrees(np.max(np.abs(r[c] - ref[c]))) for c in qcols)
-                if err <= o_err:
-                    walls, r = myodyn_run(model, exc, integ, a.repeats, init, grid)
-                    chosen = (rtol, atol, walls, err)
-                    break
-            label = method + ("+jit" if jit else "")
-            if chosen is None:
-                line += f" | {label}: not within OpenSim's error at rtol >= {TOLERANCES[-1][0]}"
+    from myodyn.simulate import DEFAULT_ATOL, DEFAULT_RTOL
+    lines = [f"myodyn {myodyn.__version__} vs OpenSim 4.6: {T_END:g} s forward simulations from excitation files "
+             f"(tests/reference/excitations); OpenSim Manager.integrate at accuracy 1e-5; myodyn's whole simulate "
+             f"call at its defaults (rtol {DEFAULT_RTOL:g}, atol {DEFAULT_ATOL:g}), 1 ms output, every column "
+             f"computed; errors: largest joint-angle difference from OpenSim at accuracy 1e-8; times: median of "
+             f"{a.repeats} (myodyn: median/slowest) after a first call; ratio: OpenSim's median over myodyn's; "
+             f"{load_note()}",
+             f"reproduce: python benchmarks/vs_opensim.py --repeats {a.repeats}", ""]
+    models = [p for p in sorted(MODELS.glob("*.osim")) if p.stem.startswith(a.models or ("elbow1dof", "arm2dof"))]
+    worst, within = None, []
+    head = (f"{'model':38s} {'case':17s} {'OpenSim ms':>10s} {'err deg':>8s} | {'defaults ms':>14s} {'err deg':>8s} "
+            f"{'steps':>5s} {'ratio':>6s} | {'matched rtol':>12s} {'ms':>6s} {'err deg':>8s} {'ratio':>6s}")
+    lines.append(head)
+    for path in models:
+        family = next(f for f in FAMILIES if path.stem.startswith(f))
+        prefix, init_deg, grid = FAMILIES[family]
+        model = myodyn.load(path)
+        init = {k: math.radians(v) for k, v in init_deg.items()}
+        for case in a.cases.split(","):
+            exc = REF / "excitations" / f"{prefix}{case}.csv"
+            ref_file = REF / "opensim" / f"{path.stem}__{prefix}{case}.csv"
+            if not ref_file.exists():
                 continue
-            rtol, atol, walls, err = chosen
-            lo, wall, hi = spread(walls)
-            line += (f" | {label} rtol {rtol:.0e} atol {atol:.0e}: {wall * 1e3:5.1f} ms ({lo * 1e3:.1f}-{hi * 1e3:.1f}) "
-                     f"(err {err:.1e} deg) {o_wall / wall:4.1f}x")
-        lines.append(line)
+            ref = pd.read_csv(ref_file)
+            try:
+                o_walls, o_traj = opensim_run(path, exc, a.repeats, init_deg, grid)
+            except RuntimeError as e:
+                lines.append(f"{path.stem:38s} {prefix + case:17s} OpenSim not run ({e})")
+                continue
+            o_wall = statistics.median(o_walls)
+            o_err = angle_error(o_traj["time"].to_numpy(), lambda c: o_traj[c].to_numpy(), ref)
+            walls, r = timed(model, exc, init, a.repeats)
+            err = angle_error(r.time, lambda c: r[c], ref)
+            wall = statistics.median(walls)
+            ratio = o_wall / wall
+            within.append(err <= o_err)
+            matched = "not within OpenSim's error on the ladder"
+            for rtol in LADDER:
+                _, rm = myodyn_call(model, exc, init, rtol=rtol, atol=rtol / 100)
+                m_err = angle_error(rm.time, lambda c: rm[c], ref)
+                if m_err <= o_err:
+                    m_walls, _ = timed(model, exc, init, a.repeats, rtol=rtol, atol=rtol / 100)
+                    m_wall = statistics.median(m_walls)
+                    matched = f"{rtol:12.1e} {m_wall * 1e3:6.1f} {m_err:8.1e} {o_wall / m_wall:5.1f}x"
+                    break
+            line = (f"{path.stem:38s} {prefix + case:17s} {o_wall * 1e3:10.1f} {o_err:8.1e} | "
+                    f"{wall * 1e3:6.2f}/{max(walls) * 1e3:7.2f} {err:8.1e}{'' if err <= o_err else '!'} "
+                    f"{r.report.stats.get('steps', 0):5d} {ratio:5.1f}x | {matched}")
+            lines.append(line)
+            print(line, flush=True)
+            if worst is None or ratio < worst[0]:
+                worst = (ratio, path.stem, prefix + case, wall, o_wall)
+    lines.append("")
+    if worst:
+        lines.append(f"worst case at the defaults: {worst[1]} {worst[2]}: myodyn {worst[3] * 1e3:.2f} ms vs OpenSim "
+                     f"{worst[4] * 1e3:.1f} ms, {worst[0]:.1f}x; within OpenSim's error in {sum(within)} of "
+                     f"{len(within)} cases ('!' marks the others)")
+    if not a.no_first_call:
+        with tempfile.TemporaryDirectory() as tmp:
+            fc = first_calls(models, tmp)
+        if "error" in fc:
+            lines.append(f"first calls: not measured ({fc['error']})")
+        for name, row in ((k, v) for k, v in fc.items() if k != "error"):
+            lines.append(f"first call, empty cache: {name:38s} {row}")
     write_results(lines, a.out)
 
 

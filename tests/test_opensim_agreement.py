@@ -287,3 +287,21 @@ def test_stored_pose_grids_are_what_opensim_computes(tmp_path):
         new, old = pd.read_csv(tmp_path / name), pd.read_csv(REF / "opensim" / name)
         assert list(new.columns) == list(old.columns)
         np.testing.assert_allclose(new.to_numpy(), old.to_numpy(), rtol=1e-12, atol=1e-15, err_msg=name)
+
+
+@pytest.mark.parametrize("family", ["elbow1dof", "arm2dof"])
+@pytest.mark.parametrize("cls", CLASSES)
+def test_defaults_within_opensims_own_error(family, cls):
+    """At its default tolerances, from the excitation file as a user gives it, myodyn's joint angles are at
+    least as close to OpenSim's accuracy-1e-8 reference as OpenSim's own default (accuracy 1e-5) is, case by
+    case (tests/reference/make_opensim_accuracy.py measured those; the closest case is at 0.55 of OpenSim's)."""
+    accuracy = pd.read_csv(REF / "opensim" / "accuracy_1e-5.csv").groupby(["model", "case"]).max_error_deg.max()
+    name = f"{family}_{cls}"
+    model = _models.get((family, cls)) or _models.setdefault((family, cls), myodyn.load(MODELS / f"{name}.osim"))
+    init = ARM_INIT if family == "arm2dof" else {"elbow_flexion": math.radians(30)}
+    for case in (ARM_CASES if family == "arm2dof" else CASES):
+        ref = pd.read_csv(REF / "opensim" / f"{name}__{case}.csv")
+        r = myodyn.simulate(model, REF / "excitations" / f"{case}.csv", t_end=2.0, initial=init, progress=False)
+        idx = np.searchsorted(r.time, ref["time"].to_numpy() - 1e-9)
+        err = max(np.degrees(np.max(np.abs(r[c][idx] - ref[c]))) for c in ref.columns if c.endswith("/value"))
+        assert err <= accuracy[(name, case)], f"{case}: {err:.3g} deg, OpenSim's own {accuracy[(name, case)]:.3g} deg"

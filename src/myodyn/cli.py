@@ -32,6 +32,7 @@ from pathlib import Path
 
 from .errors import InputError, MyodynError
 from .quantities import argparse_type as _q
+from .tolerances import DEFAULT_ATOL, DEFAULT_RTOL
 
 
 def _parse_init(items, model):
@@ -336,9 +337,9 @@ def build_parser():
                         "has (4.x or pre-4.0 labels); --init overrides; the rest by the usual rule (default: "
                         "coordinates at their defaults, speeds 0, activation = excitation, muscles in equilibrium)")
     s.add_argument("--dt", type=_q("time", "--dt"), default=0.001, help="output interval, s (default %(default)s)")
-    s.add_argument("--rtol", type=float, default=1e-6,
+    s.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
                    help="relative tolerance, dimensionless (adaptive integrators; default %(default)s)")
-    s.add_argument("--atol", type=float, default=1e-8,
+    s.add_argument("--atol", type=float, default=DEFAULT_ATOL,
                    help="absolute tolerance, in each state's SI unit (adaptive integrators; default %(default)s)")
     s.add_argument("--integrator", choices=["auto", "rosenbrock", "bdf", "adams", "rk4"], default="auto",
                    help="auto (default): the compiled 4th-order Rosenbrock if a C compiler is found, else "

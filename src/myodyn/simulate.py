@@ -24,6 +24,7 @@ from .io.states import InitialStates, provenance, read_initial_states
 from .native import STATUS_MESSAGES, compiler
 from .results import Result, SolverReport
 from .schedule import check_times, input_schedule, output_times, segments
+from .tolerances import DEFAULT_ATOL, DEFAULT_RTOL
 
 
 @dataclass(frozen=True)
@@ -35,8 +36,8 @@ class Adaptive:
     0.5 s; integration is then about 1.5x faster.
     """
 
-    rtol: float = 1e-6
-    atol: float = 1e-8
+    rtol: float = DEFAULT_RTOL
+    atol: float = DEFAULT_ATOL
     method: str = "bdf"
     max_steps: int = 100_000
     jit: bool = False
@@ -78,8 +79,8 @@ class Rosenbrock:
     control; outputs between steps are cubic Hermite interpolants (error of the method's order).
     """
 
-    rtol: float = 1e-6
-    atol: float = 1e-8
+    rtol: float = DEFAULT_RTOL
+    atol: float = DEFAULT_ATOL
     max_step: float = math.inf       # s
     initial_step: float = 1e-4       # s
     max_steps: int = 10_000_000
@@ -193,7 +194,7 @@ def _rk4(sys, strategy, t_end, schedule, x0, p):
     return np.hstack([x0[:, None], X]), {"steps": n}
 
 
-def default_integrator(rtol=1e-6, atol=1e-8):
+def default_integrator(rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
     """The compiled :class:`Rosenbrock` where a C compiler is found (the fastest), else CVODES
     (:class:`Adaptive`); the environment variable ``MYODYN_INTEGRATOR=cvodes`` forces CVODES."""
     if os.environ.get("MYODYN_INTEGRATOR", "").lower() != "cvodes" and compiler() is not None:
@@ -239,7 +240,7 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
         initial = {**states.values, **(initial or {})}
     defaulted = integrator is None
     if defaulted:
-        integrator = default_integrator(1e-6 if rtol is None else rtol, 1e-8 if atol is None else atol)
+        integrator = default_integrator(DEFAULT_RTOL if rtol is None else rtol, DEFAULT_ATOL if atol is None else atol)
     elif rtol is not None or atol is not None:
         raise InputError("give rtol/atol either in the integrator object or as arguments, not both")
     sys = model.system
