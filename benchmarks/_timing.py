@@ -3,6 +3,8 @@ machine's load when they were taken (a loaded machine stretches wall times, rati
 same run less so)."""
 import os
 import statistics
+import subprocess
+import time
 from pathlib import Path
 
 
@@ -33,3 +35,19 @@ def write_results(lines, out):
     print(text)
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     Path(out).write_text(text + "\n")
+
+
+def process_medians(commands, repeats, env=None, cwd=None):
+    """Median wall time (s) of each command run as a whole process ``repeats`` times, in turn; a failing
+    command raises with the end of its stderr."""
+    out = []
+    for cmd in commands:
+        walls = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            run = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=cwd)
+            walls.append(time.perf_counter() - t0)
+            if run.returncode != 0:
+                raise RuntimeError(f"{' '.join(map(str, cmd))}: {run.stderr.strip()[-800:]}")
+        out.append(statistics.median(walls))
+    return out

@@ -39,7 +39,7 @@ import pandas as pd
 
 import myodyn
 from myodyn.io import read_excitations
-from _timing import write_results
+from _timing import process_medians, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "src" / "myodyn" / "models" / "arm26.osim"   # the shipped copy
@@ -135,17 +135,7 @@ def process_times(osim_model, exc, repeats):
         osim_cmd = [sys.executable, str(HERE / "_opensim_process.py"), str(osim_model), str(exc), str(T_END),
                     ";".join(f"{k}={v}" for k, v in INIT.items()), "1e-5", str(Path(tmp) / "os.sto")]
         subprocess.run(cli, capture_output=True, text=True, env=_env(), check=True)       # fills the cache
-        out = []
-        for cmd in (cli, osim_cmd):
-            walls = []
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                run = subprocess.run(cmd, capture_output=True, text=True, env=_env(), cwd=str(HERE))
-                walls.append(time.perf_counter() - t0)
-                if run.returncode != 0:
-                    raise RuntimeError(f"{' '.join(cmd)}: {run.stderr.strip()[-800:]}")
-            out.append(statistics.median(walls))
-    return out
+        return process_medians([cli, osim_cmd], repeats, env=_env(), cwd=str(HERE))
 
 
 def main(argv=None):

@@ -22,6 +22,8 @@ Needs ``pip install opensim==4.6``.
 import argparse
 import json
 import math
+import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -33,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 import myodyn
-from _timing import load_note, write_results
+from _timing import load_note, process_medians, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "src" / "myodyn" / "models"   # the shipped models
@@ -79,6 +81,21 @@ def timed(model, exc_path, init, repeats, **kw):
         w, r = myodyn_call(model, exc_path, init, **kw)
         walls.append(w)
     return walls, r
+
+
+def whole_processes(path, exc, init_deg, repeats):
+    """The whole CLI process as a user runs it (cache warm: one run first) and OpenSim's whole script on the
+    same files (import, load, equilibrate, Manager.integrate at 1e-5, write the states): medians, s."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    exe = shutil.which("myodyn") or shutil.which("myodyn", path=str(Path(sys.executable).parent))
+    with tempfile.TemporaryDirectory() as tmp:
+        cli = [exe, "simulate", str(path), "--excitations", str(exc), "--t-end", str(T_END), "--quiet",
+               *[a for k, v in init_deg.items() for a in ("--init", f"{k}={v}deg")], "--out", str(Path(tmp) / "out.csv")]
+        osim_cmd = [sys.executable, str(Path(__file__).parent / "_opensim_process.py"), str(path), str(exc), str(T_END),
+                    ";".join(f"{k}={v}" for k, v in init_deg.items()), "1e-5", str(Path(tmp) / "os.sto")]
+        subprocess.run(cli, capture_output=True, text=True, env=env, check=True)         # fills the cache
+        return process_medians([cli, osim_cmd], repeats, env=env, cwd=str(Path(__file__).parent))
 
 
 def first_calls(models, out_dir):
@@ -159,6 +176,12 @@ def main(argv=None):
         lines.append(f"worst case at the defaults: {worst[1]} {worst[2]}: myodyn {worst[3] * 1e3:.2f} ms vs OpenSim "
                      f"{worst[4] * 1e3:.1f} ms, {worst[0]:.1f}x; within OpenSim's error in {sum(within)} of "
                      f"{len(within)} cases ('!' marks the others)")
+    for path in models:
+        prefix, init_deg, _ = FAMILIES[next(f for f in FAMILIES if path.stem.startswith(f))]
+        cli, osim_p = whole_processes(path, REF / "excitations" / f"{prefix}bursts.csv", init_deg, a.repeats)
+        lines.append(f"whole process, {path.stem:38s} {prefix}bursts: myodyn simulate (CLI, cache warm, --out CSV) "
+                     f"{cli:.2f} s vs OpenSim script (import, load, equilibrate, integrate, write .sto) {osim_p:.2f} s: "
+                     f"{osim_p / cli:.1f}x")
     if not a.no_first_call:
         with tempfile.TemporaryDirectory() as tmp:
             fc = first_calls(models, tmp)

@@ -86,8 +86,9 @@ class Result:
         """Write ``.csv`` (comma separated, header row) or ``.sto`` (OpenSim's format, radians)."""
         path = Path(path)
         suffix = path.suffix.lower()
-        if suffix == ".csv":
-            self.to_dataframe().to_csv(path, index=False, float_format="%.10g")
+        if suffix == ".csv":      # numpy, not pandas: its import alone took 1 s of a 2 s CLI run
+            np.savetxt(path, np.column_stack([self.time, self.values]), delimiter=",", fmt="%.10g",
+                       header=",".join(["time", *self.names]), comments="")
         elif suffix in (".sto", ".mot"):
             from .io.sto import write_sto
             write_sto(path, self.time, self.names, self.values, name=getattr(self.model, "name", "myodyn"))
