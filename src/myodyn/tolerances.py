@@ -6,9 +6,11 @@ under four (tests/test_arm26_compiled.py). rtol 1e-6 / atol 1e-8 keeps the joint
 OpenSim's accuracy-1e-8 answer as OpenSim's own default (accuracy 1e-5) on every elbow/arm2dof case, the
 closest at 0.55 of OpenSim's error (tests/reference/opensim/accuracy_1e-5.csv;
 tests/test_opensim_agreement.py::test_defaults_within_opensims_own_error holds it), and arm26 within 5.6e-4 deg.
-Looser pairs tried: 3e-6 / 1e-8 (26 % fewer steps) stays within OpenSim's error on the 48 but lets one arm26
-step through a TRIlong fiber-length excursion the error estimate misses (0.088 deg on the steps case);
-1e-5 / 1e-7 exceeds OpenSim's error on 6 of the 48, 1e-6 / 1e-6 on 1.
+Looser pairs tried: 3e-6 / 1e-8 (26 % fewer steps) stays within OpenSim's error on the 48, but on arm26's
+steps case its steps sample a glitch of TRIlong's path differently (a pose near t = 0.34 s where the wrapped
+length jumps: OpenSim's own reference shows 109 N of tendon force there for one sample between 26 N
+neighbours) and the arm ends 0.088 deg away (4.2e-4 deg at 2e-6); 1e-5 / 1e-7 exceeds OpenSim's error on
+6 of the 48, 1e-6 / 1e-6 on 1.
 """
 
 DEFAULT_RTOL = 1e-6
