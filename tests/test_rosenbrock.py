@@ -122,3 +122,26 @@ def test_compiled_rk4_equals_the_casadi_rk4(elbow):
     b = myodyn.simulate(elbow, exc, integrator=myodyn.RK4(step=2e-4, compiled=True), **kw)
     assert b.report.stats["steps"] == 2500
     np.testing.assert_allclose(b.values[:, :elbow.system.n_x], a.values[:, :elbow.system.n_x], rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["elbow", "elbow1dof_Millard2012EquilibriumMuscle"])
+def test_compiled_outputs_equal_the_casadi_outputs(name, elbow):
+    """The outputs come from the compiled library in one call over all samples; they are CasADi's
+    outputs function evaluated by its virtual machine (measured: bitwise equal; 1e-12 allowed)."""
+    model = elbow if name == "elbow" else myodyn.load(myodyn.models.path(name))
+    exc = {m: myodyn.Sine(0.3, 0.2, 1.0 + k) for k, m in enumerate(model.muscle_names)}
+    r = myodyn.simulate(model, exc, t_end=0.5, output_dt=0.005)
+    sys_ = model.system
+    assert sys_.__dict__["_integrators"]["rosenbrock"].functions["outputs"] is not None
+    n_xu = sys_.n_x + sys_.n_u
+    X, U = r.values[:, :sys_.n_x].T, r.values[:, sys_.n_x:n_xu].T
+    ref = sys_.outputs.map(r.time.size)(r.time, X, U, model.parameter_values).full().T
+    np.testing.assert_allclose(r.values[:, n_xu:], ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+
+
+def test_reading_a_state_leaves_the_outputs_unevaluated(elbow):
+    r = myodyn.simulate(elbow, {"flexor": 0.3}, t_end=0.1)
+    assert r["elbow_flexion"].shape == (101,) and r["flexor/activation"][0] == pytest.approx(0.3)
+    assert r._derived is not None                     # not evaluated yet
+    force = r["flexor|tendon_force"]
+    assert r._derived is None and force.shape == (101,) and r.values.shape == (101, len(r.names))

@@ -50,7 +50,21 @@ def compiled_rosenbrock(sys):
             rhs_held, values = sys.held
             h = ca.SX.sym("h", rhs_held.size1_in(4))
             held = (ca.Function("rhs_held_c", [t, x, c, p_s, h], [rhs_held(t, x, u, p_s, h)]), values)
-        # with ellipsoid wraps (held results) the outputs too: CasADi's virtual machine takes ~10 ms per sample
+        # the outputs compiled with the model: CasADi's virtual machine takes ~20 us per sample without
+        # wraps (45 ms for 2001 samples of the Millard elbow), ~10 ms per sample with ellipsoid wraps
         native = cache["rosenbrock"] = _native.CompiledRosenbrock(rhs, sys.n_x, c.shape[0], held,
-                                                                  sys.outputs if held is not None else None)
+                                                                  {"outputs": sys.outputs})
     return native
+
+
+def evaluate_outputs(sys, times, X, U, p):
+    """The system's outputs y (n_y, n_t) at times (n_t,) s, states X (n_x, n_t), inputs U (n_u, n_t) and
+    parameters p (n_p,): one call of the compiled library when it is built (``compiled_rosenbrock``),
+    else CasADi's map over the samples (its virtual machine, ~20 us per sample, cached per n_t)."""
+    native = system_cache(sys).get("rosenbrock")
+    if native is not None:
+        return native.functions["outputs"](times, X, U, p)[0]
+    key = ("outputs", times.size)
+    cache = system_cache(sys)
+    mapped = cache.get(key) or remember(cache, key, sys.outputs.map(times.size))
+    return mapped(times, X, U, p).full()

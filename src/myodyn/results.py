@@ -31,13 +31,16 @@ class Result:
     and short ones: a coordinate, ``flexor/activation``, ``flexor|tendon_force``.
     """
 
-    def __init__(self, time, names, values, report, model=None, source=None):
+    def __init__(self, time, names, values, report, model=None, source=None, derived=None):
         """``values``: (n_t, n_columns) array, or a callable returning it, evaluated on first use
         (derived outputs cost more than the integration; a caller that needs only a few columns
-        through a solver pays for them once, when it first reads any column)."""
+        through a solver pays for them once, when it first reads any column). With ``derived``, a
+        callable returning (n_t, n_derived), ``values`` holds the first n_columns - n_derived columns
+        and the last ones are evaluated when one of them (or ``values``) is first read."""
         self.time = np.asarray(time, dtype=float)
         self.names = list(names)
         self._values = values if callable(values) else np.asarray(values, dtype=float)
+        self._derived = derived
         self.report = report
         self.model = model
         self.source = source
@@ -53,8 +56,12 @@ class Result:
     @property
     def values(self) -> np.ndarray:
         """All columns, (n_t, n_columns)."""
-        if callable(self._values):
-            values = np.asarray(self._values(), dtype=float)
+        if callable(self._values) or self._derived is not None:
+            values = np.asarray(self._values() if callable(self._values) else self._values, dtype=float)
+            if self._derived is not None:
+                values = np.hstack([values.reshape(self.time.size, -1),
+                                    np.asarray(self._derived(), dtype=float).reshape(self.time.size, -1)])
+                self._derived = None
             if values.shape != (self.time.size, len(self.names)):
                 raise ValueError(f"values must be (n_t, n_columns) = ({self.time.size}, {len(self.names)}), "
                                  f"got {values.shape}")
@@ -74,7 +81,10 @@ class Result:
         name = key if key in self._index else self._aliases.get(key)
         if name is None or name not in self._index:
             raise KeyError(f"no column '{key}'; columns are {', '.join(self.names)}")
-        return self.values[:, self._index[name]]
+        k = self._index[name]
+        if self._derived is not None and not callable(self._values) and k < self._values.shape[1]:
+            return self._values[:, k]          # a state or an input: the derived columns stay unevaluated
+        return self.values[:, k]
 
     def to_dataframe(self):
         import pandas as pd

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from . import progress as _progress
-from .compiled import compiled_rosenbrock, input_function, remember, system_cache
+from .compiled import compiled_rosenbrock, evaluate_outputs, input_function, remember, system_cache
 from .errors import InputError, SolverError
 from .initial import initial_state, initial_states
 from .io.states import InitialStates, provenance, read_initial_states
@@ -289,14 +289,6 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
     wall = _time.perf_counter() - wall0
 
     U = schedule(times)
-    key = ("outputs", times.size)
-    cache = system_cache(sys)
-    native = cache.get("rosenbrock")
-    native_out = native is not None and native.outputs is not None
-    if native_out:
-        outputs = native.outputs
-    else:
-        outputs = cache.get(key) or remember(cache, key, sys.outputs.map(times.size))
     ok = bool(np.all(np.isfinite(X)))
     messages = [f"no excitation given for {', '.join(missing)}: held at 0"] if missing else []
     if not ok:
@@ -305,9 +297,9 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
                           message="; ".join(messages) or "integrated to t_end",
                           stats={k: v for k, v in dict(stats).items() if isinstance(v, (int, float, bool, str))})
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
-    data = lambda: np.vstack([X, U, np.asarray(outputs(times, X, U, p)[0] if native_out else  # noqa: E731
-                                               outputs(times, X, U, p).full())]).T       # (evaluated on first use)
-    result = Result(times, names, data, report, model=model, source=source)
+    # the outputs are evaluated when first read (reading a state or an input does not evaluate them)
+    result = Result(times, names, np.vstack([X, U]).T, report, model=model, source=source,
+                    derived=lambda: evaluate_outputs(sys, times, X, U, p).T)
     if states_note:
         result = _with_note(result, states_note)
     return result

@@ -234,43 +234,54 @@ STATUS_MESSAGES = {1: "too many steps", 2: "step size fell below 1e-14 s", 3: "s
                    4: "non-finite state"}
 
 
+def generate(rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None):
+    """The C code of a :class:`CompiledRosenbrock` library (without its driver) and the extra functions
+    it holds, {key: the renamed casadi.Function}: the right-hand side ``myodyn_rhs`` and the Jacobian
+    ``myodyn_jac`` (see :class:`CompiledRosenbrock`), then each of ``functions`` as ``myodyn_<key>``
+    with a loop over columns (``myodyn_<key>_map``)."""
+    t, x, c, p = (ca.SX.sym(n, *sh) for n, sh in (("t", (1,)), ("x", (n_x,)), ("c", (n_c,)),
+                                                 ("p", (rhs.size1_in(3),))))
+    f = rhs(t, x, c, p)
+    # common subexpressions (e.g. a muscle's lengths shared by its curves) computed once: ~10 %
+    # fewer instructions in the Millard models, the same values
+    f_rhs = ca.Function("myodyn_rhs", [t, x, c, p], [ca.cse(f)])
+    if held is None:
+        jx, jt = ca.jacobian(f, x), ca.jacobian(f, t)
+    else:
+        # the Jacobian with the ellipsoid wraps' results held fixed (see System.held): (rhs_held, values)
+        rhs_held, values = held
+        h = ca.SX.sym("h", rhs_held.size1_in(4))
+        fh = rhs_held(t, x, c, p, h)
+        jx, jt = ca.substitute([ca.jacobian(fh, x), ca.jacobian(fh, t)], [h], [values(x)])
+    f_jac = ca.Function("myodyn_jac", [t, x, c, p], ca.cse([ca.densify(jx), ca.densify(jt), f]))
+    cg = ca.CodeGenerator("model.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
+    cg.add(f_rhs)
+    cg.add(f_jac)
+    mapped = {}
+    for key, fn in (functions or {}).items():
+        args = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
+        mapped[key] = ca.Function(f"myodyn_{key}", args, ca.cse(fn.call(args)))
+        cg.add(mapped[key])
+    code = _inline_fmin_fmax(cg.dump())
+    if mapped:
+        code += "#include <stdlib.h>\n" + "".join(_MAP_LOOP % {"name": g.name(), "n_in": g.n_in(), "n_out": g.n_out()}
+                                                  for g in mapped.values())
+    return code, mapped
+
+
 class CompiledRosenbrock:
     """Compiled drivers bound to one system: ``integrate`` (adaptive Rosenbrock) and ``rk4``."""
 
-    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, outputs=None):
+    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None):
         """``rhs`` (t, x, c, p) -> x'; ``held``: (rhs_held, values) to form the Jacobian with some results
-        held fixed (see ``System.held``); ``outputs``: a (t, x, u, p) -> y Function compiled into the same
-        library, evaluated over many columns by :attr:`outputs` (a :class:`MappedFunction`)."""
+        held fixed (see ``System.held``); ``functions``: {key: casadi.Function} compiled into the same
+        library, each evaluated over many columns in one call by ``self.functions[key]`` (a
+        :class:`MappedFunction`), e.g. the outputs (t, x, u, p) -> y."""
         cc = compiler()
         if cc is None:
             raise SolverError("the Rosenbrock integrator needs a C compiler (cc, gcc or clang) on the PATH; "
                               "use myodyn.Adaptive() (CVODES) instead")
-        t, x, c, p = (ca.SX.sym(n, *sh) for n, sh in (("t", (1,)), ("x", (n_x,)), ("c", (n_c,)),
-                                                     ("p", (rhs.size1_in(3),))))
-        f = rhs(t, x, c, p)
-        # common subexpressions (e.g. a muscle's lengths shared by its curves) computed once: ~10 %
-        # fewer instructions in the Millard models, the same values
-        f_rhs = ca.Function("myodyn_rhs", [t, x, c, p], [ca.cse(f)])
-        if held is None:
-            jx, jt = ca.jacobian(f, x), ca.jacobian(f, t)
-        else:
-            # the Jacobian with the ellipsoid wraps' results held fixed (see System.held): (rhs_held, values)
-            rhs_held, values = held
-            h = ca.SX.sym("h", rhs_held.size1_in(4))
-            fh = rhs_held(t, x, c, p, h)
-            jx, jt = ca.substitute([ca.jacobian(fh, x), ca.jacobian(fh, t)], [h], [values(x)])
-        f_jac = ca.Function("myodyn_jac", [t, x, c, p], ca.cse([ca.densify(jx), ca.densify(jt), f]))
-        cg = ca.CodeGenerator("model.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
-        cg.add(f_rhs)
-        cg.add(f_jac)
-        if outputs is not None:
-            args = outputs.sx_in() if outputs.is_a("SXFunction") else outputs.mx_in()
-            f_out = ca.Function("myodyn_outputs", args, ca.cse(outputs.call(args)))
-            cg.add(f_out)
-        code = _inline_fmin_fmax(cg.dump())
-        if outputs is not None:
-            code += "#include <stdlib.h>\n" + _MAP_LOOP % {"name": "myodyn_outputs", "n_in": f_out.n_in(),
-                                                           "n_out": f_out.n_out()}
+        code, mapped = generate(rhs, n_x, n_c, held, functions)
         driver = (resources.files("myodyn.native") / DRIVER).read_text()
         # -O1 compiles 40 % faster but runs 20-35 % slower; the build is cached. Past LARGE_CODE bytes (arm26
         # with its wraps: 2 MB) -O1: -O2 takes twice as long (100 s vs 53 s) for the same speed there (the
@@ -314,7 +325,8 @@ class CompiledRosenbrock:
                        ctypes.c_double, ctypes.c_long, dp, ctypes.POINTER(ctypes.c_int)]
         bt.restype = ctypes.c_int
         self._fn, self._rk4, self._batch, self.n_x, self.n_c, self.path = fn, rk, bt, n_x, n_c, lib
-        self.outputs = MappedFunction(self.lib, "myodyn_outputs", f_out) if outputs is not None else None
+        self.functions = {k: MappedFunction(self.lib, f.name(), f) for k, f in mapped.items()}
+        self.outputs = self.functions.get("outputs")
 
     def integrate(self, x0, p, seg_t, seg_c, stops, tout, rtol, atol, h0=1e-4, max_step=np.inf, max_steps=10_000_000):
         """States at ``tout`` (n_x, n_out) and stats. Segments: boundaries (n_seg + 1,) and
