@@ -40,10 +40,14 @@ class Signal:
         """The segments as arrays: starts (n,) s and coefficients (n, 5), computed once."""
         cached = self.__dict__.get("_table")
         if cached is None:
-            segs = self.segments()
-            cached = (np.array([t for t, _ in segs], dtype=float), np.array([c for _, c in segs], dtype=float))
+            cached = self._segment_arrays()
             object.__setattr__(self, "_table", cached)
         return cached
+
+    def _segment_arrays(self):
+        """:attr:`table` from :meth:`segments` (sampled signals build it with array operations)."""
+        segs = self.segments()
+        return np.array([t for t, _ in segs], dtype=float), np.array([c for _, c in segs], dtype=float)
 
     def __call__(self, t):
         """Evaluate at times t (s), numpy."""
@@ -171,8 +175,9 @@ def _set_samples(signal, extra_time, count, item="sample", first=0):
         i = int(bad[0])
         raise InputError(f"{signal.source}: {item} time must increase strictly; {item} {i + 1 + first} "
                          f"(t = {t[i + 1]:.15g} s) does not come after {item} {i + first} (t = {t[i]:.15g} s)")
-    object.__setattr__(signal, "times", tuple(t))
-    object.__setattr__(signal, "values", tuple(v))
+    object.__setattr__(signal, "times", tuple(t.tolist()))
+    object.__setattr__(signal, "values", tuple(v.tolist()))
+    object.__setattr__(signal, "_samples", (t, v))       # the same numbers as arrays, for the array operations
 
 
 @dataclass(frozen=True)
@@ -187,15 +192,21 @@ class PiecewiseLinear(Signal):
         _set_samples(self, extra_time=0, count="as many values as times")
 
     def segments(self):
-        t, v = self.times, self.values
-        segs = [(-math.inf, _lin(v[0]))]
-        for i in range(len(t) - 1):
-            segs.append((t[i], _lin(v[i], (v[i + 1] - v[i]) / (t[i + 1] - t[i]))))
-        segs.append((t[-1], _lin(v[-1])))
-        return segs
+        starts, coef = self.table
+        return [(float(a), tuple(c.tolist())) for a, c in zip(starts, coef)]
+
+    def _segment_arrays(self):
+        """-inf then every sample time; the value and the slope to the next sample (0 after the last)."""
+        t, v = self.__dict__["_samples"]
+        coef = np.zeros((t.size + 1, N_COEF))
+        coef[0, 0] = v[0]
+        coef[1:, 0] = v
+        coef[1:-1, 1] = np.diff(v) / np.diff(t)
+        return np.concatenate([[-math.inf], t]), coef
 
     def __call__(self, t):
-        return np.interp(np.asarray(t, dtype=float), self.times, self.values)
+        times, values = self.__dict__["_samples"]
+        return np.interp(np.asarray(t, dtype=float), times, values)
 
 
 @dataclass(frozen=True)
@@ -212,7 +223,16 @@ class PiecewiseConstant(Signal):
         _set_samples(self, extra_time=1, count="one more time than values")
 
     def segments(self):
-        return [(-math.inf, _lin(self.values[0]))] + [(t, _lin(v)) for t, v in zip(self.times, self.values)]
+        starts, coef = self.table
+        return [(float(a), tuple(c.tolist())) for a, c in zip(starts, coef)]
+
+    def _segment_arrays(self):
+        """-inf then every interval's start time, each with its value held."""
+        t, v = self.__dict__["_samples"]
+        coef = np.zeros((v.size + 1, N_COEF))
+        coef[0, 0] = v[0]
+        coef[1:, 0] = v
+        return np.concatenate([[-math.inf], t[:v.size]]), coef
 
 
 def as_signal(value, name="input") -> Signal:

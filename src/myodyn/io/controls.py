@@ -52,29 +52,34 @@ class ControlLinear(Signal):
     def __post_init__(self):
         _set_samples(self, extra_time=0, count="at least one node (t, value)", item="node", first=1)
 
-    def _line(self, i):
-        """(value at t = times[i], slope) of the line through nodes i, i + 1."""
-        t, v = self.times, self.values
-        return v[i], (v[i + 1] - v[i]) / (t[i + 1] - t[i])
-
     def segments(self):
-        t, v, n = self.times, self.values, len(self.times)
+        starts, coef = self.table
+        return [(float(a), tuple(c.tolist())) for a, c in zip(starts, coef)]
+
+    def _segment_arrays(self):
+        """Steps: each node's next value from the node on. Lines: through nodes k, k + 1 from node k
+        (the first referenced to t = 0 when extrapolating, else held before the first node and after
+        the last)."""
+        t, v = self.__dict__["_samples"]
+        n = t.size
         if n == 1:
-            return [(-math.inf, (v[0], 0.0, 0.0, 0.0, 0.0))]
+            return np.array([-math.inf]), np.array([[v[0], 0.0, 0.0, 0.0, 0.0]])
         if self.use_steps:
-            return [(-math.inf, (v[0], 0.0, 0.0, 0.0, 0.0))] + [(t[k], (v[k + 1], 0.0, 0.0, 0.0, 0.0)) for k in range(n - 1)]
-        segs = []
-        v0, s0 = self._line(0)
-        if self.extrapolate:          # the first segment is referenced to t = 0 (see inputs.Signal)
-            segs.append((-math.inf, (v0 - s0 * t[0], s0, 0.0, 0.0, 0.0)))
+            c0 = np.concatenate([v[:1], v[1:]])
+            starts, c1 = np.concatenate([[-math.inf], t[:-1]]), np.zeros(n)
         else:
-            segs += [(-math.inf, (v0, 0.0, 0.0, 0.0, 0.0)), (t[0], (v0, s0, 0.0, 0.0, 0.0))]
-        for k in range(1, n - 1):
-            vk, sk = self._line(k)
-            segs.append((t[k], (vk, sk, 0.0, 0.0, 0.0)))
-        if not self.extrapolate:
-            segs.append((t[-1], (v[-1], 0.0, 0.0, 0.0, 0.0)))
-        return segs
+            slope = np.diff(v) / np.diff(t)                          # (n - 1,) the line through nodes k, k + 1
+            if self.extrapolate:
+                starts = np.concatenate([[-math.inf], t[1:-1]])
+                c0 = np.concatenate([[v[0] - slope[0] * t[0]], v[1:-1]])
+                c1 = slope
+            else:
+                starts = np.concatenate([[-math.inf], t])
+                c0 = np.concatenate([v[:1], v[:-1], v[-1:]])
+                c1 = np.concatenate([[0.0], slope, [0.0]])
+        coef = np.zeros((starts.size, 5))
+        coef[:, 0], coef[:, 1] = c0, c1
+        return starts, coef
 
     def __call__(self, t):
         """getControlValue at times t (s): OpenSim's rule, exactly."""

@@ -7,6 +7,7 @@ are replayed by linear interpolation and held constant past the ends.
 """
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,8 +34,35 @@ def _read_table(path: Path):
         text = path.read_text()
     except OSError as e:
         raise InputError(f"{path}: cannot read excitation file ({e.strerror})") from None
+    return parse_csv_text(path, text, "excitation file", "time,<muscle>,...")
+
+
+def _numbers(text, n_col):
+    """numpy's C parser on CSV rows (n_rows, n_col), or None where it refuses them (a row of another
+    length, a value that is not a number, a blank line of spaces, no rows): the caller then parses the
+    rows one by one for the message. Where it accepts them, its numbers are Python's ``float``s."""
+    if isinstance(text, str) and not text.strip():
+        return None
+    try:
+        data = np.loadtxt(io.StringIO(text) if isinstance(text, str) else text, delimiter=",", comments=None,
+                          ndmin=2, dtype=float)
+    except ValueError:
+        return None
+    return data if data.shape[1] == n_col else None
+
+
+def parse_csv_text(path, text, what, header):
+    """:func:`parse_csv_lines` of a CSV file's ``text``, its lines starting with ``#`` and its blank
+    lines left out; the rows parsed in one call of numpy's C parser when the text has no comments."""
+    if "#" not in text:
+        head, _, body = text.lstrip().partition("\n")
+        if head.strip():
+            names = [s.strip() for s in head.split(",")]
+            data = _numbers(body, len(names))
+            if data is not None:
+                return names, data
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    return parse_csv_lines(path, lines, "excitation file", "time,<muscle>,...")
+    return parse_csv_lines(path, lines, what, header)
 
 
 def parse_csv_lines(path, lines, what, header):
@@ -44,6 +72,9 @@ def parse_csv_lines(path, lines, what, header):
     if not lines:
         raise InputError(f"{path}: empty {what}; expected a header '{header}'")
     names = [s.strip() for s in lines[0].split(",")]
+    data = _numbers(lines[1:], len(names)) if len(lines) > 1 else None
+    if data is not None:
+        return names, data
     rows = []
     for n, line in enumerate(lines[1:], start=2):
         parts = [s.strip() for s in line.split(",")]
@@ -137,7 +168,7 @@ def excitations_from_table(names, data, source, model=None, row_offset=2, row_wo
                              f"{v[i]:g} is outside the allowed range [0, 1]")
         if muscle in signals:
             raise InputError(f"{source}: muscle {muscle} has two columns")
-        signals[muscle] = PiecewiseLinear(tuple(t), tuple(v), source=f"{source}: column '{col}'")
+        signals[muscle] = PiecewiseLinear(t, v, source=f"{source}: column '{col}'")
     if not signals:
         raise InputError(f"{source}: no excitation columns besides 'time'")
     return ExcitationFile(str(source), signals)

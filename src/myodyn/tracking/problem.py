@@ -141,9 +141,8 @@ def read_target(path) -> Target:
         header, names, data = read_sto(path)
         in_degrees = header.get("inDegrees", "no").strip().lower() == "yes"
     else:
-        from ..io.excitations import parse_csv_lines
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-        names, data = parse_csv_lines(path, lines, "target file", "time,/jointset/J/C/value,...")
+        from ..io.excitations import parse_csv_text
+        names, data = parse_csv_text(path, path.read_text(), "target file", "time,/jointset/J/C/value,...")
     if "time" not in names:
         raise InputError(f"{path}: no 'time' column; columns are {names}")
     cols = [j for j, n in enumerate(names) if n != "time" and not n.endswith("/speed")]
