@@ -145,3 +145,42 @@ def test_reading_a_state_leaves_the_outputs_unevaluated(elbow):
     assert r._derived is not None                     # not evaluated yet
     force = r["flexor|tendon_force"]
     assert r._derived is None and force.shape == (101,) and r.values.shape == (101, len(r.names))
+
+
+@pytest.mark.parametrize("name", ["elbow", "elbow1dof_Millard2012EquilibriumMuscle", "arm2dof_Millard2012EquilibriumMuscle"])
+def test_compiled_equilibrium_equals_the_scalar_one(name, elbow):
+    """initial_state from the compiled library's equilibrium (one C call for all muscles) gives the
+    states of the scalar path (CasADi calls, Newton, brentq where Newton leaves the bracket),
+    over poses and activations; a muscle the compiled scan cannot settle is solved by the scalar
+    path (measured: bitwise equal; 1e-12 allowed)."""
+    from myodyn.cache import system_cache
+    from myodyn.compiled import compiled_rosenbrock
+    from myodyn.initial import _compiled_equilibria, initial_state
+
+    model = elbow if name == "elbow" else myodyn.load(myodyn.models.path(name))
+    sys_, p = model.system, model.parameter_values
+    native = compiled_rosenbrock(sys_)
+    rng = np.random.default_rng(1)
+    cases = []
+    for _ in range(12):
+        init = {c: float(rng.uniform(0.1, 1.2)) for c in model.coordinate_names}
+        cases.append((init, rng.uniform(0.01, 1.0, len(model.muscles))))
+    compiled = [initial_state(model, init, u0, p) for init, u0 in cases]
+    clean = [bool(np.all(_compiled_equilibria(sys_, x, u0, p)[1])) for x, (_, u0) in zip(compiled, cases)]
+    system_cache(sys_).pop("rosenbrock")
+    try:
+        scalar = [initial_state(model, init, u0, p) for init, u0 in cases]
+    finally:
+        system_cache(sys_)["rosenbrock"] = native
+    np.testing.assert_allclose(np.array(compiled), np.array(scalar), rtol=1e-12, atol=1e-15)
+    assert sum(clean) >= len(cases) // 2, clean          # most cases settle in C
+
+
+def test_initial_state_does_not_build_the_library(elbow):
+    """With CVODES (no compiled library built), initial_state takes the scalar path."""
+    from myodyn.initial import _compiled_equilibria
+    m = myodyn.load("elbow")
+    assert _compiled_equilibria(m.system, np.zeros(m.system.n_x), np.zeros(2), m.parameter_values) is None
+    x0 = myodyn.initial_state(m, {"elbow_flexion": 0.5}, [0.2, 0.1])
+    assert "_integrators" not in m.system.__dict__ or "rosenbrock" not in m.system.__dict__["_integrators"]
+    assert np.all(np.isfinite(x0))

@@ -1,15 +1,16 @@
-"""What a system builds once and keeps: the per-system cache of integrators and compiled
-functions (:func:`system_cache`, :func:`remember`), the input function u(t) from segment
-coefficients that every integrator evaluates inside compiled code (:func:`input_function`), and
-the compiled Rosenbrock library (:func:`compiled_rosenbrock`, :mod:`myodyn.native`).
+"""What a system compiles once: the input function u(t) from segment coefficients that every
+integrator evaluates inside compiled code (:func:`input_function`), and the compiled Rosenbrock
+library (:func:`compiled_rosenbrock`, :mod:`myodyn.native`) with the functions it also holds (the
+outputs, :func:`evaluate_outputs`; the initial muscle equilibrium, :mod:`myodyn.initial`). Kept in
+the system's cache (:mod:`myodyn.cache`; ``system_cache`` and ``remember`` are re-exported here).
 """
 from __future__ import annotations
-
-from collections import OrderedDict
 
 import casadi as ca
 
 from . import native as _native
+from .cache import remember, system_cache
+from .initial import equilibrium_function
 from .inputs import N_COEF, segment_value
 
 
@@ -19,21 +20,6 @@ def input_function(sys):
     c = ca.SX.sym("c", sys.n_u * N_COEF + 1)
     u = ca.vertcat(*[segment_value([c[i * N_COEF + k] for k in range(N_COEF)], t - c[-1]) for i in range(sys.n_u)])
     return t, c, u
-
-
-def system_cache(sys):
-    """The system's cache {key: built integrator or function} (an OrderedDict kept on the system)."""
-    if not hasattr(sys, "_integrators"):
-        sys._integrators = OrderedDict()
-    return sys._integrators
-
-
-def remember(cache, key, value, size=16):
-    """Store ``value`` under ``key``, dropping the oldest entries past ``size``; returns ``value``."""
-    cache[key] = value
-    while len(cache) > size:
-        cache.popitem(last=False)
-    return value
 
 
 def compiled_rosenbrock(sys):
@@ -52,8 +38,11 @@ def compiled_rosenbrock(sys):
             held = (ca.Function("rhs_held_c", [t, x, c, p_s, h], [rhs_held(t, x, u, p_s, h)]), values)
         # the outputs compiled with the model: CasADi's virtual machine takes ~20 us per sample without
         # wraps (45 ms for 2001 samples of the Millard elbow), ~10 ms per sample with ellipsoid wraps
+        # and the initial muscle equilibrium (myodyn.initial): ~20 CasADi calls per muscle otherwise
+        eq = equilibrium_function(sys.model)
         native = cache["rosenbrock"] = _native.CompiledRosenbrock(rhs, sys.n_x, c.shape[0], held,
-                                                                  {"outputs": sys.outputs})
+                                                                  {"outputs": sys.outputs},
+                                                                  {"equilibrium": eq} if eq is not None else None)
     return native
 
 

@@ -11,11 +11,11 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import brentq
 
-from .compiled import system_cache
+from .cache import system_cache
 from .errors import InputError, ModelError, SolverError
-from .muscle.musculotendon import MIN_PROJECTION
+from .muscle.musculotendon import MIN_PROJECTION, equilibrium_residual
 from .native import compiled_functions
-from .system import EQUILIBRIUM_GRID
+from .system import EQUILIBRIUM_GRID, NEWTON_STEPS
 
 
 def initial_state(model, initial=None, excitation0=None, parameters=None):
@@ -50,17 +50,107 @@ def initial_state(model, initial=None, excitation0=None, parameters=None):
                              f"clamped range [{math.degrees(c.range[0]):.4g}, {math.degrees(c.range[1]):.4g}] deg")
     u0 = np.zeros(len(model.muscles)) if excitation0 is None else np.asarray(excitation0, dtype=float)
     i = 2 * nq
+    for k, m in enumerate(model.muscles):
+        if m.activation.states and i not in given:
+            x0[i] = u0[k]
+        i += len(m.states)
+    solved = _compiled_equilibria(sys, x0, u0, p)
+    i = 2 * nq
     q, qd = x0[:nq], x0[nq:2 * nq]
     for k, m in enumerate(model.muscles):
         n_act = len(m.activation.states)
-        if n_act and i not in given:
-            x0[i] = u0[k]
-        a = float(m.activation.effective(x0[i])) if n_act else float(u0[k])
         j = i + n_act
-        if m.formulation.states and j not in given:
-            x0[j:j + len(m.formulation.states)] = equilibrium(model, m, a, q, qd, p)
+        n_s = len(m.formulation.states)
+        if n_s and j not in given:
+            if solved is not None and solved[1][k]:
+                x0[j:j + n_s] = solved[0][j:j + n_s]
+            else:                 # no compiled library, or its scan or Newton step was not clean: the scalar path
+                a = float(m.activation.effective(x0[i])) if n_act else float(u0[k])
+                x0[j:j + n_s] = equilibrium(model, m, a, q, qd, p)
         i += len(m.states)
     return x0
+
+
+def _muscle_equilibrium_functions(m0, shared):
+    """(residual, Newton step, state from projection) of muscle ``m0`` over its own parameters pm (its
+    ``parameters`` then its activation's, as :class:`~myodyn.system.System` orders them): the
+    expressions of ``System.muscle_functions`` with p's entries renamed, so the same numbers; muscles
+    of the same kind (the same expressions) share one set through ``shared`` (their code once)."""
+    keys = m0.parameters + tuple(getattr(m0.activation, "parameters", ()))
+    pm = ca.SX.sym("pm", len(keys))
+    m = m0.with_values(**{key: pm[j] for j, key in enumerate(keys)})
+    xp, a, l_MT, v_MT = ca.SX.sym("x_proj"), ca.SX.sym("a"), ca.SX.sym("l_MT"), ca.SX.sym("v_MT")
+    r = equilibrium_residual(m, a, l_MT, v_MT, xp)
+    fns = (ca.Function("equilibrium_residual", [xp, a, l_MT, v_MT, pm], [r]),
+           ca.Function("equilibrium_newton_step", [xp, a, l_MT, v_MT, pm], [xp - r / ca.jacobian(r, xp)]),
+           ca.Function("state_from_projection", [xp, l_MT, pm],
+                       [ca.vertcat(*m.formulation.state_from_projection(m, l_MT, xp))]))
+    return shared.setdefault(tuple(f.serialize() for f in fns), fns)
+
+
+def _compiled_equilibria(sys, x0, u0, p):
+    """(x (n_x,), ok (n_m,) bool) from :func:`equilibrium_function` in the system's compiled library
+    when it is built (``myodyn.compiled.compiled_rosenbrock``; this never builds it), else None."""
+    native = system_cache(sys).get("rosenbrock")
+    fn = native.functions.get("equilibrium") if native is not None else None
+    if fn is None:
+        return None
+    x, ok = fn(x0, u0, p)
+    return x.ravel(), ok.ravel() > 0.5
+
+
+def equilibrium_function(model):
+    """``(x (n_x,), e (n_m,), p (n_p,)) -> (x_eq (n_x,), ok (n_m,))``: :func:`equilibrium` for every muscle
+    with muscle states at once, as one CasADi function for compiled code: x with each such muscle's
+    states replaced by their static equilibrium at the coordinates, speeds and activations of x
+    (excitation e for a muscle without an activation state), and ok = 1 where the scan found a sign
+    change with finite residuals and the Newton steps from its secant guess stayed in the bracket with
+    |residual| < 1e-12; where ok = 0 the scalar :func:`equilibrium` decides (bisection, or its error).
+    The same operations as :func:`equilibrium` (the grid as ``numpy.linspace``, the last sign change,
+    the secant guess, the system's NEWTON_STEPS Newton steps), so the same numbers. None without such muscles."""
+    sys = model.system
+    nq, n_grid = sys.n_q, EQUILIBRIUM_GRID
+    x, e, p = ca.MX.sym("x", sys.n_x), ca.MX.sym("e", len(model.muscles)), ca.MX.sym("p", sys.n_p)
+    q, qd = x[:nq], x[nq:2 * nq]
+    parts, ok, i, i_p = [x[:2 * nq]], [], 2 * nq, 0
+    k_inner = ca.DM(np.arange(n_grid - 1, dtype=float))
+    shared = {}
+    for k, m in enumerate(model.muscles):
+        n_act, n_s = len(m.activation.states), len(m.formulation.states)
+        n_par = len(m.parameters) + len(getattr(m.activation, "parameters", ()))
+        pm = p[i_p:i_p + n_par]                               # the muscle's parameters, as System lays them out
+        i_p += n_par
+        j = i + n_act
+        parts.append(x[i:j])
+        if not n_s:
+            ok.append(ca.MX(1.0))
+            i += len(m.states)
+            continue
+        residual, step, state = _muscle_equilibrium_functions(m, shared)
+        f = sys.muscle_functions[m.name]
+        a = m.activation.effective(x[i]) if n_act else e[k]
+        l_MT, v_MT = f.length(q, p), f.speed(q, qd, p)
+        lo = MIN_PROJECTION * p[model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]
+        hi = l_MT
+        grid = ca.vertcat(k_inner * ((hi - lo) / (n_grid - 1)) + lo, hi)          # numpy.linspace(lo, hi, n_grid)
+        r = residual.map(n_grid)(grid.T, a, l_MT, v_MT, pm).T                    # (n_grid, 1)
+        change = ca.sign(r[:-1]) * ca.sign(r[1:]) <= 0
+        last = ca.mmax(change * (k_inner + 1)) - 1                                # the last sign change, -1: none
+        pick = k_inner == last
+        g_lo, g_hi = ca.dot(pick, grid[:-1]), ca.dot(pick, grid[1:])
+        r_lo, r_hi = ca.dot(pick, r[:-1]), ca.dot(pick, r[1:])
+        x_new = g_lo + (g_hi - g_lo) * r_lo / (r_lo - r_hi)                       # the secant guess
+        for _ in range(NEWTON_STEPS):                     # the steps of MuscleFunctions.newton, as calls
+            x_new = step(x_new, a, l_MT, v_MT, pm)
+        r_new = residual(x_new, a, l_MT, v_MT, pm)
+        finite = ca.sum1(r - r == 0) == n_grid
+        ok.append((hi > lo) * finite * (last >= 0) * (r_lo * r_hi < 0) * (g_lo <= x_new) * (x_new <= g_hi)
+                  * (ca.fabs(r_new) < 1e-12))
+        parts += [state(x_new, l_MT, pm), x[j + n_s:i + len(m.states)]]
+        i += len(m.states)
+    if all(not m.formulation.states for m in model.muscles):
+        return None
+    return ca.Function("equilibria", [x, e, p], [ca.vertcat(*parts), ca.vertcat(*ok)], ["x", "e", "p"], ["x_eq", "ok"])
 
 
 def equilibrium(model, m, a, q, qd, p):

@@ -17,7 +17,8 @@ import casadi as ca
 import numpy as np
 
 from . import progress as _progress
-from .compiled import compiled_rosenbrock, evaluate_outputs, input_function, remember, system_cache
+from .cache import remember, system_cache
+from .compiled import compiled_rosenbrock, evaluate_outputs, input_function
 from .errors import InputError, SolverError
 from .initial import initial_state, initial_states
 from .io.states import InitialStates, provenance, read_initial_states
@@ -245,15 +246,14 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
     sys = model.system
     schedule, source, missing = input_schedule(model, excitations, external, t_end)
     p = model.parameter_vector(parameters)
+    if isinstance(integrator, Rosenbrock) or (isinstance(integrator, RK4) and integrator.compiled):
+        try:                          # compile before the clock starts (the report times integration); the
+            compiled_rosenbrock(sys)  # library also solves the initial equilibrium
+        except SolverError:
+            pass                      # reported below, where the fallback is decided
     u0 = schedule(0.0)[: model.n_excitations, 0]
     x0 = initial_state(model, initial, u0, p)
     times = output_times(t_end, output_dt)
-
-    if isinstance(integrator, Rosenbrock) or (isinstance(integrator, RK4) and integrator.compiled):
-        try:                          # compile before the clock starts (the report times integration)
-            compiled_rosenbrock(sys)
-        except SolverError:
-            pass                      # reported below, where the fallback is decided
     wall0 = _time.perf_counter()
     if isinstance(integrator, Adaptive):
         X, stats = integrate_cvodes(sys, integrator, t_end, times, schedule, x0, p)

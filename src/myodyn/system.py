@@ -130,6 +130,7 @@ class MuscleFunctions:
     state_from_projection: ca.Function  # (x_proj, l_MT, p) -> muscle states after activation
     residual_grid: ca.Function      # residual mapped over a row of x_proj values (see simulate)
     newton: ca.Function             # (x_guess, a, l_MT, v_MT, p) -> (x after NEWTON_STEPS, its residual)
+    newton_step: ca.Function        # (x, a, l_MT, v_MT, p) -> x - residual / (d residual / dx): one step of newton
 
 
 class System:
@@ -219,6 +220,7 @@ class System:
                 residual=residual,
                 residual_grid=residual.map(EQUILIBRIUM_GRID),
                 newton=newton,
+                newton_step=step,
                 state_from_projection=ca.Function(
                     f"{m.name}_state", [xp, l_s, p],
                     [ca.vertcat(*m.formulation.state_from_projection(m, l_s, xp)) if has_state else ca.SX(0, 1)]),

@@ -23,6 +23,10 @@ from ..errors import SolverError
 DRIVER = "rosenbrock.c"
 #: generated model code (bytes) above which the compiled integrator is built with -O1 instead of -O2
 LARGE_CODE = 400_000
+#: optimisation of the functions evaluated once per call (the initial equilibrium): their own unit,
+#: compiled in parallel with the model's; -O1 compiles in about half the time of -O2, and the
+#: equilibrium of the Millard elbow takes ~0.1 ms either way
+ONCE_LEVEL = ["-O1"]
 
 
 def compiler() -> str | None:
@@ -118,16 +122,20 @@ def split_units(code: str, n: int) -> list[str]:
     return [(pre if k == 0 else plain) + head + "".join(u) for k, u in enumerate(units)]
 
 
-def _compile_units(cc, flags, folder, name, units, extra=()):
+def _compile_units(cc, flags, folder, name, units, extra=(), levels=None):
     """Compile C ``units`` (texts) in parallel, one process each, and link them with the ``extra`` files into
-    folder/name.so (via a temporary name); raises SolverError with the compiler's message on failure."""
+    folder/name.so (via a temporary name); raises SolverError with the compiler's message on failure.
+    ``levels``: per unit, the optimisation flags that replace those (-O...) in ``flags``."""
     objects, procs = [], []
     for k, text in enumerate(units):
         src = folder / f"{name}_{k}.c"
         src.write_text(text)
         obj = folder / f"{name}_{k}.{os.getpid()}.o"
         objects.append(obj)
-        procs.append(subprocess.Popen([cc, *[f for f in flags if f != "-shared"], "-c", "-o", str(obj), str(src)],
+        unit_flags = [f for f in flags if f != "-shared"]
+        if levels is not None:
+            unit_flags = [*levels[k], *[f for f in unit_flags if not f.startswith(("-O", "-finline"))]]
+        procs.append(subprocess.Popen([cc, *unit_flags, "-c", "-o", str(obj), str(src)],
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
     errors = [p.communicate()[1] for p in procs]
     failed = [e for p, e in zip(procs, errors) if p.returncode != 0]
@@ -254,9 +262,16 @@ def generate(rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None):
         fh = rhs_held(t, x, c, p, h)
         jx, jt = ca.substitute([ca.jacobian(fh, x), ca.jacobian(fh, t)], [h], [values(x)])
     f_jac = ca.Function("myodyn_jac", [t, x, c, p], ca.cse([ca.densify(jx), ca.densify(jt), f]))
-    cg = ca.CodeGenerator("model.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
-    cg.add(f_rhs)
-    cg.add(f_jac)
+    return _generated([f_rhs, f_jac], functions)
+
+
+def _generated(fixed, functions, name="model"):
+    """C code of casadi.Functions ``fixed`` (as named) and ``functions`` {key: f} (as ``myodyn_<key>``, each
+    with its column loop ``myodyn_<key>_map``), and {key: the renamed function}; CasADi's own exported
+    helpers are prefixed ``name``."""
+    cg = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
+    for f in fixed:
+        cg.add(f)
     mapped = {}
     for key, fn in (functions or {}).items():
         args = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
@@ -272,16 +287,20 @@ def generate(rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None):
 class CompiledRosenbrock:
     """Compiled drivers bound to one system: ``integrate`` (adaptive Rosenbrock) and ``rk4``."""
 
-    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None):
+    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None, once=None):
         """``rhs`` (t, x, c, p) -> x'; ``held``: (rhs_held, values) to form the Jacobian with some results
         held fixed (see ``System.held``); ``functions``: {key: casadi.Function} compiled into the same
         library, each evaluated over many columns in one call by ``self.functions[key]`` (a
-        :class:`MappedFunction`), e.g. the outputs (t, x, u, p) -> y."""
+        :class:`MappedFunction`), e.g. the outputs (t, x, u, p) -> y; ``once``: the same for functions
+        evaluated once per call (the initial equilibrium), compiled as a unit of their own at ``ONCE_LEVEL``."""
         cc = compiler()
         if cc is None:
             raise SolverError("the Rosenbrock integrator needs a C compiler (cc, gcc or clang) on the PATH; "
                               "use myodyn.Adaptive() (CVODES) instead")
         code, mapped = generate(rhs, n_x, n_c, held, functions)
+        side, side_mapped = _generated([], once, "once") if once else ("", {})
+        side = _HELPER.sub(r"static \1 \2", side)      # its helpers private to its unit (the model's have their own)
+        mapped.update(side_mapped)
         driver = (resources.files("myodyn.native") / DRIVER).read_text()
         # -O1 compiles 40 % faster but runs 20-35 % slower; the build is cached. Past LARGE_CODE bytes (arm26
         # with its wraps: 2 MB) -O1: -O2 takes twice as long (100 s vs 53 s) for the same speed there (the
@@ -291,7 +310,7 @@ class CompiledRosenbrock:
         # calls per arm26 right-hand side): 14 % fewer instructions there, the same compile time, bitwise the same
         level = ["-O1", "-finline-small-functions"] if len(code) > LARGE_CODE else ["-O2"]
         flags = [*level, "-fno-math-errno", "-shared", "-fPIC"]
-        key = hashlib.sha1((code + driver + cc + " ".join(flags)).encode()).hexdigest()[:20]
+        key = hashlib.sha1((code + side + driver + cc + " ".join(flags + ONCE_LEVEL)).encode()).hexdigest()[:20]
         folder = cache_dir() / key
         lib = folder / "model.so"
         if not lib.exists():
@@ -305,10 +324,11 @@ class CompiledRosenbrock:
             (folder / DRIVER).write_text(driver)
             # the generated functions in parallel translation units (compile time grows faster than the size)
             units = split_units(code, _units())
-            with _progress.compiling("the model for the Rosenbrock integrator", len(code) + len(driver), flags, lib,
-                                     "CVODES needs no compiler: integrator=myodyn.Adaptive(), --integrator bdf",
+            levels = [level] * len(units) + ([ONCE_LEVEL] if side else [])
+            with _progress.compiling("the model for the Rosenbrock integrator", len(code) + len(side) + len(driver),
+                                     flags, lib, "CVODES needs no compiler: integrator=myodyn.Adaptive(), --integrator bdf",
                                      largest=max(map(len, units)), units=len(units)):
-                _compile_units(cc, flags, folder, "model", units, [folder / DRIVER])
+                _compile_units(cc, flags, folder, "model", units + ([side] if side else []), [folder / DRIVER], levels)
         self.lib = ctypes.CDLL(str(lib))
         fn = self.lib.myodyn_integrate
         dp = ctypes.POINTER(ctypes.c_double)

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, MyodynError
-from ..compiled import system_cache
+from ..cache import system_cache
 from ..inputs import Schedule, Signal
 from ..schedule import check_excitation_bounds, input_signals
 from ..simulate import Rosenbrock, simulate_batch
