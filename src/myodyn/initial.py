@@ -62,10 +62,13 @@ def initial_state(model, initial=None, excitation0=None, parameters=None):
         j = i + n_act
         n_s = len(m.formulation.states)
         if n_s and j not in given:
+            a = float(m.activation.effective(x0[i])) if n_act else float(u0[k])
             if solved is not None and solved[1][k]:
                 x0[j:j + n_s] = solved[0][j:j + n_s]
-            else:                 # no compiled library, or its scan or Newton step was not clean: the scalar path
-                a = float(m.activation.effective(x0[i])) if n_act else float(u0[k])
+            elif solved is not None and solved[2][k, 0]:     # a clean scan, Newton left its bracket: brentq there
+                lo, hi, l_MT, v_MT = solved[2][k, 1:]
+                x0[j:j + n_s] = bracketed_equilibrium(sys.muscle_functions[m.name], a, l_MT, v_MT, ca.DM(p), lo, hi)
+            else:                 # no compiled library, or its scan was not clean: the scalar path (or its error)
                 x0[j:j + n_s] = equilibrium(model, m, a, q, qd, p)
         i += len(m.states)
     return x0
@@ -89,30 +92,33 @@ def _muscle_equilibrium_functions(m0, shared):
 
 
 def _compiled_equilibria(sys, x0, u0, p):
-    """(x (n_x,), ok (n_m,) bool) from :func:`equilibrium_function` in the system's compiled library
-    when it is built (``myodyn.compiled.compiled_rosenbrock``; this never builds it), else None."""
+    """(x (n_x,), ok (n_m,) bool, scan (n_m, 5)) from :func:`equilibrium_function` in the system's
+    compiled library when it is built (``myodyn.compiled.compiled_rosenbrock``; this never builds it),
+    else None."""
     native = system_cache(sys).get("rosenbrock")
     fn = native.functions.get("equilibrium") if native is not None else None
     if fn is None:
         return None
-    x, ok = fn(x0, u0, p)
-    return x.ravel(), ok.ravel() > 0.5
+    x, ok, scan = fn(x0, u0, p)
+    return x.ravel(), ok.ravel() > 0.5, scan.reshape(5, -1, order="F").T
 
 
 def equilibrium_function(model):
-    """``(x (n_x,), e (n_m,), p (n_p,)) -> (x_eq (n_x,), ok (n_m,))``: :func:`equilibrium` for every muscle
+    """``(x (n_x,), e (n_m,), p (n_p,)) -> (x_eq (n_x,), ok (n_m,), scan (5 n_m,))``: :func:`equilibrium` for every muscle
     with muscle states at once, as one CasADi function for compiled code: x with each such muscle's
     states replaced by their static equilibrium at the coordinates, speeds and activations of x
     (excitation e for a muscle without an activation state), and ok = 1 where the scan found a sign
     change with finite residuals and the Newton steps from its secant guess stayed in the bracket with
-    |residual| < 1e-12; where ok = 0 the scalar :func:`equilibrium` decides (bisection, or its error).
+    |residual| < 1e-12; scan, per muscle: [1 if the scan found that bracket else 0, its ends (m), l_MT (m),
+    v_MT (m/s)], so that where only Newton failed ``brentq`` runs in the bracket (as :func:`equilibrium`
+    does) and where the scan failed the scalar :func:`equilibrium` decides (or raises its error).
     The same operations as :func:`equilibrium` (the grid as ``numpy.linspace``, the last sign change,
     the secant guess, the system's NEWTON_STEPS Newton steps), so the same numbers. None without such muscles."""
     sys = model.system
     nq, n_grid = sys.n_q, EQUILIBRIUM_GRID
     x, e, p = ca.MX.sym("x", sys.n_x), ca.MX.sym("e", len(model.muscles)), ca.MX.sym("p", sys.n_p)
     q, qd = x[:nq], x[nq:2 * nq]
-    parts, ok, i, i_p = [x[:2 * nq]], [], 2 * nq, 0
+    parts, ok, scan, i, i_p = [x[:2 * nq]], [], [], 2 * nq, 0
     k_inner = ca.DM(np.arange(n_grid - 1, dtype=float))
     shared = {}
     for k, m in enumerate(model.muscles):
@@ -124,6 +130,7 @@ def equilibrium_function(model):
         parts.append(x[i:j])
         if not n_s:
             ok.append(ca.MX(1.0))
+            scan.append(ca.MX.zeros(5, 1))
             i += len(m.states)
             continue
         residual, step, state = _muscle_equilibrium_functions(m, shared)
@@ -144,13 +151,15 @@ def equilibrium_function(model):
             x_new = step(x_new, a, l_MT, v_MT, pm)
         r_new = residual(x_new, a, l_MT, v_MT, pm)
         finite = ca.sum1(r - r == 0) == n_grid
-        ok.append((hi > lo) * finite * (last >= 0) * (r_lo * r_hi < 0) * (g_lo <= x_new) * (x_new <= g_hi)
-                  * (ca.fabs(r_new) < 1e-12))
+        bracket = (hi > lo) * finite * (last >= 0) * (r_lo * r_hi < 0)
+        ok.append(bracket * (g_lo <= x_new) * (x_new <= g_hi) * (ca.fabs(r_new) < 1e-12))
+        scan.append(ca.vertcat(bracket, g_lo, g_hi, l_MT, v_MT))
         parts += [state(x_new, l_MT, pm), x[j + n_s:i + len(m.states)]]
         i += len(m.states)
     if all(not m.formulation.states for m in model.muscles):
         return None
-    return ca.Function("equilibria", [x, e, p], [ca.vertcat(*parts), ca.vertcat(*ok)], ["x", "e", "p"], ["x_eq", "ok"])
+    return ca.Function("equilibria", [x, e, p], [ca.vertcat(*parts), ca.vertcat(*ok), ca.vertcat(*scan)],
+                       ["x", "e", "p"], ["x_eq", "ok", "scan"])
 
 
 def equilibrium(model, m, a, q, qd, p):
@@ -183,8 +192,15 @@ def equilibrium(model, m, a, q, qd, p):
         if lo <= x_new <= hi and abs(r_new) < 1e-12:
             x_eq = x_new
         else:                  # Newton left the bracket: bisection-safe root finding
-            res = lambda x: float(f.residual(x, a, l_MT, v_MT, p_dm))
-            x_eq = brentq(res, lo, hi, xtol=1e-14, rtol=1e-14)
+            return bracketed_equilibrium(f, a, l_MT, v_MT, p_dm, lo, hi)
+    return np.array(f.state_from_projection(x_eq, l_MT, p_dm)).ravel()
+
+
+def bracketed_equilibrium(f, a, l_MT, v_MT, p_dm, lo, hi):
+    """Muscle states (:class:`~myodyn.system.MuscleFunctions` ``f``) at the root of the equilibrium
+    residual in the bracket [lo, hi] (m, opposite signs at its ends) by ``brentq`` to 1e-14: where
+    Newton's steps from the secant guess leave the bracket."""
+    x_eq = brentq(lambda x: float(f.residual(x, a, l_MT, v_MT, p_dm)), lo, hi, xtol=1e-14, rtol=1e-14)
     return np.array(f.state_from_projection(x_eq, l_MT, p_dm)).ravel()
 
 

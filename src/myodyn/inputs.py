@@ -58,19 +58,44 @@ class Signal:
         return segment_value(coef[k], dt)
 
     def range_on(self, t0, t1):
-        """(min, max) of the signal on [t0, t1], exact for these segment shapes."""
-        starts, coef = self.table
-        ends = np.append(starts[1:], np.inf)
-        a, b = np.maximum(starts, t0), np.minimum(ends, t1)
-        keep = (a <= b) & ~((a == b) & (ends == a) & (np.arange(starts.size) + 1 < starts.size))
-        ref = np.where(np.isfinite(starts), starts, 0.0)[keep]
-        c0, c1, A = coef[keep, 0], coef[keep, 1], np.abs(coef[keep, 2])
-        va, vb = c0 + c1 * (a[keep] - ref), c0 + c1 * (b[keep] - ref)
-        lo = np.where(c1 == 0.0, c0 - A, np.minimum(va, vb) - A)
-        hi = np.where(c1 == 0.0, c0 + A, np.maximum(va, vb) + A)
-        lo = np.where(A == 0.0, np.minimum(va, vb), lo)
-        hi = np.where(A == 0.0, np.maximum(va, vb), hi)
-        return float(lo.min()), float(hi.max())
+        """(min, max) of the signal on [t0, t1], exact for these segment shapes (:func:`ranges_on`)."""
+        lo, hi = ranges_on([self], t0, t1)
+        return float(lo[0]), float(hi[0])
+
+
+def _stacked(signals):
+    """The signals' tables end to end: starts (N,) s, coefficients (N, 5), the signal of each row (N,),
+    the first row of each signal (n_sig,) and their row counts (n_sig,)."""
+    tables = [s.table for s in signals]
+    sizes = np.array([t[0].size for t in tables], dtype=int)
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int)
+    owner = np.repeat(np.arange(len(tables)), sizes)
+    return (np.concatenate([t[0] for t in tables]), np.concatenate([t[1] for t in tables]).reshape(-1, N_COEF),
+            owner, first, sizes)
+
+
+def ranges_on(signals, t0, t1):
+    """(min (n_sig,), max (n_sig,)) of each signal on [t0, t1], exact for these segment shapes, all
+    signals in one pass of array operations: a segment's extremes on its part of [t0, t1] are its line's
+    values at the ends, widened by the sine's amplitude."""
+    starts, coef, owner, first, sizes = _stacked(signals)
+    last = first + sizes - 1
+    ends = np.append(starts[1:], np.inf)
+    ends[last] = np.inf
+    is_last = np.zeros(starts.size, dtype=bool)
+    is_last[last] = True
+    a, b = np.maximum(starts, t0), np.minimum(ends, t1)
+    keep = (a <= b) & ~((a == b) & (ends == a) & ~is_last)
+    ref = np.where(np.isfinite(starts), starts, 0.0)
+    c0, c1, A = coef[:, 0], coef[:, 1], np.abs(coef[:, 2])
+    with np.errstate(invalid="ignore"):              # segments outside [t0, t1] (not kept) may give inf - inf
+        va, vb = c0 + c1 * (a - ref), c0 + c1 * (b - ref)
+    lo = np.where(c1 == 0.0, c0 - A, np.minimum(va, vb) - A)
+    hi = np.where(c1 == 0.0, c0 + A, np.maximum(va, vb) + A)
+    lo = np.where(A == 0.0, np.minimum(va, vb), lo)
+    hi = np.where(A == 0.0, np.maximum(va, vb), hi)
+    return (np.minimum.reduceat(np.where(keep, lo, np.inf), first),
+            np.maximum.reduceat(np.where(keep, hi, -np.inf), first))
 
 
 def _lin(value, slope=0.0):
@@ -257,18 +282,22 @@ class Schedule:
 
     @staticmethod
     def build(signals: list, t_end: float) -> "Schedule":
-        starts = [s.table[0] for s in signals]
-        inner = np.concatenate([st[(st > 0.0) & (st < t_end)] for st in starts] + [np.zeros(1)])
-        breaks = np.unique(inner)
-        coef = np.zeros((breaks.size, len(signals), N_COEF))
-        for i, s in enumerate(signals):
-            st, c = s.table
-            k = np.searchsorted(st, breaks, side="right") - 1
-            shift = np.where(np.isfinite(st[k]), breaks - st[k], breaks)   # the first segment is referenced to t = 0
-            ck = c[k]
-            coef[:, i] = np.column_stack([ck[:, 0] + ck[:, 1] * shift, ck[:, 1], ck[:, 2], ck[:, 3],
-                                          ck[:, 4] + ck[:, 3] * shift])
-        return Schedule(breaks, coef)
+        """The intervals between every signal's segment starts inside (0, t_end), from t = 0, and on each
+        the coefficients of every signal's segment in force there, re-referenced to the interval's start."""
+        starts, coef, owner, _, _ = _stacked(signals)
+        breaks = np.unique(np.append(starts[(starts > 0.0) & (starts < t_end)], 0.0))
+        # each signal's segment in force at each break, its last start <= the break: a segment is in force
+        # from the first break at or after its start on, until the signal's next segment takes over
+        since = np.searchsorted(breaks, starts, side="left")
+        row = np.full((breaks.size, len(signals)), -1)
+        inside = since < breaks.size
+        np.maximum.at(row, (since[inside], owner[inside]), np.nonzero(inside)[0])
+        k = np.maximum.accumulate(row, axis=0)                            # (n_int, n_u) rows of the tables
+        st, ck = starts[k], coef[k]
+        shift = np.where(np.isfinite(st), breaks[:, None] - st, breaks[:, None])   # the first segment is referenced to t = 0
+        out = np.stack([ck[..., 0] + ck[..., 1] * shift, ck[..., 1], ck[..., 2], ck[..., 3],
+                        ck[..., 4] + ck[..., 3] * shift], axis=-1)
+        return Schedule(breaks, out)
 
     def jumps(self, tol: float = 1e-12) -> np.ndarray:
         """Breaks where some input is discontinuous (steps, pulse edges), s."""

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from .errors import InputError
-from .inputs import Schedule, as_signal
+from .inputs import Schedule, as_signal, ranges_on
 from .io.excitations import excitations_from_data, is_table, read_excitations
 
 
@@ -76,11 +76,15 @@ def input_schedule(model, excitations, external, t_end):
 
 def check_excitation_bounds(model, signals, t_end):
     """InputError unless every muscle's excitation signal stays in [0, 1] on [0, t_end] s."""
-    for name, s in zip(model.muscle_names, signals):
-        lo, hi = s.range_on(0.0, t_end)
-        if lo < -1e-12 or hi > 1.0 + 1e-12:
-            raise InputError(f"excitation of {name} must stay in [0, 1]; it reaches [{lo:.4g}, {hi:.4g}] on "
-                             f"[0, {t_end:g}] s")
+    n = min(len(model.muscle_names), len(signals))
+    if not n:
+        return
+    low, high = ranges_on(signals[:n], 0.0, t_end)
+    bad = np.nonzero((low < -1e-12) | (high > 1.0 + 1e-12))[0]
+    if bad.size:
+        k = int(bad[0])
+        raise InputError(f"excitation of {model.muscle_names[k]} must stay in [0, 1]; it reaches [{low[k]:.4g}, "
+                         f"{high[k]:.4g}] on [0, {t_end:g}] s")
 
 
 def segments(schedule, t_end):

@@ -194,6 +194,12 @@ def _rk4(sys, strategy, t_end, schedule, x0, p):
     return np.hstack([x0[:, None], X]), {"steps": n}
 
 
+def _derived(sys, times, X, schedule, p):
+    """The inputs and outputs columns (n_t, n_u + n_y) of a result: the schedule's values and the outputs."""
+    U = schedule(times)
+    return np.vstack([U, evaluate_outputs(sys, times, X, U, p)]).T
+
+
 def default_integrator(rtol=1e-6, atol=1e-8):
     """The compiled :class:`Rosenbrock` where a C compiler is found (the fastest), else CVODES
     (:class:`Adaptive`); the environment variable ``MYODYN_INTEGRATOR=cvodes`` forces CVODES."""
@@ -288,7 +294,6 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
                          f"got {integrator!r}")
     wall = _time.perf_counter() - wall0
 
-    U = schedule(times)
     ok = bool(np.all(np.isfinite(X)))
     messages = [f"no excitation given for {', '.join(missing)}: held at 0"] if missing else []
     if not ok:
@@ -297,9 +302,8 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
                           message="; ".join(messages) or "integrated to t_end",
                           stats={k: v for k, v in dict(stats).items() if isinstance(v, (int, float, bool, str))})
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
-    # the outputs are evaluated when first read (reading a state or an input does not evaluate them)
-    result = Result(times, names, np.vstack([X, U]).T, report, model=model, source=source,
-                    derived=lambda: evaluate_outputs(sys, times, X, U, p).T)
+    # the inputs and outputs are evaluated when first read (reading a state does not evaluate them)
+    result = Result(times, names, X.T, report, model=model, source=source, derived=lambda: _derived(sys, times, X, schedule, p))
     if states_note:
         result = _with_note(result, states_note)
     return result

@@ -29,12 +29,16 @@ LARGE_CODE = 400_000
 ONCE_LEVEL = ["-O1"]
 
 
+_FOUND = {}
+
+
 def compiler() -> str | None:
-    """The C compiler used for compiled integrators, or None."""
-    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if name and shutil.which(name):
-            return shutil.which(name)
-    return None
+    """The C compiler used for compiled integrators, or None (looked up once per CC and PATH: a search
+    of the PATH costs ~0.1 ms, and every default simulate asks)."""
+    key = (os.environ.get("CC"), os.environ.get("PATH"))
+    if key not in _FOUND:
+        _FOUND[key] = next((shutil.which(n) for n in (key[0], "cc", "gcc", "clang") if n and shutil.which(n)), None)
+    return _FOUND[key]
 
 
 def cache_dir() -> Path:
