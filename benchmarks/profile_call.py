@@ -9,13 +9,16 @@ runs, in the call's order:
   schedule    myodyn.schedule.input_schedule (signals, bounds check, the Schedule)
   initial     myodyn.initial.initial_state (activations, muscle equilibrium)
   integrate   the compiled Rosenbrock library's integrate (states at the output times)
-  outputs     ``r.values`` of a fresh result (outputs over all output times, the table)
-  whole       simulate + r.values, as a user calls them; ``rest`` = whole - the phases above
+  outputs     ``r.values`` of a fresh result (inputs and outputs over all output times, the table)
+  rest        the call with its integration replaced by the states it computes, less read, schedule
+              and initial: the Result, the report, checks, the output times, the segment table
+  whole       simulate + r.values, as a user calls them
 
-Medians of ``--repeat`` calls (default 21), wall time in ms (``time.perf_counter``) on a machine
-that may be shared: compare rows of one run. Results in benchmarks/results/profile_call.txt.
+Medians of ``--repeat`` calls (default 21) in ms of this thread's CPU time (``time.thread_time``:
+on a shared machine wall times stretch with the load, CPU times much less), or with ``--wall`` of
+wall time (``time.perf_counter``). Results in benchmarks/results/profile_call.txt.
 
-    python benchmarks/profile_call.py [MODEL ...] [--repeat N]
+    python benchmarks/profile_call.py [MODEL ...] [--repeat N] [--wall]
 """
 import statistics
 import sys
@@ -33,12 +36,15 @@ T_END = 2.0
 PHASES = ("read", "schedule", "initial", "integrate", "outputs")
 
 
+CLOCK = time.thread_time
+
+
 def _median_ms(fn, repeat):
     times = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(CLOCK() - t0)
     return 1e3 * statistics.median(times)
 
 
@@ -70,37 +76,52 @@ def profile(name, repeat=21):
         native.integrate(x0, p, seg_t, seg_c, stops, times, rb.rtol, rb.atol, h0=rb.initial_step,
                          max_step=rb.max_step, max_steps=rb.max_steps)
 
-    def outputs():
-        myodyn.simulate(model, path, t_end=T_END).values
-
-    row = {"read": _median_ms(lambda: read_excitations(path, model), repeat),
-           "schedule": _median_ms(lambda: input_schedule(model, exc, None, T_END), repeat),
-           "initial": _median_ms(lambda: initial_state(model, None, u0, p), repeat),
-           "integrate": _median_ms(integrate, repeat)}
-    call = _median_ms(lambda: myodyn.simulate(model, path, t_end=T_END), repeat)
-    row["whole"] = _median_ms(outputs, repeat)
-    row["outputs"] = row["whole"] - call
-    row["rest"] = row["whole"] - sum(row[k] for k in PHASES)
+    # the call with its integration replaced by the states it computes: the call's overhead, measured
+    # without the integration's own spread
+    simulate_module = sys.modules["myodyn.simulate"]          # (myodyn.simulate is also the function)
+    X, stats = simulate_module._rosenbrock(model.system, rb, T_END, times, schedule, x0, p)
+    real = simulate_module._rosenbrock
+    simulate_module._rosenbrock = lambda *args, **kw: (X, stats)
+    try:
+        overhead = _median_ms(lambda: myodyn.simulate(model, path, t_end=T_END), repeat)
+        results = [myodyn.simulate(model, path, t_end=T_END) for _ in range(repeat)]
+        row = {"outputs": _median_ms(lambda: results.pop().values, repeat)}
+    finally:
+        simulate_module._rosenbrock = real
+    row.update({"read": _median_ms(lambda: read_excitations(path, model), repeat),
+                "schedule": _median_ms(lambda: input_schedule(model, read_excitations(path, model), None, T_END),
+                                       repeat),
+                "initial": _median_ms(lambda: initial_state(model, None, u0, p), repeat),
+                "integrate": _median_ms(integrate, repeat),
+                "whole": _median_ms(lambda: myodyn.simulate(model, path, t_end=T_END).values, repeat)})
+    row["schedule"] -= row["read"]        # signals read afresh, as in a call (their segment tables not yet built)
+    row["rest"] = overhead - row["read"] - row["schedule"] - row["initial"]
     return row, integrator
 
 
 def main(argv):
+    global CLOCK
     repeat = 21
+    if "--wall" in argv:
+        CLOCK = time.perf_counter
+        argv = [a for a in argv if a != "--wall"]
     if "--repeat" in argv:
         i = argv.index("--repeat")
         repeat = int(argv[i + 1])
         argv = argv[:i] + argv[i + 2:]
     names = argv or MODELS
     head = f"{'model':40s} " + " ".join(f"{k:>9s}" for k in (*PHASES, "rest", "whole")) + "  integrator"
+    clock = "wall time" if CLOCK is time.perf_counter else "CPU time of the calling thread"
     lines = [f"A second myodyn.simulate(model, CSV, t_end={T_END}) + r.values (1 ms output, default tolerances): "
-             f"median of {repeat} calls per phase, ms", head]
+             f"median of {repeat} calls per phase, ms of {clock}", head]
     for name in names:
         row, integrator = profile(name, repeat)
         lines.append(f"{name:40s} " + " ".join(f"{row[k]:9.3f}" for k in (*PHASES, "rest", "whole"))
                      + f"  {integrator}")
         print(lines[-1], flush=True)
-    lines += ["outputs = (simulate + r.values) - simulate; rest = whole - the phases (Result, report, checks, "
-              "the output times, the input values at them)", load_note()]
+    lines += ["outputs: r.values of a fresh result (the input and output columns); rest: the call without its "
+              "integration less read, schedule and initial (the Result and its report, checks, the output times, the "
+              "segment table); whole: simulate + r.values", load_note()]
     return lines
 
 
