@@ -99,15 +99,26 @@ def _compiled_equilibria(sys, x0, u0, p):
     fn = native.functions.get("equilibrium") if native is not None else None
     if fn is None:
         return None
-    x, ok, scan = fn(x0, u0, p)
+    # the musculotendon lengths and speeds from the compiled outputs (the same expressions): the path code
+    # stays in the model's units (for wrapped paths it is most of the code)
+    rows = system_cache(sys).get("equilibrium-paths")
+    if rows is None:
+        rows = system_cache(sys)["equilibrium-paths"] = np.array(
+            [[sys.output_names.index(f"/forceset/{m.name}|{k}") for m in sys.model.muscles]
+             for k in ("length", "lengthening_speed")], dtype=int)
+    u = np.zeros(sys.n_u)
+    u[:u0.size] = u0
+    y = native.functions["outputs"](0.0, x0, u, p)[0].ravel()
+    x, ok, scan = fn(x0, u0, p, y[rows[0]], y[rows[1]])
     return x.ravel(), ok.ravel() > 0.5, scan.reshape(5, -1, order="F").T
 
 
 def equilibrium_function(model):
-    """``(x (n_x,), e (n_m,), p (n_p,)) -> (x_eq (n_x,), ok (n_m,), scan (5 n_m,))``: :func:`equilibrium` for every muscle
-    with muscle states at once, as one CasADi function for compiled code: x with each such muscle's
-    states replaced by their static equilibrium at the coordinates, speeds and activations of x
-    (excitation e for a muscle without an activation state), and ok = 1 where the scan found a sign
+    """``(x (n_x,), e (n_m,), p (n_p,), l_MT (n_m,), v_MT (n_m,)) -> (x_eq (n_x,), ok (n_m,), scan (5 n_m,))``:
+    :func:`equilibrium` for every muscle with muscle states at once, as one CasADi function for compiled
+    code: x with each such muscle's states replaced by their static equilibrium at the activations of
+    x (excitation e for a muscle without an activation state) and the musculotendon lengths l_MT (m)
+    and lengthening speeds v_MT (m/s) of x's pose (the system's outputs), and ok = 1 where the scan found a sign
     change with finite residuals and the Newton steps from its secant guess stayed in the bracket with
     |residual| < 1e-12; scan, per muscle: [1 if the scan found that bracket else 0, its ends (m), l_MT (m),
     v_MT (m/s)], so that where only Newton failed ``brentq`` runs in the bracket (as :func:`equilibrium`
@@ -116,8 +127,9 @@ def equilibrium_function(model):
     the secant guess, the system's NEWTON_STEPS Newton steps), so the same numbers. None without such muscles."""
     sys = model.system
     nq, n_grid = sys.n_q, EQUILIBRIUM_GRID
-    x, e, p = ca.MX.sym("x", sys.n_x), ca.MX.sym("e", len(model.muscles)), ca.MX.sym("p", sys.n_p)
-    q, qd = x[:nq], x[nq:2 * nq]
+    n_m = len(model.muscles)
+    x, e, p = ca.MX.sym("x", sys.n_x), ca.MX.sym("e", n_m), ca.MX.sym("p", sys.n_p)
+    lengths, speeds = ca.MX.sym("l_MT", n_m), ca.MX.sym("v_MT", n_m)
     parts, ok, scan, i, i_p = [x[:2 * nq]], [], [], 2 * nq, 0
     k_inner = ca.DM(np.arange(n_grid - 1, dtype=float))
     shared = {}
@@ -134,9 +146,8 @@ def equilibrium_function(model):
             i += len(m.states)
             continue
         residual, step, state = _muscle_equilibrium_functions(m, shared)
-        f = sys.muscle_functions[m.name]
         a = m.activation.effective(x[i]) if n_act else e[k]
-        l_MT, v_MT = f.length(q, p), f.speed(q, qd, p)
+        l_MT, v_MT = lengths[k], speeds[k]
         lo = MIN_PROJECTION * p[model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]
         hi = l_MT
         grid = ca.vertcat(k_inner * ((hi - lo) / (n_grid - 1)) + lo, hi)          # numpy.linspace(lo, hi, n_grid)
@@ -158,8 +169,8 @@ def equilibrium_function(model):
         i += len(m.states)
     if all(not m.formulation.states for m in model.muscles):
         return None
-    return ca.Function("equilibria", [x, e, p], [ca.vertcat(*parts), ca.vertcat(*ok), ca.vertcat(*scan)],
-                       ["x", "e", "p"], ["x_eq", "ok", "scan"])
+    return ca.Function("equilibria", [x, e, p, lengths, speeds], [ca.vertcat(*parts), ca.vertcat(*ok), ca.vertcat(*scan)],
+                       ["x", "e", "p", "l_MT", "v_MT"], ["x_eq", "ok", "scan"])
 
 
 def equilibrium(model, m, a, q, qd, p):
