@@ -94,3 +94,21 @@ def test_bad_dicts_are_named(elbow, data, match):
 def test_bad_dataframes_are_named(elbow, frame, match):
     with pytest.raises(myodyn.InputError, match=match):
         myodyn.simulate(elbow, frame, t_end=0.4)
+
+
+@pytest.mark.parametrize("text", [
+    "time,flexor\n0,0.1\n1,0.5\n",
+    "\n\n time , flexor \r\n0, 0.1\r\n\r\n1 ,0.5\r\n",          # spaces, CRLF, blank lines
+    "time,flexor\n0,0.1\n   \n1,0.5\n",                         # a line of spaces (numpy's parser refuses it)
+    "# comment\ntime,flexor\n0,1e-1\n# another\n1,+.5\n",        # comments: the line-by-line parser
+    "time,flexor\n0,0.1\n1,\u0665e-1\n",                         # a value only Python's float reads
+])
+def test_the_fast_csv_path_reads_what_the_line_parser_reads(text):
+    """CSV rows go through numpy's C parser; anything it refuses goes through the line-by-line parser,
+    so both paths give the same table (and the line parser's messages for bad rows)."""
+    from myodyn.io.excitations import parse_csv_lines, parse_csv_text
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    names, data = parse_csv_text("f.csv", text, "excitation file", "time,<muscle>,...")
+    rows = [[float(x) for x in ln.split(",")] for ln in lines[1:]]
+    assert names == ["time", "flexor"] and np.array_equal(data, np.array(rows))
+    assert np.array_equal(parse_csv_lines("f.csv", lines, "excitation file", "time,<muscle>,...")[1], data)
