@@ -8,7 +8,8 @@
  * time (the left segment for a stage time at a segment end, so a step never sees the next one).
  * Steps end exactly on the stops (input jumps and the end); kinks inside a step are left to the
  * error control. Outputs between steps come from cubic Hermite interpolation of (x, f) at the
- * step's ends (error O(h^4), the order of the method).
+ * step's ends (error O(h^4), the order of the method); f at the end of a step with outputs comes from
+ * the next step's Jacobian evaluation, made there and then, unless the inputs jump at that time.
  * The model functions are CasADi-generated C (rhs: t, x, c, p -> f; jac: t, x, c, p -> dense
  * df/dx column-major, df/dt, and f at the same point, which shares their subexpressions).
  */
@@ -141,8 +142,9 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
     double* A = J + n * n;
     memcpy(x, x0, sizeof(double) * n);
     long accepted = 0, rejected = 0, nf = 0, nj = 0;
-    int status = 0, j_out = 0;
-    double t = seg_t[0], h = h0 > 0 ? h0 : 1e-4;
+    int status = 0, j_out = 0, ready = 0;
+    double t = seg_t[0], h = h0 > 0 ? h0 : 1e-4, ready_t = 0.0;
+    const double* ready_c = NULL;
     while (j_out < nout && tout[j_out] <= t + 1e-12 * (1.0 + fabs(t))) {       /* outputs at the start */
         memcpy(xout + (size_t)j_out * n, x, sizeof(double) * n); j_out++;
     }
@@ -154,7 +156,9 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
             double h_natural = h;
             if (t + h >= stop - 1e-13 * (1.0 + fabs(stop))) { h = stop - t; last = 1; }
             pick_segment(&k, t, 0);
-            jac(&k, t, x, J, dfdt, f0); nj++; nf++;
+            /* (the Jacobian at this point is there already when the last step's output needed f here) */
+            if (!(ready && ready_t == t && ready_c == k.c)) { jac(&k, t, x, J, dfdt, f0); nj++; nf++; }
+            ready = 0;
             for (;;) {
                 if (accepted + rejected >= max_steps) { status = 1; break; }
                 if (h < 1e-14 * (1.0 + fabs(t))) { status = 2; break; }
@@ -192,7 +196,17 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
                     /* outputs inside (t, t1]: Hermite interpolation with the left-limit slope at t1 */
                     if (j_out < nout && tout[j_out] <= t1 + 1e-12 * (1.0 + fabs(t1))) {
                         pick_segment(&k, t1, 1);
-                        rhs(&k, t1, xnew, f1); nf++;
+                        const double* c_left = k.c;
+                        pick_segment(&k, t1, 0);
+                        if (!last && k.c == c_left) {
+                            /* the inputs are the same on both sides of t1: f there is the next step's f0, so
+                             * the next step's Jacobian evaluation gives it (one evaluation fewer per output) */
+                            jac(&k, t1, xnew, J, dfdt, f1); nj++; nf++;
+                            ready = 1; ready_t = t1; ready_c = k.c;
+                        } else {
+                            pick_segment(&k, t1, 1);
+                            rhs(&k, t1, xnew, f1); nf++;
+                        }
                         double hs = t1 - t;
                         while (j_out < nout && tout[j_out] <= t1 + 1e-12 * (1.0 + fabs(t1))) {
                             double* xo = xout + (size_t)j_out * n;
@@ -208,6 +222,7 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
                         }
                     }
                     memcpy(x, xnew, sizeof(double) * n);
+                    if (ready) memcpy(f0, f1, sizeof(double) * n);
                     t = t1;
                     double fac = emax > 1e-10 ? SAFETY * pow(emax, -0.25) : GROW;
                     double hn = h * fmin(GROW, fac);
