@@ -891,14 +891,18 @@ def _blades_function(A, sums):
     plain = ca.Function("ellipsoid_fan_blade_general", [t, s1, r1r2],
                         [ca.vertcat(*_unit(_sub((gx, gy, gz), samples)), g_ok * 1.0, special * 1.0)])
     tt = ca.DM(np.arange(1, _FAN_SAMPLES - 1, dtype=float) / _FAN_SAMPLES).T
+    n = _FAN_SAMPLES - 2
     s1_m, r1r2_m, q = ca.MX.sym("s1", 3), ca.MX.sym("r1r2", 3), ca.MX.sym("q", 4)
-    all_p = plain.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m)
-    all_b = blade.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m)
+    # maps that sum their outputs over the samples as they go (in sample order, as sum2 did: the same
+    # sums bit for bit) and take s1, r1r2 once: no 3 x 298 copies of them, no 5 x 298 outputs to sum (~5 %
+    # of arm26's right-hand side); the flags' sums count the converged and the special samples
+    sums_p = plain.map(f"map{n}_sum_fan_blade_general", "serial", n, [1, 2], [0])(tt, s1_m, r1r2_m)
+    sums_b = blade.map(f"map{n}_sum_fan_blade", "serial", n, [1, 2], [0])(tt, s1_m, r1r2_m)
     keep = ca.Function("ellipsoid_fan_blades_general", [q, s1_m, r1r2_m], [q * 1.0])
     again = ca.Function("ellipsoid_fan_blades_special", [q, s1_m, r1r2_m],
-                        [ca.vertcat(ca.sum2(all_b[0:3, :]), ca.mmin(all_b[3, :]))])
+                        [ca.vertcat(sums_b[0:3], sums_b[3] > n - 0.5)])
     switch = _switch("ellipsoid_fan_blades_if_special", [keep], again)
-    out = switch(ca.mmax(all_p[4, :]), ca.vertcat(ca.sum2(all_p[0:3, :]), ca.mmin(all_p[3, :])), s1_m, r1r2_m)
+    out = switch(sums_p[4] > 0.5, ca.vertcat(sums_p[0:3], sums_p[3] > n - 0.5), s1_m, r1r2_m)
     return ca.Function("ellipsoid_fan_blades", [s1_m, r1r2_m], [out], {"never_inline": True})
 
 
