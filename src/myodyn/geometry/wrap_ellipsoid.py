@@ -132,6 +132,8 @@ _LM_DOUBLE = (1, 1, 2, 4, 8, 8)        # our cap on the step-doubling loop, 24 (
 _NEWTON_BLOCKS = (8, 4, 4, 8, 8, 16, 16)        # the first 8 unconditionally (arm26's fan: 97 % need > 4, 27 % > 8)
 _LM_BLOCKS = (2, 2, 2, 2, 2, 4, 4, 8, 8, 16)
 assert sum(_NEWTON_BLOCKS) == _NEWTON and sum(_LM_BLOCKS) == _LM_OUTER
+_FAN_NEWTON = 12                       # the fan's closest points in CasADi: 12 iterations, else again with 64
+                                       # (arm26's "sines": 26 % of the samples need 9-12, none more)
 
 
 # -- small helpers: components are floats, numpy arrays or CasADi SX (elementwise) -------------------
@@ -346,8 +348,9 @@ def _closest_on_ellipse(a, b, u, v):
     return x, y, done
 
 
-def _closest_general(A, u, v, w):
-    """The general branch of WrapEllipsoid::findClosestPoint (Newton on the sextic, 64 iterations)."""
+def _closest_general(A, u, v, w, blocks=_NEWTON_BLOCKS):
+    """The general branch of WrapEllipsoid::findClosestPoint (Newton on the sextic, 64 iterations; ``blocks``
+    of :func:`_loop`, of another sum: that many, ``converged`` says whether they were enough)."""
     a, b, c = A
     a2, b2, c2 = a * a, b * b, c * c
     a2u2, b2v2, c2w2 = a2 * (u * u), b2 * (v * v), c2 * (w * w)
@@ -366,8 +369,9 @@ def _closest_general(A, u, v, w):
         return done, op.where(done, t, t - f / _safe(_not(done), fp)), P, Q, R
 
     done = inside < 0                               # all False, elementwise
-    done, _, P, Q, R = _loop(newton, (done, t, t + a2, t + b2, t + c2), (a2u2, b2v2, c2w2), _NEWTON_BLOCKS,
-                             "ellipsoid_newton", inline=True)
+    done, _, P, Q, R = _loop(newton, (done, t, t + a2, t + b2, t + c2), (a2u2, b2v2, c2w2), blocks,
+                             "ellipsoid_newton" if blocks == _NEWTON_BLOCKS else f"ellipsoid_newton{sum(blocks)}",
+                             inline=True)
     return a2 * u / P, b2 * v / Q, c2 * w / R, done
 
 
@@ -884,9 +888,11 @@ def _blades_function(A, sums):
     cs, ok = _closest(A, sums, samples)
     blade = ca.Function("ellipsoid_fan_blade", [t, s1, r1r2], [ca.vertcat(*_unit(_sub(cs, samples)), ok * 1.0)])
     # the same blade when no sample has a coordinate within 2e-13 of 0 (findClosestPoint's general branch,
-    # called directly: the branch Switch per sample was ~10 % of arm26's right-hand side); it also says
-    # whether its sample is such a special one, and then every blade is done again as above
-    gx, gy, gz, g_ok = _general_function(A)(*samples)
+    # called directly: the branch Switch per sample was ~10 % of arm26's right-hand side) and _FAN_NEWTON
+    # Newton iterations suffice, run unconditionally (a converged iterate is a fixed point; the Switch
+    # after the first 8 of 64 cost ~290 instructions per sample, ~13 % of the right-hand side); it also says
+    # whether its sample is a special one or needs more, and then every blade is done again as above
+    gx, gy, gz, g_ok = _closest_general(A, *samples, blocks=(_FAN_NEWTON,))
     special = _or(*_special_axis(sums, *samples))
     plain = ca.Function("ellipsoid_fan_blade_general", [t, s1, r1r2],
                         [ca.vertcat(*_unit(_sub((gx, gy, gz), samples)), g_ok * 1.0, special * 1.0)])
@@ -902,7 +908,7 @@ def _blades_function(A, sums):
     again = ca.Function("ellipsoid_fan_blades_special", [q, s1_m, r1r2_m],
                         [ca.vertcat(sums_b[0:3], sums_b[3] > n - 0.5)])
     switch = _switch("ellipsoid_fan_blades_if_special", [keep], again)
-    out = switch(sums_p[4] > 0.5, ca.vertcat(sums_p[0:3], sums_p[3] > n - 0.5), s1_m, r1r2_m)
+    out = switch(ca.logic_or(sums_p[4] > 0.5, sums_p[3] < n - 0.5), ca.vertcat(sums_p[0:3], 1.0), s1_m, r1r2_m)
     return ca.Function("ellipsoid_fan_blades", [s1_m, r1r2_m], [out], {"never_inline": True})
 
 
