@@ -366,7 +366,11 @@ def _closest_general(A, u, v, w, blocks=_NEWTON_BLOCKS):
         done = _or(done, _abs(f) < 1e-09)
         PQ, PR, QR, PQR = P * Q, P * R, Q * R, P * Q * R
         fp = 2.0 * (PQR * (QR + PR + PQ) - a2u2 * QR * (Q + R) - b2v2 * PR * (P + R) - c2w2 * PQ * (P + Q))
-        return done, op.where(done, t, t - f / _safe(_not(done), fp)), P, Q, R
+        # a finished iterate's quotient is discarded by the where (in C (done ? t : 0) + (!done ? q : 0), 0
+        # even for an infinite q), so on symbols it needs no guard: 6 operations fewer per iteration, ~3 %
+        # of arm26's right-hand side; numpy evaluates it, and a zero slope there would warn
+        den = fp if op.is_symbolic(fp) else _safe(_not(done), fp)
+        return done, op.where(done, t, t - f / den), P, Q, R
 
     done = inside < 0                               # all False, elementwise
     done, _, P, Q, R = _loop(newton, (done, t, t + a2, t + b2, t + c2), (a2u2, b2v2, c2w2), blocks,
