@@ -64,17 +64,20 @@ not unrolled code, so each piece of code (and of its derivative) exists once per
   Switches, so a frozen iterate leaves the loop through one Switch (a Switch per block cost ~250
   instructions each); the closest-point Newton's first 8 iterations, and the tangent point's first
   damping and doubling passes, run unconditionally (a frozen state is a fixed point);
-* the fan's 298 closest points are a ``Function.map`` (a C loop), behind a Switch on "the fan is
-  used" (Frans' technique alone needs none of them), calling findClosestPoint's general branch
-  directly unless a sample has a coordinate within 2e-13 of 0 (then a branch Switch per sample);
+* the fan's 298 closest points are a ``Function.map`` (a C loop) summing the blades as it goes, behind a
+  Switch on "the fan is used" (Frans' technique alone needs none of them), calling findClosestPoint's
+  general branch directly with 12 unconditional Newton iterations and no Switch, unless a sample has a
+  coordinate within 2e-13 of 0 or needs more iterations (then the whole fan again, with a branch Switch
+  per sample and the 64 iterations);
 * the surface polyline (up to 499 segments) is a map over blocks of 16 segments, a block past N
   skipped; the far side's polyline is computed only where it is taken.
 
 Generated C for arm26's BIClong (length, moment arms, rhs and Jacobian of the 5-muscle model) went
 from 17 MB (the rhs alone; ~12 min with gcc -O1) to 0.27 MB (rhs) + 0.8 MB (Jacobian). In C a
-wrapping segment costs ~0.05-0.2 ms, mostly the fan's closest points (~1,000 instructions, ~0.2 us
-each; arm26's right-hand side: ~640,000 instructions, the fan 60 % of them; 1.43 million before the
-chained loops and -finline-small-functions); a segment that does not wrap, the Switch only. Values are the float numbers (the loop
+wrapping segment costs ~0.05-0.2 ms, mostly the fan's closest points (~900 instructions, ~0.2 us
+each; arm26's right-hand side: ~556,000 instructions, the fan ~50 % of them; 660,000 with a Switch per
+closest point after 8 iterations, 1.43 million before the chained loops and -finline-small-functions);
+a segment that does not wrap, the Switch only. Values are the float numbers (the loop
 bodies are the same expressions; sums over the fan and the polyline are added in another order:
 <= 3e-15 in scaled units). The compiled integrator's Jacobian holds the wrap's results fixed
 (:func:`myodyn.system._held_path`), so the wrap's derivative is not generated there.
