@@ -333,6 +333,27 @@ def test_casadi_sx_gives_the_float_numbers(name):
         assert arc == pytest.approx(got[k]["arc"], abs=1e-15)
 
 
+@pytest.mark.parametrize("s1, r1r2, within_12, converged", [
+    ((1.5, 0.9, -0.6), (-2.5, -1.1, 1.4), True, True),           # the C fast path: 12 iterations suffice
+    ((0.3, 1.2, -0.9), (0.4, -2.2, 1.5), False, True),           # a sample needs 13-64: the fan again
+    ((46.20783245774073, 21.04236140722452, -36.7800914311228),  # some never converge: flagged
+     (-48.71420419457956, -22.662585769671058, 31.596457929291997), False, False)])
+def test_casadi_fan_gives_the_float_fan_whatever_its_newton_iterations(s1, r1r2, within_12, converged):
+    """The fan in CasADi runs its closest points' Newton 12 times unconditionally and does the whole fan again
+    with OpenSim's 64 when a sample needs more: the same blade sum and flag as on numbers (the sums differ
+    in order: measured 3e-16 relative). A fan without the second pass fails the third case (its flag)."""
+    import importlib
+    we = importlib.import_module("myodyn.geometry.wrap_ellipsoid")   # (the package exports a function of that name)
+    A, sums = (1.4, 0.8, 0.8), (0.04, 0.055, 0.055)             # arm26's TRIlonghh, scaled
+    tt = np.arange(1, 299) / 300
+    samples = tuple(s1[i] + tt * r1r2[i] for i in range(3))
+    assert bool(np.all(we._closest_general(A, *samples, blocks=(12,))[3])) == within_12
+    got = np.array(we._blades_function(A, sums)(s1, r1r2)).ravel()
+    blade_sum, ok = we._blades(A, sums, tt, s1, r1r2)
+    assert bool(ok) == converged and (got[3] > 0.5) == converged
+    np.testing.assert_allclose(got[:3], np.array(blade_sum, dtype=float), rtol=2e-15, atol=0)
+
+
 @pytest.mark.parametrize("name", ["planar_all", "far_y", "rotated_arm"])
 def test_casadi_derivative_matches_central_differences(name):
     """dl/dq from CasADi (through the call nodes) against (l(q + h) - l(q - h)) / 2h, h = 1e-6, at the wrapped
