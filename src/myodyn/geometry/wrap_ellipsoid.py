@@ -64,17 +64,20 @@ not unrolled code, so each piece of code (and of its derivative) exists once per
   Switches, so a frozen iterate leaves the loop through one Switch (a Switch per block cost ~250
   instructions each); the closest-point Newton's first 8 iterations, and the tangent point's first
   damping and doubling passes, run unconditionally (a frozen state is a fixed point);
-* the fan's 298 closest points are a ``Function.map`` (a C loop), behind a Switch on "the fan is
-  used" (Frans' technique alone needs none of them), calling findClosestPoint's general branch
-  directly unless a sample has a coordinate within 2e-13 of 0 (then a branch Switch per sample);
+* the fan's 298 closest points are a ``Function.map`` (a C loop) summing the blades as it goes, behind a
+  Switch on "the fan is used" (Frans' technique alone needs none of them), calling findClosestPoint's
+  general branch directly with 12 unconditional Newton iterations and no Switch, unless a sample has a
+  coordinate within 2e-13 of 0 or needs more iterations (then the whole fan again, with a branch Switch
+  per sample and the 64 iterations);
 * the surface polyline (up to 499 segments) is a map over blocks of 16 segments, a block past N
   skipped; the far side's polyline is computed only where it is taken.
 
 Generated C for arm26's BIClong (length, moment arms, rhs and Jacobian of the 5-muscle model) went
 from 17 MB (the rhs alone; ~12 min with gcc -O1) to 0.27 MB (rhs) + 0.8 MB (Jacobian). In C a
-wrapping segment costs ~0.05-0.2 ms, mostly the fan's closest points (~1,000 instructions, ~0.2 us
-each; arm26's right-hand side: ~640,000 instructions, the fan 60 % of them; 1.43 million before the
-chained loops and -finline-small-functions); a segment that does not wrap, the Switch only. Values are the float numbers (the loop
+wrapping segment costs ~0.05-0.2 ms, mostly the fan's closest points (~900 instructions, ~0.2 us
+each; arm26's right-hand side: ~556,000 instructions, the fan ~50 % of them; 660,000 with a Switch per
+closest point after 8 iterations, 1.43 million before the chained loops and -finline-small-functions);
+a segment that does not wrap, the Switch only. Values are the float numbers (the loop
 bodies are the same expressions; sums over the fan and the polyline are added in another order:
 <= 3e-15 in scaled units). The compiled integrator's Jacobian holds the wrap's results fixed
 (:func:`myodyn.system._held_path`), so the wrap's derivative is not generated there.
@@ -132,6 +135,8 @@ _LM_DOUBLE = (1, 1, 2, 4, 8, 8)        # our cap on the step-doubling loop, 24 (
 _NEWTON_BLOCKS = (8, 4, 4, 8, 8, 16, 16)        # the first 8 unconditionally (arm26's fan: 97 % need > 4, 27 % > 8)
 _LM_BLOCKS = (2, 2, 2, 2, 2, 4, 4, 8, 8, 16)
 assert sum(_NEWTON_BLOCKS) == _NEWTON and sum(_LM_BLOCKS) == _LM_OUTER
+_FAN_NEWTON = 12                       # the fan's closest points in CasADi: 12 iterations, else again with 64
+                                       # (arm26's "sines": 26 % of the samples need 9-12, none more)
 
 
 # -- small helpers: components are floats, numpy arrays or CasADi SX (elementwise) -------------------
@@ -346,8 +351,9 @@ def _closest_on_ellipse(a, b, u, v):
     return x, y, done
 
 
-def _closest_general(A, u, v, w):
-    """The general branch of WrapEllipsoid::findClosestPoint (Newton on the sextic, 64 iterations)."""
+def _closest_general(A, u, v, w, blocks=_NEWTON_BLOCKS):
+    """The general branch of WrapEllipsoid::findClosestPoint (Newton on the sextic, 64 iterations; ``blocks``
+    of :func:`_loop`, of another sum: that many, ``converged`` says whether they were enough)."""
     a, b, c = A
     a2, b2, c2 = a * a, b * b, c * c
     a2u2, b2v2, c2w2 = a2 * (u * u), b2 * (v * v), c2 * (w * w)
@@ -363,11 +369,16 @@ def _closest_general(A, u, v, w):
         done = _or(done, _abs(f) < 1e-09)
         PQ, PR, QR, PQR = P * Q, P * R, Q * R, P * Q * R
         fp = 2.0 * (PQR * (QR + PR + PQ) - a2u2 * QR * (Q + R) - b2v2 * PR * (P + R) - c2w2 * PQ * (P + Q))
-        return done, op.where(done, t, t - f / _safe(_not(done), fp)), P, Q, R
+        # a finished iterate's quotient is discarded by the where (in C (done ? t : 0) + (!done ? q : 0), 0
+        # even for an infinite q), so on symbols it needs no guard: 6 operations fewer per iteration, ~3 %
+        # of arm26's right-hand side; numpy evaluates it, and a zero slope there would warn
+        den = fp if op.is_symbolic(fp) else _safe(_not(done), fp)
+        return done, op.where(done, t, t - f / den), P, Q, R
 
     done = inside < 0                               # all False, elementwise
-    done, _, P, Q, R = _loop(newton, (done, t, t + a2, t + b2, t + c2), (a2u2, b2v2, c2w2), _NEWTON_BLOCKS,
-                             "ellipsoid_newton", inline=True)
+    done, _, P, Q, R = _loop(newton, (done, t, t + a2, t + b2, t + c2), (a2u2, b2v2, c2w2), blocks,
+                             "ellipsoid_newton" if blocks == _NEWTON_BLOCKS else f"ellipsoid_newton{sum(blocks)}",
+                             inline=True)
     return a2 * u / P, b2 * v / Q, c2 * w / R, done
 
 
@@ -884,21 +895,27 @@ def _blades_function(A, sums):
     cs, ok = _closest(A, sums, samples)
     blade = ca.Function("ellipsoid_fan_blade", [t, s1, r1r2], [ca.vertcat(*_unit(_sub(cs, samples)), ok * 1.0)])
     # the same blade when no sample has a coordinate within 2e-13 of 0 (findClosestPoint's general branch,
-    # called directly: the branch Switch per sample was ~10 % of arm26's right-hand side); it also says
-    # whether its sample is such a special one, and then every blade is done again as above
-    gx, gy, gz, g_ok = _general_function(A)(*samples)
+    # called directly: the branch Switch per sample was ~10 % of arm26's right-hand side) and _FAN_NEWTON
+    # Newton iterations suffice, run unconditionally (a converged iterate is a fixed point; the Switch
+    # after the first 8 of 64 cost ~290 instructions per sample, ~13 % of the right-hand side); it also says
+    # whether its sample is a special one or needs more, and then every blade is done again as above
+    gx, gy, gz, g_ok = _closest_general(A, *samples, blocks=(_FAN_NEWTON,))
     special = _or(*_special_axis(sums, *samples))
     plain = ca.Function("ellipsoid_fan_blade_general", [t, s1, r1r2],
                         [ca.vertcat(*_unit(_sub((gx, gy, gz), samples)), g_ok * 1.0, special * 1.0)])
     tt = ca.DM(np.arange(1, _FAN_SAMPLES - 1, dtype=float) / _FAN_SAMPLES).T
+    n = _FAN_SAMPLES - 2
     s1_m, r1r2_m, q = ca.MX.sym("s1", 3), ca.MX.sym("r1r2", 3), ca.MX.sym("q", 4)
-    all_p = plain.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m)
-    all_b = blade.map(_FAN_SAMPLES - 2)(tt, s1_m, r1r2_m)
+    # maps that sum their outputs over the samples as they go (in sample order, as sum2 did: the same
+    # sums bit for bit) and take s1, r1r2 once: no 3 x 298 copies of them, no 5 x 298 outputs to sum (~5 %
+    # of arm26's right-hand side); the flags' sums count the converged and the special samples
+    sums_p = plain.map(f"map{n}_sum_fan_blade_general", "serial", n, [1, 2], [0])(tt, s1_m, r1r2_m)
+    sums_b = blade.map(f"map{n}_sum_fan_blade", "serial", n, [1, 2], [0])(tt, s1_m, r1r2_m)
     keep = ca.Function("ellipsoid_fan_blades_general", [q, s1_m, r1r2_m], [q * 1.0])
     again = ca.Function("ellipsoid_fan_blades_special", [q, s1_m, r1r2_m],
-                        [ca.vertcat(ca.sum2(all_b[0:3, :]), ca.mmin(all_b[3, :]))])
+                        [ca.vertcat(sums_b[0:3], sums_b[3] > n - 0.5)])
     switch = _switch("ellipsoid_fan_blades_if_special", [keep], again)
-    out = switch(ca.mmax(all_p[4, :]), ca.vertcat(ca.sum2(all_p[0:3, :]), ca.mmin(all_p[3, :])), s1_m, r1r2_m)
+    out = switch(ca.logic_or(sums_p[4] > 0.5, sums_p[3] < n - 0.5), ca.vertcat(sums_p[0:3], 1.0), s1_m, r1r2_m)
     return ca.Function("ellipsoid_fan_blades", [s1_m, r1r2_m], [out], {"never_inline": True})
 
 
