@@ -195,7 +195,11 @@ def _children(pid):
 def test_study_survives_a_killed_worker(reference, tmp_path):
     path, study, ref = reference
     out = tmp_path / "out"
-    proc = _cli([path, "--out", out, "--workers", "2", "--no-report", "--quiet"], cwd=tmp_path)
+    # forward simulations run in the study's own process (threads) unless asked for worker processes
+    isolated = Path(path).parent / "study_processes.yaml"
+    isolated.write_text(Path(path).read_text().replace("options: {chunk_size: 1}", "options: {chunk_size: 1, processes: true}"))
+    assert read_study(isolated).options["processes"] is True
+    proc = _cli([isolated, "--out", out, "--workers", "2", "--no-report", "--quiet"], cwd=tmp_path)
     assert _wait_for(out, 10, proc)
     workers = [pid for pid, cmd in _children(proc.pid) if "spawn_main" in cmd or "multiprocessing.spawn" in cmd]
     assert workers, _children(proc.pid)
@@ -352,3 +356,98 @@ def test_track_task_weak_flexor_needs_more_activation(tmp_path):
     assert (table["report.rms_error_deg"] < 0.3).all() and (table["report.replay_rms_error_deg"] < 0.5).all()
     ratio = table.loc["weak_flexor", "peak_activation.flexor"] / table.loc["baseline", "peak_activation.flexor"]
     assert 1.5 < ratio < 2.5                     # half the strength, about twice the activation (measured 2.1)
+
+
+def test_samples_drawn_at_once_are_the_per_sample_definition():
+    """The sample is drawn column by column (all n at once); each case is still default (op) ppf(u_ij)
+    with u the seeded (n, k) matrix, the distributions' inverse CDFs those of scipy.stats."""
+    from scipy import stats
+    n, seed = 400, 7
+    params = {"/forceset/flexor/max_isometric_force": {"scale": {"uniform": [0.5, 1.0]}},
+              "flexor.tendon_slack_length": {"scale": {"normal": {"mean": 1.0, "sd": 0.03, "bounds": [0.9, 1.1]}}},
+              "extensor/max_isometric_force": {"set": {"lognormal": {"median": 600, "sigma": 0.1}}},
+              "flexor/activation_time_constant": {"set": {"triangular": [0.008, 0.01, 0.015]}},
+              "extensor/optimal_fiber_length": {"add": {"normal": {"mean": 0.0, "sd": 0.002}}},
+              "excitation_delay": {"set": {"choice": ["0 ms", "20 ms", "40 ms"]}}}
+    s = study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.2}},
+                         "vary": {"sample": {"n": n, "seed": seed, "params": params}}})
+    model = s.model
+    U = np.random.default_rng(seed).random((n, len(params)))
+    d = {p: model.parameter_values[model.parameters.index(p)] for p in model.parameters.names}
+    expect = {
+        "/forceset/flexor/max_isometric_force": d["/forceset/flexor/max_isometric_force"] * (0.5 + 0.5 * U[:, 0]),
+        "/forceset/flexor/tendon_slack_length": d["/forceset/flexor/tendon_slack_length"]
+        * stats.truncnorm(-0.1 / 0.03, 0.1 / 0.03, loc=1.0, scale=0.03).ppf(U[:, 1]),
+        "/forceset/extensor/max_isometric_force": 600 * np.exp(0.1 * stats.norm.ppf(U[:, 2])),
+        "/forceset/flexor/activation_time_constant": stats.triang(0.002 / 0.007, loc=0.008, scale=0.007).ppf(U[:, 3]),
+        "/forceset/extensor/optimal_fiber_length": d["/forceset/extensor/optimal_fiber_length"]
+        + stats.norm(0.0, 0.002).ppf(U[:, 4]),
+        "excitation_delay": np.array([0.0, 0.02, 0.04])[np.minimum((U[:, 5] * 3).astype(int), 2)],
+    }
+    cases = [c for c in s.cases if c.group == "sample"]
+    assert [c.id for c in cases] == [f"sample-{i:04d}" for i in range(n)]
+    for path, want in expect.items():
+        got = np.array([c.values[path] for c in cases])
+        # measured: at most 4e-16 relative (one rounding) from scipy.stats' own inverse CDFs
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=0)
+    # the upper tail keeps its digits: u near 1 in a wide normal
+    from myodyn.study.spec import Distribution
+    u = 1 - np.logspace(-3, -12, 10)
+    np.testing.assert_allclose(Distribution("normal", (0.0, 1.0, -8.0, 8.0)).ppf(u),
+                               stats.truncnorm(-8, 8).ppf(u), rtol=1e-11)
+
+
+def test_duplicate_case_names_are_caught():
+    # a scenario may not take the name of a generated case (one pass over the ids finds it)
+    with pytest.raises(myodyn.InputError, match=r"case names must be unique, repeated: \['sample-0002'\]"):
+        study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.2}},
+                         "vary": {"scenarios": {"sample-0002": "flexor.max_isometric_force *= 0.5"},
+                                  "sample": {"n": 5, "params": {"flexor.max_isometric_force":
+                                                                {"scale": {"uniform": [0.5, 1.0]}}}}}})
+    with pytest.raises(myodyn.InputError, match=r"options: unknown field\(s\) \['chunk'\]"):
+        study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.2}}, "options": {"chunk": 5}})
+
+
+def test_outcomes_over_the_case_axis_are_the_per_case_values():
+    """A batch of cases is evaluated in one pass over (n_case, n_t) arrays: the same numbers as
+    one case at a time, a NaN for a case that never crosses the target."""
+    from myodyn.study.outcomes import Trajectory, parse_outcomes
+    model = myodyn.load("elbow")
+    outcomes = parse_outcomes(["peak_angle", "min_angle", "final_angle", "range_of_motion", "peak_speed",
+                               {"time_to_target": {"angle": "60 deg"}}, "peak_tendon_force", "peak_activation",
+                               "effort", "rms_vs_baseline"], model, "simulate", "test")
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 1, 51)
+    q = np.radians(30) + np.radians(60) * np.sin(np.pi * t)[None, :] * rng.uniform(0.2, 1.2, (6, 1))
+    cols = {"/jointset/elbow/elbow_flexion/value": q, "/jointset/elbow/elbow_flexion/speed": np.gradient(q, t, axis=1)}
+    for m in model.muscle_names:
+        cols[f"/forceset/{m}|tendon_force"] = rng.uniform(0, 500, (6, t.size))
+        cols[f"/forceset/{m}/activation"] = rng.uniform(0, 1, (6, t.size))
+    base = Trajectory(t, {k: v[0] for k, v in cols.items()})
+    batch = Trajectory(t, cols)
+    together = {}
+    for o in outcomes:
+        together.update(o.evaluate(batch, base))
+    for k in range(6):
+        one = Trajectory(t, {n: v[k] for n, v in cols.items()})
+        for o in outcomes:
+            for col, v in o.evaluate(one, base).items():
+                assert isinstance(v, float)
+                assert together[col][k] == v or (math.isnan(v) and math.isnan(together[col][k])), (col, k)
+    assert np.isnan(together["time_to_target"]).any() and not np.isnan(together["time_to_target"]).all()
+
+
+def test_threads_in_the_study_process_give_the_same_table(reference, tmp_path, monkeypatch):
+    """Two workers on a forward-simulation study: its chunks run here, each one batched C call on two
+    threads, no worker process started; the table is the one-worker run's, number for number."""
+    from myodyn.study import execute
+    path, _, ref = reference
+    study = read_study(path)
+    study.options.pop("chunk_size")                # the threaded chunking (about ten chunks)
+    assert len(execute._chunks(study, study.cases, 2, threaded=True)) == 10
+    started = []
+    real = execute._run_local
+    monkeypatch.setattr(execute, "_run_local", lambda *a, **k: started.append(a) or real(*a, **k))
+    table = run_study(study, tmp_path / "out", workers=2, progress=False)
+    assert not started                             # no process pool
+    pd.testing.assert_frame_equal(table, ref)

@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import progress as _progress
 from ..errors import InputError, MyodynError
-from .outcomes import evaluate_all
+from .outcomes import Trajectory, evaluate_all
 from .tasks import CaseInput, TaskOutput, task_factory
 
 JOURNAL = "journal.jsonl"
@@ -67,11 +67,12 @@ def _needs(study):
     return needs
 
 
-def run_cases(study, cases, keep=(), baseline=None) -> list:
+def run_cases(study, cases, keep=(), baseline=None, threads=1) -> list:
     """Run ``cases`` (a list of :class:`Case`) and return one record per case:
     {"case", "status", "outcomes": {column: value}, "wall": s, "trajectory": table or None}.
     ``keep``: ids whose trajectories are returned; ``baseline``: the baseline trajectory (for
-    ``rms_vs_baseline``). Never raises for a failing case."""
+    ``rms_vs_baseline``); ``threads``: threads a batched task's compiled integration may use.
+    Never raises for a failing case."""
     task = _task(study)
     needs = _needs(study)
     kinds = _kinds(study)
@@ -82,30 +83,80 @@ def run_cases(study, cases, keep=(), baseline=None) -> list:
     records = {}
     for structural, group in groups.items():
         t0 = time.perf_counter()
+        batch = None
         try:
             model = _variant(study, structural)
-            inputs = []
-            for c in group:
-                system = {p: v for p, v in c.values.items() if kinds.get(p) == "system"}
-                inputs.append(CaseInput(c.id, model.parameter_vector(system),
-                                        {p: v for p, v in c.values.items() if kinds.get(p) == "task"}, c.id in keep))
+            inputs = _case_inputs(model, group, kinds, keep)
             with _progress.using(False):      # the study's bar speaks for its cases (no lines per solve)
-                outs = task.run(model, inputs, needs)
+                if hasattr(task, "run_batch"):
+                    batch = task.run_batch(model, inputs, needs, threads=threads)
+                else:
+                    outs = task.run(model, inputs, needs)
         except MyodynError as e:
             outs = [TaskOutput(f"{type(e).__name__}: {e}") for _ in group]
         wall = (time.perf_counter() - t0) / max(1, len(group))
+        if batch is not None:
+            records.update(_batch_records(study, group, batch, keep, baseline, wall))
+            continue
         for c, o in zip(group, outs):
-            values, status = {}, o.status
-            if o.trajectory is not None:         # also for a failed solve (optimizer not converged): it says how far it got
-                try:
-                    o.trajectory.report = o.report
-                    values = evaluate_all(study.outcomes, o.trajectory, baseline)
-                except Exception as e:           # an outcome that cannot be computed fails its case only
-                    if status == "ok":
-                        status = f"outcome failed: {type(e).__name__}: {e}"
-            traj = o.trajectory.to_table() if (o.trajectory is not None and c.id in keep) else None
-            records[c.id] = {"case": c.id, "status": status, "outcomes": values, "wall": wall, "trajectory": traj}
+            records[c.id] = _record(study, c, o, keep, baseline, wall)
     return [records[c.id] for c in cases]
+
+
+def _case_inputs(model, group, kinds, keep):
+    """The :class:`CaseInput` of each case: its parameter vector (the model's defaults with the
+    case's system parameters set, one column at a time) and its task values."""
+    P = np.tile(model.parameter_values, (len(group), 1))
+    paths = {p for c in group for p in c.values if kinds.get(p) == "system"}
+    for path in paths:
+        j = model.parameters.index(path, "parameter")
+        P[:, j] = [float(c.values.get(path, P[k, j])) for k, c in enumerate(group)]
+    return [CaseInput(c.id, P[k], {p: v for p, v in c.values.items() if kinds.get(p) == "task"}, c.id in keep)
+            for k, c in enumerate(group)]
+
+
+def _record(study, case, o, keep, baseline, wall):
+    """The record of one case from its :class:`TaskOutput` (outcomes evaluated here)."""
+    values, status = {}, o.status
+    if o.trajectory is not None:         # also for a failed solve (optimizer not converged): it says how far it got
+        try:
+            o.trajectory.report = o.report
+            values = evaluate_all(study.outcomes, o.trajectory, baseline)
+        except Exception as e:           # an outcome that cannot be computed fails its case only
+            if status == "ok":
+                status = f"outcome failed: {type(e).__name__}: {e}"
+    traj = o.trajectory.to_table() if (o.trajectory is not None and case.id in keep) else None
+    return {"case": case.id, "status": status, "outcomes": values, "wall": wall, "trajectory": traj}
+
+
+def _batch_records(study, group, batch, keep, baseline, wall):
+    """{id: record} of a :class:`BatchOutput`: the outcomes of all successful cases in one
+    evaluation over the case axis (the same numbers as case by case); if that raises, case by
+    case, so that only the cases whose outcome cannot be computed fail."""
+    ok = [k for k, s in enumerate(batch.status) if s == "ok"]
+    values = None
+    if ok:
+        rows = np.asarray(ok)
+        reports = {key: np.array([batch.reports[k].get(key, math.nan) for k in ok], dtype=float)
+                   for key in {key for k in ok for key in batch.reports[k]}}
+        traj = Trajectory(batch.trajectory.time, {n: v[rows] for n, v in batch.trajectory.columns.items()}, reports)
+        try:
+            values = {col: np.asarray(v, dtype=float).tolist()
+                      for col, v in evaluate_all(study.outcomes, traj, baseline).items()}
+        except Exception:                  # noqa: BLE001 (found case by case below)
+            values = None
+    outs = batch.outputs() if values is None else None
+    records, r = {}, 0
+    for k, c in enumerate(group):
+        if values is None or batch.status[k] != "ok":
+            o = outs[k] if outs is not None else TaskOutput(batch.status[k], report=batch.reports[k])
+            records[c.id] = _record(study, c, o, keep, baseline, wall)
+            continue
+        kept = batch.kept.get(k)
+        records[c.id] = {"case": c.id, "status": "ok", "outcomes": {col: v[r] for col, v in values.items()},
+                         "wall": wall, "trajectory": kept.to_table() if (kept is not None and c.id in keep) else None}
+        r += 1
+    return records
 
 
 def _kinds(study):
@@ -251,12 +302,19 @@ class Progress:
 
 
 # -- executors -------------------------------------------------------------------------------------
-def _chunks(study, cases, workers):
-    """Chunks of cases for the workers: many cases per chunk for batched forward simulation
-    (one C call each), few for optimizations; about 4 chunks per worker or more."""
+def _chunks(study, cases, workers, threaded=False):
+    """Chunks of cases: many cases per chunk for batched forward simulation (one C call each),
+    few for optimizations; about 4 chunks per worker process or more. ``threaded`` (the chunks
+    run one after the other in this process, their integration in threads): about 10 chunks of
+    at most 1000 cases (a journal write and a progress update each)."""
     if not cases:
         return []
-    per = 1 if study.task_kind != "simulate" else max(1, min(250, math.ceil(len(cases) / (4 * max(1, workers)))))
+    if threaded:
+        per = max(1, min(1000, math.ceil(len(cases) / 10)))
+    elif study.task_kind == "simulate":
+        per = max(1, min(250, math.ceil(len(cases) / (4 * max(1, workers)))))
+    else:
+        per = 1
     per = int(study.options.get("chunk_size", per))
     return [cases[i:i + per] for i in range(0, len(cases), per)]
 
@@ -369,10 +427,17 @@ def run_study(study, out, workers=None, scheduler=None, trajectories=False, prog
                 bar.update(rec["status"] == "ok")
 
         workers = (os.cpu_count() or 1) if workers is None else int(workers)
-        chunks = _chunks(study, todo, 1 if scheduler is not None else workers)
+        # a batched task whose compiled integration runs in threads (forward simulation with a C compiler) runs
+        # here: no worker processes to start, no model to rebuild in each, no records to send back
+        threaded = (scheduler is None and workers > 1 and not study.options.get("processes", False)
+                    and getattr(_task(study), "threaded", False))
+        chunks = _chunks(study, todo, 1 if scheduler is not None else workers, threaded)
         shipped = study.light()          # what workers receive: no case list, no compiled model
         if scheduler is not None:
             _run_dask(shipped, chunks, keep, baseline, scheduler, on_records)
+        elif threaded:
+            for ch in chunks:
+                on_records(run_cases(study, ch, keep, baseline, threads=workers))
         else:
             _run_local(shipped, chunks, keep, baseline, workers, on_records)
         bar.close()
@@ -405,19 +470,16 @@ def results_table(study, records):
     from .spec import ParameterSpace
     space = ParameterSpace(study.model)
     columns = [c for o in study.outcomes for c in o.columns]
-    rows = []
-    for c in study.cases:
-        rec = records.get(c.id)
-        if rec is None:
-            continue
-        row = {"case": c.id, "group": c.group}
-        for p in study.varied:
-            row[p] = float(c.values.get(p, space.default[p]))
-        row["status"] = rec["status"]
-        for col in columns:
-            row[col] = float(rec["outcomes"].get(col, math.nan))
-        rows.append(row)
-    return pd.DataFrame(rows, columns=["case", "group", *study.varied, "status", *columns])
+    cases = [c for c in study.cases if c.id in records]
+    recs = [records[c.id] for c in cases]
+    data = {"case": [c.id for c in cases], "group": [c.group for c in cases]}
+    for p in study.varied:
+        d = space.default[p]
+        data[p] = np.array([c.values.get(p, d) for c in cases], dtype=float)
+    data["status"] = [r["status"] for r in recs]
+    for col in columns:
+        data[col] = np.array([r["outcomes"].get(col, math.nan) for r in recs], dtype=float)
+    return pd.DataFrame(data, columns=["case", "group", *study.varied, "status", *columns])
 
 
 def write_table(table, out):

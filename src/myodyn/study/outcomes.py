@@ -113,47 +113,57 @@ class Outcome:
         return set()
 
     def evaluate(self, traj: Trajectory, baseline: Trajectory | None = None) -> dict:
-        """{column: value} in the table's units (deg, s, N ...)."""
+        """{column: value} in the table's units (deg, s, N ...). The series may carry a leading
+        case axis ((n_case, n_t) arrays, report values (n_case,)): the values are then (n_case,)
+        arrays, one per case, the same numbers as case by case."""
         col = traj.columns
         k = self.kind
         if k == "report":
             return {c: _number(traj.report.get(key)) for c, key in zip(self.columns, self.keys)}
         if k in _MUSCLE:
             key = "|tendon_force" if k == "peak_tendon_force" else "/activation"
-            return {c: float(np.max(col[f"/forceset/{m}{key}"])) for c, m in zip(self.columns, self.muscles)}
+            return {c: _value(np.max(col[f"/forceset/{m}{key}"], axis=-1)) for c, m in zip(self.columns, self.muscles)}
         if k == "effort":
             a2 = sum(np.asarray(col[f"/forceset/{m}/activation"]) ** 2 for m in self.muscles)
-            return {self.columns[0]: float(np.trapezoid(a2, traj.time))}
+            return {self.columns[0]: _value(np.trapezoid(a2, traj.time, axis=-1))}
         cp = self.coordinate_path
         if k == "peak_speed":
-            return {self.columns[0]: math.degrees(float(np.max(np.abs(col[cp + "/speed"]))))}
+            return {self.columns[0]: _value(np.degrees(np.max(np.abs(col[cp + "/speed"]), axis=-1)))}
         if k == "peak_moment":
-            return {self.columns[0]: float(np.max(np.abs(col[cp + "|moment"])))}
+            return {self.columns[0]: _value(np.max(np.abs(col[cp + "|moment"]), axis=-1))}
         q = np.asarray(col[cp + "/value"], dtype=float)
         if k == "peak_angle":
-            v = math.degrees(float(np.max(q)))
+            v = np.degrees(np.max(q, axis=-1))
         elif k == "min_angle":
-            v = math.degrees(float(np.min(q)))
+            v = np.degrees(np.min(q, axis=-1))
         elif k == "final_angle":
-            v = math.degrees(float(q[-1]))
+            v = np.degrees(q[..., -1])
         elif k == "range_of_motion":
-            v = math.degrees(float(np.max(q) - np.min(q)))
+            v = np.degrees(np.max(q, axis=-1) - np.min(q, axis=-1))
         elif k == "time_to_target":
             v = _crossing_time(traj.time, q, self.target)
         elif k == "rms_vs_baseline":
             if baseline is None:
-                v = math.nan
+                v = np.full(q.shape[:-1], math.nan)
             else:
                 qb = np.interp(traj.time, baseline.time, baseline.columns[cp + "/value"])
-                v = math.degrees(float(np.sqrt(np.mean((q - qb) ** 2))))
+                v = np.degrees(np.sqrt(np.mean((q - qb) ** 2, axis=-1)))
         else:                                    # pragma: no cover
             raise AssertionError(k)
-        return {self.columns[0]: v}
+        return {self.columns[0]: _value(v)}
+
+
+def _value(v):
+    """A float for one case, a float array (n_case,) for many."""
+    v = np.asarray(v, dtype=float)
+    return float(v) if v.ndim == 0 else v
 
 
 def _number(v):
     if isinstance(v, bool):
         return float(v)
+    if isinstance(v, np.ndarray):
+        return v.astype(float)
     try:
         return float(v)
     except (TypeError, ValueError):
@@ -161,15 +171,20 @@ def _number(v):
 
 
 def _crossing_time(t, q, target):
-    """First time (s) q reaches ``target`` from its start (linear interpolation); NaN if never."""
-    d = q - target
-    if d[0] == 0:
-        return float(t[0])
-    hit = np.nonzero(np.sign(d[1:]) != np.sign(d[0]))[0]
-    if hit.size == 0:
-        return math.nan
-    i = int(hit[0])
-    return float(t[i] + (t[i + 1] - t[i]) * d[i] / (d[i] - d[i + 1]))
+    """First time (s) q reaches ``target`` from its start (linear interpolation); NaN if never.
+    ``q`` (n_t,) or (n_case, n_t): a float or (n_case,) times."""
+    t = np.asarray(t, dtype=float)
+    d = np.atleast_2d(q) - target
+    start = d[:, :1]
+    crossed = np.sign(d[:, 1:]) != np.sign(start)
+    hit = crossed.any(axis=1)
+    i = np.argmax(crossed, axis=1)                   # the first crossing of each case
+    rows = np.arange(d.shape[0])
+    d_i, d_j = d[rows, i], d[rows, i + 1]            # i <= n_t - 2: the interval [t_i, t_i+1] of the crossing
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.where(hit, t[i] + (t[i + 1] - t[i]) * d_i / (d_i - d_j), math.nan)
+    out = np.where(start[:, 0] == 0, float(t[0]), out)
+    return float(out[0]) if np.ndim(q) == 1 else out
 
 
 def parse_outcomes(spec, model, task_kind: str, where: str) -> list:

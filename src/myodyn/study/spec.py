@@ -37,6 +37,9 @@ uniform matrix, so a study file always gives the same cases.
 
 ``options: {chunk_size: N}`` sets how many cases a worker runs per call (default: about a
 quarter of the cases per worker, at most 250, for forward simulations; 1 for optimizations);
+``processes: true|false`` whether forward simulations on local workers run in worker processes
+(default false: in the study's own process, each chunk one batched C call whose integration is
+shared by the workers' count of threads; true isolates the cases as optimizations are);
 ``local_sensitivity: true|false`` whether the report computes finite-difference sensitivities at
 the baseline (2 k + 1 more runs for k varied parameters; default true except for track tasks).
 """
@@ -48,6 +51,7 @@ import itertools
 import json
 import math
 import re
+from collections import Counter
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -56,6 +60,8 @@ import numpy as np
 from ..errors import InputError
 
 DELAY = "excitation_delay"
+#: the fields of a study file's ``options``
+OPTIONS = ("chunk_size", "local_sensitivity", "processes")
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 #: unit -> factor to SI; angles to rad, per-angle to per rad
 _UNITS = {"": 1.0, "rad": 1.0, "deg": math.pi / 180, "degree": math.pi / 180, "degrees": math.pi / 180,
@@ -127,11 +133,16 @@ class ParameterSpace:
               "lower_stiffness": (0.0, math.inf, True), "damping": (0.0, math.inf, True),
               "transition": (0.0, math.inf, False), "stiffness": (0.0, math.inf, True), DELAY: (0.0, math.inf, True)}
 
+    def allows(self, path: str, values) -> np.ndarray:
+        """Whether each of ``values`` (array, SI) lies in the parameter's physical range."""
+        lo, hi, closed = self.RANGES.get(path.rsplit("/", 1)[-1], (-math.inf, math.inf, True))
+        v = np.asarray(values, dtype=float)
+        return ((v >= lo) if closed else (v > lo)) & (v < hi) & np.isfinite(v)
+
     def check(self, path: str, value: float, where: str):
         """Raise if ``value`` is outside the parameter's physical range (named in the message)."""
-        lo, hi, closed = self.RANGES.get(path.rsplit("/", 1)[-1], (-math.inf, math.inf, True))
-        ok = (value >= lo if closed else value > lo) and value < hi and math.isfinite(value)
-        if not ok:
+        if not self.allows(path, value):
+            lo, hi, closed = self.RANGES.get(path.rsplit("/", 1)[-1], (-math.inf, math.inf, True))
             rng = f"{'[' if closed else '('}{lo:g}, {hi:g})"
             raise InputError(f"{where}: {path} = {value:.6g} is outside its allowed range {rng} (SI units)")
 
@@ -186,22 +197,38 @@ class Distribution:
     args: tuple
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
-        from scipy import stats
+        """Values (n,) for uniform draws ``u`` (n,) in (0, 1), by the inverse CDF. The normal
+        family through ``scipy.special`` (``ndtr``, ``ndtri``: the same functions ``scipy.stats``
+        uses, without its 1 s import), each tail from its own side so that u near 1 keeps its
+        digits: within 1e-12 (relative) of ``scipy.stats``' ``truncnorm``/``norm``/``triang``
+        ``.ppf`` (tests/test_study.py)."""
         a = self.args
+        u = np.asarray(u, dtype=float)
         if self.kind == "uniform":
             return a[0] + (a[1] - a[0]) * u
         if self.kind == "normal":
             mean, sd, lo, hi = a
-            dist = stats.truncnorm((lo - mean) / sd, (hi - mean) / sd, loc=mean, scale=sd)
-            return dist.ppf(u)
+            return mean + sd * _truncated_standard_normal(u, (lo - mean) / sd, (hi - mean) / sd)
         if self.kind == "lognormal":
-            return a[0] * np.exp(a[1] * stats.norm.ppf(u))
+            from scipy.special import ndtri
+            return a[0] * np.exp(a[1] * ndtri(u))
         if self.kind == "triangular":
             lo, mode, hi = a
-            return stats.triang((mode - lo) / (hi - lo), loc=lo, scale=hi - lo).ppf(u)
+            c = (mode - lo) / (hi - lo)
+            return lo + (hi - lo) * np.where(u < c, np.sqrt(c * u), 1 - np.sqrt((1 - c) * (1 - u)))
         if self.kind == "choice":
             return np.asarray(a)[np.minimum((u * len(a)).astype(int), len(a) - 1)]
         raise AssertionError(self.kind)
+
+
+def _truncated_standard_normal(u, alpha, beta):
+    """Inverse CDF of the standard normal truncated to [alpha, beta] (alpha <= 0 <= beta, as the
+    study file's bounds hold the mean): Phi^-1(Phi(alpha) + u m), m = Phi(beta) - Phi(alpha),
+    for u <= 1/2, and -Phi^-1(Phi(-beta) + (1 - u) m) above (the upper tail from its own side)."""
+    from scipy.special import ndtr, ndtri
+    mass = ndtr(beta) - ndtr(alpha)
+    low = u <= 0.5
+    return np.where(low, ndtri(ndtr(alpha) + u * mass), -ndtri(ndtr(-beta) + (1.0 - u) * mass))
 
 
 def distribution(spec, where) -> Distribution:
@@ -359,15 +386,19 @@ class Variations:
                 note(path)
                 sampled.append(path)
             U = np.random.default_rng(seed).random((n, len(dists)))
-            cols = [d.ppf(U[:, j]) for j, (_, _, d) in enumerate(dists)]
-            for i in range(n):
-                vals = {path: Modifier(op, float(cols[j][i])).apply(space.default[path])
-                        for j, (path, op, _) in enumerate(dists)}
-                for path, v in vals.items():
-                    space.check(path, v, f"{w}.params.{path}: sample {i} (narrow the distribution or give it bounds)")
-                cases.append(Case(f"sample-{i:04d}", "sample", vals))
-        ids = [c.id for c in cases]
-        dup = sorted({i for i in ids if ids.count(i) > 1})
+            columns = {}
+            for j, (path, op, d) in enumerate(dists):
+                v = Modifier(op, d.ppf(U[:, j])).apply(space.default[path])     # (n,) at once
+                bad = np.nonzero(~space.allows(path, v))[0]
+                if bad.size:                  # the first sample out of range, as a check of each would name it
+                    space.check(path, float(v[bad[0]]), f"{w}.params.{path}: sample {bad[0]} (narrow the "
+                                                        f"distribution or give it bounds)")
+                columns[path] = v.tolist()    # Python floats, as the cases' other values
+            names = list(columns)
+            cases += [Case(f"sample-{i:04d}", "sample", dict(zip(names, row)))
+                      for i, row in enumerate(zip(*columns.values()))]
+        counts = Counter(c.id for c in cases)              # one pass (a count per id was quadratic: 3.7 s for 10,000)
+        dup = sorted(i for i, k in counts.items() if k > 1)
         if dup:
             raise InputError(f"{where}: case names must be unique, repeated: {dup}")
         return Variations(cases, varied, sampled)
@@ -506,6 +537,9 @@ def study_from_dict(doc, source="<study>", base_dir=".") -> Study:
     options = doc.get("options") or {}
     if not isinstance(options, dict):
         raise InputError(f"{source}: options: expected a mapping")
+    unknown = set(options) - set(OPTIONS)
+    if unknown:
+        raise InputError(f"{source}: options: unknown field(s) {sorted(unknown)}; allowed: {', '.join(OPTIONS)}")
     study = Study(source, str(doc.get("name") or Path(source).stem), ref, text, kind, spec, outcomes, variations,
                   str(base_dir.resolve()), options, model)
     if DELAY in study.varied and kind != "simulate":

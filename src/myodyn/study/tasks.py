@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import InputError, MyodynError
 from ..compiled import system_cache
 from ..inputs import Schedule, Signal
-from ..schedule import check_excitation_bounds, input_signals
+from ..schedule import check_excitation_bounds, input_signals, output_times
 from ..simulate import Rosenbrock, simulate_batch
 from .outcomes import Trajectory
 from .spec import DELAY, quantity
@@ -58,6 +58,32 @@ class TaskOutput:
     status: str
     trajectory: Trajectory | None = None
     report: dict = field(default_factory=dict)
+
+
+@dataclass
+class BatchOutput:
+    """Many cases at once, from a task's ``run_batch``: ``status`` [n_case] ("ok" or the reason
+    the case failed), ``trajectory`` a :class:`Trajectory` whose columns are (n_case, n_t) arrays
+    (the series the outcomes need, by OpenSim path; rows of failed cases NaN), ``reports``
+    [n_case] {key: number} from the solver, ``kept`` {case index: Trajectory} the full
+    trajectories of the cases asked to keep them."""
+
+    status: list
+    trajectory: Trajectory
+    reports: list
+    kept: dict = field(default_factory=dict)
+
+    def outputs(self) -> list:
+        """One :class:`TaskOutput` per case, as ``run`` returns them."""
+        out = []
+        for k, status in enumerate(self.status):
+            if status != "ok":
+                out.append(TaskOutput(status, report=self.reports[k]))
+                continue
+            traj = self.kept.get(k) or Trajectory(self.trajectory.time,
+                                                   {n: v[k] for n, v in self.trajectory.columns.items()})
+            out.append(TaskOutput("ok", traj, self.reports[k]))
+        return out
 
 
 def _check_fields(spec, allowed, where, required=()):
@@ -134,6 +160,13 @@ class SimulateTask:
     kind = "simulate"
     FIELDS = ("excitations", "t_end", "initial", "output_dt", "rtol", "atol")
 
+    @property
+    def threaded(self) -> bool:
+        """Whether :meth:`run_batch` shares its work out over threads (the compiled integrator,
+        with a C compiler): then a study runs its chunks in its own process."""
+        from ..native import compiler
+        return compiler() is not None
+
     def __init__(self, study):
         spec, where = study.task_spec, f"{study.source}: task.simulate"
         _check_fields(spec, self.FIELDS, where, required=("t_end",))
@@ -189,24 +222,49 @@ class SimulateTask:
         return {m: Delayed(s, float(delay)) for m, s in self.signals.items()}
 
     def run(self, model, cases, needs):
+        return self.run_batch(model, cases, needs).outputs()
+
+    def run_batch(self, model, cases, needs, threads=1) -> BatchOutput:
+        """All ``cases`` as a :class:`BatchOutput`: cases with the same excitation delay in one
+        batched C call whose integration shares ``threads`` threads (the study's executor runs
+        a simulate study's chunks in its own process this way, no worker processes); without a C
+        compiler one :func:`myodyn.simulate` (CVODES) per case."""
         from ..native import compiler
+        times = output_times(self.t_end, self.output_dt)
+        n = len(cases)
+        status, reports, kept = [""] * n, [{} for _ in range(n)], {}
+        columns = {}
+
+        def column(name):
+            if name not in columns:
+                columns[name] = np.full((n, times.size), np.nan)
+            return columns[name]
+
         groups = {}
         for i, c in enumerate(cases):
             groups.setdefault(float(c.values.get(DELAY, 0.0)), []).append(i)
-        out = [None] * len(cases)
         for delay, idx in groups.items():
             try:
                 exc = self.excitations(delay)
             except MyodynError as e:
                 for i in idx:
-                    out[i] = TaskOutput(str(e))
+                    status[i] = str(e)
                 continue
             if compiler() is not None:
-                self._run_batch(model, [cases[i] for i in idx], exc, needs, out, idx)
-            else:
-                for i in idx:
-                    out[i] = self._run_one(model, cases[i], exc, needs)
-        return out
+                self._run_batch(model, [cases[i] for i in idx], exc, needs, threads, idx, status, reports, kept, column)
+                continue
+            for i in idx:
+                status[i], reports[i], traj = self._run_one(model, cases[i], exc, needs)
+                if traj is not None:
+                    for name, v in traj.columns.items():
+                        if name in needs:
+                            column(name)[i] = v
+                    if cases[i].keep:
+                        kept[i] = traj
+        for name in needs:           # what the outcomes read, present even if no case succeeded
+            if name in model.states.names or name in model.system.output_names:
+                column(name)
+        return BatchOutput(status, Trajectory(times, columns), reports, kept)
 
     def _series(self, model, times, X, U, P, names):
         """Outputs ``names`` (OpenSim paths) for many cases: {name: (n_case, n_t)}."""
@@ -236,49 +294,55 @@ class SimulateTask:
         Y = np.asarray(fn(T, Xc, Uc, Pc)[0]).reshape(len(names), n_case, n_t)
         return {n: Y[k] for k, n in enumerate(names)}
 
-    def _run_batch(self, model, cases, exc, needs, out, idx):
+    def _run_batch(self, model, cases, exc, needs, threads, idx, status, reports, kept, column):
+        """One batched C call for ``cases`` (rows ``idx`` of the study's chunk): fills their
+        status, reports, needed columns and kept trajectories."""
         P = np.array([c.p for c in cases])
         try:
             b = simulate_batch(model, exc, self.t_end, self.initial, self.output_dt, parameters=P,
-                               integrator=_rosenbrock(self.rtol, self.atol))
+                               integrator=_rosenbrock(self.rtol, self.atol), threads=threads)
         except MyodynError as e:
             for i in idx:
-                out[i] = TaskOutput(str(e))
+                status[i] = str(e)
             return
         signals, _ = input_signals(model, exc, None)
         U = Schedule.build(signals, self.t_end)(b.time)
         states = set(model.states.names)
-        keep = any(c.keep for c in cases)
         outputs = sorted(n for n in needs if n not in states and n in model.system.output_names)
-        if keep:
+        if any(c.keep for c in cases):
             outputs = sorted(set(outputs) | {f"/forceset/{m}|tendon_force" for m in model.muscle_names})
-        ok = [k for k, s in enumerate(b.status) if s == "ok"]
-        series = self._series(model, b.time, b.states[ok], U, P[ok], outputs) if ok else {}
+        ok = np.array([s == "ok" for s in b.status], dtype=bool)
+        series = self._series(model, b.time, b.states[ok], U, P[ok], outputs) if ok.any() else {}
+        rows = np.asarray(idx)[ok]
+        for k, name in enumerate(b.names):
+            if name in needs:
+                column(name)[rows] = b.states[ok, :, k]
+        for name in outputs:
+            if name in needs:
+                column(name)[rows] = series[name]
         inputs = list(model.inputs.names)[: model.n_excitations]
+        where_ok = np.cumsum(ok) - 1                     # case j's row among the successful ones
         for j, (c, i) in enumerate(zip(cases, idx)):
-            if b.status[j] != "ok":
-                out[i] = TaskOutput(b.status[j], report={"steps": float(b.stats[j, 0])})
-                continue
-            r = ok.index(j)
-            cols = {n: b.states[j, :, k] for k, n in enumerate(b.names)}
-            cols.update({n: series[n][r] for n in outputs})
-            if c.keep:
+            status[i], reports[i] = b.status[j], {"steps": float(b.stats[j, 0])}
+            if ok[j] and c.keep:
+                r = where_ok[j]
+                cols = {n: b.states[j, :, k] for k, n in enumerate(b.names)}
+                cols.update({n: series[n][r] for n in outputs})
                 cols.update({n: U[k] for k, n in enumerate(inputs)})
-            else:
-                cols = {n: v for n, v in cols.items() if n in needs}
-            out[i] = TaskOutput("ok", Trajectory(b.time, cols), {"steps": float(b.stats[j, 0])})
+                kept[i] = Trajectory(b.time, cols)
 
     def _run_one(self, model, case, exc, needs):
+        """(status, report, trajectory or None) of one :func:`myodyn.simulate` (CVODES) call."""
         import myodyn
         try:
             r = myodyn.simulate(model, exc, self.t_end, self.initial, self.output_dt, rtol=self.rtol, atol=self.atol,
                                 parameters=dict(zip(model.parameters.names, case.p)))
         except MyodynError as e:
-            return TaskOutput(str(e))
+            return str(e), {}, None
         if not r.report.success:
-            return TaskOutput(r.report.message)
+            return r.report.message, dict(r.report.stats), None
         names = r.names if case.keep else [n for n in r.names if n in needs]
-        return TaskOutput("ok", Trajectory(r.time, {n: r[n] for n in names}), dict(r.report.stats))
+        return "ok", dict(r.report.stats), Trajectory(r.time, {n: r[n] for n in names})
 
 
 def _rosenbrock(rtol, atol):
