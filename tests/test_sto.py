@@ -56,3 +56,21 @@ def test_opensim_reads_a_result_myodyn_writes(tmp_path, elbow):
     rows, cols, first, q_end = run.stdout.split()
     assert (int(rows), int(cols)) == (21, len(r.names)) and first == "/jointset/elbow/elbow_flexion/value"
     assert float(q_end) == pytest.approx(r["elbow_flexion"][-1], rel=1e-9)
+
+
+def test_csv_tables_are_pandas_text_without_pandas(tmp_path):
+    """Result.write(.csv) writes the text DataFrame.to_csv(index=False, float_format="%.10g") writes
+    (pandas' import left out of the command line's path): 10 digits, NaN empty, names quoted if needed."""
+    import pandas as pd
+
+    from myodyn.io.csv_table import write_csv
+    rng = np.random.default_rng(0)
+    values = rng.normal(size=(40, 4)) * 10.0 ** rng.integers(-12, 12, (40, 4))
+    values[3, 1], values[4, 2], values[5, 0] = np.nan, -0.0, np.inf
+    t = np.linspace(0.0, 1.0, 40)
+    names = ["/forceset/flexor|tendon_force", "/jointset/elbow/elbow_flexion/value", "with,comma", 'q"uote']
+    write_csv(tmp_path / "a.csv", t, names, values)
+    df = pd.DataFrame(values, columns=names)
+    df.insert(0, "time", t)
+    df.to_csv(tmp_path / "b.csv", index=False, float_format="%.10g")
+    assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()

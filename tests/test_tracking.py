@@ -340,3 +340,23 @@ def test_collocation_tracks_two_coordinates_on_the_arm():
     # themselves are not unique, so they are not compared)
     assert r.stats["rms_error_deg"] < 0.02 and r.stats["max_error_deg"] < 0.15
     assert r.stats["replay_max_error_deg"] < 0.3
+
+
+def test_target_spline_is_scipys_not_a_knot_cubic():
+    """A target read from samples is interpolated by the not-a-knot cubic spline (no scipy.interpolate
+    import on the command line's path); the same numbers as scipy's CubicSpline (measured 1.7e-15)."""
+    from scipy.interpolate import CubicSpline
+
+    from myodyn.tracking.problem import not_a_knot_spline
+    rng = np.random.default_rng(0)
+    for n in (4, 5, 9, 301):
+        x = np.cumsum(rng.uniform(0.5, 2.0, n))
+        y = rng.normal(size=(n, 2))
+        t = np.concatenate([x, np.linspace(x[0], x[-1], 500)])
+        want = CubicSpline(x, y, axis=0)(t)
+        assert np.max(np.abs(not_a_knot_spline(x, y, t) - want)) < 1e-13 * np.max(np.abs(want))
+    # exact on a cubic (not-a-knot reproduces any cubic polynomial)
+    x = np.linspace(0.0, 1.0, 11)
+    cubic = lambda s: 2 * s ** 3 - s ** 2 + 0.5 * s - 1      # noqa: E731
+    t = np.linspace(0.0, 1.0, 97)
+    assert np.max(np.abs(not_a_knot_spline(x, cubic(x)[:, None], t)[:, 0] - cubic(t))) < 1e-14

@@ -9,7 +9,6 @@ import math
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
 
 from .cache import system_cache
 from .errors import InputError, ModelError, SolverError
@@ -184,6 +183,7 @@ def equilibrium(model, m, a, q, qd, p):
             x_eq = x_new
         else:                  # Newton left the bracket: bisection-safe root finding
             res = lambda x: float(f.residual(x, a, l_MT, v_MT, p_dm))
+            from scipy.optimize import brentq      # here: scipy.optimize's import is 0.35 s of every command's start
             x_eq = brentq(res, lo, hi, xtol=1e-14, rtol=1e-14)
     return np.array(f.state_from_projection(x_eq, l_MT, p_dm)).ravel()
 

@@ -97,7 +97,8 @@ class Result:
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix == ".csv":
-            self.to_dataframe().to_csv(path, index=False, float_format="%.10g")
+            from .io.csv_table import write_csv
+            write_csv(path, self.time, self.names, self.values)
         elif suffix in (".sto", ".mot"):
             from .io.sto import write_sto
             write_sto(path, self.time, self.names, self.values, name=getattr(self.model, "name", "myodyn"))

@@ -110,9 +110,43 @@ class Target:
         if self.function is not None:
             return np.asarray(self.function(t), dtype=float).reshape(t.size, len(self.coordinates))
         if self.times.size >= 4:
-            from scipy.interpolate import CubicSpline
-            return CubicSpline(self.times, self.values, axis=0)(np.clip(t, self.t_start, self.t_end))
+            return not_a_knot_spline(self.times, self.values, np.clip(t, self.t_start, self.t_end))
         return np.column_stack([np.interp(t, self.times, self.values[:, j]) for j in range(self.values.shape[1])])
+
+
+def not_a_knot_spline(x, y, t):
+    """The cubic spline through (x, y) with not-a-knot ends (the third derivative continuous at the
+    second and the second-last knot; de Boor 1978, ch. IV), evaluated at ``t`` inside [x_0, x_-1]:
+    ``x`` (n,) increasing, n >= 4, ``y`` (n, n_c), returns (len(t), n_c). The knot slopes solve a
+    tridiagonal system (eliminated in order, O(n)); the same spline as
+    ``scipy.interpolate.CubicSpline(x, y)`` (within 1e-13 of it, tests/test_tracking.py) without
+    scipy.interpolate's 0.5 s import."""
+    x, y, t = np.asarray(x, dtype=float), np.asarray(y, dtype=float), np.asarray(t, dtype=float)
+    h = np.diff(x)
+    d = np.diff(y, axis=0) / h[:, None]                      # the intervals' slopes
+    n = x.size
+    sub, diag, sup = np.zeros(n), np.zeros(n), np.zeros(n)   # row i: sub s_i-1 + diag s_i + sup s_i+1 = rhs
+    rhs = np.zeros((n, y.shape[1]))
+    sub[1:-1], diag[1:-1], sup[1:-1] = h[1:], 2 * (h[:-1] + h[1:]), h[:-1]
+    rhs[1:-1] = 3 * (h[1:, None] * d[:-1] + h[:-1, None] * d[1:])
+    diag[0], sup[0] = h[1], h[0] + h[1]
+    rhs[0] = ((h[0] + 2 * sup[0]) * h[1] * d[0] + h[0] ** 2 * d[1]) / sup[0]
+    sub[-1], diag[-1] = h[-1] + h[-2], h[-2]
+    rhs[-1] = (h[-1] ** 2 * d[-2] + (2 * sub[-1] + h[-1]) * h[-2] * d[-1]) / sub[-1]
+    for i in range(1, n):                                    # forward elimination
+        m = sub[i] / diag[i - 1]
+        diag[i] -= m * sup[i - 1]
+        rhs[i] -= m * rhs[i - 1]
+    s = np.zeros_like(rhs)
+    s[-1] = rhs[-1] / diag[-1]
+    for i in range(n - 2, -1, -1):                           # back substitution
+        s[i] = (rhs[i] - sup[i] * s[i + 1]) / diag[i]
+    k = np.clip(np.searchsorted(x, t, side="right") - 1, 0, n - 2)
+    u = (t - x[k])[:, None]
+    hk = h[k][:, None]
+    c2 = (3 * d[k] - 2 * s[k] - s[k + 1]) / hk               # y_k + s_k u + c2 u^2 + c3 u^3 on interval k
+    c3 = (s[k] + s[k + 1] - 2 * d[k]) / hk ** 2
+    return y[k] + u * (s[k] + u * (c2 + u * c3))
 
 
 def minimum_jerk(coordinate, start, end, t_start=0.0, t_end=1.0) -> Target:
