@@ -51,7 +51,7 @@ import numpy as np
 
 from .. import progress as _progress
 from ..continuation import SMOOTHING_STAGES, WARM_START, has_kinks, smoothed
-from ..errors import InputError
+from ..errors import InputError, SolverError
 from ..initial import initial_state
 from .result import finish
 
@@ -188,6 +188,8 @@ def solve_collocation(resolved, progress=None, replay=True, guess=None, ipopt_op
     constraint violation (NLP units), iterations and time, and one every ``progress.EVERY`` iterations (at most one per 5 s)."""
     with _progress.using(progress) as report:
         wall0 = _time.perf_counter()
+        if replay:
+            _load_compiled(resolved.model)
         kinks = has_kinks(resolved.model)
         nlp = _NLP(resolved, kinks, ipopt_options)
         if not kinks:
@@ -205,6 +207,19 @@ def solve_collocation(resolved, progress=None, replay=True, guess=None, ipopt_op
         r = nlp.result(sol, replay, wall0, iterations, "continuation through blended kinks: " + "; ".join(stages[:-1]))
         r.stats["continuation"] = stages
         return r
+
+
+def _load_compiled(model):
+    """The model's compiled Rosenbrock library, which the replay builds (or loads from the disk cache)
+    anyway, built first: its compiled equilibrium then gives each of the guess's 2N + 1 initial
+    states in one C call (the scalar root finder otherwise: 0.08 s of the reference problem's 0.28 s)."""
+    from ..compiled import compiled_rosenbrock
+    from ..simulate import Rosenbrock, default_integrator
+    if isinstance(default_integrator(), Rosenbrock):
+        try:
+            compiled_rosenbrock(model.system)
+        except SolverError:
+            pass                      # the replay says why (and falls back to CVODES)
 
 
 def _stage_line(k, n, sol, what=""):
