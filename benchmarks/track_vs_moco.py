@@ -12,7 +12,9 @@ with ours), at the issue's tolerance 1e-6 and, for DeGroote, converged to 1e-9 t
 optimum (at 1e-6 Moco stops 3.4e-4, relative, above it; ratios are against the 1e-6 run); the wall time of MocoStudy.solve() (its problem set-up included). myodyn: ``myodyn.track``
 wall time from the loaded model (NLP construction, guess and solve; the model's compile excluded, as
 Moco's model loading): collocation the median of REPEATS runs after one warm-up, the slower methods
-one run (their compile of the objective to machine code, ~5 s, included). Shooting, pattern search
+one run; "myodyn track (whole command)": ``myodyn track MODEL --target target.csv --out sol.csv`` in a
+fresh process, as a user runs it (imports, model, NLP, IPOPT, replay, writing; the target the
+minimum-jerk curve every 10 ms in a CSV file), the median of REPEATS runs (their compile of the objective to machine code, ~5 s, included). Shooting, pattern search
 and CMA-ES use 21 (shooting) and 11 (derivative-free) piecewise-linear excitation nodes. Errors: RMS and max of
 q - theta_hat over the solution's points (mesh points and midpoints for Hermite-Simpson, as Moco's
 script); replay: ``myodyn.simulate`` of the solution's excitations from its initial state, RMS of
@@ -77,6 +79,27 @@ def run_myodyn(model, problem, method, repeats, **options):
         track(model, problem, method=method, replay=False, **options)
         walls.append(time.perf_counter() - t0)
     return r, statistics.median(walls), (min(walls), max(walls))
+
+
+def whole_command(model_file, target, repeats):
+    """(walls, report) of ``myodyn track MODEL --target target.csv --out SOL.csv --report R.json --quiet``
+    as a user runs it, a fresh process each time (imports, model, NLP, IPOPT, replay, writing): the
+    target the minimum-jerk curve sampled every 10 ms in a CSV file."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t = np.linspace(target.t_start, target.t_end, 101)
+        csv = Path(tmp) / "target.csv"
+        col = "/jointset/elbow/elbow_flexion/value"
+        csv.write_text(f"time,{col}\n" + "".join(f"{a:.6g},{b:.12g}\n" for a, b in zip(t, target(t)[:, 0])))
+        walls = []
+        for _ in range(max(1, repeats)):
+            t0 = time.perf_counter()
+            run = subprocess.run([sys.executable, "-m", "myodyn.cli", "track", str(model_file), "--target", str(csv),
+                                  "--out", str(Path(tmp) / "sol.csv"), "--report", str(Path(tmp) / "r.json"),
+                                  "--quiet"], capture_output=True, text=True, cwd=tmp)
+            walls.append(time.perf_counter() - t0)
+            if run.returncode != 0:
+                raise RuntimeError(run.stderr.strip()[-500:])
+        return walls, json.loads((Path(tmp) / "r.json").read_text())
 
 
 def row(label, s, wall, ratio=None, span=None):
@@ -149,6 +172,18 @@ def main(argv=None):
             variants += [("myodyn pattern search (11 nodes)", coarse, "pattern", {})]
         if "cmaes" in methods and cls == "DeGrooteFregly2016Muscle":
             variants += [("myodyn CMA-ES (11 nodes)", coarse, "cmaes", {})]
+        if "collocation" in methods:          # the whole command as a user runs it (Hermite-Simpson 50, the default)
+            try:
+                walls, rep = whole_command(f, target, a.repeats)
+                s_ = {"converged": rep.get("converged", rep.get("success", False)),
+                      "iterations": rep.get("iterations", -1), "objective": rep.get("objective", math.nan),
+                      "rms_error_deg": rep.get("rms_error_deg", math.nan), "max_error_deg": rep.get("max_error_deg", math.nan),
+                      "replay_rms_error_deg": rep.get("replay_rms_error_deg", math.nan)}
+                wall = statistics.median(walls)
+                out(row("myodyn track (whole command, CSV target)", s_, wall, moco_wall / wall if moco_wall else None,
+                        (min(walls), max(walls))))
+            except (RuntimeError, ValueError, KeyError) as e:
+                out(f"{'myodyn track (whole command, CSV target)':<44} error: {e}")
         for label, prob, method, opts in variants:
             try:
                 r, wall, span = run_myodyn(model, prob, method, a.repeats, **opts)

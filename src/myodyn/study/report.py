@@ -59,8 +59,12 @@ def outcome_figures(study, table, out):
     for o in study.outcomes:
         for col in o.columns:
             n = max(1, len(params))
-            # one y axis for the panels (the same outcome): its tick labels once, a quarter of the layout work
-            fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), squeeze=False, sharey=True, layout="constrained")
+            # one y axis for the panels (the same outcome): its tick labels once; margins fixed in inches (the
+            # constrained layout's measuring pass over every text was half of a figure's time, 0.2 s)
+            width, height = 4.2 * n, 3.6
+            fig, axes = plt.subplots(1, n, figsize=(width, height), squeeze=False, sharey=True)
+            fig.subplots_adjust(left=0.9 / width, right=1 - 0.2 / width, bottom=0.62 / height, top=1 - 0.5 / height,
+                                wspace=0.1)
             for ax, p in zip(axes[0], params or [None]):
                 if p is None:
                     ax.text(0.5, 0.5, "no parameter varied", ha="center", transform=ax.transAxes)

@@ -149,7 +149,8 @@ def _is_table(value):
 class SimulateTask:
     """Forward simulation of every case under the same excitations (``excitations``: a CSV/.sto
     file, {muscle: number or signal}, {time: [...], muscle: [...]} or a pandas DataFrame), ``t_end`` s, ``initial`` {state: value, angles may say
-    deg}, outputs every ``output_dt`` s (default 0.01), ``rtol``/``atol`` (default 1e-6/1e-8).
+    deg}, outputs every ``output_dt`` s (default 0.01), ``rtol``/``atol`` (default: the compiled
+    integrator's, :class:`myodyn.Rosenbrock`'s defaults, today 1e-6/1e-8).
 
     Cases with the same excitation delay run as one batched call of the compiled Rosenbrock
     integrator (:func:`myodyn.simulate.simulate_batch`); without a C compiler, or for a model
@@ -177,8 +178,8 @@ class SimulateTask:
         self.output_dt = quantity(spec.get("output_dt", 0.01), f"{where}.output_dt")
         if not 0 < self.output_dt <= self.t_end:
             raise InputError(f"{where}.output_dt: must be in (0, t_end] s, got {spec.get('output_dt')!r}")
-        self.rtol = quantity(spec.get("rtol", 1e-6), f"{where}.rtol")
-        self.atol = quantity(spec.get("atol", 1e-8), f"{where}.atol")
+        self.rtol = quantity(spec.get("rtol", Rosenbrock.rtol), f"{where}.rtol")      # one default for both
+        self.atol = quantity(spec.get("atol", Rosenbrock.atol), f"{where}.atol")
         if not (0 < self.rtol < 1 and self.atol > 0):
             raise InputError(f"{where}: need 0 < rtol < 1 and atol > 0, got rtol={self.rtol}, atol={self.atol}")
         self.initial = {}
