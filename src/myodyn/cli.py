@@ -416,7 +416,8 @@ def build_parser():
     st.add_argument("study", help="study file (YAML): model, task, vary, outcomes (docs/study-file.md)")
     st.add_argument("--out", required=True, help="output folder: results.csv/.parquet, journal, figures, summary.md; "
                                                  "running again resumes a killed study")
-    st.add_argument("--workers", type=int, help="local worker processes (default: the CPU count)")
+    st.add_argument("--workers", type=int, help="local workers (default: the CPU count): threads sharing the compiled "
+                                                "integration of forward simulations, worker processes for other tasks")
     st.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786 (pip install 'myodyn[dask]'; "
                                         "default: local workers)")
     st.add_argument("--trajectories", action="store_true",
