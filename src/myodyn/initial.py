@@ -9,7 +9,6 @@ import math
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
 
 from .cache import system_cache
 from .errors import InputError, ModelError, SolverError
@@ -211,6 +210,7 @@ def bracketed_equilibrium(f, a, l_MT, v_MT, p_dm, lo, hi):
     """Muscle states (:class:`~myodyn.system.MuscleFunctions` ``f``) at the root of the equilibrium
     residual in the bracket [lo, hi] (m, opposite signs at its ends) by ``brentq`` to 1e-14: where
     Newton's steps from the secant guess leave the bracket."""
+    from scipy.optimize import brentq      # here: scipy.optimize's import is 0.35 s of every command's start
     x_eq = brentq(lambda x: float(f.residual(x, a, l_MT, v_MT, p_dm)), lo, hi, xtol=1e-14, rtol=1e-14)
     return np.array(f.state_from_projection(x_eq, l_MT, p_dm)).ravel()
 
