@@ -2,16 +2,15 @@
 once per model with the system's C compiler and cached on disk (``MYODYN_CACHE`` or
 ``~/.cache/myodyn``). Needs a C compiler (``cc``/``gcc``); callers fall back to CVODES without one.
 Large generated code is split into translation units compiled in parallel (:func:`split_units`).
+The compiled Rosenbrock library's code generation is :mod:`myodyn.native.codegen`, its cache key and
+build (now or in a background process) :mod:`myodyn.native.build`.
 """
 from __future__ import annotations
 
 import ctypes
 import hashlib
 import os
-import re
-import shutil
 import subprocess
-from importlib import resources
 from pathlib import Path
 
 import casadi as ca
@@ -19,22 +18,8 @@ import numpy as np
 
 from .. import progress as _progress
 from ..errors import SolverError
-
-DRIVER = "rosenbrock.c"
-#: generated model code (bytes) above which the compiled integrator is built with -O1 instead of -O2
-LARGE_CODE = 400_000
-
-
-def compiler() -> str | None:
-    """The C compiler used for compiled integrators, or None."""
-    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if name and shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("MYODYN_CACHE", Path.home() / ".cache" / "myodyn"))
+from .build import DRIVER, Library, cache_dir, compiler  # noqa: F401  (the package's public names)
+from .codegen import LARGE_CODE, MAP_LOOP, split_units  # noqa: F401
 
 
 def _build(code: str, name: str, extra_sources=()) -> Path:
@@ -69,107 +54,6 @@ def _build(code: str, name: str, extra_sources=()) -> Path:
         raise SolverError(f"compiling {name} failed ({' '.join(cmd)}): {run.stderr.strip()[-500:]}")
     os.replace(tmp, lib)
     return lib
-
-
-def _inline_fmin_fmax(code: str) -> str:
-    """Generated C with CasADi's casadi_fmax / casadi_fmin as comparisons instead of calls of
-    libm's fmax / fmin (which gcc does not inline without -ffinite-math-only): the same values as
-    glibc's, bit for bit: the other argument when one is NaN, x when x == y (so -0 and +0 keep
-    glibc's order). The Millard models' clamps make ~500 such calls per right-hand side and
-    Jacobian, ~4 % of the integration time (as a static inline function gcc makes it slower)."""
-    for name, op in (("fmax", ">="), ("fmin", "<=")):
-        code = code.replace(f"  return {name}(x, y);", f"  return (x {op} y || y != y) ? x : y;")
-    return code
-
-
-_DEFINITION = re.compile(r"^/\* [^\n]*\*/\nstatic int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
-                         r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n", re.M)
-_HELPER = re.compile(r"^(casadi_real|casadi_int|void|int) (casadi_\w+\()", re.M)
-_EXPORT = re.compile(r"^CASADI_SYMBOL_EXPORT [^\n]*\{(?:[^{}]*)\}\n", re.M)
-_PROTOTYPE = "int %s(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);\n"
-
-
-def split_units(code: str, n: int) -> list[str]:
-    """CasADi-generated C as ``n`` translation units that compile in parallel and link into one library:
-    the shared preamble (constants, helper functions made static) in each, CasADi's internal functions
-    ``casadi_fN`` made external and spread over the units by size (with prototypes for all in each), the
-    exported entry points in the first. The code as one unit when it has no internal functions."""
-    found = list(_DEFINITION.finditer(code))
-    if n < 2 or len(found) < 2:
-        return [code]
-    pre = _HELPER.sub(r"static \1 \2", code[:found[0].start()])
-    bodies, exported, pos = [], [], found[0].start()
-    for m in found:
-        exported.append(code[pos:m.start()])
-        end = code.index("\n}\n", m.end()) + 3
-        bodies.append((m.group(1), code[m.start():end].replace("\nstatic int casadi_f", "\nint casadi_f", 1)))
-        pos = end
-    exported.append(code[pos:])
-    head = "".join(_PROTOTYPE % name for name, _ in bodies)
-    units = [[] for _ in range(n)]
-    sizes = [0] * n
-    units[0].append("".join(exported))
-    sizes[0] += len(units[0][0])
-    for name, body in sorted(bodies, key=lambda b: -len(b[1])):       # largest first, to the smallest unit
-        k = sizes.index(min(sizes))
-        units[k].append(body)
-        sizes[k] += len(body)
-    plain = _EXPORT.sub("", pre)
-    return [(pre if k == 0 else plain) + head + "".join(u) for k, u in enumerate(units)]
-
-
-def _compile_units(cc, flags, folder, name, units, extra=()):
-    """Compile C ``units`` (texts) in parallel, one process each, and link them with the ``extra`` files into
-    folder/name.so (via a temporary name); raises SolverError with the compiler's message on failure."""
-    objects, procs = [], []
-    for k, text in enumerate(units):
-        src = folder / f"{name}_{k}.c"
-        src.write_text(text)
-        obj = folder / f"{name}_{k}.{os.getpid()}.o"
-        objects.append(obj)
-        procs.append(subprocess.Popen([cc, *[f for f in flags if f != "-shared"], "-c", "-o", str(obj), str(src)],
-                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
-    errors = [p.communicate()[1] for p in procs]
-    failed = [e for p, e in zip(procs, errors) if p.returncode != 0]
-    tmp = folder / f"{name}.{os.getpid()}.so"
-    if not failed:
-        cmd = [cc, *flags, "-o", str(tmp), *map(str, objects), *map(str, extra), "-lm"]
-        run = subprocess.run(cmd, capture_output=True, text=True)
-        if run.returncode != 0:
-            failed = [run.stderr]
-    for obj in objects:
-        obj.unlink(missing_ok=True)
-    if failed:
-        raise SolverError(f"compiling {name} failed ({cc} {' '.join(flags)}): {failed[0].strip()[-500:]}")
-    os.replace(tmp, folder / f"{name}.so")
-
-
-def _units() -> int:
-    """How many translation units (compiler processes) to use: the CPUs this process may run on, at most 4."""
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:
-        n = os.cpu_count() or 1
-    return max(1, min(4, n))
-
-
-_MAP_LOOP = """
-int %(name)s_map(long long ncol, const double** in, const long long* stride, double** out, const long long* ostride) {
-    casadi_int sz_arg, sz_res, sz_iw, sz_w;
-    %(name)s_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-    const double** arg = malloc(sizeof(double*) * (sz_arg + 1));
-    double** res = malloc(sizeof(double*) * (sz_res + 1));
-    casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw + 1));
-    double* w = malloc(sizeof(double) * (sz_w + 1));
-    for (long long j = 0; j < ncol; j++) {
-        for (int k = 0; k < %(n_in)d; k++) arg[k] = in[k] + j * stride[k];
-        for (int k = 0; k < %(n_out)d; k++) res[k] = out[k] + j * ostride[k];
-        %(name)s(arg, res, iw, w, 0);
-    }
-    free(arg); free(res); free(iw); free(w);
-    return 0;
-}
-"""
 
 
 class MappedFunction:
@@ -224,7 +108,7 @@ def compiled_functions(functions: dict) -> dict:
     for f in renamed.values():
         cg.add(f)
     code = cg.dump() + "#include <stdlib.h>\n" + "".join(
-        _MAP_LOOP % {"name": f.name(), "n_in": f.n_in(), "n_out": f.n_out()} for f in renamed.values())
+        MAP_LOOP % {"name": f.name(), "n_in": f.n_in(), "n_out": f.n_out()} for f in renamed.values())
     lib = ctypes.CDLL(str(_build(code, "functions")))
     return {k: MappedFunction(lib, f.name(), f) for k, f in renamed.items()}
 
@@ -237,67 +121,15 @@ STATUS_MESSAGES = {1: "too many steps", 2: "step size fell below 1e-14 s", 3: "s
 class CompiledRosenbrock:
     """Compiled drivers bound to one system: ``integrate`` (adaptive Rosenbrock) and ``rk4``."""
 
-    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, outputs=None):
+    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, outputs=None, library: Library | None = None):
         """``rhs`` (t, x, c, p) -> x'; ``held``: (rhs_held, values) to form the Jacobian with some results
         held fixed (see ``System.held``); ``outputs``: a (t, x, u, p) -> y Function compiled into the same
-        library, evaluated over many columns by :attr:`outputs` (a :class:`MappedFunction`)."""
-        cc = compiler()
-        if cc is None:
-            raise SolverError("the Rosenbrock integrator needs a C compiler (cc, gcc or clang) on the PATH; "
-                              "use myodyn.Adaptive() (CVODES) instead")
-        t, x, c, p = (ca.SX.sym(n, *sh) for n, sh in (("t", (1,)), ("x", (n_x,)), ("c", (n_c,)),
-                                                     ("p", (rhs.size1_in(3),))))
-        f = rhs(t, x, c, p)
-        # common subexpressions (e.g. a muscle's lengths shared by its curves) computed once: ~10 %
-        # fewer instructions in the Millard models, the same values
-        f_rhs = ca.Function("myodyn_rhs", [t, x, c, p], [ca.cse(f)])
-        if held is None:
-            jx, jt = ca.jacobian(f, x), ca.jacobian(f, t)
-        else:
-            # the Jacobian with the ellipsoid wraps' results held fixed (see System.held): (rhs_held, values)
-            rhs_held, values = held
-            h = ca.SX.sym("h", rhs_held.size1_in(4))
-            fh = rhs_held(t, x, c, p, h)
-            jx, jt = ca.substitute([ca.jacobian(fh, x), ca.jacobian(fh, t)], [h], [values(x)])
-        f_jac = ca.Function("myodyn_jac", [t, x, c, p], ca.cse([ca.densify(jx), ca.densify(jt), f]))
-        cg = ca.CodeGenerator("model.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
-        cg.add(f_rhs)
-        cg.add(f_jac)
-        if outputs is not None:
-            args = outputs.sx_in() if outputs.is_a("SXFunction") else outputs.mx_in()
-            f_out = ca.Function("myodyn_outputs", args, ca.cse(outputs.call(args)))
-            cg.add(f_out)
-        code = _inline_fmin_fmax(cg.dump())
-        if outputs is not None:
-            code += "#include <stdlib.h>\n" + _MAP_LOOP % {"name": "myodyn_outputs", "n_in": f_out.n_in(),
-                                                           "n_out": f_out.n_out()}
-        driver = (resources.files("myodyn.native") / DRIVER).read_text()
-        # -O1 compiles 40 % faster but runs 20-35 % slower; the build is cached. Past LARGE_CODE bytes (arm26
-        # with its wraps: 2 MB) -O1: -O2 takes twice as long (100 s vs 53 s) for the same speed there (the
-        # wrap loops' calls dominate). -fno-math-errno lets sqrt be one instruction (no errno): 25 % less
-        # time per step, bitwise the same results
-        # With -O1, -finline-small-functions inlines CasADi's helpers (casadi_sq, casadi_fmax, casadi_copy: ~2M
-        # calls per arm26 right-hand side): 14 % fewer instructions there, the same compile time, bitwise the same
-        level = ["-O1", "-finline-small-functions"] if len(code) > LARGE_CODE else ["-O2"]
-        flags = [*level, "-fno-math-errno", "-shared", "-fPIC"]
-        key = hashlib.sha1((code + driver + cc + " ".join(flags)).encode()).hexdigest()[:20]
-        folder = cache_dir() / key
-        lib = folder / "model.so"
-        if not lib.exists():
-            try:
-                folder.mkdir(parents=True, exist_ok=True)
-            except OSError:            # no writable cache: build in the temp folder
-                import tempfile
-                folder = Path(tempfile.gettempdir()) / "myodyn-cache" / key
-                lib = folder / "model.so"
-                folder.mkdir(parents=True, exist_ok=True)
-            (folder / DRIVER).write_text(driver)
-            # the generated functions in parallel translation units (compile time grows faster than the size)
-            units = split_units(code, _units())
-            with _progress.compiling("the model for the Rosenbrock integrator", len(code) + len(driver), flags, lib,
-                                     "CVODES needs no compiler: integrator=myodyn.Adaptive(), --integrator bdf",
-                                     largest=max(map(len, units)), units=len(units)):
-                _compile_units(cc, flags, folder, "model", units, [folder / DRIVER])
+        library, evaluated over many columns by :attr:`outputs` (a :class:`MappedFunction`). The library
+        (:class:`myodyn.native.build.Library`, made from these unless given as ``library``) is built now if
+        it is not in the cache (waiting for a build of it in progress elsewhere)."""
+        library = Library(rhs, n_x, n_c, held, outputs) if library is None else library
+        lib = library.build()
+        self.library = library
         self.lib = ctypes.CDLL(str(lib))
         fn = self.lib.myodyn_integrate
         dp = ctypes.POINTER(ctypes.c_double)
@@ -313,8 +145,10 @@ class CompiledRosenbrock:
                        ctypes.c_int, dp, ctypes.c_int, dp, dp, ctypes.c_double, ctypes.c_double, ctypes.c_double,
                        ctypes.c_double, ctypes.c_long, dp, ctypes.POINTER(ctypes.c_int)]
         bt.restype = ctypes.c_int
-        self._fn, self._rk4, self._batch, self.n_x, self.n_c, self.path = fn, rk, bt, n_x, n_c, lib
-        self.outputs = MappedFunction(self.lib, "myodyn_outputs", f_out) if outputs is not None else None
+        self._fn, self._rk4, self._batch, self.n_x, self.n_c, self.path = fn, rk, bt, library.n_x, library.n_c, lib
+        # (the library's myodyn_outputs has the inputs and outputs of the outputs function given)
+        self.outputs = (MappedFunction(self.lib, "myodyn_outputs", library.outputs)
+                        if library.outputs is not None else None)
 
     def integrate(self, x0, p, seg_t, seg_c, stops, tout, rtol, atol, h0=1e-4, max_step=np.inf, max_steps=10_000_000):
         """States at ``tout`` (n_x, n_out) and stats. Segments: boundaries (n_seg + 1,) and

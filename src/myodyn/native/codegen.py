@@ -1,0 +1,137 @@
+"""The C sources of the compiled Rosenbrock library, generated from the system's CasADi functions:
+the right-hand side, its Jacobian (with the function value, sharing subexpressions), optionally the
+outputs with a loop over columns, split into translation units that compile in parallel
+(:func:`split_units`), and the compiler flags for their size (:func:`flags_for`).
+
+Everything that decides the library's code is in this module, :mod:`myodyn.native.build` and the
+driver ``rosenbrock.c``: their text is part of the cache key (:func:`myodyn.native.build.key`).
+"""
+from __future__ import annotations
+
+import re
+
+import casadi as ca
+
+#: generated model code (bytes) above which the compiled integrator is built with -O1 instead of -O2
+LARGE_CODE = 400_000
+
+CODEGEN_OPTIONS = {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"}
+
+MAP_LOOP = """
+int %(name)s_map(long long ncol, const double** in, const long long* stride, double** out, const long long* ostride) {
+    casadi_int sz_arg, sz_res, sz_iw, sz_w;
+    %(name)s_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    const double** arg = malloc(sizeof(double*) * (sz_arg + 1));
+    double** res = malloc(sizeof(double*) * (sz_res + 1));
+    casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw + 1));
+    double* w = malloc(sizeof(double) * (sz_w + 1));
+    for (long long j = 0; j < ncol; j++) {
+        for (int k = 0; k < %(n_in)d; k++) arg[k] = in[k] + j * stride[k];
+        for (int k = 0; k < %(n_out)d; k++) res[k] = out[k] + j * ostride[k];
+        %(name)s(arg, res, iw, w, 0);
+    }
+    free(arg); free(res); free(iw); free(w);
+    return 0;
+}
+"""
+
+
+def inline_fmin_fmax(code: str) -> str:
+    """Generated C with CasADi's casadi_fmax / casadi_fmin as comparisons instead of calls of
+    libm's fmax / fmin (which gcc does not inline without -ffinite-math-only): the same values as
+    glibc's, bit for bit: the other argument when one is NaN, x when x == y (so -0 and +0 keep
+    glibc's order). The Millard models' clamps make ~500 such calls per right-hand side and
+    Jacobian, ~4 % of the integration time (as a static inline function gcc makes it slower)."""
+    for name, op in (("fmax", ">="), ("fmin", "<=")):
+        code = code.replace(f"  return {name}(x, y);", f"  return (x {op} y || y != y) ? x : y;")
+    return code
+
+
+_DEFINITION = re.compile(r"^/\* [^\n]*\*/\nstatic int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
+                         r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n", re.M)
+_HELPER = re.compile(r"^(casadi_real|casadi_int|void|int) (casadi_\w+\()", re.M)
+_EXPORT = re.compile(r"^CASADI_SYMBOL_EXPORT [^\n]*\{(?:[^{}]*)\}\n", re.M)
+_PROTOTYPE = "int %s(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);\n"
+
+
+def split_units(code: str, n: int) -> list[str]:
+    """CasADi-generated C as ``n`` translation units that compile in parallel and link into one library:
+    the shared preamble (constants, helper functions made static) in each, CasADi's internal functions
+    ``casadi_fN`` made external and spread over the units by size (with prototypes for all in each), the
+    exported entry points in the first. The code as one unit when it has no internal functions."""
+    found = list(_DEFINITION.finditer(code))
+    if n < 2 or len(found) < 2:
+        return [code]
+    pre = _HELPER.sub(r"static \1 \2", code[:found[0].start()])
+    bodies, exported, pos = [], [], found[0].start()
+    for m in found:
+        exported.append(code[pos:m.start()])
+        end = code.index("\n}\n", m.end()) + 3
+        bodies.append((m.group(1), code[m.start():end].replace("\nstatic int casadi_f", "\nint casadi_f", 1)))
+        pos = end
+    exported.append(code[pos:])
+    head = "".join(_PROTOTYPE % name for name, _ in bodies)
+    units = [[] for _ in range(n)]
+    sizes = [0] * n
+    units[0].append("".join(exported))
+    sizes[0] += len(units[0][0])
+    for name, body in sorted(bodies, key=lambda b: -len(b[1])):       # largest first, to the smallest unit
+        k = sizes.index(min(sizes))
+        units[k].append(body)
+        sizes[k] += len(body)
+    plain = _EXPORT.sub("", pre)
+    return [(pre if k == 0 else plain) + head + "".join(u) for k, u in enumerate(units)]
+
+
+def outputs_function(outputs: ca.Function) -> ca.Function:
+    """The outputs (t, x, u, p) -> y as the library's ``myodyn_outputs`` (common subexpressions once)."""
+    args = outputs.sx_in() if outputs.is_a("SXFunction") else outputs.mx_in()
+    return ca.Function("myodyn_outputs", args, ca.cse(outputs.call(args)))
+
+
+def rosenbrock_code(rhs: ca.Function, n_x: int, n_c: int, held=None, outputs=None) -> str:
+    """The model's C for the Rosenbrock driver: ``myodyn_rhs`` (t, x, c, p) -> x' and ``myodyn_jac``
+    (t, x, c, p) -> (dense dx'/dx (n_x, n_x) column-major, dx'/dt (n_x,), x'), and with ``outputs``
+    ``myodyn_outputs`` with its column loop ``myodyn_outputs_map``. ``rhs`` (t (1,), x (n_x,), c (n_c,),
+    p (n_p,)) -> x'; ``held``: (rhs_held (t, x, c, p, h) -> x', values x -> h) to form the Jacobian with
+    some results held fixed (see ``System.held``)."""
+    t, x, c, p = (ca.SX.sym(n, *sh) for n, sh in (("t", (1,)), ("x", (n_x,)), ("c", (n_c,)),
+                                                 ("p", (rhs.size1_in(3),))))
+    f = rhs(t, x, c, p)
+    # common subexpressions (e.g. a muscle's lengths shared by its curves) computed once: ~10 %
+    # fewer instructions in the Millard models, the same values
+    f_rhs = ca.Function("myodyn_rhs", [t, x, c, p], [ca.cse(f)])
+    if held is None:
+        jx, jt = ca.jacobian(f, x), ca.jacobian(f, t)
+    else:
+        # the Jacobian with the ellipsoid wraps' results held fixed (see System.held): (rhs_held, values)
+        rhs_held, values = held
+        h = ca.SX.sym("h", rhs_held.size1_in(4))
+        fh = rhs_held(t, x, c, p, h)
+        jx, jt = ca.substitute([ca.jacobian(fh, x), ca.jacobian(fh, t)], [h], [values(x)])
+    f_jac = ca.Function("myodyn_jac", [t, x, c, p], ca.cse([ca.densify(jx), ca.densify(jt), f]))
+    cg = ca.CodeGenerator("model.c", CODEGEN_OPTIONS)
+    cg.add(f_rhs)
+    cg.add(f_jac)
+    if outputs is not None:
+        f_out = outputs_function(outputs)
+        cg.add(f_out)
+    code = inline_fmin_fmax(cg.dump())
+    if outputs is not None:
+        code += "#include <stdlib.h>\n" + MAP_LOOP % {"name": "myodyn_outputs", "n_in": f_out.n_in(),
+                                                      "n_out": f_out.n_out()}
+    return code
+
+
+def flags_for(code: str) -> list[str]:
+    """The compiler flags for the generated ``code`` (the driver is compiled with them too).
+
+    -O1 compiles 40 % faster but runs 20-35 % slower; the build is cached. Past LARGE_CODE bytes (arm26
+    with its wraps: 2 MB) -O1: -O2 takes twice as long (100 s vs 53 s) for the same speed there (the
+    wrap loops' calls dominate). -fno-math-errno lets sqrt be one instruction (no errno): 25 % less
+    time per step, bitwise the same results.
+    With -O1, -finline-small-functions inlines CasADi's helpers (casadi_sq, casadi_fmax, casadi_copy: ~2M
+    calls per arm26 right-hand side): 14 % fewer instructions there, the same compile time, bitwise the same.
+    """
+    level = ["-O1", "-finline-small-functions"] if len(code) > LARGE_CODE else ["-O2"]
+    return [*level, "-fno-math-errno", "-shared", "-fPIC"]
