@@ -1,11 +1,17 @@
 """Shared builders: small models made in Python for tests with known answers."""
 import functools
+import os
 import pathlib
 import math
 import subprocess
 import sys
 
 import pytest
+
+# A default simulate on a model not yet compiled would integrate with CVODES while the library builds in the
+# background (myodyn.simulate.default_integrator), so a test's integrator would depend on the cache's state: the
+# tests compile first (their subprocesses inherit this), except those of the background build, which set it
+os.environ.setdefault("MYODYN_COMPILE", "wait")
 
 import myodyn
 from myodyn.forces import CoordinateLimitForce

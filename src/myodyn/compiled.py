@@ -10,6 +10,7 @@ from collections import OrderedDict
 import casadi as ca
 
 from . import native as _native
+from . import progress as _progress
 from .inputs import N_COEF, segment_value
 
 
@@ -36,11 +37,12 @@ def remember(cache, key, value, size=16):
     return value
 
 
-def compiled_rosenbrock(sys):
-    """The system's compiled Rosenbrock driver, built (code generation + C compiler) on first use."""
+def rosenbrock_library(sys) -> _native.Library:
+    """The system's compiled Rosenbrock library (:class:`myodyn.native.Library`: its functions, cache key and
+    file, built or not), made once per system; raises SolverError without a C compiler."""
     cache = system_cache(sys)
-    native = cache.get("rosenbrock")
-    if native is None:
+    library = cache.get("rosenbrock_library")
+    if library is None:
         t, c, u = input_function(sys)
         x = ca.SX.sym("x", sys.n_x)
         p_s = ca.SX.sym("p", sys.n_p)
@@ -51,6 +53,52 @@ def compiled_rosenbrock(sys):
             h = ca.SX.sym("h", rhs_held.size1_in(4))
             held = (ca.Function("rhs_held_c", [t, x, c, p_s, h], [rhs_held(t, x, u, p_s, h)]), values)
         # with ellipsoid wraps (held results) the outputs too: CasADi's virtual machine takes ~10 ms per sample
-        native = cache["rosenbrock"] = _native.CompiledRosenbrock(rhs, sys.n_x, c.shape[0], held,
-                                                                  sys.outputs if held is not None else None)
+        library = cache["rosenbrock_library"] = _native.Library(rhs, sys.n_x, c.shape[0], held,
+                                                                sys.outputs if held is not None else None)
+    return library
+
+
+def compiled_rosenbrock(sys):
+    """The system's compiled Rosenbrock driver, built (code generation + C compiler) on first use; waits for a
+    build of the same library in progress (a background build, in this process or another)."""
+    cache = system_cache(sys)
+    native = cache.get("rosenbrock")
+    if native is None:
+        library = rosenbrock_library(sys)
+        native = cache["rosenbrock"] = _native.CompiledRosenbrock(library.rhs, library.n_x, library.n_c, library.held,
+                                                                  library.outputs, library=library)
     return native
+
+
+def compiled_rosenbrock_if_built(sys):
+    """(driver, None) when the system's compiled Rosenbrock library is built (loaded on first use), else
+    (None, why): a background build is started unless one is running (here or in another process) or an
+    earlier build failed; ``why`` says which, for the caller's report (it integrates with CVODES meanwhile).
+    Raises SolverError without a C compiler."""
+    cache = system_cache(sys)
+    if cache.get("rosenbrock") is not None:
+        return cache["rosenbrock"], None
+    library = rosenbrock_library(sys)
+    if library.ready():
+        native = compiled_rosenbrock(sys)
+        build = _native.build.running_build(library)
+        if build is not None and not build.announced_done:
+            build.announced_done = True
+            took = library.stats()
+            _progress.current()(f"using the compiled library built in the background (code generation "
+                                f"{took.get('codegen_s', float('nan')):.1f} s, compiler {took.get('compile_s', float('nan')):.1f} s)")
+        return native, None
+    error = library.error()
+    if error is not None:
+        return None, (f"the compiled Rosenbrock library failed to build ({error.strip()[-200:]}; "
+                      f"{library.folder / 'build.error'}: delete it to retry)")
+    build = _native.build.running_build(library)
+    if build is not None and build.running():
+        return None, "CVODES while the compiled library builds in the background"
+    if library.building():
+        return None, "CVODES while the compiled library builds in the background (in another process)"
+    build = library.start()
+    _progress.current()(f"compiling the model for the Rosenbrock integrator in the background (pid {build.proc.pid}); "
+                        f"this call integrates with CVODES meanwhile, later calls use the compiled library once it is "
+                        f"built (cached in {library.folder})")
+    return None, "CVODES while the compiled library builds in the background"

@@ -9,7 +9,6 @@ import math
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
 
 from .compiled import system_cache
 from .errors import InputError, ModelError, SolverError
@@ -94,6 +93,7 @@ def equilibrium(model, m, a, q, qd, p):
             x_eq = x_new
         else:                  # Newton left the bracket: bisection-safe root finding
             res = lambda x: float(f.residual(x, a, l_MT, v_MT, p_dm))
+            from scipy.optimize import brentq   # here: importing scipy.optimize takes ~0.8 s, rarely needed
             x_eq = brentq(res, lo, hi, xtol=1e-14, rtol=1e-14)
     return np.array(f.state_from_projection(x_eq, l_MT, p_dm)).ravel()
 

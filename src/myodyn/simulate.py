@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from . import progress as _progress
-from .compiled import compiled_rosenbrock, input_function, remember, system_cache
+from .compiled import compiled_rosenbrock, compiled_rosenbrock_if_built, input_function, remember, system_cache
 from .errors import InputError, SolverError
 from .initial import initial_state, initial_states
 from .io.states import InitialStates, provenance, read_initial_states
@@ -69,6 +69,15 @@ class RK4:
         return "rk4"
 
 
+#: Rosenbrock(build=...): compile the model's library now, or in the background (CVODES meanwhile)
+BUILDS = ("wait", "background")
+#: CVODES stands in for the compiled Rosenbrock while its library builds at this factor times its rtol and atol:
+#: its error (WRMS norm, BDF) is then 0.2-3.5x the Rosenbrock's (max norm) at rtol 1e-6, atol 1e-8 and 0.25-1x at
+#: 1e-4, 1e-6 (max angle error against a Rosenbrock at 1e-11, 1 s of constant excitations, elbow Millard and
+#: Thelen, arm2dof Millard, rigid tendon and DeGroote); at the same tolerances it was 10-70x less accurate
+CVODES_TOLERANCE = 0.01
+
+
 @dataclass(frozen=True)
 class Rosenbrock:
     """Adaptive fourth-order Rosenbrock method (Shampine 1982 coefficients, embedded order 3),
@@ -76,6 +85,12 @@ class Rosenbrock:
     C code and compiled once with the system's C compiler (cached on disk). Error control on
     max_i |err_i| / (atol + rtol |x_i|). Steps end on input jumps; kinks are left to the error
     control; outputs between steps are cubic Hermite interpolants (error of the method's order).
+
+    ``build``: what a call does when the model's library is not compiled yet: ``"wait"`` (compile it
+    now, the call waits) or ``"background"`` (compile it in a background process and integrate this
+    call with CVODES, :class:`Adaptive` at :data:`CVODES_TOLERANCE` times ``rtol`` and ``atol``; the
+    report says so; later calls use the library once it is built). The default integrator
+    (:func:`default_integrator`) builds in the background.
     """
 
     rtol: float = 1e-6
@@ -83,12 +98,15 @@ class Rosenbrock:
     max_step: float = math.inf       # s
     initial_step: float = 1e-4       # s
     max_steps: int = 10_000_000
+    build: str = "wait"
 
     def __post_init__(self):
         if not (0 < self.rtol < 1 and self.atol > 0):
             raise InputError(f"Rosenbrock: need 0 < rtol < 1 and atol > 0, got rtol={self.rtol}, atol={self.atol}")
         if not self.max_step > 0:
             raise InputError(f"Rosenbrock: max_step must be > 0 s, got {self.max_step}")
+        if self.build not in BUILDS:
+            raise InputError(f"Rosenbrock: build must be one of {', '.join(map(repr, BUILDS))}, got {self.build!r}")
 
     @property
     def name(self):
@@ -194,11 +212,38 @@ def _rk4(sys, strategy, t_end, schedule, x0, p):
 
 
 def default_integrator(rtol=1e-6, atol=1e-8):
-    """The compiled :class:`Rosenbrock` where a C compiler is found (the fastest), else CVODES
-    (:class:`Adaptive`); the environment variable ``MYODYN_INTEGRATOR=cvodes`` forces CVODES."""
+    """The compiled :class:`Rosenbrock` where a C compiler is found (the fastest), built in the background
+    on a model's first call (CVODES integrates meanwhile), else CVODES (:class:`Adaptive`). Environment:
+    ``MYODYN_INTEGRATOR=cvodes`` forces CVODES; ``MYODYN_COMPILE=wait`` makes a first call wait for the
+    compiler instead (``background``, the default, as said)."""
     if os.environ.get("MYODYN_INTEGRATOR", "").lower() != "cvodes" and compiler() is not None:
-        return Rosenbrock(rtol=rtol, atol=atol)
+        build = os.environ.get("MYODYN_COMPILE", "background").strip().lower()
+        if build not in BUILDS:
+            raise InputError(f"MYODYN_COMPILE must be one of {', '.join(BUILDS)}, got {build!r}")
+        return Rosenbrock(rtol=rtol, atol=atol, build=build)
     return Adaptive(rtol=rtol, atol=atol)
+
+
+def _stand_in(sys, integrator, defaulted):
+    """(integrator, note): the :class:`Rosenbrock` ``integrator`` itself when its compiled library is built
+    (or is built now: ``build="wait"``), else CVODES at :data:`CVODES_TOLERANCE` times its tolerances with
+    a note for the report: while the library builds in the background, or when it cannot be built and
+    the Rosenbrock was not asked for explicitly (the default, or ``build="background"``)."""
+    fallback = Adaptive(rtol=integrator.rtol * CVODES_TOLERANCE, atol=integrator.atol * CVODES_TOLERANCE)
+    tolerances = f"rtol {fallback.rtol:g}, atol {fallback.atol:g}"
+    try:
+        if integrator.build == "background":
+            native, why = compiled_rosenbrock_if_built(sys)
+            if native is None:
+                return fallback, f"{why} ({fallback.name}, {tolerances}); later calls use it once built"
+        else:
+            compiled_rosenbrock(sys)  # compile before the clock starts (the report times integration)
+    except SolverError as e:
+        if not (defaulted or integrator.build == "background") or "compil" not in str(e):
+            raise
+        # the library cannot be built here (no working compiler): CVODES instead, and say so
+        return fallback, f"compiled Rosenbrock unavailable ({str(e)[:120]}); used CVODES ({tolerances})"
+    return integrator, None
 
 
 def _with_note(result, note):
@@ -249,26 +294,16 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
     x0 = initial_state(model, initial, u0, p)
     times = output_times(t_end, output_dt)
 
-    if isinstance(integrator, Rosenbrock) or (isinstance(integrator, RK4) and integrator.compiled):
-        try:                          # compile before the clock starts (the report times integration)
-            compiled_rosenbrock(sys)
-        except SolverError:
-            pass                      # reported below, where the fallback is decided
+    stand_in_note = None
+    if isinstance(integrator, Rosenbrock):
+        integrator, stand_in_note = _stand_in(sys, integrator, defaulted)
+    elif isinstance(integrator, RK4) and integrator.compiled:
+        compiled_rosenbrock(sys)      # compile before the clock starts (the report times integration)
     wall0 = _time.perf_counter()
     if isinstance(integrator, Adaptive):
         X, stats = integrate_cvodes(sys, integrator, t_end, times, schedule, x0, p)
     elif isinstance(integrator, Rosenbrock):
-        try:
-            X, stats = _rosenbrock(sys, integrator, t_end, times, schedule, x0, p)
-        except SolverError as e:
-            if not defaulted or "compil" not in str(e):
-                raise
-            # the default could not be built here (no working compiler): CVODES instead, and say so
-            fallback = Adaptive(rtol=integrator.rtol, atol=integrator.atol)
-            result = _with_note(simulate(model, excitations, t_end, initial, output_dt, integrator=fallback,
-                                         external=external, parameters=parameters),
-                                f"compiled Rosenbrock unavailable ({str(e)[:120]}); used CVODES")
-            return _with_note(result, states_note) if states_note else result
+        X, stats = _rosenbrock(sys, integrator, t_end, times, schedule, x0, p)
     elif isinstance(integrator, RK4):
         n = int(round(t_end / integrator.step))
         if n < 1 or abs(n * integrator.step - t_end) > 1e-9 * max(1.0, t_end):
@@ -308,8 +343,9 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
     data = lambda: np.vstack([X, U, np.asarray(outputs(times, X, U, p)[0] if native_out else  # noqa: E731
                                                outputs(times, X, U, p).full())]).T       # (evaluated on first use)
     result = Result(times, names, data, report, model=model, source=source)
-    if states_note:
-        result = _with_note(result, states_note)
+    for note in (stand_in_note, states_note):
+        if note:
+            result = _with_note(result, note)
     return result
 
 

@@ -112,8 +112,9 @@ def _forward(setup, model, notes, output_dt):
     tol = _get(setup, "integrator_error_tolerance")
     integrator = default_integrator(tol, tol)
     if isinstance(integrator, Rosenbrock):
+        # the tool's maximum step is the Rosenbrock's: compiled now, not stood in for by CVODES meanwhile
         integrator = replace(integrator, max_step=_get(setup, "maximum_integrator_step_size"),
-                             max_steps=_get(setup, "maximum_number_of_integrator_steps"))
+                             max_steps=_get(setup, "maximum_number_of_integrator_steps"), build="wait")
     else:
         integrator = Adaptive(rtol=tol, atol=tol, max_steps=_get(setup, "maximum_number_of_integrator_steps"))
         notes.append(f"CVODES (BDF): no C compiler for the compiled Rosenbrock here; "

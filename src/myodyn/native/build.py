@@ -309,6 +309,7 @@ class Background:
 
     def __init__(self, library: Library, proc, reporter):
         self.library, self.proc, self.reporter, self.started = library, proc, reporter, time.perf_counter()
+        self.announced_done = False        # whether a call has said it now uses the library
 
     def running(self) -> bool:
         return self.proc.poll() is None
@@ -327,6 +328,11 @@ class Background:
 
 #: this process's background builds by library key
 _BUILDS: dict = {}
+
+
+def running_build(library: Library) -> Background | None:
+    """This process's background build of ``library`` (running or ended), None if it started none."""
+    return _BUILDS.get(library.key)
 
 
 @functools.lru_cache(maxsize=None)
