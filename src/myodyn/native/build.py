@@ -149,10 +149,11 @@ def _wait(proc) -> int:
     return int(usage.ru_maxrss) // 1024 if sys.platform == "darwin" else int(usage.ru_maxrss)   # bytes there
 
 
-def compile_units(cc, flags, folder: Path, name: str, units, extra=()) -> dict:
+def compile_units(cc, flags, folder: Path, name: str, units, extra=()) -> tuple[Path, dict]:
     """Compile C ``units`` (texts) in parallel, one process each, and link them with the ``extra`` files into
-    folder/name.so (via a temporary name, renamed into place); raises SolverError with the compiler's message
-    on failure. Returns {"compiler_peak_kb": the largest compiler process's peak memory (kB), "units": n}."""
+    a library in ``folder`` under a temporary name, for the caller to rename into place; raises SolverError
+    with the compiler's message on failure. Returns (its path, {"compiler_peak_kb": the largest compiler
+    process's peak memory (kB), "units": n})."""
     objects, procs, logs = [], [], []
     for k, text in enumerate(units):
         src = folder / f"{name}_{k}.c"
@@ -177,8 +178,7 @@ def compile_units(cc, flags, folder: Path, name: str, units, extra=()) -> dict:
     if failed:
         tmp.unlink(missing_ok=True)
         raise SolverError(f"compiling {name} failed ({cc} {' '.join(flags)}): {failed[0].strip()[-500:]}")
-    os.replace(tmp, folder / f"{name}.so")
-    return {"compiler_peak_kb": max(peaks), "units": len(units)}
+    return tmp, {"compiler_peak_kb": max(peaks), "units": len(units)}
 
 
 class Library:
@@ -265,19 +265,21 @@ class Library:
         t1 = time.perf_counter()
         try:
             with context:
-                info = compile_units(self.cc, flags, self.folder, "model", units, [self.folder / DRIVER])
+                tmp, info = compile_units(self.cc, flags, self.folder, "model", units, [self.folder / DRIVER])
+                compiled = time.perf_counter() - t1
+                (self.folder / "build.error").unlink(missing_ok=True)
+                _write(self.folder / "build.json", json.dumps({
+                    "codegen_s": round(generated, 3), "compile_s": round(compiled, 3),
+                    "bytes": len(code) + len(driver), "units": info["units"],
+                    "largest_unit_bytes": max(map(len, units)), "flags": flags,
+                    "compiler_peak_kb": info["compiler_peak_kb"], "started": started, "finished": time.time(),
+                    "pid": os.getpid()}))
+                os.replace(tmp, self.path)          # last: a library in place has its build.json
         except SolverError as e:
             _write(self.folder / "build.error", str(e))
             raise
-        compiled = time.perf_counter() - t1
         if not report:                 # the progress context records the compile time itself
             _progress._record(len(code) + len(driver), flags, compiled)
-        (self.folder / "build.error").unlink(missing_ok=True)
-        _write(self.folder / "build.json", json.dumps({
-            "codegen_s": round(generated, 3), "compile_s": round(compiled, 3), "bytes": len(code) + len(driver),
-            "units": info["units"], "largest_unit_bytes": max(map(len, units)), "flags": flags,
-            "compiler_peak_kb": info["compiler_peak_kb"], "started": started, "finished": time.time(),
-            "pid": os.getpid()}))
         return self.path
 
     def start(self) -> "Background":
