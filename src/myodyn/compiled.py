@@ -70,6 +70,11 @@ def compiled_rosenbrock(sys):
     return native
 
 
+def rosenbrock_built(sys) -> bool:
+    """Whether the system's compiled Rosenbrock library is loaded or in the cache (no build is started)."""
+    return system_cache(sys).get("rosenbrock") is not None or rosenbrock_library(sys).ready()
+
+
 def compiled_rosenbrock_if_built(sys):
     """(driver, None) when the system's compiled Rosenbrock library is built (loaded on first use), else
     (None, why): a background build is started unless one is running (here or in another process) or an

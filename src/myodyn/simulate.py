@@ -17,7 +17,8 @@ import casadi as ca
 import numpy as np
 
 from . import progress as _progress
-from .compiled import compiled_rosenbrock, compiled_rosenbrock_if_built, input_function, remember, system_cache
+from .compiled import (compiled_rosenbrock, compiled_rosenbrock_if_built, input_function, remember, rosenbrock_built,
+                       system_cache)
 from .errors import InputError, SolverError
 from .initial import initial_state, initial_states
 from .io.states import InitialStates, provenance, read_initial_states
@@ -76,6 +77,10 @@ BUILDS = ("wait", "background")
 #: 1e-4, 1e-6 (max angle error against a Rosenbrock at 1e-11, 1 s of constant excitations, elbow Millard and
 #: Thelen, arm2dof Millard, rigid tendon and DeGroote); at the same tolerances it was 10-70x less accurate
 CVODES_TOLERANCE = 0.01
+#: CVODES stands in only for models whose right-hand side takes at most this long (CPU s, the Python call included)
+#: in CasADi's virtual machine: measured 0.36-0.53 ms for the elbow and arm2dof models (CVODES' first call there
+#: 0.4-1.1 s), 11.5 ms for arm26 with its ellipsoid wraps (CVODES 60 s for 0.2 s of motion, the compiler 21-60 s)
+STAND_IN_RHS_LIMIT = 3e-3
 
 
 @dataclass(frozen=True)
@@ -224,14 +229,38 @@ def default_integrator(rtol=1e-6, atol=1e-8):
     return Adaptive(rtol=rtol, atol=atol)
 
 
-def _stand_in(sys, integrator, defaulted):
+def _vm_rhs_seconds(sys, x0, u0, p):
+    """CPU seconds of one right-hand side evaluation in CasADi's virtual machine at (0, x0, u0, p), the
+    Python call included (the median of 3, after one more; measured once per system)."""
+    cache = system_cache(sys)
+    if "vm_rhs_seconds" not in cache:
+        args = [ca.DM(0.0), ca.DM(x0), ca.DM(u0), ca.DM(p)]
+        sys.rhs(*args)
+        times = []
+        for _ in range(3):
+            t0 = _time.process_time()
+            sys.rhs(*args)
+            times.append(_time.process_time() - t0)
+        cache["vm_rhs_seconds"] = sorted(times)[1]
+    return cache["vm_rhs_seconds"]
+
+
+def _stand_in(sys, integrator, defaulted, x0, u0, p):
     """(integrator, note): the :class:`Rosenbrock` ``integrator`` itself when its compiled library is built
-    (or is built now: ``build="wait"``), else CVODES at :data:`CVODES_TOLERANCE` times its tolerances with
-    a note for the report: while the library builds in the background, or when it cannot be built and
-    the Rosenbrock was not asked for explicitly (the default, or ``build="background"``)."""
+    (or is built now: ``build="wait"``, or a model whose right-hand side takes over :data:`STAND_IN_RHS_LIMIT`
+    in CasADi's virtual machine), else CVODES at :data:`CVODES_TOLERANCE` times its tolerances with a note
+    for the report: while the library builds in the background, or when it cannot be built and the
+    Rosenbrock was not asked for explicitly (the default, or ``build="background"``). ``x0`` (n_x,),
+    ``u0`` (n_u,), ``p`` (n_p,): the start, where a right-hand side evaluation is timed."""
     fallback = Adaptive(rtol=integrator.rtol * CVODES_TOLERANCE, atol=integrator.atol * CVODES_TOLERANCE)
     tolerances = f"rtol {fallback.rtol:g}, atol {fallback.atol:g}"
     try:
+        if integrator.build == "background" and not rosenbrock_built(sys):
+            seconds = _vm_rhs_seconds(sys, x0, u0, p)
+            if seconds > STAND_IN_RHS_LIMIT:
+                _progress.current()(f"one right-hand side takes {seconds * 1e3:.1f} ms in CasADi's virtual machine: "
+                                    f"CVODES would take longer than the compiler, which runs now")
+                integrator = replace(integrator, build="wait")
         if integrator.build == "background":
             native, why = compiled_rosenbrock_if_built(sys)
             if native is None:
@@ -296,7 +325,7 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
 
     stand_in_note = None
     if isinstance(integrator, Rosenbrock):
-        integrator, stand_in_note = _stand_in(sys, integrator, defaulted)
+        integrator, stand_in_note = _stand_in(sys, integrator, defaulted, x0, schedule(0.0)[:, 0], p)
     elif isinstance(integrator, RK4) and integrator.compiled:
         compiled_rosenbrock(sys)      # compile before the clock starts (the report times integration)
     wall0 = _time.perf_counter()
