@@ -121,13 +121,14 @@ STATUS_MESSAGES = {1: "too many steps", 2: "step size fell below 1e-14 s", 3: "s
 class CompiledRosenbrock:
     """Compiled drivers bound to one system: ``integrate`` (adaptive Rosenbrock) and ``rk4``."""
 
-    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, outputs=None, library: Library | None = None):
+    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None, library: Library | None = None):
         """``rhs`` (t, x, c, p) -> x'; ``held``: (rhs_held, values) to form the Jacobian with some results
-        held fixed (see ``System.held``); ``outputs``: a (t, x, u, p) -> y Function compiled into the same
-        library, evaluated over many columns by :attr:`outputs` (a :class:`MappedFunction`). The library
+        held fixed (see ``System.held``); ``functions``: {key: casadi.Function} compiled into the same
+        library, each evaluated over many columns in one call by ``self.functions[key]`` (a
+        :class:`MappedFunction`), e.g. the outputs (t, x, u, p) -> y. The library
         (:class:`myodyn.native.build.Library`, made from these unless given as ``library``) is built now if
         it is not in the cache (waiting for a build of it in progress elsewhere)."""
-        library = Library(rhs, n_x, n_c, held, outputs) if library is None else library
+        library = Library(rhs, n_x, n_c, held, functions) if library is None else library
         lib = library.build()
         self.library = library
         self.lib = ctypes.CDLL(str(lib))
@@ -146,9 +147,9 @@ class CompiledRosenbrock:
                        ctypes.c_double, ctypes.c_long, dp, ctypes.POINTER(ctypes.c_int)]
         bt.restype = ctypes.c_int
         self._fn, self._rk4, self._batch, self.n_x, self.n_c, self.path = fn, rk, bt, library.n_x, library.n_c, lib
-        # (the library's myodyn_outputs has the inputs and outputs of the outputs function given)
-        self.outputs = (MappedFunction(self.lib, "myodyn_outputs", library.outputs)
-                        if library.outputs is not None else None)
+        # the library's myodyn_<key> has the inputs and outputs of the function given as functions[key]
+        self.functions = {k: MappedFunction(self.lib, f"myodyn_{k}", f) for k, f in library.functions.items()}
+        self.outputs = self.functions.get("outputs")
 
     def integrate(self, x0, p, seg_t, seg_c, stops, tout, rtol, atol, h0=1e-4, max_step=np.inf, max_steps=10_000_000):
         """States at ``tout`` (n_x, n_out) and stats. Segments: boundaries (n_seg + 1,) and

@@ -185,10 +185,11 @@ class Library:
     """One model's compiled Rosenbrock library: the CasADi functions that go into it, its cache folder
     (by :func:`key`) and file :attr:`path`, and how to build it (:meth:`build` now, :meth:`start` in the
     background). ``rhs`` (t, x, c, p) -> x'; ``held``: (rhs_held (t, x, c, p, h) -> x', values x -> h) for the
-    Jacobian with some results held fixed (``System.held``); ``outputs`` (t, x, u, p) -> y compiled into the
-    same library (see :func:`myodyn.native.codegen.rosenbrock_code`)."""
+    Jacobian with some results held fixed (``System.held``); ``functions``: {key: casadi.Function} compiled
+    into the same library with a loop over columns, e.g. the outputs (t, x, u, p) -> y (see
+    :func:`myodyn.native.codegen.generate`)."""
 
-    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, outputs=None, folder: Path | None = None,
+    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None, folder: Path | None = None,
                  blobs: dict | None = None):
         """``folder`` and ``blobs`` (the functions serialized, as :attr:`blobs`): given by the background
         builder, which has them from its job."""
@@ -196,10 +197,11 @@ class Library:
         if self.cc is None:
             raise SolverError("the Rosenbrock integrator needs a C compiler (cc, gcc or clang) on the PATH; "
                               "use myodyn.Adaptive() (CVODES) instead")
-        self.rhs, self.n_x, self.n_c, self.held, self.outputs = rhs, int(n_x), int(n_c), held, outputs
+        self.rhs, self.n_x, self.n_c, self.held = rhs, int(n_x), int(n_c), held
+        self.functions = dict(functions or {})
         self.blobs = blobs or {"rhs": rhs.serialize(), "held_rhs": held[0].serialize() if held else None,
-                      "held_values": held[1].serialize() if held else None,
-                      "outputs": outputs.serialize() if outputs is not None else None}
+                               "held_values": held[1].serialize() if held else None,
+                               **{f"function {k}": f.serialize() for k, f in self.functions.items()}}
         self.key = key(self.blobs, self.n_x, self.n_c, self.cc)
         self.folder = writable_folder(self.key) if folder is None else Path(folder)
         self.path = self.folder / LIBRARY
@@ -251,7 +253,7 @@ class Library:
             return self.path
         started = time.time()
         t0 = time.perf_counter()
-        code = codegen.rosenbrock_code(self.rhs, self.n_x, self.n_c, self.held, self.outputs)
+        code, _ = codegen.generate(self.rhs, self.n_x, self.n_c, self.held, self.functions)
         flags = codegen.flags_for(code)
         driver = (resources.files("myodyn.native") / DRIVER).read_text()
         (self.folder / DRIVER).write_text(driver)
@@ -379,7 +381,8 @@ def main(argv) -> int:
                 return 2
             fn = {role: None if text is None else ca.Function.deserialize(text) for role, text in blobs.items()}
             held = (fn["held_rhs"], fn["held_values"]) if fn["held_rhs"] is not None else None
-            library = Library(fn["rhs"], job["n_x"], job["n_c"], held, fn["outputs"], folder=folder, blobs=blobs)
+            functions = {role[len("function "):]: f for role, f in fn.items() if role.startswith("function ")}
+            library = Library(fn["rhs"], job["n_x"], job["n_c"], held, functions, folder=folder, blobs=blobs)
             try:
                 library._build_locked(report=False)
             except SolverError:

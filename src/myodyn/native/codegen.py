@@ -83,16 +83,11 @@ def split_units(code: str, n: int) -> list[str]:
     return [(pre if k == 0 else plain) + head + "".join(u) for k, u in enumerate(units)]
 
 
-def outputs_function(outputs: ca.Function) -> ca.Function:
-    """The outputs (t, x, u, p) -> y as the library's ``myodyn_outputs`` (common subexpressions once)."""
-    args = outputs.sx_in() if outputs.is_a("SXFunction") else outputs.mx_in()
-    return ca.Function("myodyn_outputs", args, ca.cse(outputs.call(args)))
-
-
-def rosenbrock_code(rhs: ca.Function, n_x: int, n_c: int, held=None, outputs=None) -> str:
-    """The model's C for the Rosenbrock driver: ``myodyn_rhs`` (t, x, c, p) -> x' and ``myodyn_jac``
-    (t, x, c, p) -> (dense dx'/dx (n_x, n_x) column-major, dx'/dt (n_x,), x'), and with ``outputs``
-    ``myodyn_outputs`` with its column loop ``myodyn_outputs_map``. ``rhs`` (t (1,), x (n_x,), c (n_c,),
+def generate(rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None):
+    """The C code of a compiled Rosenbrock library (without its driver) and the extra functions it holds,
+    {key: the renamed casadi.Function}: ``myodyn_rhs`` (t, x, c, p) -> x' and ``myodyn_jac`` (t, x, c, p) ->
+    (dense dx'/dx (n_x, n_x) column-major, dx'/dt (n_x,), x'), then each of ``functions`` as
+    ``myodyn_<key>`` with a loop over columns (``myodyn_<key>_map``). ``rhs`` (t (1,), x (n_x,), c (n_c,),
     p (n_p,)) -> x'; ``held``: (rhs_held (t, x, c, p, h) -> x', values x -> h) to form the Jacobian with
     some results held fixed (see ``System.held``)."""
     t, x, c, p = (ca.SX.sym(n, *sh) for n, sh in (("t", (1,)), ("x", (n_x,)), ("c", (n_c,)),
@@ -113,14 +108,16 @@ def rosenbrock_code(rhs: ca.Function, n_x: int, n_c: int, held=None, outputs=Non
     cg = ca.CodeGenerator("model.c", CODEGEN_OPTIONS)
     cg.add(f_rhs)
     cg.add(f_jac)
-    if outputs is not None:
-        f_out = outputs_function(outputs)
-        cg.add(f_out)
+    mapped = {}
+    for key, fn in (functions or {}).items():
+        args = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
+        mapped[key] = ca.Function(f"myodyn_{key}", args, ca.cse(fn.call(args)))
+        cg.add(mapped[key])
     code = inline_fmin_fmax(cg.dump())
-    if outputs is not None:
-        code += "#include <stdlib.h>\n" + MAP_LOOP % {"name": "myodyn_outputs", "n_in": f_out.n_in(),
-                                                      "n_out": f_out.n_out()}
-    return code
+    if mapped:
+        code += "#include <stdlib.h>\n" + "".join(MAP_LOOP % {"name": g.name(), "n_in": g.n_in(), "n_out": g.n_out()}
+                                                  for g in mapped.values())
+    return code, mapped
 
 
 def flags_for(code: str) -> list[str]:
