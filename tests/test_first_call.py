@@ -169,3 +169,16 @@ def test_cache_key_follows_the_functions_and_the_generating_code(cold, monkeypat
     # and so does a change in the code that generates the library (here: a stand-in for an edited codegen.py)
     monkeypatch.setattr(build, "generator_hash", lambda: "edited")
     assert build.key(b.blobs, b.n_x, b.n_c, b.cc) != b.key
+
+
+def test_cli_first_run_says_cvodes_while_the_library_builds(cold, tmp_path):
+    """``myodyn simulate`` as a user runs it on a new machine: the summary names CVODES and why, stderr says the
+    build runs in the background (and, at exit, that it goes on)."""
+    # (Thelen: the DeGroote muscles stop CVODES and the Rosenbrock alike at zero activation, which no excitation gives)
+    run = subprocess.run([sys.executable, "-m", "myodyn.cli", "simulate", "elbow1dof_Thelen2003Muscle", "--t-end", "0.2", "--out", "a.csv"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=600,
+                         env={**os.environ, "PYTHONPATH": SRC, "MYODYN_CACHE": str(cold), "MYODYN_COMPILE": "background"})
+    assert run.returncode == 0, run.stderr
+    assert "cvodes-bdf: ok" in run.stdout and "CVODES while the compiled library builds in the background" in run.stdout
+    assert "compiling the model for the Rosenbrock integrator in the background" in run.stderr
+    assert (tmp_path / "a.csv").exists()
