@@ -150,12 +150,12 @@ def _wait(proc) -> int:
 
 
 def compile_units(cc, flags, folder: Path, name: str, units, extra=()) -> tuple[Path, dict]:
-    """Compile C ``units`` (texts) in parallel, one process each, and link them with the ``extra`` files into
-    a library in ``folder`` under a temporary name, for the caller to rename into place; raises SolverError
-    with the compiler's message on failure. Returns (its path, {"compiler_peak_kb": the largest compiler
-    process's peak memory (kB), "units": n})."""
+    """Compile C ``units`` ([(text, flags)]) in parallel, one process each, and link them with the ``extra``
+    files (compiled at ``flags``) into a library in ``folder`` under a temporary name, for the caller to
+    rename into place; raises SolverError with the compiler's message on failure. Returns (its path,
+    {"compiler_peak_kb": the largest compiler process's peak memory (kB), "units": n})."""
     objects, procs, logs = [], [], []
-    for k, text in enumerate(units):
+    for k, (text, unit_flags) in enumerate(units):
         src = folder / f"{name}_{k}.c"
         src.write_text(text)
         obj = folder / f"{name}_{k}.{os.getpid()}.o"
@@ -163,8 +163,8 @@ def compile_units(cc, flags, folder: Path, name: str, units, extra=()) -> tuple[
         objects.append(obj)
         logs.append(log)
         with open(log, "w") as err:        # a file, not a pipe: waiting never blocks on a full pipe
-            procs.append(subprocess.Popen([cc, *[f for f in flags if f != "-shared"], "-c", "-o", str(obj), str(src)],
-                                          stdout=subprocess.DEVNULL, stderr=err))
+            procs.append(subprocess.Popen([cc, *[f for f in unit_flags if f != "-shared"], "-c", "-o", str(obj),
+                                           str(src)], stdout=subprocess.DEVNULL, stderr=err))
     peaks = [_wait(p) for p in procs]
     failed = [log.read_text() for p, log in zip(procs, logs) if p.returncode != 0]
     tmp = folder / f"{name}.{os.getpid()}.so"
@@ -253,16 +253,22 @@ class Library:
             return self.path
         started = time.time()
         t0 = time.perf_counter()
-        code, _ = codegen.generate(self.rhs, self.n_x, self.n_c, self.held, self.functions)
-        flags = codegen.flags_for(code)
+        hot, cold, _ = codegen.generate(self.rhs, self.n_x, self.n_c, self.held, self.functions)
+        flags = codegen.flags_for(hot)
         driver = (resources.files("myodyn.native") / DRIVER).read_text()
         (self.folder / DRIVER).write_text(driver)
-        # the generated functions in parallel translation units (compile time grows faster than the size)
-        units = codegen.split_units(code, _units())
+        # the generated functions in parallel translation units (compile time grows faster than the size), the
+        # integrator's (hot) and the others (cold) apart
+        n = _units()
+        units = [(u, flags) for u in codegen.split_units(hot, n)]
+        if cold:
+            units += [(u, flags) for u in codegen.split_units(cold, min(n, 1 + len(cold) // codegen.COLD_UNIT))]
+        code_bytes = len(hot) + len(cold) + len(driver)
+        largest = max(len(u) for u, _ in units)
         generated = time.perf_counter() - t0
-        context = (_progress.compiling("the model for the Rosenbrock integrator", len(code) + len(driver), flags,
+        context = (_progress.compiling("the model for the Rosenbrock integrator", code_bytes, flags,
                                        self.path, "CVODES needs no compiler: integrator=myodyn.Adaptive(), "
-                                       "--integrator bdf", largest=max(map(len, units)), units=len(units))
+                                       "--integrator bdf", largest=largest, units=len(units))
                    if report else contextlib.nullcontext())
         t1 = time.perf_counter()
         try:
@@ -272,8 +278,8 @@ class Library:
                 (self.folder / "build.error").unlink(missing_ok=True)
                 _write(self.folder / "build.json", json.dumps({
                     "codegen_s": round(generated, 3), "compile_s": round(compiled, 3),
-                    "bytes": len(code) + len(driver), "units": info["units"],
-                    "largest_unit_bytes": max(map(len, units)), "flags": flags,
+                    "bytes": code_bytes, "cold_bytes": len(cold), "units": info["units"],
+                    "largest_unit_bytes": largest, "flags": flags,
                     "compiler_peak_kb": info["compiler_peak_kb"], "started": started, "finished": time.time(),
                     "pid": os.getpid()}))
                 os.replace(tmp, self.path)          # last: a library in place has its build.json
@@ -281,7 +287,7 @@ class Library:
             _write(self.folder / "build.error", str(e))
             raise
         if not report:                 # the progress context records the compile time itself
-            _progress._record(len(code) + len(driver), flags, compiled)
+            _progress._record(code_bytes, flags, compiled)
         return self.path
 
     def start(self) -> "Background":

@@ -58,7 +58,8 @@ def split_units(code: str, n: int) -> list[str]:
     """CasADi-generated C as ``n`` translation units that compile in parallel and link into one library:
     the shared preamble (constants, helper functions made static) in each, CasADi's internal functions
     ``casadi_fN`` made external and spread over the units by size (with prototypes for all in each), the
-    exported entry points in the first. The code as one unit when it has no internal functions."""
+    exported entry points in the first. The code as one unit when it has no internal functions, or when
+    ``n`` < 2 (then as generated: its internal functions static)."""
     found = list(_DEFINITION.finditer(code))
     if n < 2 or len(found) < 2:
         return [code]
@@ -67,7 +68,7 @@ def split_units(code: str, n: int) -> list[str]:
     for m in found:
         exported.append(code[pos:m.start()])
         end = code.index("\n}\n", m.end()) + 3
-        bodies.append((m.group(1), code[m.start():end].replace("\nstatic int casadi_f", "\nint casadi_f", 1)))
+        bodies.append((m.group(1), code[m.start():end].replace("\nstatic int casadi_", "\nint casadi_", 1)))
         pos = end
     exported.append(code[pos:])
     head = "".join(_PROTOTYPE % name for name, _ in bodies)
@@ -84,12 +85,16 @@ def split_units(code: str, n: int) -> list[str]:
 
 
 def generate(rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None):
-    """The C code of a compiled Rosenbrock library (without its driver) and the extra functions it holds,
-    {key: the renamed casadi.Function}: ``myodyn_rhs`` (t, x, c, p) -> x' and ``myodyn_jac`` (t, x, c, p) ->
-    (dense dx'/dx (n_x, n_x) column-major, dx'/dt (n_x,), x'), then each of ``functions`` as
-    ``myodyn_<key>`` with a loop over columns (``myodyn_<key>_map``). ``rhs`` (t (1,), x (n_x,), c (n_c,),
-    p (n_p,)) -> x'; ``held``: (rhs_held (t, x, c, p, h) -> x', values x -> h) to form the Jacobian with
-    some results held fixed (see ``System.held``)."""
+    """The C code of a compiled Rosenbrock library (without its driver), as (hot, cold, mapped): ``hot`` the
+    integrator's functions, ``myodyn_rhs`` (t, x, c, p) -> x' and ``myodyn_jac`` (t, x, c, p) -> (dense
+    dx'/dx (n_x, n_x) column-major, dx'/dt (n_x,), x'), evaluated every step; ``cold`` (\"\" without
+    ``functions``) each of ``functions`` as ``myodyn_<key>`` with a loop over columns
+    (``myodyn_<key>_map``), evaluated once or twice per call (its size does not decide the flags, see
+    :func:`flags_for`; CasADi prefixes each code's internal names with its generator's name, so the two link
+    together); ``mapped`` {key: the
+    renamed casadi.Function}. ``rhs`` (t (1,), x (n_x,), c (n_c,), p (n_p,)) -> x'; ``held``: (rhs_held
+    (t, x, c, p, h) -> x', values x -> h) to form the Jacobian with some results held fixed (see
+    ``System.held``)."""
     t, x, c, p = (ca.SX.sym(n, *sh) for n, sh in (("t", (1,)), ("x", (n_x,)), ("c", (n_c,)),
                                                  ("p", (rhs.size1_in(3),))))
     f = rhs(t, x, c, p)
@@ -108,20 +113,24 @@ def generate(rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None):
     cg = ca.CodeGenerator("model.c", CODEGEN_OPTIONS)
     cg.add(f_rhs)
     cg.add(f_jac)
+    hot = inline_fmin_fmax(cg.dump())
     mapped = {}
-    for key, fn in (functions or {}).items():
-        args = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
-        mapped[key] = ca.Function(f"myodyn_{key}", args, ca.cse(fn.call(args)))
-        cg.add(mapped[key])
-    code = inline_fmin_fmax(cg.dump())
-    if mapped:
-        code += "#include <stdlib.h>\n" + "".join(MAP_LOOP % {"name": g.name(), "n_in": g.n_in(), "n_out": g.n_out()}
+    cold = ""
+    if functions:
+        cg = ca.CodeGenerator("functions.c", CODEGEN_OPTIONS)
+        for key, fn in functions.items():
+            args = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
+            mapped[key] = ca.Function(f"myodyn_{key}", args, ca.cse(fn.call(args)))
+            cg.add(mapped[key])
+        cold = inline_fmin_fmax(cg.dump())
+        cold += "#include <stdlib.h>\n" + "".join(MAP_LOOP % {"name": g.name(), "n_in": g.n_in(), "n_out": g.n_out()}
                                                   for g in mapped.values())
-    return code, mapped
+    return hot, cold, mapped
 
 
 def flags_for(code: str) -> list[str]:
-    """The compiler flags for the generated ``code`` (the driver is compiled with them too).
+    """The compiler flags for the generated ``hot`` code (see :func:`generate`; the driver is compiled with
+    them too).
 
     -O1 compiles 40 % faster but runs 20-35 % slower; the build is cached. Past LARGE_CODE bytes (arm26
     with its wraps: 2 MB) -O1: -O2 takes twice as long (100 s vs 53 s) for the same speed there (the
@@ -132,3 +141,10 @@ def flags_for(code: str) -> list[str]:
     """
     level = ["-O1", "-finline-small-functions"] if len(code) > LARGE_CODE else ["-O2"]
     return [*level, "-fno-math-errno", "-shared", "-fPIC"]
+
+
+#: bytes of cold code (:func:`generate`) per translation unit: it is split into units of about this size, at most
+#: as many as the hot code. It compiles at the hot code's flags: at -O1 instead of -O2 (the elbow Millard's outputs,
+#: 0.07 MB) it took 12 % less compiler CPU (2.54 s against 2.90 s) and its 2001 output samples 0.7 ms more per call
+#: (3.2 ms against 2.5 ms), at -O0 26 % less and 8.3 ms more: not worth it with the build in the background
+COLD_UNIT = 300_000
