@@ -17,8 +17,9 @@ import casadi as ca
 import numpy as np
 
 from . import progress as _progress
-from .compiled import (compiled_rosenbrock, compiled_rosenbrock_if_built, evaluate_outputs, input_function, remember,
-                       rosenbrock_built, system_cache)
+from .cache import remember, system_cache
+from .compiled import (compiled_rosenbrock, compiled_rosenbrock_if_built, evaluate_outputs, input_function,
+                       rosenbrock_built)
 from .errors import InputError, SolverError
 from .initial import initial_state, initial_states
 from .io.states import InitialStates, provenance, read_initial_states
@@ -229,12 +230,13 @@ def default_integrator(rtol=1e-6, atol=1e-8):
     return Adaptive(rtol=rtol, atol=atol)
 
 
-def _vm_rhs_seconds(sys, x0, u0, p):
-    """CPU seconds of one right-hand side evaluation in CasADi's virtual machine at (0, x0, u0, p), the
-    Python call included (the median of 3, after one more; measured once per system)."""
+def _vm_rhs_seconds(sys):
+    """CPU seconds of one right-hand side evaluation in CasADi's virtual machine, the Python call included
+    (the median of 3, after one more; measured once per system, at zero states and inputs and the model's
+    parameters: the virtual machine runs every instruction whatever the values)."""
     cache = system_cache(sys)
     if "vm_rhs_seconds" not in cache:
-        args = [ca.DM(0.0), ca.DM(x0), ca.DM(u0), ca.DM(p)]
+        args = [ca.DM(0.0), ca.DM.zeros(sys.n_x), ca.DM.zeros(sys.n_u), ca.DM(sys.model.parameter_values)]
         sys.rhs(*args)
         times = []
         for _ in range(3):
@@ -245,18 +247,17 @@ def _vm_rhs_seconds(sys, x0, u0, p):
     return cache["vm_rhs_seconds"]
 
 
-def _stand_in(sys, integrator, defaulted, x0, u0, p):
+def _stand_in(sys, integrator, defaulted):
     """(integrator, note): the :class:`Rosenbrock` ``integrator`` itself when its compiled library is built
     (or is built now: ``build="wait"``, or a model whose right-hand side takes over :data:`STAND_IN_RHS_LIMIT`
     in CasADi's virtual machine), else CVODES at :data:`CVODES_TOLERANCE` times its tolerances with a note
     for the report: while the library builds in the background, or when it cannot be built and the
-    Rosenbrock was not asked for explicitly (the default, or ``build="background"``). ``x0`` (n_x,),
-    ``u0`` (n_u,), ``p`` (n_p,): the start, where a right-hand side evaluation is timed."""
+    Rosenbrock was not asked for explicitly (the default, or ``build="background"``)."""
     fallback = Adaptive(rtol=integrator.rtol * CVODES_TOLERANCE, atol=integrator.atol * CVODES_TOLERANCE)
     tolerances = f"rtol {fallback.rtol:g}, atol {fallback.atol:g}"
     try:
         if integrator.build == "background" and not rosenbrock_built(sys):
-            seconds = _vm_rhs_seconds(sys, x0, u0, p)
+            seconds = _vm_rhs_seconds(sys)
             if seconds > STAND_IN_RHS_LIMIT:
                 _progress.current()(f"one right-hand side takes {seconds * 1e3:.1f} ms in CasADi's virtual machine: "
                                     f"CVODES would take longer than the compiler, which runs now")
@@ -319,15 +320,16 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
     sys = model.system
     schedule, source, missing = input_schedule(model, excitations, external, t_end)
     p = model.parameter_vector(parameters)
+    # compile before the clock starts (the report times integration; the library also solves the initial
+    # equilibrium), or stand CVODES in for the Rosenbrock while it compiles in the background
+    stand_in_note = None
+    if isinstance(integrator, Rosenbrock):
+        integrator, stand_in_note = _stand_in(sys, integrator, defaulted)
+    elif isinstance(integrator, RK4) and integrator.compiled:
+        compiled_rosenbrock(sys)
     u0 = schedule(0.0)[: model.n_excitations, 0]
     x0 = initial_state(model, initial, u0, p)
     times = output_times(t_end, output_dt)
-
-    stand_in_note = None
-    if isinstance(integrator, Rosenbrock):
-        integrator, stand_in_note = _stand_in(sys, integrator, defaulted, x0, schedule(0.0)[:, 0], p)
-    elif isinstance(integrator, RK4) and integrator.compiled:
-        compiled_rosenbrock(sys)      # compile before the clock starts (the report times integration)
     wall0 = _time.perf_counter()
     if isinstance(integrator, Adaptive):
         X, stats = integrate_cvodes(sys, integrator, t_end, times, schedule, x0, p)

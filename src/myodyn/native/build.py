@@ -186,11 +186,11 @@ class Library:
     (by :func:`key`) and file :attr:`path`, and how to build it (:meth:`build` now, :meth:`start` in the
     background). ``rhs`` (t, x, c, p) -> x'; ``held``: (rhs_held (t, x, c, p, h) -> x', values x -> h) for the
     Jacobian with some results held fixed (``System.held``); ``functions``: {key: casadi.Function} compiled
-    into the same library with a loop over columns, e.g. the outputs (t, x, u, p) -> y (see
-    :func:`myodyn.native.codegen.generate`)."""
+    into the same library with a loop over columns, e.g. the outputs (t, x, u, p) -> y, and ``once`` the same
+    for functions evaluated once per call, e.g. the initial equilibrium (see :func:`myodyn.native.codegen.generate`)."""
 
-    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None, folder: Path | None = None,
-                 blobs: dict | None = None):
+    def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None, once=None,
+                 folder: Path | None = None, blobs: dict | None = None):
         """``folder`` and ``blobs`` (the functions serialized, as :attr:`blobs`): given by the background
         builder, which has them from its job."""
         self.cc = compiler()
@@ -198,10 +198,11 @@ class Library:
             raise SolverError("the Rosenbrock integrator needs a C compiler (cc, gcc or clang) on the PATH; "
                               "use myodyn.Adaptive() (CVODES) instead")
         self.rhs, self.n_x, self.n_c, self.held = rhs, int(n_x), int(n_c), held
-        self.functions = dict(functions or {})
+        self.functions, self.once = dict(functions or {}), dict(once or {})
         self.blobs = blobs or {"rhs": rhs.serialize(), "held_rhs": held[0].serialize() if held else None,
                                "held_values": held[1].serialize() if held else None,
-                               **{f"function {k}": f.serialize() for k, f in self.functions.items()}}
+                               **{f"function {k}": f.serialize() for k, f in self.functions.items()},
+                               **{f"once {k}": f.serialize() for k, f in self.once.items()}}
         self.key = key(self.blobs, self.n_x, self.n_c, self.cc)
         self.folder = writable_folder(self.key) if folder is None else Path(folder)
         self.path = self.folder / LIBRARY
@@ -253,7 +254,7 @@ class Library:
             return self.path
         started = time.time()
         t0 = time.perf_counter()
-        hot, cold, _ = codegen.generate(self.rhs, self.n_x, self.n_c, self.held, self.functions)
+        hot, cold, single, _ = codegen.generate(self.rhs, self.n_x, self.n_c, self.held, self.functions, self.once)
         flags = codegen.flags_for(hot)
         driver = (resources.files("myodyn.native") / DRIVER).read_text()
         (self.folder / DRIVER).write_text(driver)
@@ -263,7 +264,9 @@ class Library:
         units = [(u, flags) for u in codegen.split_units(hot, n)]
         if cold:
             units += [(u, flags) for u in codegen.split_units(cold, min(n, 1 + len(cold) // codegen.COLD_UNIT))]
-        code_bytes = len(hot) + len(cold) + len(driver)
+        if single:
+            units.append((single, [*codegen.ONCE_LEVEL, *(f for f in flags if not f.startswith(("-O", "-finline")))]))
+        code_bytes = len(hot) + len(cold) + len(single) + len(driver)
         largest = max(len(u) for u, _ in units)
         generated = time.perf_counter() - t0
         context = (_progress.compiling("the model for the Rosenbrock integrator", code_bytes, flags,
@@ -278,7 +281,7 @@ class Library:
                 (self.folder / "build.error").unlink(missing_ok=True)
                 _write(self.folder / "build.json", json.dumps({
                     "codegen_s": round(generated, 3), "compile_s": round(compiled, 3),
-                    "bytes": code_bytes, "cold_bytes": len(cold), "units": info["units"],
+                    "bytes": code_bytes, "cold_bytes": len(cold), "once_bytes": len(single), "units": info["units"],
                     "largest_unit_bytes": largest, "flags": flags,
                     "compiler_peak_kb": info["compiler_peak_kb"], "started": started, "finished": time.time(),
                     "pid": os.getpid()}))
@@ -388,7 +391,8 @@ def main(argv) -> int:
             fn = {role: None if text is None else ca.Function.deserialize(text) for role, text in blobs.items()}
             held = (fn["held_rhs"], fn["held_values"]) if fn["held_rhs"] is not None else None
             functions = {role[len("function "):]: f for role, f in fn.items() if role.startswith("function ")}
-            library = Library(fn["rhs"], job["n_x"], job["n_c"], held, functions, folder=folder, blobs=blobs)
+            once = {role[len("once "):]: f for role, f in fn.items() if role.startswith("once ")}
+            library = Library(fn["rhs"], job["n_x"], job["n_c"], held, functions, once, folder=folder, blobs=blobs)
             try:
                 library._build_locked(report=False)
             except SolverError:

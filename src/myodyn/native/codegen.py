@@ -84,17 +84,17 @@ def split_units(code: str, n: int) -> list[str]:
     return [(pre if k == 0 else plain) + head + "".join(u) for k, u in enumerate(units)]
 
 
-def generate(rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None):
-    """The C code of a compiled Rosenbrock library (without its driver), as (hot, cold, mapped): ``hot`` the
-    integrator's functions, ``myodyn_rhs`` (t, x, c, p) -> x' and ``myodyn_jac`` (t, x, c, p) -> (dense
-    dx'/dx (n_x, n_x) column-major, dx'/dt (n_x,), x'), evaluated every step; ``cold`` (\"\" without
-    ``functions``) each of ``functions`` as ``myodyn_<key>`` with a loop over columns
-    (``myodyn_<key>_map``), evaluated once or twice per call (its size does not decide the flags, see
-    :func:`flags_for`; CasADi prefixes each code's internal names with its generator's name, so the two link
-    together); ``mapped`` {key: the
-    renamed casadi.Function}. ``rhs`` (t (1,), x (n_x,), c (n_c,), p (n_p,)) -> x'; ``held``: (rhs_held
-    (t, x, c, p, h) -> x', values x -> h) to form the Jacobian with some results held fixed (see
-    ``System.held``)."""
+def generate(rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None, once=None):
+    """The C code of a compiled Rosenbrock library (without its driver), as (hot, cold, single, mapped):
+    ``hot`` the integrator's functions, ``myodyn_rhs`` (t, x, c, p) -> x' and ``myodyn_jac`` (t, x, c, p) ->
+    (dense dx'/dx (n_x, n_x) column-major, dx'/dt (n_x,), x'), evaluated every step; ``cold`` ("" without
+    ``functions``) each of ``functions`` as ``myodyn_<key>`` with a loop over columns (``myodyn_<key>_map``),
+    evaluated once or twice per call at the hot code's flags (its size does not decide them, see
+    :func:`flags_for`); ``single`` ("" without ``once``) the same for ``once``, compiled as one unit at
+    :data:`ONCE_LEVEL`; ``mapped`` {key: the renamed casadi.Function} of both. CasADi prefixes each code's
+    internal names with its generator's name (``model_``, ``functions_``, ``once_``), so they link together.
+    ``rhs`` (t (1,), x (n_x,), c (n_c,), p (n_p,)) -> x'; ``held``: (rhs_held (t, x, c, p, h) -> x', values
+    x -> h) to form the Jacobian with some results held fixed (see ``System.held``)."""
     t, x, c, p = (ca.SX.sym(n, *sh) for n, sh in (("t", (1,)), ("x", (n_x,)), ("c", (n_c,)),
                                                  ("p", (rhs.size1_in(3),))))
     f = rhs(t, x, c, p)
@@ -110,22 +110,31 @@ def generate(rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None):
         fh = rhs_held(t, x, c, p, h)
         jx, jt = ca.substitute([ca.jacobian(fh, x), ca.jacobian(fh, t)], [h], [values(x)])
     f_jac = ca.Function("myodyn_jac", [t, x, c, p], ca.cse([ca.densify(jx), ca.densify(jt), f]))
-    cg = ca.CodeGenerator("model.c", CODEGEN_OPTIONS)
-    cg.add(f_rhs)
-    cg.add(f_jac)
-    hot = inline_fmin_fmax(cg.dump())
+    hot, _ = _generated("model", [f_rhs, f_jac], {})
+    cold, mapped = _generated("functions", [], functions or {})
+    single, mapped_once = _generated("once", [], once or {})
+    return hot, cold, single, {**mapped, **mapped_once}
+
+
+def _generated(name, fixed, functions):
+    """(C code, {key: renamed function}) of casadi.Functions ``fixed`` (as named) and ``functions`` {key: f}
+    (as ``myodyn_<key>``, each with its column loop ``myodyn_<key>_map``), CasADi's internal names prefixed
+    ``name``; ("", {}) for no functions."""
+    if not fixed and not functions:
+        return "", {}
+    cg = ca.CodeGenerator(f"{name}.c", CODEGEN_OPTIONS)
+    for f in fixed:
+        cg.add(f)
     mapped = {}
-    cold = ""
-    if functions:
-        cg = ca.CodeGenerator("functions.c", CODEGEN_OPTIONS)
-        for key, fn in functions.items():
-            args = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
-            mapped[key] = ca.Function(f"myodyn_{key}", args, ca.cse(fn.call(args)))
-            cg.add(mapped[key])
-        cold = inline_fmin_fmax(cg.dump())
-        cold += "#include <stdlib.h>\n" + "".join(MAP_LOOP % {"name": g.name(), "n_in": g.n_in(), "n_out": g.n_out()}
+    for key, fn in functions.items():
+        args = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
+        mapped[key] = ca.Function(f"myodyn_{key}", args, ca.cse(fn.call(args)))
+        cg.add(mapped[key])
+    code = inline_fmin_fmax(cg.dump())
+    if mapped:
+        code += "#include <stdlib.h>\n" + "".join(MAP_LOOP % {"name": g.name(), "n_in": g.n_in(), "n_out": g.n_out()}
                                                   for g in mapped.values())
-    return hot, cold, mapped
+    return code, mapped
 
 
 def flags_for(code: str) -> list[str]:
@@ -143,6 +152,10 @@ def flags_for(code: str) -> list[str]:
     return [*level, "-fno-math-errno", "-shared", "-fPIC"]
 
 
+#: optimisation of the functions evaluated once per call (the initial equilibrium): their own unit, compiled in
+#: parallel with the model's; -O1 compiles in about half the time of -O2, and the equilibrium of the Millard
+#: elbow takes ~0.1 ms either way
+ONCE_LEVEL = ["-O1"]
 #: bytes of cold code (:func:`generate`) per translation unit: it is split into units of about this size, at most
 #: as many as the hot code. It compiles at the hot code's flags: at -O1 instead of -O2 (the elbow Millard's outputs,
 #: 0.07 MB) it took 12 % less compiler CPU (2.54 s against 2.90 s) and its 2001 output samples 0.7 ms more per call
