@@ -6,8 +6,9 @@ progress lines by default, ``--verbose``, ``--quiet``):
 * ``None`` (the default): what the enclosing call or :func:`using` block chose, else the process
   default, the environment variable ``MYODYN_PROGRESS`` (``on``, ``off`` or ``verbose``), else ``on``;
 * ``True`` / ``"on"``: progress lines on **stderr** (never stdout, so results piped from stdout stay
-  clean): a line when a model's C code starts compiling (its size and the expected time) and when it is
-  done; one line per stage of a continuation or solve (objective, constraint violation, iterations,
+  clean): a line when a model's C code starts compiling (its size and the expected time, when the call
+  waits for it; that it builds in the background while CVODES integrates, on a default first call) and
+  when it is done; one line per stage of a continuation or solve (objective, constraint violation, iterations,
   status, time) and, within a long stage, one every :data:`EVERY` solver iterations but at most one per
   :data:`MIN_INTERVAL` seconds;
 * ``False`` / ``"off"``: nothing;
