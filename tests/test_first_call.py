@@ -54,6 +54,7 @@ def test_first_call_runs_cvodes_while_the_library_builds_then_the_library(cold):
     assert first.report.method == "cvodes-bdf"
     assert "CVODES while the compiled library builds in the background" in first.report.message
     assert "rtol 1e-08, atol 1e-10" in first.report.message       # 0.01 x the default's 1e-6, 1e-8
+    assert "later calls use it once built" in first.report.message
     assert any("in the background" in s and "integrates with CVODES meanwhile" in s for s in lines), lines
 
     library = rosenbrock_library(model.system)
@@ -143,7 +144,7 @@ def test_a_failed_background_build_is_reported_and_not_retried(cold, monkeypatch
     second = myodyn.simulate(model, {"flexor": 0.3, "extensor": 0.05}, t_end=0.2, progress=False)
     assert second.report.method == "cvodes-bdf"
     assert "failed to build" in second.report.message and "fake-cc: cannot compile" in second.report.message
-    assert "build.error: delete it to retry" in second.report.message
+    assert "build.error: delete it to retry" in second.report.message and "later calls" not in second.report.message
     with pytest.raises(SolverError, match="fake-cc: cannot compile"):
         myodyn.simulate(model, {"flexor": 0.3, "extensor": 0.05}, t_end=0.2, integrator=myodyn.Rosenbrock())
 
@@ -182,3 +183,17 @@ def test_cli_first_run_says_cvodes_while_the_library_builds(cold, tmp_path):
     assert "cvodes-bdf: ok" in run.stdout and "CVODES while the compiled library builds in the background" in run.stdout
     assert "compiling the model for the Rosenbrock integrator in the background" in run.stderr
     assert (tmp_path / "a.csv").exists()
+
+
+def test_a_model_slow_in_the_virtual_machine_compiles_first(cold, monkeypatch):
+    """Where one right-hand side in CasADi's VM takes longer than STAND_IN_RHS_LIMIT (arm26 with its ellipsoid
+    wraps: 11.5 ms, CVODES 60 s for 0.2 s of motion), the first call compiles and waits (here: the limit set
+    to 0 s for the small elbow)."""
+    simulate_module = sys.modules["myodyn.simulate"]
+    monkeypatch.setattr(simulate_module, "STAND_IN_RHS_LIMIT", 0.0)
+    model = myodyn.load(MODEL)
+    lines = []
+    r = myodyn.simulate(model, EXC, t_end=0.2, progress=lines.append)
+    assert r.report.method == "rosenbrock4" and "CVODES" not in r.report.message
+    assert any("CVODES would take longer than the compiler, which runs now" in s for s in lines), lines
+    assert build.running_build(rosenbrock_library(model.system)) is None

@@ -85,18 +85,19 @@ def compiled_rosenbrock_if_built(sys):
         return native, None
     error = library.error()
     if error is not None:
-        return None, (f"the compiled Rosenbrock library failed to build ({error.strip()[-200:]}; "
+        return None, (f"CVODES: the compiled Rosenbrock library failed to build ({error.strip()[-200:]}; "
                       f"{library.folder / 'build.error'}: delete it to retry)")
+    later = "; later calls use it once built"
     build = _native.build.running_build(library)
     if build is not None and build.running():
-        return None, "CVODES while the compiled library builds in the background"
+        return None, "CVODES while the compiled library builds in the background" + later
     if library.building():
-        return None, "CVODES while the compiled library builds in the background (in another process)"
+        return None, "CVODES while the compiled library builds in the background (in another process)" + later
     build = library.start()
     _progress.current()(f"compiling the model for the Rosenbrock integrator in the background (pid {build.proc.pid}); "
                         f"this call integrates with CVODES meanwhile, later calls use the compiled library once it is "
                         f"built (cached in {library.folder})")
-    return None, "CVODES while the compiled library builds in the background"
+    return None, "CVODES while the compiled library builds in the background" + later
 
 
 def evaluate_outputs(sys, times, X, U, p):

@@ -255,6 +255,7 @@ def _stand_in(sys, integrator, defaulted):
     Rosenbrock was not asked for explicitly (the default, or ``build="background"``)."""
     fallback = Adaptive(rtol=integrator.rtol * CVODES_TOLERANCE, atol=integrator.atol * CVODES_TOLERANCE)
     tolerances = f"rtol {fallback.rtol:g}, atol {fallback.atol:g}"
+    may_fall_back = defaulted or integrator.build == "background"
     try:
         if integrator.build == "background" and not rosenbrock_built(sys):
             seconds = _vm_rhs_seconds(sys)
@@ -265,11 +266,11 @@ def _stand_in(sys, integrator, defaulted):
         if integrator.build == "background":
             native, why = compiled_rosenbrock_if_built(sys)
             if native is None:
-                return fallback, f"{why} ({fallback.name}, {tolerances}); later calls use it once built"
+                return fallback, f"{why} ({fallback.name}, {tolerances})"
         else:
             compiled_rosenbrock(sys)  # compile before the clock starts (the report times integration)
     except SolverError as e:
-        if not (defaulted or integrator.build == "background") or "compil" not in str(e):
+        if not may_fall_back or "compil" not in str(e):
             raise
         # the library cannot be built here (no working compiler): CVODES instead, and say so
         return fallback, f"compiled Rosenbrock unavailable ({str(e)[:120]}); used CVODES ({tolerances})"

@@ -296,7 +296,7 @@ class Library:
     def start(self) -> "Background":
         """Build the library in a background process (see the module docstring); returns its
         :class:`Background`, the one already running in this process if there is one."""
-        running = _BUILDS.get(self.key)
+        running = _BUILDS.get(self.path)
         if running is not None and running.running():
             return running
         job = self.folder / f"job.{os.getpid()}.{time.monotonic_ns()}.json"
@@ -310,7 +310,7 @@ class Library:
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
             start_new_session=True, close_fds=True)
         from .. import progress as _progress
-        build = _BUILDS[self.key] = Background(self, proc, _progress.current())
+        build = _BUILDS[self.path] = Background(self, proc, _progress.current())
         threading.Thread(target=proc.wait, name=f"myodyn-build-{proc.pid}", daemon=True).start()   # reaps it
         _at_exit()
         return build
@@ -339,13 +339,13 @@ class Background:
         return True
 
 
-#: this process's background builds by library key
+#: this process's background builds by library path (the key in a cache folder)
 _BUILDS: dict = {}
 
 
 def running_build(library: Library) -> Background | None:
     """This process's background build of ``library`` (running or ended), None if it started none."""
-    return _BUILDS.get(library.key)
+    return _BUILDS.get(library.path)
 
 
 @functools.lru_cache(maxsize=None)
