@@ -6,8 +6,8 @@ Per model, three fresh processes, each timed from its start:
    Rosenbrock);
 2. cold, ``MYODYN_COMPILE=wait`` (the first call compiles and waits, as before);
 3. warm: a later process with the cache of 1 (its first call finds the library by its key).
-Reported: wall time to the returned result (the call alone and the whole process), which integrator
-ran, when the library was ready (s after the call started), the build's code generation and compile
+Reported: wall time to the returned result (the call alone and the whole process; and the process's
+own CPU time to the result, which a loaded machine stretches less), which integrator ran, when the library was ready (s after the call started), the build's code generation and compile
 times and the compiler's peak memory (the largest compiler process, kB, from ``build.json``). Each
 simulation is 1 s of a step and a sine in the excitations, output every 1 ms.
 
@@ -45,7 +45,8 @@ exc = {m: (myodyn.Step(0.2, 0.02, 0.6) if k % 2 == 0 else myodyn.Sine(0.2, 0.1, 
        for k, m in enumerate(model.muscle_names)}
 r = myodyn.simulate(model, exc, t_end=1.0, progress=False)
 t_call = time.perf_counter()
-out = {"process_to_result": time.time() - t_start, "import": t_import - t0, "load": t_load - t_import,
+out = {"process_to_result": time.time() - t_start, "cpu_to_result": time.process_time(), "import": t_import - t0,
+       "load": t_load - t_import,
        "call": t_call - t_load, "method": r.report.method, "message": r.report.message,
        "angle": [r[c].tolist() for c in model.coordinate_names]}
 library = rosenbrock_library(model.system)
@@ -92,17 +93,18 @@ def main(names):
         worst[kind] = max(worst.get(kind, 0.0), cold["process_to_result"])
         lines.append(
             f"{name:40s} background: call {cold['call']:5.2f} s, process to result {cold['process_to_result']:5.2f} s "
-            f"(target {TARGET[kind]:g}) by {cold['method']}; library ready {cold.get('ready_after_call_start', float('nan')):5.1f} s "
+            f"(CPU {cold['cpu_to_result']:4.2f} s; target {TARGET[kind]:g}) by {cold['method']}; library ready {cold.get('ready_after_call_start', float('nan')):5.1f} s "
             f"after the call started (code generation {b.get('codegen_s', float('nan')):.2f} s, compile "
             f"{b.get('compile_s', float('nan')):.1f} s, {b.get('bytes', 0) / 1e6:.2f} MB in {b.get('units', 0)} units "
             f"{' '.join(f for f in b.get('flags', []) if f.startswith('-O'))}, compiler peak "
             f"{b.get('compiler_peak_kb', 0) / 1024:.0f} MB); second call {cold.get('second_call', float('nan')) * 1e3:.1f} ms "
             f"by {cold.get('second_method')}, max angle difference {np.degrees(diff):.1e} deg")
         lines.append(
-            f"{'':40s} wait: call {waited['call']:5.2f} s, process to result {waited['process_to_result']:5.2f} s by "
+            f"{'':40s} wait: call {waited['call']:5.2f} s, process to result {waited['process_to_result']:5.2f} s (CPU "
+            f"{waited['cpu_to_result']:4.2f} s without the compiler's) by "
             f"{waited['method']} (compile {waited['build'].get('compile_s', float('nan')):.1f} s, compiler peak "
             f"{waited['build'].get('compiler_peak_kb', 0) / 1024:.0f} MB); later process: call {warm['call'] * 1e3:.0f} ms, "
-            f"process to result {warm['process_to_result']:.2f} s by {warm['method']}")
+            f"process to result {warm['process_to_result']:.2f} s (CPU {warm['cpu_to_result']:.2f} s) by {warm['method']}")
     lines.append("worst process to result: " + ", ".join(f"{k} {v:.2f} s (target {TARGET[k]:g} s)" for k, v in worst.items()))
     return lines
 

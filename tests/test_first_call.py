@@ -72,6 +72,9 @@ def test_first_call_runs_cvodes_while_the_library_builds_then_the_library(cold):
     # 7.6e-7 rad from a Rosenbrock at 1e-11, 1e-13, the Rosenbrock at 1e-6, 1e-8 2.1e-7 rad)
     for c in model.coordinate_names:
         assert np.max(np.abs(first[c] - second[c])) < 3e-6
+    # the same initial state: the library's equilibrium function, in CasADi's VM first, then compiled
+    n_x = model.system.n_x
+    np.testing.assert_allclose(first.values[0, :n_x], second.values[0, :n_x], rtol=1e-12, atol=1e-15)
     # the background process is gone and reaped; its job file, objects and temporary library too
     assert background.proc.wait(timeout=60) == 0
     assert not list(library.folder.glob("job.*")) and not list(library.folder.glob("*.o"))
