@@ -208,8 +208,18 @@ class Library:
                                **{f"function {k}": f.serialize() for k, f in self.functions.items()},
                                **{f"once {k}": f.serialize() for k, f in self.once.items()}}
         self.key = key(self.blobs, self.n_x, self.n_c, self.cc)
-        self.folder = writable_folder(self.key) if folder is None else Path(folder)
-        self.path = self.folder / LIBRARY
+        self._folder = None if folder is None else Path(folder)
+
+    @property
+    def folder(self) -> Path:
+        """The library's cache folder: ``cache_dir()`` / key as the cache is now (``MYODYN_CACHE`` may change
+        within a process), made if needed; the background builder's is given."""
+        return writable_folder(self.key) if self._folder is None else self._folder
+
+    @property
+    def path(self) -> Path:
+        """The library file (it appears by rename, whole)."""
+        return self.folder / LIBRARY
 
     def ready(self) -> bool:
         """Whether the library is built (a whole file: it appears by rename)."""
