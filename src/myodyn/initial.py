@@ -93,22 +93,31 @@ def _muscle_equilibrium_functions(m0, shared):
 def _compiled_equilibria(sys, x0, u0, p):
     """(x (n_x,), ok (n_m,) bool, scan (n_m, 5)) from :func:`equilibrium_function` in the system's
     compiled library when it is built (``myodyn.compiled.compiled_rosenbrock``; this never builds it),
-    else None."""
-    native = system_cache(sys).get("rosenbrock")
+    else in CasADi's virtual machine when the library is made but not built
+    (``myodyn.compiled.rosenbrock_library``: a first call while it builds in the background; the same
+    numbers, 3.4 ms for the Millard arm2dof), else None."""
+    cache = system_cache(sys)
+    native = cache.get("rosenbrock")
     fn = native.functions.get("equilibrium") if native is not None else None
-    if fn is None:
+    library = cache.get("rosenbrock_library")
+    vm = library.once.get("equilibrium") if fn is None and library is not None else None
+    if fn is None and vm is None:
         return None
     # the musculotendon lengths and speeds from the compiled outputs (the same expressions): the path code
     # stays in the model's units (for wrapped paths it is most of the code)
-    rows = system_cache(sys).get("equilibrium-paths")
+    rows = cache.get("equilibrium-paths")
     if rows is None:
-        rows = system_cache(sys)["equilibrium-paths"] = np.array(
+        rows = cache["equilibrium-paths"] = np.array(
             [[sys.output_names.index(f"/forceset/{m.name}|{k}") for m in sys.model.muscles]
              for k in ("length", "lengthening_speed")], dtype=int)
     u = np.zeros(sys.n_u)
     u[:u0.size] = u0
-    y = native.functions["outputs"](0.0, x0, u, p)[0].ravel()
-    x, ok, scan = fn(x0, u0, p, y[rows[0]], y[rows[1]])
+    if fn is None:
+        y = np.asarray(sys.outputs(0.0, x0, u, p)).ravel()
+        x, ok, scan = (np.asarray(v) for v in vm(x0, u0, p, y[rows[0]], y[rows[1]]))
+    else:
+        y = native.functions["outputs"](0.0, x0, u, p)[0].ravel()
+        x, ok, scan = fn(x0, u0, p, y[rows[0]], y[rows[1]])
     return x.ravel(), ok.ravel() > 0.5, scan.reshape(5, -1, order="F").T
 
 
@@ -210,7 +219,7 @@ def bracketed_equilibrium(f, a, l_MT, v_MT, p_dm, lo, hi):
     """Muscle states (:class:`~myodyn.system.MuscleFunctions` ``f``) at the root of the equilibrium
     residual in the bracket [lo, hi] (m, opposite signs at its ends) by ``brentq`` to 1e-14: where
     Newton's steps from the secant guess leave the bracket."""
-    from scipy.optimize import brentq      # here: scipy.optimize's import is 0.35 s of every command's start
+    from scipy.optimize import brentq   # here: importing scipy.optimize takes 0.4-0.8 s, rarely needed
     x_eq = brentq(lambda x: float(f.residual(x, a, l_MT, v_MT, p_dm)), lo, hi, xtol=1e-14, rtol=1e-14)
     return np.array(f.state_from_projection(x_eq, l_MT, p_dm)).ravel()
 

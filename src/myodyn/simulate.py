@@ -18,7 +18,8 @@ import numpy as np
 
 from . import progress as _progress
 from .cache import remember, system_cache
-from .compiled import compiled_rosenbrock, evaluate_outputs, input_function
+from .compiled import (compiled_rosenbrock, compiled_rosenbrock_if_built, evaluate_outputs, input_function,
+                       rosenbrock_built)
 from .errors import InputError, SolverError
 from .initial import initial_state, initial_states
 from .io.states import InitialStates, provenance, read_initial_states
@@ -71,6 +72,19 @@ class RK4:
         return "rk4"
 
 
+#: Rosenbrock(build=...): compile the model's library now, or in the background (CVODES meanwhile)
+BUILDS = ("wait", "background")
+#: CVODES stands in for the compiled Rosenbrock while its library builds at this factor times its rtol and atol:
+#: its error (WRMS norm, BDF) is then 0.2-3.5x the Rosenbrock's (max norm) at rtol 1e-6, atol 1e-8 and 0.25-1x at
+#: 1e-4, 1e-6 (max angle error against a Rosenbrock at 1e-11, 1 s of constant excitations, elbow Millard and
+#: Thelen, arm2dof Millard, rigid tendon and DeGroote); at the same tolerances it was 10-70x less accurate
+CVODES_TOLERANCE = 0.01
+#: CVODES stands in only for models whose right-hand side takes at most this long (CPU s, the Python call included)
+#: in CasADi's virtual machine: measured 0.36-0.53 ms for the elbow and arm2dof models (CVODES' first call there
+#: 0.4-1.1 s), 11.5 ms for arm26 with its ellipsoid wraps (CVODES 60 s for 0.2 s of motion, the compiler 21-60 s)
+STAND_IN_RHS_LIMIT = 3e-3
+
+
 @dataclass(frozen=True)
 class Rosenbrock:
     """Adaptive fourth-order Rosenbrock method (Shampine 1982 coefficients, embedded order 3),
@@ -78,6 +92,12 @@ class Rosenbrock:
     C code and compiled once with the system's C compiler (cached on disk). Error control on
     max_i |err_i| / (atol + rtol |x_i|). Steps end on input jumps; kinks are left to the error
     control; outputs between steps are cubic Hermite interpolants (error of the method's order).
+
+    ``build``: what a call does when the model's library is not compiled yet: ``"wait"`` (compile it
+    now, the call waits) or ``"background"`` (compile it in a background process and integrate this
+    call with CVODES, :class:`Adaptive` at :data:`CVODES_TOLERANCE` times ``rtol`` and ``atol``; the
+    report says so; later calls use the library once it is built). The default integrator
+    (:func:`default_integrator`) builds in the background.
     """
 
     rtol: float = DEFAULT_RTOL
@@ -85,12 +105,15 @@ class Rosenbrock:
     max_step: float = math.inf       # s
     initial_step: float = 1e-4       # s
     max_steps: int = 10_000_000
+    build: str = "wait"
 
     def __post_init__(self):
         if not (0 < self.rtol < 1 and self.atol > 0):
             raise InputError(f"Rosenbrock: need 0 < rtol < 1 and atol > 0, got rtol={self.rtol}, atol={self.atol}")
         if not self.max_step > 0:
             raise InputError(f"Rosenbrock: max_step must be > 0 s, got {self.max_step}")
+        if self.build not in BUILDS:
+            raise InputError(f"Rosenbrock: build must be one of {', '.join(map(repr, BUILDS))}, got {self.build!r}")
 
     @property
     def name(self):
@@ -202,11 +225,63 @@ def _derived(sys, times, X, schedule, p):
 
 
 def default_integrator(rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
-    """The compiled :class:`Rosenbrock` where a C compiler is found (the fastest), else CVODES
-    (:class:`Adaptive`); the environment variable ``MYODYN_INTEGRATOR=cvodes`` forces CVODES."""
+    """The compiled :class:`Rosenbrock` where a C compiler is found (the fastest), built in the background
+    on a model's first call (CVODES integrates meanwhile), else CVODES (:class:`Adaptive`). Environment:
+    ``MYODYN_INTEGRATOR=cvodes`` forces CVODES; ``MYODYN_COMPILE=wait`` makes a first call wait for the
+    compiler instead (``background``, the default, as said)."""
     if os.environ.get("MYODYN_INTEGRATOR", "").lower() != "cvodes" and compiler() is not None:
-        return Rosenbrock(rtol=rtol, atol=atol)
+        build = os.environ.get("MYODYN_COMPILE", "background").strip().lower()
+        if build not in BUILDS:
+            raise InputError(f"MYODYN_COMPILE must be one of {', '.join(BUILDS)}, got {build!r}")
+        return Rosenbrock(rtol=rtol, atol=atol, build=build)
     return Adaptive(rtol=rtol, atol=atol)
+
+
+def _vm_rhs_seconds(sys):
+    """CPU seconds of one right-hand side evaluation in CasADi's virtual machine, the Python call included
+    (the median of 3, after one more; measured once per system, at zero states and inputs and the model's
+    parameters: the virtual machine runs every instruction whatever the values)."""
+    cache = system_cache(sys)
+    if "vm_rhs_seconds" not in cache:
+        args = [ca.DM(0.0), ca.DM.zeros(sys.n_x), ca.DM.zeros(sys.n_u), ca.DM(sys.model.parameter_values)]
+        sys.rhs(*args)
+        times = []
+        for _ in range(3):
+            t0 = _time.process_time()
+            sys.rhs(*args)
+            times.append(_time.process_time() - t0)
+        cache["vm_rhs_seconds"] = sorted(times)[1]
+    return cache["vm_rhs_seconds"]
+
+
+def _stand_in(sys, integrator, defaulted):
+    """(integrator, note): the :class:`Rosenbrock` ``integrator`` itself when its compiled library is built
+    (or is built now: ``build="wait"``, or a model whose right-hand side takes over :data:`STAND_IN_RHS_LIMIT`
+    in CasADi's virtual machine), else CVODES at :data:`CVODES_TOLERANCE` times its tolerances with a note
+    for the report: while the library builds in the background, or when it cannot be built and the
+    Rosenbrock was not asked for explicitly (the default, or ``build="background"``)."""
+    fallback = Adaptive(rtol=integrator.rtol * CVODES_TOLERANCE, atol=integrator.atol * CVODES_TOLERANCE)
+    tolerances = f"rtol {fallback.rtol:g}, atol {fallback.atol:g}"
+    may_fall_back = defaulted or integrator.build == "background"
+    try:
+        if integrator.build == "background" and not rosenbrock_built(sys):
+            seconds = _vm_rhs_seconds(sys)
+            if seconds > STAND_IN_RHS_LIMIT:
+                _progress.current()(f"one right-hand side takes {seconds * 1e3:.1f} ms in CasADi's virtual machine: "
+                                    f"CVODES would take longer than the compiler, which runs now")
+                integrator = replace(integrator, build="wait")
+        if integrator.build == "background":
+            native, why = compiled_rosenbrock_if_built(sys)
+            if native is None:
+                return fallback, f"{why} ({fallback.name}, {tolerances})"
+        else:
+            compiled_rosenbrock(sys)  # compile before the clock starts (the report times integration)
+    except SolverError as e:
+        if not may_fall_back or "compil" not in str(e):
+            raise
+        # the library cannot be built here (no working compiler): CVODES instead, and say so
+        return fallback, f"compiled Rosenbrock unavailable ({str(e)[:120]}); used CVODES ({tolerances})"
+    return integrator, None
 
 
 def _with_note(result, note):
@@ -253,11 +328,13 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
     sys = model.system
     schedule, source, missing = input_schedule(model, excitations, external, t_end)
     p = model.parameter_vector(parameters)
-    if isinstance(integrator, Rosenbrock) or (isinstance(integrator, RK4) and integrator.compiled):
-        try:                          # compile before the clock starts (the report times integration); the
-            compiled_rosenbrock(sys)  # library also solves the initial equilibrium
-        except SolverError:
-            pass                      # reported below, where the fallback is decided
+    # compile before the clock starts (the report times integration; the library also solves the initial
+    # equilibrium), or stand CVODES in for the Rosenbrock while it compiles in the background
+    stand_in_note = None
+    if isinstance(integrator, Rosenbrock):
+        integrator, stand_in_note = _stand_in(sys, integrator, defaulted)
+    elif isinstance(integrator, RK4) and integrator.compiled:
+        compiled_rosenbrock(sys)
     u0 = schedule(0.0)[: model.n_excitations, 0]
     x0 = initial_state(model, initial, u0, p)
     times = output_times(t_end, output_dt)
@@ -265,17 +342,7 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
     if isinstance(integrator, Adaptive):
         X, stats = integrate_cvodes(sys, integrator, t_end, times, schedule, x0, p)
     elif isinstance(integrator, Rosenbrock):
-        try:
-            X, stats = _rosenbrock(sys, integrator, t_end, times, schedule, x0, p)
-        except SolverError as e:
-            if not defaulted or "compil" not in str(e):
-                raise
-            # the default could not be built here (no working compiler): CVODES instead, and say so
-            fallback = Adaptive(rtol=integrator.rtol, atol=integrator.atol)
-            result = _with_note(simulate(model, excitations, t_end, initial, output_dt, integrator=fallback,
-                                         external=external, parameters=parameters),
-                                f"compiled Rosenbrock unavailable ({str(e)[:120]}); used CVODES")
-            return _with_note(result, states_note) if states_note else result
+        X, stats = _rosenbrock(sys, integrator, t_end, times, schedule, x0, p)
     elif isinstance(integrator, RK4):
         n = int(round(t_end / integrator.step))
         if n < 1 or abs(n * integrator.step - t_end) > 1e-9 * max(1.0, t_end):
@@ -305,8 +372,9 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
     # the inputs and outputs are evaluated when first read (reading a state does not evaluate them)
     result = Result(times, names, X.T, report, model=model, source=source, derived=lambda: _derived(sys, times, X, schedule, p))
-    if states_note:
-        result = _with_note(result, states_note)
+    for note in (stand_in_note, states_note):
+        if note:
+            result = _with_note(result, note)
     return result
 
 
