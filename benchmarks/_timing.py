@@ -51,3 +51,10 @@ def process_medians(commands, repeats, env=None, cwd=None):
                 raise RuntimeError(f"{' '.join(map(str, cmd))}: {run.stderr.strip()[-800:]}")
         out.append(statistics.median(walls))
     return out
+
+
+def time_later_calls():
+    """Make a model's first call compile and wait (``MYODYN_COMPILE=wait``, inherited by child processes):
+    the benchmarks time later calls, which run on the compiled library; the first call on an empty cache
+    (CVODES while the library builds in the background) is benchmarks/first_call.py's measurement."""
+    os.environ.setdefault("MYODYN_COMPILE", "wait")

@@ -39,7 +39,7 @@ import pandas as pd
 
 import myodyn
 from myodyn.io import read_excitations
-from _timing import process_medians, write_results
+from _timing import process_medians, write_results, time_later_calls
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "src" / "myodyn" / "models" / "arm26.osim"   # the shipped copy
@@ -139,6 +139,7 @@ def process_times(osim_model, exc, repeats):
 
 
 def main(argv=None):
+    time_later_calls()
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--cases", default="steps,bursts,sines,cocontraction")

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import myodyn
-from _timing import fmt, load_note, spread, write_results
+from _timing import fmt, load_note, spread, write_results, time_later_calls
 
 T_END, STEP_T, LOW, HIGH = 1.0, 0.1, 0.01, 0.5
 # the step as samples (a 1 us ramp), so that OpenSim replays exactly the same file
@@ -66,6 +66,7 @@ def time_opensim(exc_csv, accuracy=1e-5):
 
 
 def main(argv=None):
+    time_later_calls()
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "forward_elbow.txt"))

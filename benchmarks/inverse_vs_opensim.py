@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 import myodyn
-from _timing import load_note, spread
+from _timing import load_note, spread, time_later_calls
 from myodyn.inverse import Interpolate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,6 +53,7 @@ def timed(fn, repeats):
 
 
 def main(argv=None):
+    time_later_calls()
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "inverse_vs_opensim.txt"))

@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _timing import load_note, write_results  # noqa: E402
+from _timing import load_note, time_later_calls, write_results  # noqa: E402
 
 MODELS = ["elbow1dof_RigidTendonMuscle", "elbow1dof_DeGrooteFregly2016Muscle", "elbow1dof_Thelen2003Muscle",
           "elbow1dof_Millard2012EquilibriumMuscle", "arm2dof_RigidTendonMuscle", "arm2dof_DeGrooteFregly2016Muscle",
@@ -100,6 +100,7 @@ def profile(name, repeat=21):
 
 
 def main(argv):
+    time_later_calls()
     global CLOCK
     repeat = 21
     if "--wall" in argv:

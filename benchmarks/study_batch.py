@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _timing import fmt, load_note, write_results
+from _timing import fmt, load_note, write_results, time_later_calls
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = ROOT / "benchmarks" / "studies" / "elbow_10000.yaml"
@@ -145,6 +145,7 @@ def with_tolerance(study, rtol, folder):
 
 
 def main(argv=None):
+    time_later_calls()
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--study", default=str(STUDY))
     ap.add_argument("--repeats", type=int, default=3, help="runs of the whole command (median and range)")

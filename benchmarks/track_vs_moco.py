@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 import myodyn
-from _timing import load_note
+from _timing import load_note, time_later_calls
 from myodyn.tracking import TrackingProblem, minimum_jerk, track
 from myodyn.tracking.result import replay
 
@@ -111,6 +111,7 @@ def row(label, s, wall, ratio=None, span=None):
 
 
 def main(argv=None):
+    time_later_calls()
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--methods", default="collocation,shooting,pattern,cmaes")

@@ -15,8 +15,8 @@ For every shipped elbow1dof_*/arm2dof_* model and every excitation history in te
 - myodyn at the matched tolerance: the loosest rtol of a ladder (atol = rtol / 100) whose error is within
   OpenSim's, timed the same way;
 - the ratio: OpenSim's median over myodyn's median, both of this run; the worst case named at the end;
-- the first call on an empty compile cache (a new process, MYODYN_CACHE a new folder): the simulate call's wall
-  time, which integrator ran, from benchmarks/first_call.py's measurement (one excitation history per model).
+- the whole CLI process (``myodyn simulate``, cache warm) against OpenSim's whole script on the same files;
+- the first call on an empty compile cache (fresh processes): benchmarks/first_call.py's lines.
 Needs ``pip install opensim==4.6``.
 """
 import argparse
@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 import myodyn
-from _timing import load_note, process_medians, write_results
+from _timing import load_note, process_medians, write_results, time_later_calls
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "src" / "myodyn" / "models"   # the shipped models
@@ -98,20 +98,18 @@ def whole_processes(path, exc, init_deg, repeats):
         return process_medians([cli, osim_cmd], repeats, env=env, cwd=str(Path(__file__).parent))
 
 
-def first_calls(models, out_dir):
-    """First call per model on an empty cache, via benchmarks/first_call.py (if present)."""
-    script = Path(__file__).parent / "first_call.py"
-    if not script.exists():
-        return {}
-    out = Path(out_dir) / "first_call.json"
-    run = subprocess.run([sys.executable, str(script), "--models", ",".join(m.stem for m in models), "--json", str(out)],
+def first_calls(models):
+    """benchmarks/first_call.py on these models (fresh processes, empty compile cache; it also writes
+    benchmarks/results/first_call.txt): its lines, or why it did not run."""
+    run = subprocess.run([sys.executable, str(Path(__file__).parent / "first_call.py"), *[m.stem for m in models]],
                          capture_output=True, text=True)
-    if run.returncode != 0 or not out.exists():
-        return {"error": (run.stderr.strip().splitlines() or ["failed"])[-1]}
-    return json.loads(out.read_text())
+    if run.returncode != 0:
+        return [f"first calls: not measured ({(run.stderr.strip().splitlines() or ['failed'])[-1]})"]
+    return ["first call on an empty compile cache (benchmarks/first_call.py):", *run.stdout.strip().splitlines()[1:]]
 
 
 def main(argv=None):
+    time_later_calls()
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--models", default="", help="model name prefix: elbow1dof, arm2dof or one model (default: all)")
     ap.add_argument("--cases", default=",".join(CASES))
@@ -183,12 +181,7 @@ def main(argv=None):
                      f"{cli:.2f} s vs OpenSim script (import, load, equilibrate, integrate, write .sto) {osim_p:.2f} s: "
                      f"{osim_p / cli:.1f}x")
     if not a.no_first_call:
-        with tempfile.TemporaryDirectory() as tmp:
-            fc = first_calls(models, tmp)
-        if "error" in fc:
-            lines.append(f"first calls: not measured ({fc['error']})")
-        for name, row in ((k, v) for k, v in fc.items() if k != "error"):
-            lines.append(f"first call, empty cache: {name:38s} {row}")
+        lines += first_calls(models)
     write_results(lines, a.out)
 
 
