@@ -100,9 +100,11 @@ def generator_hash() -> str:
 
 def key(blobs: dict, n_x: int, n_c: int, cc: str) -> str:
     """The cache key of a library: ``blobs`` {role: serialized CasADi function or None} (see
-    :class:`Library`), its sizes, the generating code, CasADi's version and the compiler ``cc``."""
+    :class:`Library`), its sizes, the generating code, CasADi's version, the compiler ``cc`` and the processor
+    the code is built for (:func:`myodyn.native.codegen.target_flags`)."""
     h = hashlib.sha1()
-    for part in ("myodyn-rosenbrock", ca.__version__, generator_hash(), cc, str(n_x), str(n_c)):
+    for part in ("myodyn-rosenbrock", ca.__version__, generator_hash(), cc, str(n_x), str(n_c),
+                 codegen.target_flags()[1]):
         h.update(part.encode() + b"\0")
     for role in sorted(blobs):
         h.update(role.encode() + b"\0" + (b"-" if blobs[role] is None else blobs[role].encode()) + b"\0")
