@@ -115,7 +115,7 @@ def compiled_functions(functions: dict) -> dict:
 
 #: reasons for a nonzero status of the C integrators
 STATUS_MESSAGES = {1: "too many steps", 2: "step size fell below 1e-14 s", 3: "singular iteration matrix",
-                   4: "non-finite state"}
+                   4: "non-finite state", 5: "the library was built for another number of states"}
 
 
 class CompiledRosenbrock:
@@ -171,11 +171,9 @@ class CompiledRosenbrock:
         status = self._fn(self.n_x, self.n_c, ptr(x0), ptr(p), seg_t.size - 1, ptr(seg_t), ptr(seg_c), stops.size,
                           ptr(stops), tout.size, ptr(tout), ptr(xout), rtol, atol, min(h0, max_step), max_step,
                           max_steps, ptr(stats))
-        messages = {1: "too many steps", 2: "step size fell below 1e-14 s", 3: "singular iteration matrix",
-                    4: "non-finite state"}
         info = {"steps": int(stats[0]), "rejected": int(stats[1]), "nfevals": int(stats[2]), "njacs": int(stats[3])}
         if status:
-            raise SolverError(f"Rosenbrock integration stopped at t = {stats[4]:.6g} s: {messages.get(status, status)}")
+            raise SolverError(f"Rosenbrock integration stopped at t = {stats[4]:.6g} s: {STATUS_MESSAGES.get(status, status)}")
         return xout.T, info
 
     def integrate_batch(self, X0, P, seg_t, seg_c, stops, tout, rtol, atol, h0=1e-4, max_step=np.inf,

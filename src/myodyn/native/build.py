@@ -273,15 +273,15 @@ class Library:
         hot, cold, single, _ = codegen.generate(self.rhs, self.n_x, self.n_c, self.held, self.functions, self.once)
         flags = codegen.flags_for(hot)
         driver = (resources.files("myodyn.native") / DRIVER).read_text()
-        (self.folder / DRIVER).write_text(driver)
         # the generated functions in parallel translation units (compile time grows faster than the size), the
-        # integrator's (hot) and the others (cold) apart
+        # integrator's (hot) and the others (cold) apart, the driver in a unit of its own
         n = _units()
         units = [(u, flags) for u in codegen.split_units(hot, n)]
         if cold:
             units += [(u, flags) for u in codegen.split_units(cold, min(n, 1 + len(cold) // codegen.COLD_UNIT))]
         if single:
             units.append((single, [*codegen.ONCE_LEVEL, *(f for f in flags if not f.startswith(("-O", "-finline")))]))
+        units.append((driver, codegen.driver_flags(flags, self.n_x)))
         code_bytes = len(hot) + len(cold) + len(single) + len(driver)
         largest = max(len(u) for u, _ in units)
         generated = time.perf_counter() - t0
@@ -292,7 +292,7 @@ class Library:
         t1 = time.perf_counter()
         try:
             with context:
-                tmp, info = compile_units(self.cc, flags, self.folder, "model", units, [self.folder / DRIVER])
+                tmp, info = compile_units(self.cc, flags, self.folder, "model", units)
                 compiled = time.perf_counter() - t1
                 (self.folder / "build.error").unlink(missing_ok=True)
                 _write(self.folder / "build.json", json.dumps({

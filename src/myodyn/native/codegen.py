@@ -184,8 +184,18 @@ def target_flags() -> tuple[tuple[str, ...], str]:
 #: parallel with the model's; -O1 compiles in about half the time of -O2, and the equilibrium of the Millard
 #: elbow takes ~0.1 ms either way
 ONCE_LEVEL = ["-O1"]
+#: optimisation of the driver (rosenbrock.c, a unit of its own, ~0.3 s to compile): -O3, with the number of
+#: states as a constant (MYODYN_NX, :func:`driver_flags`), unrolls lu and solve, whose loops over the elbow's
+#: 6 states cost as much as its Thelen model's right-hand side and Jacobian at -O2 (callgrind: 19.6M -> 14.0M
+#: instructions for 2 s of it, bitwise the same states: no reassociation without -ffast-math)
+DRIVER_LEVEL = ["-O3"]
 #: bytes of cold code (:func:`generate`) per translation unit: it is split into units of about this size, at most
 #: as many as the hot code. It compiles at the hot code's flags: at -O1 instead of -O2 (the elbow Millard's outputs,
 #: 0.07 MB) it took 12 % less compiler CPU (2.54 s against 2.90 s) and its 2001 output samples 0.7 ms more per call
 #: (3.2 ms against 2.5 ms), at -O0 26 % less and 8.3 ms more: not worth it with the build in the background
 COLD_UNIT = 300_000
+
+
+def driver_flags(flags: list[str], n_x: int) -> list[str]:
+    """The driver's flags: ``flags`` (the hot code's) at :data:`DRIVER_LEVEL`, the number of states defined."""
+    return [*DRIVER_LEVEL, f"-DMYODYN_NX={int(n_x)}", *(f for f in flags if not f.startswith(("-O", "-finline")))]

@@ -104,8 +104,17 @@ static void ctx_open(ctx_t* k, int nc, const double* p, int nseg, const double* 
 
 static void ctx_close(ctx_t* k) { free(k->arg); free(k->res); free(k->iw); free(k->w); }
 
+/* The number of states as a constant when the library is built for one system (MYODYN_NX, defined by
+ * the build): the loops of lu and solve then have constant trip counts and gcc unrolls them */
+#ifdef MYODYN_NX
+#define N_STATES(n) MYODYN_NX
+#else
+#define N_STATES(n) (n)
+#endif
+
 /* LU with partial pivoting of the n x n column-major matrix a; returns 0 if singular */
-static int lu(int n, double* a, int* piv) {
+static int lu(int n_arg, double* a, int* piv) {
+    const int n = N_STATES(n_arg);
     for (int j = 0; j < n; j++) {
         int p = j; double big = fabs(a[j + j * n]);
         for (int i = j + 1; i < n; i++) if (fabs(a[i + j * n]) > big) { big = fabs(a[i + j * n]); p = i; }
@@ -120,19 +129,24 @@ static int lu(int n, double* a, int* piv) {
     return 1;
 }
 
-static void solve(int n, const double* a, const int* piv, double* b) {
+static void solve(int n_arg, const double* a, const int* piv, double* b) {
+    const int n = N_STATES(n_arg);
     for (int j = 0; j < n; j++) { if (piv[j] != j) { double t = b[j]; b[j] = b[piv[j]]; b[piv[j]] = t; } }
     for (int i = 0; i < n; i++) { double s = b[i]; for (int k = 0; k < i; k++) s -= a[i + k * n] * b[k]; b[i] = s; }
     for (int i = n - 1; i >= 0; i--) { double s = b[i]; for (int k = i + 1; k < n; k++) s -= a[i + k * n] * b[k]; b[i] = s / a[i + i * n]; }
 }
 
-/* Returns 0 on success, 1 too many steps, 2 step size underflow, 3 singular matrix.
+/* Returns 0 on success, 1 too many steps, 2 step size underflow, 3 singular matrix, 4 non-finite state,
+ * 5 n is not the MYODYN_NX the library was built for.
  * stops: increasing times > seg_t[0] at which a step must end (input jumps, the end time).
  * stats: [steps accepted, steps rejected, f evaluations, jacobians, last t] */
 int myodyn_integrate(int n, int nc, const double* x0, const double* p,
                      int nseg, const double* seg_t, const double* seg_c, int nstop, const double* stops,
                      int nout, const double* tout, double* xout,
                      double rtol, double atol, double h0, double hmax, long max_steps, double* stats) {
+#ifdef MYODYN_NX
+    if (n != MYODYN_NX) return 5;
+#endif
     ctx_t k;
     ctx_open(&k, nc, p, nseg, seg_t, seg_c);
     double *x = malloc(sizeof(double) * n * 12), *J = malloc(sizeof(double) * n * n * 2);
