@@ -121,9 +121,17 @@ static int lu(int n_arg, double* a, int* piv) {
         if (big == 0.0) return 0;
         piv[j] = p;
         if (p != j) for (int k = 0; k < n; k++) { double t = a[j + k * n]; a[j + k * n] = a[p + k * n]; a[p + k * n] = t; }
-        for (int i = j + 1; i < n; i++) {
-            double m = a[i + j * n] /= a[j + j * n];
-            if (m != 0.0) for (int k = j + 1; k < n; k++) a[i + k * n] -= m * a[j + k * n];
+        /* the multipliers, then each later column k updated below row j (contiguous: the loop over rows
+         * vectorises), skipped where the pivot row's entry is 0. Every element receives the same products
+         * in the same order as row by row; a row whose multiplier is 0 now subtracts 0 u (the same value up
+         * to the sign of a zero; u is finite for a finite Jacobian). arm2dof (16 states): 20 % fewer of the
+         * driver's instructions; the elbow's 6 states: 8 % more of them (1-2 % of an integration) */
+        double* aj = a + j * n;
+        for (int i = j + 1; i < n; i++) aj[i] /= aj[j];
+        for (int k = j + 1; k < n; k++) {
+            double* ak = a + k * n;
+            double u = ak[j];
+            if (u != 0.0) for (int i = j + 1; i < n; i++) ak[i] -= aj[i] * u;
         }
     }
     return 1;
