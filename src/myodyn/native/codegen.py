@@ -9,7 +9,6 @@ driver ``rosenbrock.c``: their text is part of the cache key (:func:`myodyn.nati
 from __future__ import annotations
 
 import functools
-import platform
 import re
 from pathlib import Path
 
@@ -157,27 +156,12 @@ def flags_for(code: str) -> list[str]:
 
 @functools.lru_cache(maxsize=None)
 def target_flags() -> tuple[tuple[str, ...], str]:
-    """The compiler flags for this machine's processor and the text that names it in the cache key.
-
-    On Linux x86-64, ``-march=native -ffp-contract=off``: the processor's own instruction set (AVX's
-    three-operand forms save the register copies of SSE2 code: 11-15 % fewer instructions in the
-    Millard models' right-hand side and Jacobian, measured with callgrind, benchmarks/instructions.py),
-    with floating-point contraction off so no multiply-add is fused: bitwise the same results as the
-    portable x86-64 code. A library built so runs only on a processor like the one that built it, so
-    the cache key holds the processor's model name and feature flags (/proc/cpuinfo): a cache folder
-    shared by different machines gets a library per processor. Elsewhere (no /proc/cpuinfo, other
-    architectures) no flags: the portable default. Read once per process (~0.2 ms)."""
-    if platform.system() != "Linux" or platform.machine() not in ("x86_64", "AMD64"):
-        return (), ""
-    try:
-        lines = Path("/proc/cpuinfo").read_text().splitlines()
-    except OSError:
-        return (), ""
-    model = next((ln for ln in lines if ln.startswith("model name")), "")
-    features = next((ln for ln in lines if ln.startswith("flags")), "")
-    if not features:
-        return (), ""
-    return ("-march=native", "-ffp-contract=off"), model + "\n" + features
+    """The compiler flags for this machine's processor and the text that names it in the cache key: none
+    (portable x86-64 code). Tried: ``-march=native -ffp-contract=off`` (bitwise the same results) runs
+    11-15 % fewer instructions in the Millard models (callgrind, benchmarks/instructions.py) but took 20-25 %
+    more wall time on this machine's AMD EPYC (the 10,000-case study, --no-report: 15.3 s against 12.0-12.9 s,
+    four runs each), so it is left out; the cache key keeps a slot for such flags."""
+    return (), ""
 
 
 #: optimisation of the functions evaluated once per call (the initial equilibrium): their own unit, compiled in
