@@ -205,8 +205,17 @@ def _set_samples(signal, extra_time, count, item="sample", first=0):
     object.__setattr__(signal, "_samples", (t, v))       # the same numbers as arrays, for the array operations
 
 
+class SampledSignal(Signal):
+    """A signal given by samples: its :attr:`table` built with array operations (``_segment_arrays``),
+    ``segments()`` read from it."""
+
+    def segments(self):
+        starts, coef = self.table
+        return [(float(a), tuple(c.tolist())) for a, c in zip(starts, coef)]
+
+
 @dataclass(frozen=True)
-class PiecewiseLinear(Signal):
+class PiecewiseLinear(SampledSignal):
     """Linear interpolation between samples (times strictly increasing, s), held constant past the ends."""
 
     times: tuple
@@ -215,10 +224,6 @@ class PiecewiseLinear(Signal):
 
     def __post_init__(self):
         _set_samples(self, extra_time=0, count="as many values as times")
-
-    def segments(self):
-        starts, coef = self.table
-        return [(float(a), tuple(c.tolist())) for a, c in zip(starts, coef)]
 
     def _segment_arrays(self):
         """-inf then every sample time; the value and the slope to the next sample (0 after the last)."""
@@ -235,7 +240,7 @@ class PiecewiseLinear(Signal):
 
 
 @dataclass(frozen=True)
-class PiecewiseConstant(Signal):
+class PiecewiseConstant(SampledSignal):
     """``values[k]`` held on [times[k], times[k+1]) (a zero-order hold; times strictly
     increasing, s; one more time than values: the last time ends the last interval, after which
     the last value holds on)."""
@@ -246,10 +251,6 @@ class PiecewiseConstant(Signal):
 
     def __post_init__(self):
         _set_samples(self, extra_time=1, count="one more time than values")
-
-    def segments(self):
-        starts, coef = self.table
-        return [(float(a), tuple(c.tolist())) for a, c in zip(starts, coef)]
 
     def _segment_arrays(self):
         """-inf then every interval's start time, each with its value held."""

@@ -27,14 +27,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..inputs import Signal, _set_samples
+from ..inputs import SampledSignal, _set_samples
 from .excitations import ExcitationFile
 
 CONTROLS = ("ControlLinear", "ControlConstant")
 
 
 @dataclass(frozen=True)
-class ControlLinear(Signal):
+class ControlLinear(SampledSignal):
     """OpenSim's ControlLinear: nodes ``times`` (s, strictly increasing) and ``values``.
 
     ``segments()`` reproduce the values everywhere except at a step's own node time, where the
@@ -51,10 +51,6 @@ class ControlLinear(Signal):
 
     def __post_init__(self):
         _set_samples(self, extra_time=0, count="at least one node (t, value)", item="node", first=1)
-
-    def segments(self):
-        starts, coef = self.table
-        return [(float(a), tuple(c.tolist())) for a, c in zip(starts, coef)]
 
     def _segment_arrays(self):
         """Steps: each node's next value from the node on. Lines: through nodes k, k + 1 from node k
