@@ -2,7 +2,7 @@
 integrator evaluates inside compiled code (:func:`input_function`), and the compiled Rosenbrock
 library (:func:`compiled_rosenbrock`, :mod:`myodyn.native`) with the functions it also holds (the
 outputs, :func:`evaluate_outputs`; the initial muscle equilibrium, :mod:`myodyn.initial`). Kept in
-the system's cache (:mod:`myodyn.cache`; ``system_cache`` and ``remember`` are re-exported here).
+the system's cache (:mod:`myodyn.cache`).
 """
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import casadi as ca
 
 from . import native as _native
 from . import progress as _progress
-from .cache import remember, system_cache  # noqa: F401  (re-exported)
+from .cache import remember, system_cache
 from .initial import equilibrium_function
 from .inputs import N_COEF, segment_value
 
