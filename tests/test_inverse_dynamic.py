@@ -20,7 +20,6 @@ import pytest
 
 import myodyn
 from myodyn.cli import main
-from myodyn.inputs import PiecewiseConstant, PiecewiseLinear
 from myodyn.inverse import Motion
 
 MODELS = myodyn.models.DIR
@@ -46,14 +45,13 @@ def _forward(model, excitations, t_end=0.8, dt=0.005, q0=0.9):
 
 
 def _replay(model, result):
-    """Our own forward simulation of the recovered excitations: held over each interval where the
-    muscle has activation dynamics, linear between nodes where the excitation is the activation."""
+    """A user's replay: the written excitations (linear between the motion's samples, as a CSV reads)
+    simulated from the solution's first row, without feedback; the largest angle error (deg)."""
     t = result.time
     nq = model.system.n_q
     initial = {n: result[n][0] for n in model.states.names}
-    exc = {m.name: (PiecewiseConstant(tuple(t), tuple(result[f"/forceset/{m.name}"][:-1])) if m.activation.states
-                    else PiecewiseLinear(tuple(t), tuple(result[f"/forceset/{m.name}"]))) for m in model.muscles}
-    r = myodyn.simulate(model, exc, t_end=float(t[-1]), initial=initial, output_dt=0.001, rtol=1e-10, atol=1e-12)
+    table = {"time": t, **{m: result[f"/forceset/{m}"] for m in model.muscle_names}}
+    r = myodyn.simulate(model, table, t_end=float(t[-1]), initial=initial, output_dt=0.001)
     return max(math.degrees(np.max(np.abs(np.interp(t, r.time, r[n]) - result[n]))) for n in model.states.names[:nq])
 
 

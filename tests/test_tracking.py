@@ -178,7 +178,7 @@ def test_problem_file_round_trip(tmp_path, dgf):
 def test_rate_weight_auto_depends_on_the_activation_model(dgf, reference_target):
     """``auto``: none for De Groote's smooth activation (the issue's reference problem unchanged),
     RATE_WEIGHT_KINKED for first-order (Thelen/Winters) activation; a number is taken as given."""
-    from myodyn.tracking.problem import RATE_WEIGHT_KINKED
+    from myodyn.continuation import RATE_WEIGHT_KINKED
     thelen = myodyn.load(THELEN)
     assert TrackingProblem(target=reference_target).resolve(dgf).rate_weight == 0.0
     assert TrackingProblem(target=reference_target).resolve(thelen).rate_weight == RATE_WEIGHT_KINKED > 0

@@ -163,7 +163,10 @@ def _cmd_inverse(a):
     elif a.method == "id":
         method = None
     else:
-        method = myodyn.DynamicOptimization(reserves=_parse_reserves(a.reserves))
+        from .inverse.dynamic import REPLAY_TOLERANCE
+        tolerance = REPLAY_TOLERANCE if a.replay_tolerance is None else math.degrees(a.replay_tolerance)   # deg
+        method = myodyn.DynamicOptimization(reserves=_parse_reserves(a.reserves), mesh_interval=a.mesh_interval,
+                                            initial_state=a.initial_state, replay_tolerance=tolerance)
     in_degrees = True if a.in_degrees else (False if a.in_radians else None)
     result = myodyn.inverse(model, a.motion, method=method, smoothing=smoothing, in_degrees=in_degrees)
     return _finish(a, result, f"{model.name}_inverse.csv",
@@ -381,6 +384,15 @@ def build_parser():
                         "(repeatable; default none)")
     v.add_argument("--no-passive-fiber-force", action="store_true",
                    help="leave the passive fiber force out of the muscle force, as OpenSim's StaticOptimization")
+    v.add_argument("--mesh-interval", type=_q("time", "--mesh-interval"), default=None,
+                   help="dynamic: collocation node spacing, s or ms (default: from the motion's content and the muscles' "
+                        "activation time constant, at most 20 ms; nodes on the motion's samples)")
+    v.add_argument("--initial-state", choices=["natural", "free"], default="natural",
+                   help="dynamic: natural (default): activation = excitation and muscles in equilibrium at the first "
+                        "time, the state myodyn simulate starts from; free: left to the optimiser")
+    v.add_argument("--replay-tolerance", type=_q("angle", "--replay-tolerance"), default=None,
+                   help="dynamic: the largest angle error of the excitations' forward replay accepted as success, "
+                        "with a unit (default 1deg)")
     v.add_argument("--out", help="output table, .csv or .sto (default MODEL_inverse.csv)")
     v.add_argument("--plot", help="figure file: moments by source and activations (default: no figure)")
     v.add_argument("--skip-unsupported", **skip)

@@ -37,3 +37,18 @@ def smoothed(m, b):
 def has_kinks(model):
     """Whether a muscle of ``model`` has a kink :func:`smoothed` blends."""
     return any(hasattr(m.activation, "switch_smoothing") or hasattr(m.curves, "fv_smoothing") for m in model.muscles)
+
+
+#: excitation-rate weight (s) of w int sum (de/dt)^2 dt that optimisers give models with first-order
+#: activation (``rate_weight="auto"``): with activation faster than deactivation, the least int e^2 that
+#: holds an activation level is a train of pulses (a pulse a third of the time costs 25 % less than a
+#: constant excitation when tau_act = tau_deact / 4), so the exact optimum chatters; this weight smooths it
+#: (tracking: 1e-5 still leaves 0.7-1.1 deg replay errors, 1e-4 gives smooth excitations with the rate term
+#: ~6 % of the objective; the dynamic distribution on a 15 ms mesh: 3758 IPOPT iterations without it)
+RATE_WEIGHT_KINKED = 1e-4
+
+
+def auto_rate_weight(model) -> float:
+    """The excitation-rate weight (s) ``"auto"`` stands for: :data:`RATE_WEIGHT_KINKED` for a model with
+    first-order activation, 0 otherwise (De Groote 2016's smooth activation)."""
+    return RATE_WEIGHT_KINKED if any(m.activation.kind == "first_order" for m in model.muscles) else 0.0

@@ -1,27 +1,36 @@
 """Dynamic muscle distribution: excitations over the whole motion by direct collocation.
 
-The motion fixes q(t), q'(t) and q''(t); what remains free are the muscles' own states
+The motion fixes q(t), q'(t) and q''(t); what remains free are the muscles' own states s
 (activation, and fiber length or normalised tendon force for an elastic tendon) and their
-excitations e(t). On the motion's time nodes t_k, with x_k = (q_k, q'_k, s_k), u_k = (e_k,
-tau_ext,k + f_opt r_k) and f the model's own compiled state equations (``System.rhs``, the
-same function forward simulation integrates), minimise
+excitations e(t), linear between the nodes t_k of a mesh of the motion's own samples (its rule in
+:mod:`myodyn.inverse.mesh`: the motion's content and the muscles' time constants, not the sampling
+rate). With f the model's own state equations for the muscles (implicit in the fiber velocity v, De
+Groote et al. 2016), on every interval [t_k, t_k+1] of length h_k with midpoint m, minimise
 
-    J = sum_k w_k (sum_i e_ik^2 + sum_j r_jk^2)            (trapezoidal weights w_k, s)
+    J = sum_k h_k / 6 (|e_k|^2 + 4 |e_m|^2 + |e_k+1|^2)      (+ the same of the reserves r),  e_m = (e_k + e_k+1) / 2
 
-subject to, for every interval and node,
+(the exact integral of |e|^2 for e linear) subject to Hermite-Simpson collocation of the muscle states
 
-    s_k+1 - s_k = h_k / 2 (f_s(x_k, u_k) + f_s(x_k+1, u_k+1))   (trapezoidal collocation),
-    f_q''(x_k, u_k) = q''_k                                     (the motion's accelerations),
+    s_m = (s_k + s_k+1) / 2 + h_k / 8 (f_k - f_k+1),    s_k+1 - s_k = h_k / 6 (f_k + 4 f_m + f_k+1),
 
-bounds a_min <= e, a <= 1 and physiological bounds on the fiber states; r_j are optional
-reserve actuators (optimal force f_opt N m) on the free coordinates. This is De Groote et
-al. (2016, Ann Biomed Eng 44:2922) "muscle redundancy" solved on the model's explicit
-dynamics; CasADi gives IPOPT exact sparse derivatives. The initial muscle state is free. The
-guess is static optimisation's activations with the muscles in static equilibrium.
+the force imbalance of the implicit fiber dynamics at nodes and midpoints, the muscles' moment
+sum_i r_i(q) F_i (+ reserve) equal to the inverse-dynamics moment at nodes and midpoints, bounds
+a_min <= e, a <= 1 and physiological bounds on the fiber states. Reserves r_j are optional ideal
+actuators (optimal force N m) on the free coordinates.
 
-Because f is the forward model, the solution is dynamically consistent up to the collocation
-error: a forward simulation of the excitations (linear between nodes) from the solution's
-initial state replays the motion; the report gives that replay error.
+The initial state is natural by default: activation = excitation at the first time and the muscles
+in static equilibrium there (the fiber taking the whole path velocity), the same equations as
+:func:`myodyn.initial.initial_state`, so the state ``myodyn simulate`` starts from for the motion's
+first pose and speed. ``initial_state="free"`` leaves it to the optimiser (which then "stores"
+activation to spend later: the report says so).
+
+The solution is reported on the motion's own time points: excitations linear between nodes (exact),
+states by the collocation's cubic (Hermite, through the nodes with their slopes f). Its replay is a
+user's: :func:`myodyn.simulate` of that excitation table from the solution's first row, at the
+default tolerances, without feedback; the report gives its largest angle error, fails when it
+exceeds ``replay_tolerance``, and names the open-loop instability (the linearised system's largest
+growth rate along the motion) when there is one, with the closed-loop check to run (tracking the
+motion from this solution).
 
 First-order activation on otherwise smooth curves (Millard 2012) goes through a continuation: the
 u > a switch blended at b = 10, 100, 1e3, 1e4 (:mod:`myodyn.continuation`), one NLP in scaled
@@ -30,6 +39,7 @@ variables with b a parameter, each stage warm-started; the replay runs on the ex
 from __future__ import annotations
 
 import math
+import os
 import time as _time
 from dataclasses import dataclass
 
@@ -37,11 +47,16 @@ import casadi as ca
 import numpy as np
 
 from .. import progress as _progress
-from ..continuation import SMOOTHING_STAGES, WARM_START, has_kinks, smoothed
+from ..continuation import SMOOTHING_STAGES, WARM_START, auto_rate_weight, has_kinks, smoothed
 from ..errors import InputError, ModelError, SolverError
-from ..initial import initial_state
+from ..cache import system_cache
+from ..initial import equilibrium_function, initial_state
+from ..muscle import pennation
+from ..muscle.musculotendon import equilibrium_residual
 from ..results import SolverReport
 from ..simulate import simulate
+from .dynamics import inverse_dynamics
+from .mesh import mesh_nodes
 
 
 #: upper bound of the normalised tendon-force state in the collocation
@@ -52,6 +67,21 @@ HOMOTOPY_RESERVE = 1.0
 FIRST_ATTEMPT_ITERATIONS = 300
 #: rescalings of the static guess towards the moment with elastic tendons in equilibrium
 GUESS_SECANT_STEPS = 3
+#: the replay error (deg) above which the solution is reported as failed, unless set otherwise
+REPLAY_TOLERANCE = 1.0
+#: initial-state modes
+INITIAL_STATES = ("natural", "free")
+#: the least excitation (and activation) of an elastic-tendon muscle whose own minimum is 0 (De Groote's):
+#: its explicit fiber velocity divides by the activation (the inverse force-velocity curve of
+#: (F_T/cos(alpha) - F_PE) / (a f_L)), so a forward replay stalls where the activation reaches 0 (measured:
+#: step size below 1e-14 s at t = 0.25 s on the De Groote elbow); OpenSim's usual min_control
+SINGULAR_FLOOR = 0.01
+
+
+def least_excitation(m) -> float:
+    """The lower bound of muscle m's excitation and activation in the dynamic distribution."""
+    a_min = float(getattr(m.activation, "minimum_activation", 0.0))
+    return max(a_min, SINGULAR_FLOOR) if m.formulation.states and a_min <= 0.0 else a_min
 
 
 @dataclass
@@ -60,7 +90,13 @@ class DynamicOptimization:
 
     ``reserves``: None, an optimal force N m for a reserve on every free coordinate, or
     {coordinate: optimal force}. ``tol``: IPOPT tolerance. ``replay``: simulate the excitations
-    forward and report the largest coordinate error (deg). ``max_iter``: IPOPT iterations.
+    forward and report the largest coordinate error (deg); above ``replay_tolerance`` (deg) the
+    solution is reported as failed. ``max_iter``: IPOPT iterations. ``mesh_interval`` (s): the
+    collocation's node spacing (None: the rule of :mod:`myodyn.inverse.mesh`). ``initial_state``:
+    "natural" (activation = excitation, muscles in equilibrium at the first time) or "free".
+    ``rate_weight`` (s): w of the term w int sum (de/dt)^2 dt added to the effort; "auto":
+    :func:`myodyn.continuation.auto_rate_weight` (1e-4 s with first-order activation, whose exact
+    optimum chatters; 0 for De Groote's).
     ``verbose``: IPOPT's own output (as ``myodyn.inverse(..., progress="verbose")``); progress lines
     per stage follow :mod:`myodyn.progress`.
     """
@@ -70,6 +106,10 @@ class DynamicOptimization:
     max_iter: int = 3000
     replay: bool = True
     verbose: bool = False
+    mesh_interval: float | None = None
+    initial_state: str = "natural"
+    replay_tolerance: float = REPLAY_TOLERANCE
+    rate_weight: object = "auto"
 
     name = "dynamic"
 
@@ -80,6 +120,19 @@ class DynamicOptimization:
             raise InputError(f"dynamic optimization: tol must be > 0, got {self.tol!r}")
         if not (isinstance(self.max_iter, int) and self.max_iter > 0):
             raise InputError(f"dynamic optimization: max_iter must be a positive integer, got {self.max_iter!r}")
+        if self.initial_state not in INITIAL_STATES:
+            raise InputError(f"dynamic optimization: initial_state must be one of {', '.join(INITIAL_STATES)}, got "
+                             f"{self.initial_state!r}")
+        if not (isinstance(self.replay_tolerance, (int, float)) and self.replay_tolerance > 0):
+            raise InputError(f"dynamic optimization: replay_tolerance must be > 0 deg, got {self.replay_tolerance!r}")
+        if not (self.rate_weight == "auto" or (isinstance(self.rate_weight, (int, float))
+                                                and math.isfinite(self.rate_weight) and self.rate_weight >= 0)):
+            raise InputError(f"dynamic optimization: rate_weight must be 'auto' or a number >= 0 (s), got "
+                             f"{self.rate_weight!r}")
+        if self.mesh_interval is not None and not (isinstance(self.mesh_interval, (int, float))
+                                                   and math.isfinite(self.mesh_interval) and self.mesh_interval > 0):
+            raise InputError(f"dynamic optimization: mesh_interval must be a positive number of seconds, got "
+                             f"{self.mesh_interval!r}")
 
     def reserve_forces(self, model) -> dict:
         from .static import StaticOptimization
@@ -96,7 +149,7 @@ def _state_bounds(model, p):
     lo, hi = [], []
     for m in model.muscles:
         if m.activation.states:
-            lo.append(float(getattr(m.activation, "minimum_activation", 0.0)))
+            lo.append(least_excitation(m))
             hi.append(1.0)
         if m.formulation.states:
             l_opt = p[model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]
@@ -172,24 +225,49 @@ def _node_functions(model, kinks=False):
     return node, rate, act_rows
 
 
-def _guess(model, motion, p, static_cols, tau):
+def _guess(model, motion, p, static_cols, tau, L, W):
     """States (n_s, n_t), excitations (n_m, n_t) and normalised fiber velocities (n_v, n_t):
     static optimisation's activations, scaled per node (a few secant steps on one factor) so that
     the muscles in static equilibrium with their elastic tendons supply the moment ``tau``
-    (n_q, n_t); the fiber velocities the explicit dynamics give there."""
+    (n_q, n_t); the fiber velocities the explicit dynamics give there. ``L``, ``W`` (n_m, n_t): the
+    musculotendon lengths (m) and lengthening speeds (m/s) of the motion."""
 
     sys_ = model.system
     nq, n_t = sys_.n_q, motion.time.size
     names = model.muscle_names
     E = np.array([static_cols[f"/forceset/{m}/activation"] for m in names]).reshape(len(names), n_t)
-    a_min = np.array([float(getattr(m.activation, "minimum_activation", 0.0)) for m in model.muscles])[:, None]
+    a_min = np.array([least_excitation(m) for m in model.muscles])[:, None]
     paths = model.skeleton.coordinate_paths()
     moment_rows = [sys_.output_names.index(f"{cp}|muscle_moment") for cp in paths]
     outputs = sys_.outputs.map(n_t)
+    cache = system_cache(sys_)
+    if "equilibrium-function" not in cache:
+        cache["equilibrium-function"] = equilibrium_function(model)
+    equilibria = cache["equilibrium-function"]
+    act_rows = []
+    i = 2 * nq
+    for k, m in enumerate(model.muscles):
+        if m.activation.states:
+            act_rows.append((i, k))
+        i += len(m.states)
 
     def equilibrium(Ek):
+        """The states in static equilibrium at every node (the fiber taking the path's speed) by one mapped
+        call of the compiled rule of :func:`myodyn.initial.initial_state`; that function itself where the
+        scan found no bracket."""
         X = np.zeros((sys_.n_x, n_t))
-        for k in range(n_t):
+        X[:nq], X[nq:2 * nq] = motion.q.T, motion.qd.T
+        for i, k in act_rows:
+            X[i] = Ek[k]
+        if equilibria is not None:
+            X_eq, _, scan = (np.array(v) for v in equilibria.map(n_t)(X, Ek, p, L, W))
+            X = X_eq
+            # a guess: the compiled Newton result wherever the scan found a bracket (its 1e-12 test fails
+            # near Thelen's force-velocity kink at the motion's speeds, 790 of 804 nodes)
+            redo = np.nonzero(~(np.all(scan[0::5] > 0.5, axis=0) & np.all(np.isfinite(X), axis=0)))[0]
+        else:
+            redo = np.arange(0)
+        for k in redo:
             init = {f"{cp}/value": motion.q[k, j] for j, cp in enumerate(paths)}
             init.update({f"{cp}/speed": motion.qd[k, j] for j, cp in enumerate(paths)})
             X[:, k] = initial_state(model, init, excitation0=Ek[:, k], parameters=p)
@@ -222,17 +300,68 @@ def _guess(model, motion, p, static_cols, tau):
     return X[2 * nq:], E, V
 
 
+def _initial_function(model):
+    """(y0, e0, x_proj, l_MT, v_MT, p) -> residuals of the natural initial state, zero when every
+    activation equals its excitation and every elastic muscle is in the static equilibrium of
+    :func:`myodyn.initial.initial_state` (the exact muscle: no blended kinks) at fiber projection
+    x_proj (m): (a - e for each muscle with activation dynamics, then per elastic muscle its
+    equilibrium residual and s - s(x_proj))."""
+    n_p = len(model.parameters)
+    p = ca.SX.sym("p", n_p)
+    ys, es, xs, ls, ws, res = [], [], [], [], [], []
+    i_p = 0
+    for m0 in model.muscles:
+        keys = m0.parameters + tuple(getattr(m0.activation, "parameters", ()))
+        m = m0.with_values(**{key: p[i_p + j] for j, key in enumerate(keys)})
+        i_p += len(keys)
+        e, l_MT, v_MT = ca.SX.sym(f"e_{m.name}"), ca.SX.sym(f"l_{m.name}"), ca.SX.sym(f"w_{m.name}")
+        es.append(e), ls.append(l_MT), ws.append(v_MT)
+        if m.activation.states:
+            a_state = ca.SX.sym(f"a_{m.name}")
+            ys.append(a_state)
+            res.append(a_state - e)
+            a = m.activation.effective(a_state)
+        else:
+            a = e
+        if m.formulation.states:
+            x = ca.SX.sym(f"x_{m.name}")
+            xp = ca.SX.sym(f"xp_{m.name}")
+            ys.append(x), xs.append(xp)
+            res.append(equilibrium_residual(m, a, l_MT, v_MT, xp))
+            (s_eq,) = m.formulation.state_from_projection(m, l_MT, xp)
+            res.append(x - s_eq)
+    cat = lambda items: ca.vertcat(*items) if items else ca.SX(0, 1)     # noqa: E731
+    return ca.Function("natural_initial_state", [cat(ys), cat(es), cat(xs), cat(ls), cat(ws), p], [cat(res)],
+                       ["y0", "e0", "x_proj", "l_MT", "v_MT", "p"], ["residual"])
+
+
+def _interleave(nodes, mids):
+    """Columns node 0, mid 0, node 1, ... from (n, N+1) and (n, N) arrays."""
+    out = np.empty((nodes.shape[0], nodes.shape[1] + mids.shape[1]))
+    out[:, 0::2], out[:, 1::2] = nodes, mids
+    return out
+
+
+def _motion_and_moments(model, motion, p, parts, times):
+    """The motion at ``times`` (s) and its inverse dynamics there: the external moments linear
+    between the motion's samples (as they were given on them)."""
+    mot = motion.at(times)
+    ext = np.column_stack([np.interp(times, motion.time, parts["external_moment"][:, j])
+                           for j in range(motion.q.shape[1])])
+    return mot, inverse_dynamics(model, mot, p, ext)
+
+
 def solve_dynamic(strategy, model, motion, p, parts):
     from .static import StaticOptimization, solve_static
 
     sys_ = model.system
-    nq, n_t, n_m = sys_.n_q, motion.time.size, len(model.muscles)
+    nq, n_m = sys_.n_q, len(model.muscles)
     n_s = sys_.n_x - 2 * nq
     n_v = sum(1 for m in model.muscles if m.formulation.states)
     if n_m == 0:
         raise InputError(f"{model.source}: dynamic optimization needs muscles; model {model.name} has none")
-    if n_t < 3:
-        raise InputError(f"dynamic optimization needs at least 3 time nodes, the motion has {n_t}")
+    if motion.time.size < 3:
+        raise InputError(f"dynamic optimization needs at least 3 time nodes, the motion has {motion.time.size}")
     free = [j for j, c in enumerate(model.skeleton.coordinates) if not c.locked]
     reserves = strategy.reserve_forces(model)
     # without reserves asked for, weak helper reserves (held at 0) are there for a continuation when
@@ -240,64 +369,89 @@ def solve_dynamic(strategy, model, motion, p, parts):
     homotopy = not reserves
     solve_reserves = reserves or {model.coordinate_names[j]: HOMOTOPY_RESERVE for j in free}
     n_r = len(solve_reserves)
+    natural = strategy.initial_state == "natural"
     wall0 = _time.perf_counter()
+    report = _progress.current()
+
+    nodes, mesh_text = mesh_nodes(model, motion, strategy.mesh_interval)
+    t_n = motion.time[nodes]
+    h = np.diff(t_n)
+    N = h.size
+    t_all = _interleave(t_n[None, :], (0.5 * (t_n[:-1] + t_n[1:]))[None, :]).ravel()   # node, mid, node, ...
+    n_a = t_all.size
+    mot, parts_all = _motion_and_moments(model, motion, p, parts, t_all)
+    tau = np.asarray(parts_all["moment"]).T                                           # (n_q, n_a)
 
     static_cols, static_report, _ = solve_static(StaticOptimization(reserves=strategy.reserves or 1e3), model,
-                                                 motion, p, parts)
-    S0, E0, V0 = _guess(model, motion, p, static_cols, np.asarray(parts["moment"]).T)
+                                                 mot, p, parts_all)
 
-    t = motion.time
-    h = np.diff(t)
-    w = np.zeros(n_t)
-    w[:-1] += h / 2
-    w[1:] += h / 2
-    Q, QD = motion.q.T, motion.qd.T                                  # (n_q, n_t)
+    Q, QD = mot.q.T, mot.qd.T                                                        # (n_q, n_a)
     funcs = [sys_.muscle_functions[name] for name in model.muscle_names]
-    L = np.vstack([np.array(f.length.map(n_t)(Q, p)) for f in funcs])              # (n_m, n_t)
-    W = np.vstack([np.array(f.speed.map(n_t)(Q, QD, p)) for f in funcs])           # (n_m, n_t)
-    R = np.stack([np.array(f.moment_arms.map(n_t)(Q, p)) for f in funcs], axis=1)   # (n_q, n_m, n_t)
-    tau = np.asarray(parts["moment"]).T                                             # (n_q, n_t)
+    L = np.vstack([np.array(f.length.map(n_a)(Q, p)) for f in funcs])              # (n_m, n_a)
+    W = np.vstack([np.array(f.speed.map(n_a)(Q, QD, p)) for f in funcs])           # (n_m, n_a)
+    R = np.stack([np.array(f.moment_arms.map(n_a)(Q, p)) for f in funcs], axis=1)   # (n_q, n_m, n_a)
+    S0, E0, V0 = _guess(model, mot, p, static_cols, tau, L, W)
 
     kinks = _continuation(model)
     node, rate, act_rows = _node_functions(model, kinks)
-    act = [i for i, m in enumerate(model.muscles) if m.activation.states]     # excitation held per interval
+    act = [i for i, m in enumerate(model.muscles) if m.activation.states]
     fiber_rows = [i for i in range(n_s) if i not in act_rows]
     # the NLP's units: fiber lengths by l_M_opt (a ~0.1 m fiber moves the moment by ~1e4 N m per m); only on
     # the continuation's path: the exact Thelen elbow converged unscaled and stalled scaled (measured)
     s_scale = sys_.state_scales(p)[2 * nq:] if kinks else np.ones(n_s)
-    n_z = (n_s + n_m + n_v + n_r) * n_t
-    z_scale = np.concatenate([np.tile(s_scale, n_t), np.ones((n_m + n_v + n_r) * n_t)])
+    n_x0 = n_v if natural else 0
+    # variables: the muscle states, excitations and reserves at the nodes, fiber velocities at nodes and
+    # midpoints, the initial fiber projections (natural initial state); the midpoint states are the
+    # collocation's cubic there (compressed Hermite-Simpson: no variables, no bounds of their own). The moments
+    # are matched at the nodes only: at the midpoints too would leave no choice between the muscles (two
+    # muscles on one coordinate: two excitations per interval against two moments)
+    shapes = ((n_s, N + 1), (n_m, N + 1), (n_v, n_a), (n_r, N + 1))
+    sizes = np.cumsum([0] + [n * c for n, c in shapes] + [n_x0])
+    n_z = int(sizes[-1])
+    l_opt = np.array([p[model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]
+                      for m in model.muscles if m.formulation.states])
+    z_scale = np.concatenate([np.tile(s_scale, N + 1), np.ones((n_m + n_r) * (N + 1) + n_v * n_a), l_opt[:n_x0]])
     wz, b = ca.MX.sym("w", n_z), ca.MX.sym("b")
     z = ca.DM(z_scale) * wz
-    sizes = np.cumsum([0, n_s * n_t, n_m * n_t, n_v * n_t, n_r * n_t])
-    S, E, V, Rr = (ca.reshape(z[int(sizes[i]):int(sizes[i + 1])], n, n_t) for i, n in enumerate((n_s, n_m, n_v, n_r)))
-    Ydot, Res, F = node.map(n_t)(S, E, V, ca.DM(L), ca.DM(W), ca.DM(p), b)
-    half = ca.DM(h).T / 2
-    parts_g = []
-    if fiber_rows:                                  # trapezoidal rule on the fiber states
-        Sf, Yf = S[fiber_rows, :], Ydot[fiber_rows, :]
-        parts_g.append(ca.vec((Sf[:, 1:] - Sf[:, :-1] - (Yf[:, :-1] + Yf[:, 1:]) * ca.repmat(half, len(fiber_rows), 1))
-                              / s_scale[fiber_rows]))
-    if act:                                         # ... and on activation, with the interval's excitation
-        A, Ea = S[act_rows, :], E[act, :]
-        r0 = rate.map(n_t - 1)(A[:, :-1], Ea[:, :-1], ca.DM(p), b)
-        r1 = rate.map(n_t - 1)(A[:, 1:], Ea[:, :-1], ca.DM(p), b)
-        parts_g.append(ca.vec(A[:, 1:] - A[:, :-1] - (r0 + r1) * ca.repmat(half, len(act), 1)))
-        parts_g.append(ca.vec(Ea[:, -1] - Ea[:, -2]))         # the last node shows the last interval's value
+    Sk, E, V, Rr = (ca.reshape(z[int(sizes[i]):int(sizes[i + 1])], n, c) for i, (n, c) in enumerate(shapes))
+    XP0 = z[int(sizes[4]):int(sizes[5])]
+    Em = (E[:, :-1] + E[:, 1:]) / 2
+    on_nodes, on_mids = slice(0, n_a, 2), slice(1, n_a, 2)
+
+    def derivatives(S_, E_, V_, cols, n):
+        Y_, Res_, F_ = node.map(n)(S_, E_, V_, ca.DM(L[:, cols]), ca.DM(W[:, cols]), ca.DM(p), b)
+        if act:
+            rates = rate.map(n)(S_[act_rows, :], E_[act, :], ca.DM(p), b)
+            Y_ = ca.vertcat(*[rates[act_rows.index(i), :] if i in act_rows else Y_[i, :] for i in range(n_s)])
+        return Y_, Res_, F_
+
+    Dk, Res_k, F_k = derivatives(Sk, E, V[:, on_nodes], on_nodes, N + 1)
+    H = ca.repmat(ca.DM(h).T, n_s, 1)
+    Sm = (Sk[:, :-1] + Sk[:, 1:]) / 2 + H / 8 * (Dk[:, :-1] - Dk[:, 1:])
+    Dm, Res_m, _ = derivatives(Sm, Em, V[:, on_mids], on_mids, N)
+    inv_scale = ca.repmat(ca.DM(1.0 / s_scale), 1, N)
+    g_parts = [ca.vec((Sk[:, 1:] - Sk[:, :-1] - H / 6 * (Dk[:, :-1] + 4 * Dm + Dk[:, 1:])) * inv_scale),
+               ca.vec(Res_k), ca.vec(Res_m)]
     moments = []
     for j in free:                                                  # sum_i r_ij F_i + reserve = tau_j
-        row = ca.sum1(ca.DM(R[j]) * F)
+        row = ca.sum1(ca.DM(R[j][:, on_nodes]) * F_k)
         if model.coordinate_names[j] in solve_reserves:
             k = list(solve_reserves).index(model.coordinate_names[j])
             row = row + solve_reserves[model.coordinate_names[j]] * Rr[k, :]
-        moments.append(row - ca.DM(tau[j]).T)
+        moments.append(row - ca.DM(tau[j][on_nodes]).T)
     scale = max(1.0, float(np.max(np.abs(tau[free]))) if tau.size else 1.0)
-    g = ca.vertcat(*parts_g, ca.vec(Res), *[ca.vec(mm) / scale for mm in moments])
-    held = np.zeros(n_t)
-    held[:-1] = h
-    weights = np.array([held if i in act else w for i in range(n_m)])
-    J = ca.sum2(ca.sum1(ca.DM(weights) * E ** 2)) + (ca.mtimes(ca.sum1(Rr ** 2), ca.DM(w)) if n_r else 0)
-    report = _progress.current()
+    g_parts += [ca.vec(mm) / scale for mm in moments]
+    if natural:
+        g_parts.append(_initial_function(model)(Sk[:, 0], E[:, 0], XP0, ca.DM(L[:, 0]), ca.DM(W[:, 0]), ca.DM(p)))
+    g = ca.vertcat(*g_parts)
+    def integral_of_squares(X):       # exact for X linear on each interval: h/3 (x_k^2 + x_k x_k+1 + x_k+1^2)
+        Hx = ca.repmat(ca.DM(h / 3).T, X.shape[0], 1)
+        return ca.sum1(ca.sum2(Hx * (X[:, :-1] ** 2 + X[:, :-1] * X[:, 1:] + X[:, 1:] ** 2)))
+
+    w_rate = auto_rate_weight(model) if strategy.rate_weight == "auto" else float(strategy.rate_weight)
+    J = integral_of_squares(E) + (integral_of_squares(Rr) if n_r else 0)
+    if w_rate:                        # w int (de/dt)^2 dt, e linear on each interval
+        J = J + w_rate * ca.sum1(ca.sum2((E[:, 1:] - E[:, :-1]) ** 2 * ca.repmat(ca.DM(1.0 / h).T, n_m, 1)))
     ipopt = {"tol": strategy.tol, "max_iter": strategy.max_iter,
              "print_level": 5 if strategy.verbose else _progress.ipopt_print_level(),
              "sb": "yes", "mu_strategy": "adaptive",
@@ -305,8 +459,11 @@ def solve_dynamic(strategy, model, motion, p, parts):
              # problem is feasible and the objective settled: accept that, feasible to 1e-6 (reported as such)
              "acceptable_tol": 1e-2, "acceptable_iter": 10, "acceptable_constr_viol_tol": 1e-6,
              "acceptable_obj_change_tol": 1e-9}
+    if os.environ.get("MYODYN_IPOPT"):
+        import json
+        ipopt.update(json.loads(os.environ["MYODYN_IPOPT"]))
     nlp = {"x": wz, "p": b, "f": J, "g": g}
-    if kinks:          # many iterations over the stages: expand to SX once
+    if kinks or os.environ.get("MYODYN_SX"):          # many iterations over the stages: expand to SX once
         f_sx = ca.Function("dynamic_nlp", [wz, b], [J, g]).expand()
         w_sx, b_sx = ca.SX.sym("w", n_z), ca.SX.sym("b")
         J_sx, g_sx = f_sx(w_sx, b_sx)
@@ -325,16 +482,21 @@ def solve_dynamic(strategy, model, motion, p, parts):
     warm_solver = make("dynamic_distribution_warm", **WARM_START) if kinks else None
 
     s_lo, s_hi = _state_bounds(model, p)
-    a_min = np.array([float(getattr(m.activation, "minimum_activation", 0.0)) for m in model.muscles])
-    lbz = np.concatenate([np.tile(s_lo, n_t), np.tile(a_min, n_t), -1.0 * np.ones(n_v * n_t), -np.inf * np.ones(n_r * n_t)])
-    ubz = np.concatenate([np.tile(s_hi, n_t), np.ones(n_m * n_t), 1.0 * np.ones(n_v * n_t), np.inf * np.ones(n_r * n_t)])
-    z0 = np.concatenate([S0.ravel(order="F"), E0.ravel(order="F"), V0.ravel(order="F"), np.zeros(n_r * n_t)])
+    a_min = np.array([least_excitation(m) for m in model.muscles])
+    xp_lo = np.array([1e-3 * lo for lo in l_opt[:n_x0]])
+    lbz = np.concatenate([np.tile(s_lo, N + 1), np.tile(a_min, N + 1), -np.ones(n_v * n_a),
+                          -np.inf * np.ones(n_r * (N + 1)), xp_lo])
+    ubz = np.concatenate([np.tile(s_hi, N + 1), np.ones(n_m * (N + 1)), np.ones(n_v * n_a),
+                          np.inf * np.ones(n_r * (N + 1)), np.full(n_x0, np.inf)])
+    XP_guess = _projections(model, p, S0[:, 0], L[:, 0])[:n_x0]
+    z0 = np.concatenate([S0[:, on_nodes].ravel(order="F"), E0[:, on_nodes].ravel(order="F"), V0.ravel(order="F"),
+                         np.zeros(n_r * (N + 1)), XP_guess])
     z0 = np.clip(z0, lbz, ubz)
     if homotopy:                                  # the helper reserves are held at 0 ...
-        lbz[sizes[3]:], ubz[sizes[3]:] = 0.0, 0.0
+        lbz[sizes[3]:sizes[4]], ubz[sizes[3]:sizes[4]] = 0.0, 0.0
 
     stages = STAGES if kinks else (0.0,)
-    report(f"dynamic optimization: {n_z} variables, {g.numel()} constraints on {n_t} nodes; "
+    report(f"dynamic optimization: {n_z} variables, {g.numel()} constraints; {mesh_text}; Hermite-Simpson; "
            + (f"{len(stages)} stages through blended muscle kinks" if kinks else "one solve") + "; solving with IPOPT")
 
     def run(slv, x0, b_val, warm=None, what=""):
@@ -360,12 +522,12 @@ def solve_dynamic(strategy, model, motion, p, parts):
     iterations, solves = int(stats.get("iter_count", -1)), 1
     if homotopy and not stats.get("success", False):
         # ... unless that fails: then first with them, and again without them from there
-        lbz[sizes[3]:], ubz[sizes[3]:] = -np.inf, np.inf
+        lbz[sizes[3]:sizes[4]], ubz[sizes[3]:sizes[4]] = -np.inf, np.inf
         sol, st = run(solver, z0, stages[0], what=label(stages[0], f"again, with {HOMOTOPY_RESERVE:g} N m helper reserves"))
         iterations += int(st.get("iter_count", -1))
-        lbz[sizes[3]:], ubz[sizes[3]:] = 0.0, 0.0
+        lbz[sizes[3]:sizes[4]], ubz[sizes[3]:sizes[4]] = 0.0, 0.0
         z1 = np.array(sol["x"]).ravel() * z_scale
-        z1[sizes[3]:] = 0.0
+        z1[sizes[3]:sizes[4]] = 0.0
         sol, stats = run(solver, z1, stages[0], what=label(stages[0], "without the helper reserves, from there"))
         iterations, solves = iterations + int(stats.get("iter_count", -1)), 3
     stage_notes = [f"b = {stages[0]:g}: {stats.get('return_status', '?')}"]
@@ -374,97 +536,183 @@ def solve_dynamic(strategy, model, motion, p, parts):
                          (np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel()), label(b_val))
         iterations += int(stats.get("iter_count", -1))
         stage_notes.append(f"b = {b_val:g}: {stats.get('return_status', '?')} ({stats.get('iter_count', -1)} iterations)")
-    sol = dict(sol, x=np.array(sol["x"]).ravel() * z_scale)
-    zs = np.asarray(sol["x"]).ravel()
-    S_opt, E_opt, V_opt, R_opt = (zs[sizes[i]:sizes[i + 1]].reshape((n, n_t), order="F")
-                                  for i, n in enumerate((n_s, n_m, n_v, n_r)))
+    zs = np.array(sol["x"]).ravel() * z_scale
+    S_opt, E_opt, V_opt, R_opt = (zs[int(sizes[i]):int(sizes[i + 1])].reshape((n, c), order="F")
+                                  for i, (n, c) in enumerate(shapes))
     E_opt = np.clip(E_opt, a_min[:, None], 1.0)      # IPOPT may step 1e-8 past a bound (bound_relax_factor)
     g_val = np.array(sol["g"]).ravel()
     violation = float(np.max(np.abs(g_val))) if g_val.size else 0.0
+    if os.environ.get("MYODYN_DEBUG"):
+        o = 0
+        for gp in g_parts:
+            n = int(gp.numel()); blk = np.abs(g_val[o:o + n]); o += n
+            print("block", n, blk.max() if n else 0, int(np.argmax(blk)) if n else -1)
     solve_wall = _time.perf_counter() - wall0
+    success = bool(stats.get("success", False))
 
-    forces = np.array(node.map(n_t)(S_opt, E_opt, V_opt, L, W, p, stages[-1])[2]).reshape(n_m, n_t)
+    # -- the solution on the motion's own time points
+    T = motion.time
+    D_opt = np.array(node.map(N + 1)(S_opt, E_opt, V_opt[:, on_nodes], L[:, on_nodes], W[:, on_nodes], p,
+                                     stages[-1])[0])
+    if act:
+        D_opt[act_rows] = np.array(rate.map(N + 1)(S_opt[act_rows], E_opt[act], p, stages[-1]))
+    from scipy.interpolate import CubicHermiteSpline
+    S_T = CubicHermiteSpline(t_n, S_opt, D_opt, axis=1)(T) if n_s else np.zeros((0, T.size))
+    E_T = np.vstack([np.interp(T, t_n, E_opt[i]) for i in range(n_m)])
+    V_T = np.array([np.interp(T, t_all, V_opt[i]) for i in range(n_v)]).reshape(n_v, T.size)
+    R_T = np.array([np.interp(T, t_n, R_opt[i]) for i in range(n_r)]).reshape(n_r, T.size)
+    funcs_T = [(np.array(f.length.map(T.size)(motion.q.T, p)), np.array(f.speed.map(T.size)(motion.q.T, motion.qd.T, p)),
+                np.array(f.moment_arms.map(T.size)(motion.q.T, p))) for f in funcs]
+    L_T = np.vstack([x[0] for x in funcs_T])
+    W_T = np.vstack([x[1] for x in funcs_T])
+    R_arm = np.stack([x[2] for x in funcs_T], axis=1)                                # (n_q, n_m, n_t)
+    forces = np.array(node.map(T.size)(S_T, E_T, V_T, L_T, W_T, p, stages[-1])[2]).reshape(n_m, T.size)
     cols = {}
     paths = model.skeleton.coordinate_paths()
     ext = np.asarray(parts["external_moment"]).T.copy()              # (n_q, n_t) for the replay
     for j, cp in enumerate(paths):
-        cols[f"{cp}|muscle_moment"] = np.einsum("mt,mt->t", R[j], forces)
+        cols[f"{cp}|muscle_moment"] = np.einsum("mt,mt->t", R_arm[j], forces)
         c = model.coordinate_names[j]
         if c in reserves:
             k = list(reserves).index(c)
-            cols[f"{cp}|reserve_moment"] = R_opt[k] * reserves[c]
-            ext[j] += R_opt[k] * reserves[c]
+            cols[f"{cp}|reserve_moment"] = R_T[k] * reserves[c]
+            ext[j] += R_T[k] * reserves[c]
     state_names = model.states.names[2 * nq:]
     for i, m in enumerate(model.muscle_names):
-        cols[f"/forceset/{m}"] = E_opt[i]
+        cols[f"/forceset/{m}"] = E_T[i]
         for si, sn in enumerate(state_names):
             if sn.startswith(f"/forceset/{m}/"):
-                cols[sn] = S_opt[si]
+                cols[sn] = S_T[si]
         if f"/forceset/{m}/activation" not in cols:               # no activation dynamics
-            cols[f"/forceset/{m}/activation"] = E_opt[i]
+            cols[f"/forceset/{m}/activation"] = E_T[i]
         cols[f"/forceset/{m}|tendon_force"] = forces[i]
     reserve_use = {c: float(np.max(np.abs(cols[f"{paths[model.coordinate_names.index(c)]}|reserve_moment"])))
                    for c in reserves}
 
-    success = bool(stats.get("success", False))
-    msg = [f"direct collocation (trapezoidal, implicit muscle dynamics) on {n_t} nodes, minimising the integral "
-           f"of sum e^2" + (" + sum r^2 (reserves)" if reserves else ""),
+    # -- the initial state against the one simulate starts from
+    x0 = np.concatenate([motion.q[0], motion.qd[0], S_T[:, 0]])
+    init_msg = "initial state free (the optimiser's choice, not the state a simulation starts from)"
+    init_diff = math.nan
+    if natural:
+        given = {model.states.names[j]: motion.q[0, j] for j in range(nq)}
+        given.update({model.states.names[nq + j]: motion.qd[0, j] for j in range(nq)})
+        x_sim = initial_state(model, given, excitation0=E_T[:, 0], parameters=p)
+        scale_x = np.concatenate([np.ones(2 * nq), sys_.state_scales(p)[2 * nq:]])
+        init_diff = float(np.max(np.abs(x_sim - x0) / scale_x)) if n_s else 0.0
+        init_msg = (f"natural initial state (activation = excitation, muscles in equilibrium at t = {T[0]:g} s; "
+                    f"{init_diff:.2g} from the state myodyn simulate starts from, relative to each state's scale)")
+
+    msg = [f"direct collocation (Hermite-Simpson, implicit muscle dynamics, excitations linear between nodes), {mesh_text}, "
+           f"minimising the integral of sum e^2" + (" + sum r^2 (reserves)" if reserves else "")
+           + (f" + {w_rate:g} s x sum (de/dt)^2" if w_rate else ""),
            f"IPOPT: {stats.get('return_status', '?')} after {iterations} iterations"
            + (f" (3 solves: failed from the guess; with {HOMOTOPY_RESERVE:g} N m helper reserves; without them from "
               f"there)" if solves == 3 else ""),
-           f"max constraint violation {violation:.3g}"]
+           f"max constraint violation {violation:.3g}", init_msg]
     if kinks:
         msg.insert(2, "continuation through blended muscle kinks (" + "; ".join(stage_notes) + "), replayed on the "
                       "exact model")
     extra = {"reserve_use": reserve_use, "failed_times": ()}
-    stats_out = {"iterations": iterations, "objective": float(sol["f"]),
-                 "max_constraint_violation": violation, "static_guess_success": bool(static_report.success),
-                 **{f"max_reserve_moment_{c}": v for c, v in reserve_use.items()}}
+    stats_out = {"iterations": iterations, "rate_weight": w_rate, "objective": float(sol["f"]), "mesh_nodes": int(nodes.size),
+                 "mesh_interval": float(np.max(h)), "max_constraint_violation": violation,
+                 "static_guess_success": bool(static_report.success), "initial_state": strategy.initial_state,
+                 "initial_state_difference": init_diff, **{f"max_reserve_moment_{c}": v for c, v in reserve_use.items()}}
     if reserves:
         used = {c: v for c, v in reserve_use.items() if v > 1e-3}
         msg.append("reserves used: " + (", ".join(f"{c} up to {v:.3g} N m" for c, v in used.items()) if used
                                         else "none above 1e-3 N m"))
     if strategy.replay:
         try:
-            err = replay_error(model, motion, p, E_opt, S_opt, ext, held=act)
+            err, at = replay_error(model, motion, p, E_T, x0, ext)
         except (SolverError, ModelError) as e:
-            err = math.inf
-            msg.append(f"forward replay of the excitations failed: {e}")
+            err, at = math.inf, math.nan
+            msg.append(f"replay of the excitations (myodyn simulate of the written table from its first row) "
+                       f"failed: {e}")
         else:
-            msg.append(f"forward replay of the excitations (held over each interval; no feedback) stays within "
-                       f"{err:.3g} deg of the motion")
+            msg.append(f"replay of the excitations (myodyn simulate of the written table from its first row, default "
+                       f"tolerances, no feedback): within {err:.3g} deg of the motion"
+                       + (f" (largest at t = {at:g} s)" if err > 0 else ""))
         stats_out["replay_max_error_deg"] = err
         extra["replay_max_error_deg"] = err
+        if not err <= strategy.replay_tolerance:
+            growth, t_g = open_loop_growth(model, motion, p, S_T, E_T, ext)
+            msg.append(f"the replay misses the motion by more than the replay tolerance {strategy.replay_tolerance:g} deg"
+                       + (f"; the motion is open-loop unstable (growth rate up to {growth:.3g} 1/s, at t = {t_g:g} s: "
+                          f"errors grow e-fold every {1e3 / growth:.3g} ms), so an open-loop replay drifts; check it "
+                          f"closed-loop: myodyn.track the motion with these excitations as the initial guess"
+                          if growth > 0 else "; the linearised motion is open-loop stable: the excitations are not "
+                          "accurate enough (a finer mesh_interval may help)"))
+            stats_out["open_loop_growth_rate"] = growth
+            success = False
     report = SolverReport(success=success, message="; ".join(msg), method="dynamic-optimization (collocation, ipopt)",
                           wall_time=solve_wall, stats=stats_out)
     return cols, report, extra
 
 
-def replay_error(model, motion, p, E, S, ext, held=()):
-    """Largest |q_forward - q_motion| (deg) of a forward simulation from the motion's first state
-    and the muscle states S[:, 0], with excitations E (n_m, n_t) held over each interval for the
-    muscles in ``held`` (indices) and linear between nodes for the others, and external moments
-    ext (n_q, n_t) linear between nodes."""
-    from ..inputs import PiecewiseConstant, PiecewiseLinear
+def _projections(model, p, s0, l_MT):
+    """Fiber projections (m) of the elastic muscles' states s0 (n_s,) at path lengths l_MT (n_m,): the
+    guess of the natural initial state's x_proj."""
+    out, i = [], 0
+    for k, m in enumerate(model.muscles):
+        i += len(m.activation.states)
+        if m.formulation.states:
+            x = float(s0[i])
+            if m.formulation.kind == "tendon_force":
+                l_T = float(m.curves.tendon_force_length_inverse(max(x, 1e-6))) * \
+                    p[model.parameters.index(f"/forceset/{m.name}/tendon_slack_length")]
+                out.append(float(l_MT[k]) - l_T)
+            else:
+                l_opt = p[model.parameters.index(f"/forceset/{m.name}/optimal_fiber_length")]
+                alpha0 = p[model.parameters.index(f"/forceset/{m.name}/pennation_angle_at_optimal")]
+                out.append(max(float(pennation.projected_fiber_length(x, pennation.fiber_width(l_opt, alpha0))),
+                               1e-3 * l_opt))
+            i += len(m.formulation.states)
+    return np.array(out)
 
-    t = motion.time - motion.time[0]                  # simulate starts at t = 0
+
+def replay_error(model, motion, p, E, x0, ext):
+    """(largest |q_forward - q_motion| deg, the time s where it is) of a user's replay: a forward
+    simulation (:func:`myodyn.simulate`, default tolerances) of the excitation table E (n_m, n_t) on the
+    motion's time points (linear between them, as a CSV is read), from the state x0 (n_x,) of the
+    solution's first row, with external moments ext (n_q, n_t) linear between the points; the motion's
+    times shifted to start at 0 (simulate starts there)."""
+    from ..inputs import PiecewiseLinear
+
+    t = motion.time - motion.time[0]
     nq = model.system.n_q
     names = model.states.names
-    initial = {names[j]: motion.q[0, j] for j in range(nq)}
-    initial.update({names[nq + j]: motion.qd[0, j] for j in range(nq)})
-    initial.update({n: S[i, 0] for i, n in enumerate(names[2 * nq:])})
-    exc = {m: (PiecewiseConstant(tuple(t), tuple(np.clip(E[i, :-1], 0.0, 1.0))) if i in held
-               else PiecewiseLinear(tuple(t), tuple(np.clip(E[i], 0.0, 1.0))))
-           for i, m in enumerate(model.muscle_names)}
+    table = {"time": t, **{m: np.clip(E[i], 0.0, 1.0) for i, m in enumerate(model.muscle_names)}}
     external = {c: PiecewiseLinear(tuple(t), tuple(ext[j])) for j, c in enumerate(model.coordinate_names)
                 if np.any(ext[j] != 0.0)}
-    r = simulate(model, exc, t_end=float(t[-1]), initial=initial, output_dt=float(np.min(np.diff(t))) / 4,
-                 external=external or None, parameters=_named(model, p), rtol=1e-9, atol=1e-10)
-    err = 0.0
+    r = simulate(model, table, t_end=float(t[-1]), initial=dict(zip(names, x0)), output_dt=float(np.min(np.diff(t))),
+                 external=external or None, parameters=_named(model, p))
+    err = np.zeros(t.size)
     for j in range(nq):
-        q_sim = np.interp(t, r.time, r[names[j]])
-        err = max(err, float(np.max(np.abs(q_sim - motion.q[:, j]))))
-    return math.degrees(err)
+        err = np.maximum(err, np.abs(np.interp(t, r.time, r[names[j]]) - motion.q[:, j]))
+    k = int(np.argmax(err))
+    return math.degrees(float(err[k])), float(motion.time[k])
+
+
+#: samples along the motion at which the open-loop growth rate is evaluated
+GROWTH_SAMPLES = 60
+
+
+def open_loop_growth(model, motion, p, S, E, ext):
+    """(largest real part of the eigenvalues of df/dx along the solution, 1/s; the time s where it is):
+    > 0 where the open-loop system amplifies a perturbation (a replay without feedback drifts)."""
+    sys_ = model.system
+    T = motion.time
+    ks = np.unique(np.linspace(0, T.size - 1, min(GROWTH_SAMPLES, T.size)).astype(int))
+    X = np.vstack([motion.q.T, motion.qd.T, S])[:, ks]
+    U = np.zeros((sys_.n_u, ks.size))
+    U[:E.shape[0]] = E[:, ks]
+    U[E.shape[0]:E.shape[0] + ext.shape[0]] = ext[:, ks]
+    Jm = np.array(sys_.jacobian.map(ks.size)(T[ks][None, :] - T[0], X, U, p))
+    n = sys_.n_x
+    growth = np.array([float(np.max(np.linalg.eigvals(Jm[:, i * n:(i + 1) * n]).real))
+                       if np.all(np.isfinite(Jm[:, i * n:(i + 1) * n])) else -np.inf for i in range(ks.size)])
+    i = int(np.argmax(growth))
+    return float(growth[i]), float(T[ks[i]])
 
 
 def _named(model, p):

@@ -83,12 +83,8 @@ class Butterworth:
 
     def derivatives(self, t, q, where="motion"):
         from scipy.signal import butter, filtfilt
-        dt = np.diff(t)
-        h = float(np.mean(dt))
-        if np.max(np.abs(dt - h)) > 1e-6 * max(h, 1e-12) + 1e-12:
-            raise InputError(f"{where}: the Butterworth filter needs uniformly sampled time (steps from "
-                             f"{dt.min():g} to {dt.max():g} s); resample, or use smoothing=SmoothingSpline() "
-                             f"or Interpolate()")
+        h = uniform_step(t, where, "the Butterworth filter")
+        t = t[0] + h * np.arange(t.size)         # the sampling the file's rounded times stand for
         fs = 1.0 / h
         cutoff = self.cutoff
         if cutoff >= 0.5 * fs:
@@ -138,6 +134,42 @@ class SmoothingSpline:
 
 SMOOTHING = {"butterworth": Butterworth, "spline": SmoothingSpline, "none": Interpolate}
 
+#: the largest difference between a time step and the mean step taken as rounding, as a fraction of the
+#: step; beyond it the samples are not uniform (a missing frame differs by a whole step)
+ROUNDING_FRACTION = 0.05
+
+
+def time_resolution(t):
+    """The unit of the last decimal the times are written to (s): the largest 10^-d, d = 0..12, of
+    which every time is a whole multiple (to 1e-9 of the unit); 0 when no d fits (times computed, not
+    written)."""
+    for d in range(13):
+        unit = 10.0 ** -d
+        k = t / unit
+        if np.all(np.abs(k - np.round(k)) <= 1e-9 * np.maximum(1.0, np.abs(k))):
+            return unit
+    return 0.0
+
+
+def uniform_step(t, where, needs):
+    """The sampling step h (s) of times t (n_t,) that are uniform up to the rounding of their file:
+    every step within max(1e-6 h, one unit of the last decimal written, see :func:`time_resolution`)
+    of h, that unit at most :data:`ROUNDING_FRACTION` of h (times written to 6 decimals at 120 Hz:
+    0.008333 and 0.008334 s are one sampling). h = (t_end - t_0) / (n_t - 1). InputError otherwise,
+    naming ``where`` and what ``needs`` the uniform sampling."""
+    dt = np.diff(t)
+    h = float((t[-1] - t[0]) / (t.size - 1))
+    unit = time_resolution(t)
+    allowed = max(1e-6 * h, min(unit * (1.0 + 1e-6), ROUNDING_FRACTION * h)) + 1e-12
+    worst = float(np.max(np.abs(dt - h)))
+    if worst > allowed:
+        i = int(np.argmax(np.abs(dt - h)))
+        raise InputError(f"{where}: {needs} needs uniformly sampled time; the step from t = {t[i]:.9g} to "
+                         f"{t[i + 1]:.9g} s is {dt[i]:.9g} s against a mean step of {h:.9g} s (steps may differ by "
+                         f"the rounding of the file's times, here {allowed:.3g} s; a missing or extra sample is a "
+                         f"gap); resample, or use smoothing=SmoothingSpline() or Interpolate()")
+    return h
+
 
 # -- the motion --------------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -154,6 +186,25 @@ class Motion:
     source: str = "<python>"
     method: str = ""
     notes: tuple = field(default=())
+
+    def at(self, times) -> "Motion":
+        """The motion at other times (s, within [time[0], time[-1]]): on each sample interval the
+        quintic with the samples' q, q', q'' at both ends (C2; the same polynomial as the quintic
+        spline or cubic smoothing spline it came from, whose pieces end on the samples)."""
+        from scipy.interpolate import BPoly
+        times = np.asarray(times, dtype=float).ravel()
+        span = self.time[-1] - self.time[0]
+        if times.size and (times.min() < self.time[0] - 1e-9 * span or times.max() > self.time[-1] + 1e-9 * span):
+            raise InputError(f"{self.source}: times {times.min():g}..{times.max():g} s are outside the motion's "
+                             f"{self.time[0]:g}..{self.time[-1]:g} s")
+        times = np.clip(times, self.time[0], self.time[-1])
+        n_q = self.q.shape[1]
+        out = np.zeros((3, times.size, n_q))
+        for j in range(n_q):
+            y = np.stack([self.q[:, j], self.qd[:, j], self.qdd[:, j]], axis=1)
+            poly = BPoly.from_derivatives(self.time, y, orders=5)
+            out[0, :, j], out[1, :, j], out[2, :, j] = poly(times), poly.derivative(1)(times), poly.derivative(2)(times)
+        return Motion(times, out[0], out[1], out[2], self.coordinates, self.source, self.method, self.notes)
 
 
 def _check_time(t, where):

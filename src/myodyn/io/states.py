@@ -94,11 +94,17 @@ def disabled_forces(source) -> set:
 
 
 def read_initial_states(path, model, time: float = 0.0) -> InitialStates:
-    """The model's initial states from an OpenSim states file: the row at or just before ``time``."""
+    """The model's initial states from an OpenSim states file (.sto) or a myodyn result table (.sto or
+    .csv: its outputs and excitations are left aside): the row at or just before ``time``."""
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: initial states file not found")
-    header, names, data = read_sto(path)
+    if path.suffix.lower() == ".csv":          # a myodyn result table (radians, as myodyn writes them)
+        from .excitations import _read_table
+        header = {}
+        names, data = _read_table(path)
+    else:
+        header, names, data = read_sto(path)
     if not names or names[0].lower() != "time":
         raise InputError(f"{path}: the first column must be 'time', got {names[:1]}")
     if data.shape[0] == 0:
@@ -130,8 +136,11 @@ def read_initial_states(path, model, time: float = 0.0) -> InitialStates:
         values[state], columns[state] = v, col
         used.add(col)
     ignored, unknown = [], []
+    inputs = set(model.inputs.names) | {f"/forceset/{m}" for m in model.muscle_names}
     for lab in labels:
         if lab in used:
+            continue
+        if "|" in lab or lab in inputs:        # an output or an input of a myodyn result table: not a state
             continue
         (ignored if _component(lab) in model.omitted else unknown).append(lab)
     if unknown:                  # states of forces the model file switches off (OpenSim keeps their states)

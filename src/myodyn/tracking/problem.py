@@ -42,11 +42,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..continuation import auto_rate_weight
 from ..errors import InputError
 
 SCHEMES = ("hermite-simpson", "trapezoidal")
-#: excitation-rate weight (s) that ``rate_weight: auto`` gives models with first-order activation
-RATE_WEIGHT_KINKED = 1e-4
 #: default speed bounds, rad/s (as Moco's reference script)
 SPEED_BOUND = 20.0
 #: default bounds on a normalised tendon force state (Moco's reference script)
@@ -375,8 +374,7 @@ class TrackingProblem:
         except InputError as e:
             raise InputError(f"{self.source}: field 'parameters': {e}") from None
         if self.rate_weight == "auto":
-            kinked = any(m.activation.kind == "first_order" for m in model.muscles)
-            rate = RATE_WEIGHT_KINKED if kinked else 0.0
+            rate = auto_rate_weight(model)
         else:
             rate = float(self.rate_weight)
         return Resolved(self, model, (t0, t1), tracked, w, lo, hi, x0_fixed, final, caps, p, rate)
