@@ -75,8 +75,11 @@ def _cmd_simulate(a):
 
 
 def _finish(a, result, default_out, summary):
-    """Write the result (--out, else ``default_out``) and its figure (--plot); 0 if it succeeded."""
+    """Write the result (--out, else ``default_out``) and its figure (--plot); 0 if it succeeded. A failed
+    result is kept, but not under the name asked for: beside it as NAME.failed.EXT (exit status 1)."""
     out = Path(a.out) if a.out else Path(default_out)
+    if not result.success:
+        out = out.with_name(f"{out.stem}.failed{out.suffix}")
     result.write(out)
     print(f"{summary}; {result.report}")
     print(f"wrote {out} ({len(result.time)} rows, {len(result.names) + 1} columns)")
@@ -169,8 +172,14 @@ def _cmd_inverse(a):
                                             initial_state=a.initial_state, replay_tolerance=tolerance)
     in_degrees = True if a.in_degrees else (False if a.in_radians else None)
     result = myodyn.inverse(model, a.motion, method=method, smoothing=smoothing, in_degrees=in_degrees)
-    return _finish(a, result, f"{model.name}_inverse.csv",
+    code = _finish(a, result, f"{model.name}_inverse.csv",
                    f"{model.name}: inverse over {result.time[0]:g}..{result.time[-1]:g} s")
+    if a.method == "dynamic" and code == 0:
+        out = a.out or f"{model.name}_inverse.csv"
+        print(f"replay: myodyn simulate {a.model} --excitations {out} --initial-states {out} --t-end "
+              f"{result.time[-1] - result.time[0]:g}" + (f" (the motion starts at t = {result.time[0]:g} s; simulate "
+                                                         "starts at 0)" if result.time[0] != 0 else ""))
+    return code
 
 
 def _cmd_track(a):

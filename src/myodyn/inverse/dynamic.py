@@ -39,7 +39,6 @@ variables with b a parameter, each stage warm-started; the replay runs on the ex
 from __future__ import annotations
 
 import math
-import os
 import time as _time
 from dataclasses import dataclass
 
@@ -459,11 +458,8 @@ def solve_dynamic(strategy, model, motion, p, parts):
              # problem is feasible and the objective settled: accept that, feasible to 1e-6 (reported as such)
              "acceptable_tol": 1e-2, "acceptable_iter": 10, "acceptable_constr_viol_tol": 1e-6,
              "acceptable_obj_change_tol": 1e-9}
-    if os.environ.get("MYODYN_IPOPT"):
-        import json
-        ipopt.update(json.loads(os.environ["MYODYN_IPOPT"]))
     nlp = {"x": wz, "p": b, "f": J, "g": g}
-    if kinks or os.environ.get("MYODYN_SX"):          # many iterations over the stages: expand to SX once
+    if kinks:          # many iterations over the stages: expand to SX once (without: MX, 4x cheaper to build)
         f_sx = ca.Function("dynamic_nlp", [wz, b], [J, g]).expand()
         w_sx, b_sx = ca.SX.sym("w", n_z), ca.SX.sym("b")
         J_sx, g_sx = f_sx(w_sx, b_sx)
@@ -542,11 +538,6 @@ def solve_dynamic(strategy, model, motion, p, parts):
     E_opt = np.clip(E_opt, a_min[:, None], 1.0)      # IPOPT may step 1e-8 past a bound (bound_relax_factor)
     g_val = np.array(sol["g"]).ravel()
     violation = float(np.max(np.abs(g_val))) if g_val.size else 0.0
-    if os.environ.get("MYODYN_DEBUG"):
-        o = 0
-        for gp in g_parts:
-            n = int(gp.numel()); blk = np.abs(g_val[o:o + n]); o += n
-            print("block", n, blk.max() if n else 0, int(np.argmax(blk)) if n else -1)
     solve_wall = _time.perf_counter() - wall0
     success = bool(stats.get("success", False))
 
@@ -638,8 +629,9 @@ def solve_dynamic(strategy, model, motion, p, parts):
             growth, t_g = open_loop_growth(model, motion, p, S_T, E_T, ext)
             msg.append(f"the replay misses the motion by more than the replay tolerance {strategy.replay_tolerance:g} deg"
                        + (f"; the motion is open-loop unstable (growth rate up to {growth:.3g} 1/s, at t = {t_g:g} s: "
-                          f"errors grow e-fold every {1e3 / growth:.3g} ms), so an open-loop replay drifts; check it "
-                          f"closed-loop: myodyn.track the motion with these excitations as the initial guess"
+                          f"errors grow e-fold every {1e3 / growth:.3g} ms), so an open-loop replay drifts; a finer "
+                          f"mesh_interval reduces the drift, and myodyn track with this motion as its target finds "
+                          f"excitations for the whole forward model (a closed-loop check)"
                           if growth > 0 else "; the linearised motion is open-loop stable: the excitations are not "
                           "accurate enough (a finer mesh_interval may help)"))
             stats_out["open_loop_growth_rate"] = growth

@@ -3,11 +3,16 @@
 The mesh depends on the motion's content and the muscles' speed, not on the sampling rate. The
 target interval is
 
-    h* = min(MESH_MAX, ACTIVATION_FRACTION tau_act, 1 / (NODES_PER_PERIOD f_99))            (s)
+    h* = min(MESH_MAX, max(MESH_MIN, ACTIVATION_FRACTION tau_act), 1 / (NODES_PER_PERIOD f_99))    (s)
 
 with tau_act the shortest activation time constant of the model's muscles (s; none without
 activation dynamics) and f_99 the frequency below which 99 % of the power of the motion's
-accelerations lies (Hz, from its samples). A ``mesh_interval`` given by the user replaces h*
+accelerations lies (Hz, from its samples). The moments are matched at the nodes, so the muscle
+moment between them is the collocation's: its error, O(h^2), is what a replay without feedback
+integrates, and an elbow held against gravity at low activation amplifies it (growth rates of
+6-7 1/s measured on the De Groote elbow): a 30 -> 100 -> 50 deg reversal replays to 13 deg at
+h = 11 ms, 2.7 deg at 5 ms, 0.52 deg at 2.5 ms; a 30 -> 90 deg flexion to 2.2 deg at 15 ms and
+0.25 deg at 5 ms. A ``mesh_interval`` given by the user replaces h*
 (as Moco's ``mesh_interval``). The nodes are the motion's own samples, h* / step apart rounded to a
 whole number of samples (at least one), the first and the last sample included: so the excitations,
 linear between nodes, are written on the motion's time points exactly, and a replay of that table
@@ -21,8 +26,10 @@ from ..errors import InputError
 
 #: the coarsest target interval (s)
 MESH_MAX = 0.02
-#: h* at most this fraction of the shortest activation time constant
-ACTIVATION_FRACTION = 1.0
+#: h* at most this fraction of the shortest activation time constant ...
+ACTIVATION_FRACTION = 1.0 / 3.0
+#: ... but not below this (s): the cost grows with the nodes
+MESH_MIN = 0.005
 #: nodes per period of the motion's highest significant frequency
 NODES_PER_PERIOD = 20
 
@@ -49,7 +56,8 @@ def target_interval(model, motion) -> tuple:
     taus = [float(m.activation.activation_time_constant) for m in model.muscles
             if m.activation.states and hasattr(m.activation, "activation_time_constant")]
     if taus:
-        terms.append((ACTIVATION_FRACTION * min(taus), f"activation time constant {min(taus) * 1e3:g} ms"))
+        terms.append((max(MESH_MIN, ACTIVATION_FRACTION * min(taus)),
+                      f"a third of the activation time constant {min(taus) * 1e3:g} ms, at least {MESH_MIN * 1e3:g} ms"))
     f = content_frequency(motion)
     if f > 0:
         terms.append((1.0 / (NODES_PER_PERIOD * f), f"{NODES_PER_PERIOD} nodes per period of the motion's "
