@@ -228,7 +228,7 @@ def test_deactivation_is_slower_than_activation():
 @pytest.mark.parametrize("field", ["activation_time_constant", "deactivation_time_constant"])
 @pytest.mark.parametrize("value", [0.0, -0.015, float("nan")])
 def test_time_constants_must_be_positive(cls, owner, field, value):
-    with pytest.raises(ModelError, match=rf"{owner} activation: {field} must be > 0, got {value}"):
+    with pytest.raises(ModelError, match=rf"{owner} activation: {field} must be > 0 s, got {value}"):
         cls(**{field: value})
 
 

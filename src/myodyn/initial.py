@@ -10,6 +10,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from . import validate
 from .cache import system_cache
 from .errors import InputError, ModelError, SolverError
 from .muscle.musculotendon import MIN_PROJECTION, equilibrium_residual
@@ -31,14 +32,7 @@ def initial_state(model, initial=None, excitation0=None, parameters=None):
     for j, c in enumerate(model.skeleton.coordinates):
         x0[j] = c.default_value
     given = set()
-    for key, value in (initial or {}).items():
-        i = model.states.index(key, "state")
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            raise InputError(f"initial value of {key}: expected a number (SI units), got {value!r}") from None
-        if not math.isfinite(v):
-            raise InputError(f"initial value of {key}: must be finite, got {v}")
+    for i, v in given_states(model, initial).items():
         x0[i] = v
         given.add(i)
     for j, c in enumerate(model.skeleton.coordinates):
@@ -71,6 +65,55 @@ def initial_state(model, initial=None, excitation0=None, parameters=None):
                 x0[j:j + n_s] = equilibrium(model, m, a, q, qd, p)
         i += len(m.states)
     return x0
+
+
+def check_start(model, x0, u0):
+    """An :class:`InputError` when an elastic-tendon muscle without fiber damping starts at activation 0:
+    its explicit fiber velocity inverts the force-velocity curve at (F_T~/cos(alpha) - f_PE) / (a f_L),
+    a division by zero (De Groote 2016's explicit form, Thelen 2003 eq. 6), so no integrator can take a
+    first step (myodyn's Rosenbrock: "step size fell below 1e-14 s"; OpenSim 4.6 on the same DeGroote
+    model: "Unable to advance time past 0"). ``x0`` (n_x,), ``u0`` (n_m,) excitations at t = 0."""
+    i = 2 * len(model.skeleton.coordinates)
+    for k, m in enumerate(model.muscles):
+        n_act = len(m.activation.states)
+        a = float(m.activation.effective(x0[i])) if n_act else float(u0[k])
+        divides = m.formulation.kind == "tendon_force" or (m.formulation.kind == "fiber_length"
+                                                          and not m.formulation.fiber_damping > 0)
+        if divides and not a > 0:
+            given = f"initial activation {x0[i]:g}" if n_act else f"excitation {u0[k]:g} at t = 0 (no activation dynamics)"
+            hint = (f"give an excitation > 0 at t = 0 (e.g. 0.01) or initial={{'{m.name}/activation': 0.01}}" if n_act
+                    else "give an excitation > 0 at t = 0 (e.g. 0.01)")
+            raise InputError(f"{model.source}: muscle {m.name} starts at activation 0 ({given}): its "
+                             f"{m.formulation.kind} dynamics divide by the activation, so the integration cannot "
+                             f"start (OpenSim stops the same way); {hint}")
+        i += len(m.states)
+
+
+def given_states(model, initial, source="initial value of") -> dict:
+    """{state index: value (SI)} of the given initial values ``initial`` ({name: value}), each checked
+    by its quantity's rule (:mod:`myodyn.validate`: activations in [0, 1], fiber lengths > 0 m,
+    normalised tendon forces >= 0, angles and speeds finite; an :class:`InputError` naming the
+    state, the rule and the value). A coordinate value outside the coordinate's range warns
+    (:class:`~myodyn.validate.MyodynWarning`; an error for a clamped coordinate, see :func:`initial_state`)."""
+    out = {}
+    nq = len(model.skeleton.coordinates)
+    for key, value in (initial or {}).items():
+        i = model.states.index(key, "state")
+        where = f"{source} {key}"
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: expected a number (SI units), got {value!r}") from None
+        path = model.states.names[i]
+        v = validate.check(path.rsplit("/", 1)[-1], v, where, InputError)
+        if i < nq:
+            c = model.skeleton.coordinates[i]
+            lo, hi = c.range
+            if not c.clamped and not lo <= v <= hi:
+                validate.warn(f"{model.source}: {where}: {math.degrees(v):.6g} deg is outside the range of {c.name}, "
+                              f"[{math.degrees(lo):.6g}, {math.degrees(hi):.6g}] deg")
+        out[i] = v
+    return out
 
 
 def _muscle_equilibrium_functions(m0, shared):
@@ -242,9 +285,8 @@ def initial_states(model, initial=None, excitation0=None, parameters=None):
     for j, c in enumerate(model.skeleton.coordinates):
         base[j] = c.default_value
     given = set()
-    for key, value in (initial or {}).items():
-        i = model.states.index(key, "state")
-        base[i] = float(value)
+    for i, v in given_states(model, initial).items():
+        base[i] = v
         given.add(i)
     X0 = np.tile(base, (n_case, 1))
     u0 = np.zeros(len(model.muscles)) if excitation0 is None else np.asarray(excitation0, dtype=float)

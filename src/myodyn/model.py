@@ -8,11 +8,13 @@ parameters ``/forceset/M/max_isometric_force`` and friends.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
+from . import validate
 from .errors import InputError, ModelError
 
 
@@ -65,6 +67,11 @@ class Model:
             if unknown:
                 raise ModelError(f"{self.source}: muscle {m.name}: path point on unknown body {sorted(unknown)}; "
                                  f"bodies are {sorted(bodies)}")
+        for c in self.skeleton.coordinates:
+            lo, hi = c.range
+            if not lo <= c.default_value <= hi:
+                validate.warn(f"{self.source}: coordinate {c.name}: default_value {math.degrees(c.default_value):.6g} deg "
+                              f"is outside its range [{math.degrees(lo):.6g}, {math.degrees(hi):.6g}] deg")
         coords = self.coordinate_names
         for f in self.passive_forces:
             if f.coordinate not in coords:
@@ -125,12 +132,23 @@ class Model:
             values += [float(getattr(m.activation, k)) for k in getattr(m.activation, "parameters", ())]
         return np.array(values, dtype=float)
 
-    def parameter_vector(self, overrides: dict | None = None) -> np.ndarray:
-        """p with some entries replaced, e.g. ``{"flexor/max_isometric_force": 300.0}``."""
+    def parameter_vector(self, overrides: dict | None = None, source: str = "parameters") -> np.ndarray:
+        """p with some entries replaced, e.g. ``{"flexor/max_isometric_force": 300.0}``, each checked
+        by its quantity's rule (:mod:`myodyn.validate`: an :class:`InputError` naming ``source``, the
+        parameter, the rule and the value)."""
         p = self.parameter_values.copy()
         for key, value in (overrides or {}).items():
-            p[self.parameters.index(key, "parameter")] = float(value)
+            i = self.parameters.index(key, "parameter")
+            p[i] = self.check_parameter(self.parameters.names[i], value, f"{source}[{key!r}]")
         return p
+
+    def check_parameter(self, path: str, value, where: str) -> float:
+        """``value`` (SI) for parameter ``path`` if its rule allows it, else an :class:`InputError`."""
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: expected a number (SI units), got {value!r}") from None
+        return validate.check(path.rsplit("/", 1)[-1], v, where, InputError)
 
     # -- compiled system ---------------------------------------------------------------------
     @cached_property

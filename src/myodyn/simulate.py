@@ -21,7 +21,7 @@ from .cache import remember, system_cache
 from .compiled import (compiled_rosenbrock, compiled_rosenbrock_if_built, evaluate_outputs, input_function,
                        rosenbrock_built)
 from .errors import InputError, SolverError
-from .initial import initial_state, initial_states
+from .initial import check_start, initial_state, initial_states
 from .io.states import InitialStates, provenance, read_initial_states
 from .native import STATUS_MESSAGES, compiler
 from .results import Result, SolverReport
@@ -218,6 +218,54 @@ def _rk4(sys, strategy, t_end, schedule, x0, p):
     return np.hstack([x0[:, None], X]), {"steps": n}
 
 
+#: a result is flagged failed when an activation leaves [-ACTIVATION_SLACK, 1 + ACTIVATION_SLACK] (first-order
+#: dynamics keep it inside [0, 1] under excitations in [0, 1]: beyond this an integrator has gone unstable), a
+#: normalised tendon force falls below -ACTIVATION_SLACK, a fiber length is not > 0 m, or a coordinate goes more
+#: than COORDINATE_SLACK rad (a full turn) beyond its range (RK4 past its stability limit on the elbow at
+#: h = 0.05 s: 2e12 deg; on the Millard arm2dof at h = 0.01 s, "ok" before, fiber lengths down to -3.9 m)
+ACTIVATION_SLACK = 0.01
+COORDINATE_SLACK = 2 * math.pi
+
+
+def state_violations(model, times, X) -> list[str]:
+    """What is wrong with the states X (n_x, n_t) at ``times`` (s): non-finite values, or states
+    outside their physical bounds (see :data:`ACTIVATION_SLACK`), each with the first time it
+    happens and the worst value; [] when nothing is."""
+    out = []
+    names = model.states.names
+    bad = ~np.isfinite(X)
+    if bad.any():
+        i, k = np.argwhere(bad)[np.argmin(np.argwhere(bad)[:, 1])]
+        out.append(f"non-finite values in the solution (first {names[i]} at t = {times[k]:.6g} s)")
+    nq = len(model.skeleton.coordinates)
+    with np.errstate(invalid="ignore"):
+        for i, name in enumerate(names):
+            x = X[i]
+            kind = name.rsplit("/", 1)[-1]
+            if i < nq:
+                lo, hi = model.skeleton.coordinates[i].range
+                wrong, what = (x < lo - COORDINATE_SLACK) | (x > hi + COORDINATE_SLACK), \
+                    f"more than a full turn outside its range [{math.degrees(lo):.4g}, {math.degrees(hi):.4g}] deg"
+                scale = 180.0 / math.pi
+            elif kind == "activation":
+                wrong = (x < -ACTIVATION_SLACK) | (x > 1 + ACTIVATION_SLACK)
+                what, scale = "outside [0, 1]", 1.0
+            elif kind == "fiber_length":
+                wrong, what, scale = x <= 0, "not > 0 m", 1.0
+            elif kind == "normalized_tendon_force":
+                wrong, what, scale = x < -ACTIVATION_SLACK, "negative", 1.0
+            else:
+                continue
+            if wrong.any():
+                k = int(np.argmax(wrong))
+                worst = x[wrong][np.argmax(np.abs(x[wrong]))]
+                unit = " deg" if i < nq else ""
+                out.append(f"{name} {what} from t = {times[k]:.6g} s (reaching {worst * scale:.6g}{unit})")
+    if len(out) > 3:
+        out = out[:3] + [f"and {len(out) - 3} more states"]
+    return out + ["the result is not to be trusted"] if out else []
+
+
 def _derived(sys, times, X, schedule, p):
     """The inputs and outputs columns (n_t, n_u + n_y) of a result: the schedule's values and the outputs."""
     U = schedule(times)
@@ -337,6 +385,7 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
         compiled_rosenbrock(sys)
     u0 = schedule(0.0)[: model.n_excitations, 0]
     x0 = initial_state(model, initial, u0, p)
+    check_start(model, x0, u0)
     times = output_times(t_end, output_dt)
     wall0 = _time.perf_counter()
     if isinstance(integrator, Adaptive):
@@ -362,10 +411,12 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
                          f"got {integrator!r}")
     wall = _time.perf_counter() - wall0
 
-    ok = bool(np.all(np.isfinite(X)))
+    violations = state_violations(model, times, X)
+    ok = not violations
     messages = [f"no excitation given for {', '.join(missing)}: held at 0"] if missing else []
-    if not ok:
-        messages.append("non-finite values in the solution")
+    if violations and isinstance(integrator, RK4):
+        violations[-1] += f" (RK4 step {integrator.step:g} s: try a smaller step, or an adaptive integrator)"
+    messages += violations
     report = SolverReport(success=ok, method=integrator.name, wall_time=wall,
                           message="; ".join(messages) or "integrated to t_end",
                           stats={k: v for k, v in dict(stats).items() if isinstance(v, (int, float, bool, str))})
@@ -426,6 +477,7 @@ def simulate_batch(model, excitations=None, t_end=1.0, initial=None, output_dt=0
     schedule, source, _ = input_schedule(model, excitations, external, t_end)
     u0 = schedule(0.0)[: model.n_excitations, 0]
     X0, errors = initial_states(model, initial, u0, P)
+    check_start(model, X0[0], u0)
     times = output_times(t_end, output_dt)
     native = compiled_rosenbrock(sys)
     seg_t, seg_c = segments(schedule, t_end)
@@ -449,8 +501,6 @@ def simulate_batch(model, excitations=None, t_end=1.0, initial=None, output_dt=0
         elif code[c]:
             status.append(f"Rosenbrock integration stopped at t = {stats[c, 4]:.6g} s: "
                           f"{STATUS_MESSAGES.get(int(code[c]), int(code[c]))}")
-        elif not np.all(np.isfinite(states[c])):
-            status.append("non-finite values in the solution")
         else:
-            status.append("ok")
+            status.append("; ".join(state_violations(model, times, states[c].T)) or "ok")
     return BatchResult(times, tuple(model.states.names), states, status, stats, wall)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _ops as op
+from .. import validate
 from ..errors import ModelError
 from .wrap import MANDATORY, WRAPPED, WrapCylinder
 from .wrap_ellipsoid import WrapEllipsoid
@@ -36,10 +37,8 @@ class PathPoint:
     location: tuple
 
     def __post_init__(self):
-        loc = tuple(float(v) for v in np.asarray(self.location, dtype=float).ravel())
-        if len(loc) != 3:
-            raise ModelError(f"path point {self.name}: location must have 3 components (m), got {self.location}")
-        object.__setattr__(self, "location", loc)
+        object.__setattr__(self, "location", validate.finite_vector(self.location, f"path point {self.name}",
+                                                                    "location", 3, "m"))
 
 
     def position(self, skeleton, q):

@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .. import _ops as op
-from ..errors import ModelError
+from .. import validate
 
 
 def first_order_activation_rate(a, u, activation_time_constant, deactivation_time_constant, minimum_activation,
@@ -46,10 +46,10 @@ def smooth_activation_rate(a, u, activation_time_constant, deactivation_time_con
     return ((f + 0.5) / (activation_time_constant * c) + c * (0.5 - f) / deactivation_time_constant) * (u - a)
 
 
-def _check_positive(owner, **values):
+def _check(owner, **values):
+    """Each value by its rule in :mod:`myodyn.validate` (symbols pass)."""
     for field, value in values.items():
-        if isinstance(value, (int, float)) and not value > 0:
-            raise ModelError(f"{owner}: {field} must be > 0, got {value}")
+        validate.check(field, value, owner)
 
 
 @dataclass(frozen=True)
@@ -75,12 +75,9 @@ class FirstOrderActivation:
     parameters = ("activation_time_constant", "deactivation_time_constant")
 
     def __post_init__(self):
-        _check_positive("first_order activation", activation_time_constant=self.activation_time_constant,
-                        deactivation_time_constant=self.deactivation_time_constant)
-        if not 0.0 <= self.minimum_activation < 1.0:
-            raise ModelError(f"first_order activation: minimum_activation must be in [0, 1), got {self.minimum_activation}")
-        if isinstance(self.switch_smoothing, (int, float)) and not self.switch_smoothing >= 0:
-            raise ModelError(f"first_order activation: switch_smoothing must be >= 0, got {self.switch_smoothing}")
+        _check("first_order activation", activation_time_constant=self.activation_time_constant,
+               deactivation_time_constant=self.deactivation_time_constant, minimum_activation=self.minimum_activation,
+               switch_smoothing=self.switch_smoothing)
 
     def rate(self, a, u):
         return first_order_activation_rate(a, u, self.activation_time_constant, self.deactivation_time_constant,
@@ -117,10 +114,9 @@ class SmoothActivation:
     parameters = ("activation_time_constant", "deactivation_time_constant")
 
     def __post_init__(self):
-        _check_positive("smooth activation", activation_time_constant=self.activation_time_constant,
-                        deactivation_time_constant=self.deactivation_time_constant, smoothing=self.smoothing)
-        if not 0.0 <= self.minimum_activation < 1.0:
-            raise ModelError(f"smooth activation: minimum_activation must be in [0, 1), got {self.minimum_activation}")
+        _check("smooth activation", activation_time_constant=self.activation_time_constant,
+               deactivation_time_constant=self.deactivation_time_constant, smoothing=self.smoothing,
+               minimum_activation=self.minimum_activation)
 
     def rate(self, a, u):
         return smooth_activation_rate(a, u, self.activation_time_constant, self.deactivation_time_constant,

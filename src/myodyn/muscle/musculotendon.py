@@ -30,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields, replace
 
 from .. import _ops as op
+from .. import validate
 from ..errors import ModelError
 from . import pennation
 from .activation import FirstOrderActivation
@@ -325,15 +326,8 @@ class Muscle:
                   "max_contraction_velocity", "pennation_angle_at_optimal")
 
     def __post_init__(self):
-        rules = {"max_isometric_force": "> 0", "optimal_fiber_length": "> 0",
-                 "tendon_slack_length": "> 0", "max_contraction_velocity": "> 0"}
-        for name, rule in rules.items():
-            value = getattr(self, name)
-            if isinstance(value, (int, float)) and not value > 0:
-                raise ModelError(f"{self.name}: {name} must be {rule}, got {value}")
-        a0 = self.pennation_angle_at_optimal
-        if isinstance(a0, (int, float)) and not 0.0 <= a0 < 1.5707963267948966:
-            raise ModelError(f"{self.name}: pennation_angle_at_optimal must be in [0, pi/2) rad, got {a0}")
+        for name in self.parameters:      # the rules of myodyn.validate, shared with parameters= overrides
+            object.__setattr__(self, name, validate.check(name, getattr(self, name), self.name))
 
     @property
     def states(self) -> tuple[str, ...]:

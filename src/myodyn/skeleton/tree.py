@@ -19,14 +19,12 @@ import numpy as np
 
 from .. import _ops as op
 from .. import rotation as rot
+from .. import validate
 from ..errors import ModelError
 
 
-def _vec3(owner, name, value):
-    v = tuple(float(x) for x in np.asarray(value, dtype=float).ravel())
-    if len(v) != 3:
-        raise ModelError(f"{owner}: {name} must have 3 components, got {value}")
-    return v
+def _vec3(owner, name, value, unit="m"):
+    return validate.finite_vector(value, owner, name, 3, unit)
 
 
 @dataclass(frozen=True)
@@ -40,15 +38,10 @@ class Body:
     inertia: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     def __post_init__(self):
-        if not (isinstance(self.mass, (int, float)) and self.mass > 0):
-            raise ModelError(f"body {self.name}: mass must be > 0 kg, got {self.mass}")
-        object.__setattr__(self, "mass_center", _vec3(f"body {self.name}", "mass_center", self.mass_center))
-        inertia = tuple(float(x) for x in np.asarray(self.inertia, dtype=float).ravel())
-        if len(inertia) != 6:
-            raise ModelError(f"body {self.name}: inertia must be (Ixx, Iyy, Izz, Ixy, Ixz, Iyz), got {self.inertia}")
-        if min(inertia[:3]) < 0:
-            raise ModelError(f"body {self.name}: principal moments of inertia must be >= 0 kg m^2, got {inertia[:3]}")
-        object.__setattr__(self, "inertia", inertia)
+        owner = f"body {self.name}"
+        object.__setattr__(self, "mass", validate.check("mass", self.mass, owner))
+        object.__setattr__(self, "mass_center", _vec3(owner, "mass_center", self.mass_center))
+        object.__setattr__(self, "inertia", validate.inertia(self.inertia, owner))
 
 
 @dataclass(frozen=True)
@@ -64,7 +57,8 @@ class Coordinate:
     locked: bool = False
 
     def __post_init__(self):
-        lo, hi = (float(x) for x in self.range)
+        lo, hi = validate.finite_vector(self.range, f"coordinate {self.name}", "range", 2, "rad")
+        validate.check("value", self.default_value, f"coordinate {self.name}: default_value")
         if not lo < hi:
             raise ModelError(f"coordinate {self.name}: range must be (min, max) with min < max, got {self.range}")
         object.__setattr__(self, "range", (lo, hi))
@@ -73,8 +67,8 @@ class Coordinate:
 def _orientation(owner, name, value):
     """A frame orientation: a number (rad about z) or body-fixed x-y-z angles (3,) rad."""
     if isinstance(value, (int, float)):
-        return (0.0, 0.0, float(value))
-    return _vec3(owner, name, value)
+        return _vec3(owner, name, (0.0, 0.0, value), "rad")
+    return _vec3(owner, name, value, "rad")
 
 
 @dataclass(frozen=True)
@@ -183,7 +177,7 @@ class Skeleton:
 
     def __post_init__(self):
         object.__setattr__(self, "bodies", tuple(self.bodies))
-        object.__setattr__(self, "gravity", _vec3("model", "gravity", self.gravity))
+        object.__setattr__(self, "gravity", _vec3("model", "gravity", self.gravity, "m/s^2"))
         names = [b.name for b in self.bodies]
         if "ground" in names or len(set(names)) != len(names):
             raise ModelError(f"body names must be unique and not 'ground', got {names}")

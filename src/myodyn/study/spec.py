@@ -57,6 +57,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import validate
 from ..errors import InputError
 
 DELAY = "excitation_delay"
@@ -125,26 +126,17 @@ class ParameterSpace:
     def names(self) -> list[str]:
         return list(self.default)
 
-    #: allowed ranges (SI) by the parameter's last path element: (low, high, low included)
-    RANGES = {"max_isometric_force": (0.0, math.inf, False), "optimal_fiber_length": (0.0, math.inf, False),
-              "tendon_slack_length": (0.0, math.inf, False), "max_contraction_velocity": (0.0, math.inf, False),
-              "activation_time_constant": (0.0, math.inf, False), "deactivation_time_constant": (0.0, math.inf, False),
-              "pennation_angle_at_optimal": (0.0, math.pi / 2, True), "upper_stiffness": (0.0, math.inf, True),
-              "lower_stiffness": (0.0, math.inf, True), "damping": (0.0, math.inf, True),
-              "transition": (0.0, math.inf, False), "stiffness": (0.0, math.inf, True), DELAY: (0.0, math.inf, True)}
-
     def allows(self, path: str, values) -> np.ndarray:
-        """Whether each of ``values`` (array, SI) lies in the parameter's physical range."""
-        lo, hi, closed = self.RANGES.get(path.rsplit("/", 1)[-1], (-math.inf, math.inf, True))
-        v = np.asarray(values, dtype=float)
-        return ((v >= lo) if closed else (v > lo)) & (v < hi) & np.isfinite(v)
+        """Whether each of ``values`` (array, SI) lies in the parameter's physical range (the rule of
+        its quantity in :mod:`myodyn.validate`, shared with models and ``parameters=``)."""
+        return validate.rule(path).allows(values)
 
     def check(self, path: str, value: float, where: str):
         """Raise if ``value`` is outside the parameter's physical range (named in the message)."""
         if not self.allows(path, value):
-            lo, hi, closed = self.RANGES.get(path.rsplit("/", 1)[-1], (-math.inf, math.inf, True))
-            rng = f"{'[' if closed else '('}{lo:g}, {hi:g})"
-            raise InputError(f"{where}: {path} = {value:.6g} is outside its allowed range {rng} (SI units)")
+            r = validate.rule(path)
+            raise InputError(f"{where}: {path} = {value:.6g} is outside its allowed range: {r.text()}"
+                             f"{' ' + r.unit if r.unit else ''} (SI units)")
 
     def resolve(self, path, where: str) -> str:
         """The full path of ``path`` (full, ``muscle/param`` or ``muscle.param``), or an error
