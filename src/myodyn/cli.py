@@ -53,11 +53,22 @@ def _parse_init(items, model):
     return out
 
 
+def _check_outputs(a, default_out, report=False):
+    """--out (or its default), --plot (and --report) checked before any work (:mod:`myodyn.outputs`)."""
+    from .outputs import check_output
+    check_output(a.out or default_out, "table", "--out")
+    if getattr(a, "plot", None):
+        check_output(a.plot, "figure", "--plot")
+    if report and a.report:
+        check_output(a.report, "report", "--report")
+
+
 def _cmd_simulate(a):
     import myodyn
     from .io.excitations import read_excitations
 
     model = _load(a)
+    _check_outputs(a, f"{model.name}_simulation.csv")
     exc = read_excitations(a.excitations, model) if a.excitations else None
     initial = _parse_init(a.init, model)
     if a.integrator == "auto":
@@ -76,12 +87,13 @@ def _cmd_simulate(a):
 
 def _finish(a, result, default_out, summary):
     """Write the result (--out, else ``default_out``) and its figure (--plot); 0 if it succeeded."""
+    from .outputs import write_or_keep
     out = Path(a.out) if a.out else Path(default_out)
-    result.write(out)
     print(f"{summary}; {result.report}")
+    write_or_keep(result.write, out, "result table")
     print(f"wrote {out} ({len(result.time)} rows, {len(result.names) + 1} columns)")
     if a.plot:
-        result.plot(a.plot)
+        write_or_keep(result.plot, a.plot, "figure")
         print(f"wrote {a.plot}")
     return 0 if result.success else 1
 
@@ -92,7 +104,8 @@ def _cmd_demo(a):
     import myodyn
     from .io.excitations import read_excitations
 
-    out = Path(a.out_dir)
+    from .outputs import check_folder
+    out = check_folder(a.out_dir, "--out-dir")
     out.mkdir(parents=True, exist_ok=True)
     model = myodyn.load("elbow")
     t = np.round(np.arange(0, 1.5001, 0.01), 10)
@@ -151,6 +164,7 @@ def _cmd_inverse(a):
     from .inverse import Butterworth, Interpolate, SmoothingSpline
 
     model = _load(a)
+    _check_outputs(a, f"{model.name}_inverse.csv")
     if a.filter == "none":
         smoothing = Interpolate()
     elif a.filter == "spline":
@@ -175,7 +189,10 @@ def _cmd_track(a):
 
     from .tracking import TrackingProblem, load_problem, read_target, track
 
+    from .outputs import write_or_keep
+
     model = _load(a)
+    _check_outputs(a, f"{model.name}_tracking.csv", report=True)
     target = read_target(a.target) if a.target else None
     problem = load_problem(a.problem, target=target) if a.problem else TrackingProblem(target=target)
     changes = {k: v for k, v in (("mesh", a.mesh), ("scheme", a.scheme), ("tol", a.tol), ("max_iter", a.max_iter))
@@ -197,7 +214,7 @@ def _cmd_track(a):
               f"({origin['max_iter']})")
     print(f"{model.name}: {r.report}")
     out = Path(a.out) if a.out else Path(f"{model.name}_tracking.csv")
-    r.write(out)
+    write_or_keep(r.write, out, "solution table")
     nq = len(model.coordinate_names)
     init = " ".join(f"--init {c}={math.degrees(r.states[j, 0]):.6g}deg" for j, c in enumerate(model.coordinate_names))
     init += "".join(f" --init {c}/speed={math.degrees(r.states[nq + j, 0]):.6g}deg/s"
@@ -205,10 +222,10 @@ def _cmd_track(a):
     print(f"wrote {out} ({r.time.size} rows; replay: myodyn simulate {a.model} --excitations {out} "
           f"--t-end {r.time[-1] - r.time[0]:g} {init})")
     if a.report:
-        r.write_report(a.report)
+        write_or_keep(r.write_report, a.report, "report")
         print(f"wrote {a.report}")
     if a.plot:
-        r.plot(a.plot)
+        write_or_keep(r.plot, a.plot, "figure")
         print(f"wrote {a.plot}")
     return 0 if r.success else 1
 
@@ -262,7 +279,11 @@ def _cmd_inspect(a):
 
 
 def _cmd_study(a):
+    from .outputs import check_folder
     from .study import read_study, run
+    from .study.execute import check_execution
+    check_execution(a.workers, a.scheduler)
+    check_folder(a.out, "--out")
     study = read_study(a.study)
     table = run(study, a.out, workers=a.workers, scheduler=a.scheduler, trajectories=a.trajectories,
                 progress=_progress(a) is not False, report=not a.no_report)
@@ -292,6 +313,54 @@ def _cmd_models(a):
     return 0
 
 
+def _tolerance(option, below=None):
+    """argparse ``type=``: a finite number > 0 (and < ``below``)."""
+    def convert(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not (math.isfinite(v) and v > 0 and (below is None or v < below)):
+            rule = f"in (0, {below:g})" if below is not None else "> 0"
+            raise argparse.ArgumentTypeError(f"{option} must be a number {rule}, e.g. 1e-6; got {text}")
+        return v
+    convert.__name__ = "tolerance"
+    return convert
+
+
+def _workers(text):
+    """argparse ``type=``: an integer >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"--workers must be an integer >= 1 (1: in this process), got {v}")
+    return v
+
+
+def _join_negative_numbers(argv):
+    """``--rtol -1e-6`` as ``--rtol=-1e-6``: argparse takes a value like -1e-6 (an exponent) for an option
+    and fails with "expected one argument"; joined, the option's own check names the rule."""
+    import re
+    out, i = [], 0
+    while i < len(argv):
+        item = argv[i]
+        if (item.startswith("--") and "=" not in item and i + 1 < len(argv)
+                and re.fullmatch(r"-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|-inf|-nan", argv[i + 1])):
+            out.append(f"{item}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(item)
+        i += 1
+    return out
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings as ``myodyn: warning: ...`` lines on stderr (no source line)."""
+    print(f"myodyn: warning: {message}", file=sys.stderr if file is None else file)
+
+
 def _progress_flags(parser, what="progress lines"):
     """``--verbose`` / ``--quiet`` (see :mod:`myodyn.progress`): the run's ``progress=`` setting."""
     g = parser.add_mutually_exclusive_group()
@@ -319,6 +388,9 @@ def build_parser():
     ap = argparse.ArgumentParser(prog="myodyn", description="Neuro-musculoskeletal modeling and simulation. "
                                  "Quantities carry units where a bare number would be ambiguous (30deg, 0.52rad).")
     ap.add_argument("--version", action="version", version=f"myodyn {__version__}")
+    ap.add_argument("--strict", action="store_true", help="doubtful values are errors, not warnings: an initial "
+                    "angle or default_value outside the coordinate's range, a muscle that can never produce force "
+                    "(may also come after the command)")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     sub.add_parser = _described(sub.add_parser)
     s = sub.add_parser("simulate", help="forward dynamics: excitations in, motion out")
@@ -337,9 +409,9 @@ def build_parser():
                         "has (4.x or pre-4.0 labels); --init overrides; the rest by the usual rule (default: "
                         "coordinates at their defaults, speeds 0, activation = excitation, muscles in equilibrium)")
     s.add_argument("--dt", type=_q("time", "--dt"), default=0.001, help="output interval, s (default %(default)s)")
-    s.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
+    s.add_argument("--rtol", type=_tolerance("--rtol", 1.0), default=DEFAULT_RTOL,
                    help="relative tolerance, dimensionless (adaptive integrators; default %(default)s)")
-    s.add_argument("--atol", type=float, default=DEFAULT_ATOL,
+    s.add_argument("--atol", type=_tolerance("--atol"), default=DEFAULT_ATOL,
                    help="absolute tolerance, in each state's SI unit (adaptive integrators; default %(default)s)")
     s.add_argument("--integrator", choices=["auto", "rosenbrock", "bdf", "adams", "rk4"], default="auto",
                    help="auto (default): the compiled 4th-order Rosenbrock if a C compiler is found, else "
@@ -401,7 +473,7 @@ def build_parser():
     k.add_argument("--mesh", type=int, help="collocation mesh intervals (default 50, or the problem file's)")
     k.add_argument("--scheme", choices=["hermite-simpson", "trapezoidal"],
                    help="collocation scheme (default hermite-simpson, or the problem file's)")
-    k.add_argument("--tol", type=float, help="solver tolerance, dimensionless (IPOPT tol and constr_viol_tol; SLSQP "
+    k.add_argument("--tol", type=_tolerance("--tol", 1.0), help="solver tolerance, dimensionless (IPOPT tol and constr_viol_tol; SLSQP "
                                              "ftol = tol/1000); overrides the problem file's solver.tol (default 1e-6)")
     k.add_argument("--max-iter", type=int, help="solver iteration cap; overrides the problem file's solver.max_iter "
                                                 "(default 1000)")
@@ -417,7 +489,7 @@ def build_parser():
     st.add_argument("study", help="study file (YAML): model, task, vary, outcomes (docs/study-file.md)")
     st.add_argument("--out", required=True, help="output folder: results.csv/.parquet, journal, figures, summary.md; "
                                                  "running again resumes a killed study")
-    st.add_argument("--workers", type=int, help="local workers (default: the CPU count): threads sharing the compiled "
+    st.add_argument("--workers", type=_workers, help="local workers (default: the CPU count): threads sharing the compiled "
                                                 "integration of forward simulations, worker processes for other tasks")
     st.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786 (pip install 'myodyn[dask]'; "
                                         "default: local workers)")
@@ -453,11 +525,22 @@ def build_parser():
 
 
 def main(argv=None):
+    import warnings
+
     from .progress import using
-    a = build_parser().parse_args(argv)
+    from .validate import MyodynWarning
+    argv = _join_negative_numbers(list(sys.argv[1:] if argv is None else argv))
+    strict = "--strict" in argv
+    a = build_parser().parse_args([x for x in argv if x != "--strict"])
     try:
-        with using(_progress(a)):
-            return a.func(a)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            warnings.simplefilter("error" if strict else "always", MyodynWarning)
+            with using(_progress(a)):
+                return a.func(a)
+    except MyodynWarning as e:
+        print(f"myodyn: error (--strict): {e}", file=sys.stderr)
+        return 2
     except MyodynError as e:
         print(f"myodyn: error: {e}", file=sys.stderr)
         return 2

@@ -31,6 +31,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from . import validate
+
 #: Per-muscle outputs, as ``/forceset/NAME|KEY`` (units in the comment)
 MUSCLE_OUTPUTS = (
     "tendon_force",                # N
@@ -117,6 +119,38 @@ def _held_path(path, skeleton, q):
     h, hv = ca.vertcat(*symbols), ca.vertcat(*values)
     length, dl, hv = ca.substitute([frozen, dl, hv], [q_t], [q])
     return length, dl, h, hv
+
+
+#: poses sampled for :func:`_warn_never_taut`: this many per coordinate over its range, on a full grid
+#: when it has at most POSE_GRID_LIMIT poses, else one coordinate at a time (the others at their defaults)
+POSE_POINTS = 9
+POSE_GRID_LIMIT = 2000
+
+
+def _warn_never_taut(model, functions):
+    """Warn (:class:`~myodyn.validate.MyodynWarning`) about each muscle whose tendon slack length is
+    longer than its whole musculotendon path at every pose sampled over the coordinates' ranges: its
+    tendon is always slack (l_T <= l_MT < l_T_slack), so it never produces force (an elastic tendon's
+    force is 0 below slack; a rigid tendon leaves the fiber no length)."""
+    sk = model.skeleton
+    axes = [np.linspace(c.range[0], c.range[1], POSE_POINTS) for c in sk.coordinates]
+    default = np.array([c.default_value for c in sk.coordinates], dtype=float)
+    if POSE_POINTS ** len(axes) <= POSE_GRID_LIMIT:
+        Q = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1)
+    else:
+        Q = np.hstack([np.where(np.arange(len(axes))[:, None] == j, a[None, :], default[:, None])
+                       for j, a in enumerate(axes)])
+    Q = np.hstack([Q, default[:, None]])
+    p = model.parameter_values
+    for m in model.muscles:
+        lengths = np.asarray(functions[m.name].length.map(Q.shape[1])(Q, p)).ravel()
+        slack = m.tendon_slack_length
+        if np.all(np.isfinite(lengths)) and lengths.max() < slack:
+            span = ", ".join(f"{c.name} {np.degrees(c.range[0]):.4g}..{np.degrees(c.range[1]):.4g} deg"
+                             for c in sk.coordinates)
+            validate.warn(f"{model.source}: muscle {m.name}: tendon_slack_length {slack:.6g} m is longer than its "
+                          f"whole path (l_MT {lengths.min():.6g}..{lengths.max():.6g} m over {span}): the tendon is "
+                          f"always slack and the muscle can never produce force")
 
 
 @dataclass
@@ -263,6 +297,7 @@ class System:
             held_xdot = ca.substitute([open_xdot], geometry_symbols, geometry_held)[0]
             self.held = (ca.Function("rhs_held", [t, x, u, p, h], [held_xdot], ["t", "x", "u", "p", "h"], ["xdot"]),
                          ca.Function("held_values", [x], [ca.vertcat(*held_values)], ["x"], ["h"]))
+        _warn_never_taut(model, self.muscle_functions)
         self.t, self.x, self.u, self.p, self.xdot = t, x, u, p, xdot
         self.rhs = ca.Function("rhs", [t, x, u, p], [xdot], ["t", "x", "u", "p"], ["xdot"])
         self.jacobian = ca.Function("jac_x", [t, x, u, p], [ca.jacobian(xdot, x)], ["t", "x", "u", "p"], ["df_dx"])

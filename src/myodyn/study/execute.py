@@ -18,6 +18,7 @@ import dataclasses
 import json
 import math
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -364,12 +365,21 @@ def _run_local(study, chunks, keep, baseline, workers, on_records):
             pending = retry
 
 
+#: seconds to wait for a Dask scheduler to answer
+SCHEDULER_TIMEOUT = 10.0
+
+
 def _run_dask(study, chunks, keep, baseline, scheduler, on_records):
     try:
         from distributed import Client, as_completed
     except ImportError:
         raise InputError("--scheduler needs dask and distributed: pip install 'myodyn[dask]'") from None
-    client = scheduler if hasattr(scheduler, "submit") else Client(scheduler)
+    try:
+        client = scheduler if hasattr(scheduler, "submit") else Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+    except (OSError, TimeoutError, ValueError, TypeError) as e:
+        raise InputError(f"could not connect to the Dask scheduler at {scheduler} within {SCHEDULER_TIMEOUT:g} s "
+                         f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else 'no reply'}); is it running, "
+                         f"and is the address right?") from None
     try:
         study = client.scatter(study, broadcast=True)
         futures = [client.submit(_worker_run, study, ch, [c.id for c in ch if c.id in keep], baseline, pure=False)
@@ -397,6 +407,24 @@ def check_pyarrow():
                          "pip install 'myodyn[study]'") from None
 
 
+#: a Dask scheduler address: protocol://host[:port] (distributed's protocols)
+_ADDRESS = re.compile(r"(tcp|tls|inproc|ucx|ws|wss)://[A-Za-z0-9_.\-\[\]:]+?(:\d{1,5})?/?")
+
+
+def check_execution(workers, scheduler):
+    """An :class:`InputError` before any work for ``workers`` that is not an integer >= 1 (None: the CPU
+    count) or a ``scheduler`` that is neither None, a ``distributed.Client`` nor an address
+    ``tcp://HOST:PORT``."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer))
+                                or workers < 1):
+        raise InputError(f"workers must be an integer >= 1 (1 runs the cases in this process; default: the CPU "
+                         f"count), got {workers!r}")
+    if scheduler is not None and not hasattr(scheduler, "submit") and not (
+            isinstance(scheduler, str) and _ADDRESS.fullmatch(scheduler.strip())):
+        raise InputError(f"scheduler {scheduler!r} is not a Dask scheduler address: expected PROTOCOL://HOST:PORT, "
+                         f"e.g. tcp://192.168.1.10:8786 (protocols tcp, tls, inproc, ucx, ws, wss)")
+
+
 def run_study(study, out, workers=None, scheduler=None, trajectories=False, progress=True):
     """Run every case of ``study`` not yet in ``out``'s journal; returns the results table
     (a DataFrame, also written to ``out/results.csv`` and ``out/results.parquet``).
@@ -405,6 +433,7 @@ def run_study(study, out, workers=None, scheduler=None, trajectories=False, prog
     ``scheduler``: a Dask scheduler address (``tcp://host:8786``) or a ``distributed.Client``,
     instead of local processes; ``trajectories``: keep every case's trajectory (the baseline's
     and the named scenarios' are always kept, for the report)."""
+    check_execution(workers, scheduler)
     check_pyarrow()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
