@@ -62,9 +62,9 @@ def _elbow_doc():
 @pytest.mark.parametrize("edit,match", [
     (lambda d: d["bodies"]["forearm"].update(mass=-1.5), r"bodies\.forearm: body forearm: mass must be > 0 kg, got -1\.5"),
     (lambda d: d["muscles"]["flexor"].update(optimal_fiber_length=-0.14),
-     r"muscles\.flexor: flexor: optimal_fiber_length must be > 0, got -0\.14"),
+     r"muscles\.flexor: flexor: optimal_fiber_length must be > 0 m, got -0\.14"),
     (lambda d: d["muscles"]["extensor"].update(tendon_slack_length=0),
-     r"muscles\.extensor: extensor: tendon_slack_length must be > 0, got 0"),
+     r"muscles\.extensor: extensor: tendon_slack_length must be > 0 m, got 0"),
     (lambda d: d["muscles"]["flexor"].update(max_force=3), r"muscles\.flexor: unknown field\(s\) \['max_force'\]"),
     (lambda d: d["muscles"]["flexor"]["path"][1].update(body="humerus"),
      r"muscles\.flexor\.path\[1\]\.body: unknown body 'humerus'"),
@@ -73,7 +73,7 @@ def _elbow_doc():
     (lambda d: d["muscles"]["flexor"].update(curves="hill1938"), r"muscles\.flexor\.curves\.set: unknown curve set 'hill1938'"),
     (lambda d: d["muscles"]["flexor"].update(formulation="springy"), r"muscles\.flexor\.formulation: unknown formulation 'springy'; allowed"),
     (lambda d: d["muscle_defaults"]["activation"].update(activation_time_constant=-0.01),
-     r"muscles\.(flexor|extensor)\.activation: first_order activation: activation_time_constant must be > 0, got -0\.01"),
+     r"muscles\.(flexor|extensor)\.activation: first_order activation: activation_time_constant must be > 0 s, got -0\.01"),
 ])
 def test_bad_model_file_names_file_and_field(tmp_path, edit, match):
     doc = _elbow_doc()

@@ -473,7 +473,7 @@ def build_parser():
     k.add_argument("--mesh", type=int, help="collocation mesh intervals (default 50, or the problem file's)")
     k.add_argument("--scheme", choices=["hermite-simpson", "trapezoidal"],
                    help="collocation scheme (default hermite-simpson, or the problem file's)")
-    k.add_argument("--tol", type=_tolerance("--tol", 1.0), help="solver tolerance, dimensionless (IPOPT tol and constr_viol_tol; SLSQP "
+    k.add_argument("--tol", type=float, help="solver tolerance, dimensionless (IPOPT tol and constr_viol_tol; SLSQP "
                                              "ftol = tol/1000); overrides the problem file's solver.tol (default 1e-6)")
     k.add_argument("--max-iter", type=int, help="solver iteration cap; overrides the problem file's solver.max_iter "
                                                 "(default 1000)")

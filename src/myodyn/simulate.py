@@ -218,8 +218,9 @@ def _rk4(sys, strategy, t_end, schedule, x0, p):
     return np.hstack([x0[:, None], X]), {"steps": n}
 
 
-#: a result is flagged failed when an activation leaves [-ACTIVATION_SLACK, 1 + ACTIVATION_SLACK] (first-order
-#: dynamics keep it inside [0, 1] under excitations in [0, 1]: beyond this an integrator has gone unstable), a
+#: a result is flagged failed when an activation exceeds 1 + ACTIVATION_SLACK (activation dynamics keep it at
+#: most 1 under excitations in [0, 1]: beyond, an integrator has gone unstable; below a_min a first-order
+#: activation state may fall on, as OpenSim's does, while the muscle uses a_min), a
 #: normalised tendon force falls below -ACTIVATION_SLACK, a fiber length is not > 0 m, or a coordinate goes more
 #: than COORDINATE_SLACK rad (a full turn) beyond its range (RK4 past its stability limit on the elbow at
 #: h = 0.05 s: 2e12 deg; on the Millard arm2dof at h = 0.01 s, "ok" before, fiber lengths down to -3.9 m)
@@ -247,9 +248,8 @@ def state_violations(model, times, X) -> list[str]:
                 wrong, what = (x < lo - COORDINATE_SLACK) | (x > hi + COORDINATE_SLACK), \
                     f"more than a full turn outside its range [{math.degrees(lo):.4g}, {math.degrees(hi):.4g}] deg"
                 scale = 180.0 / math.pi
-            elif kind == "activation":
-                wrong = (x < -ACTIVATION_SLACK) | (x > 1 + ACTIVATION_SLACK)
-                what, scale = "outside [0, 1]", 1.0
+            elif kind == "activation":     # below a_min a first-order state may fall on (OpenSim's rule), not above 1
+                wrong, what, scale = x > 1 + ACTIVATION_SLACK, "above 1", 1.0
             elif kind == "fiber_length":
                 wrong, what, scale = x <= 0, "not > 0 m", 1.0
             elif kind == "normalized_tendon_force":

@@ -48,11 +48,23 @@ def _track(model, problem, method, replay, options):
             from .shooting import solve_shooting as solve
         result = solve(resolved, replay=replay, **options)
         result.stats.update(tol=problem.tol, max_iter=problem.max_iter)     # the solver settings used
-        return result
+        return _flag_unreachable(result, resolved)
     if method in ("pattern", "cmaes"):
         from .derivative_free import solve_derivative_free
-        return solve_derivative_free(resolved, method, replay=replay, **options)
+        return _flag_unreachable(solve_derivative_free(resolved, method, replay=replay, **options), resolved)
     raise InputError(f"track: method must be one of {', '.join(METHODS)}, got {method!r}")
+
+
+def _flag_unreachable(result, resolved):
+    """A result whose target leaves the coordinates' bounds (``resolved.unreachable``) is not a
+    tracking of it, however well the solver converged: the report says so and is flagged failed."""
+    from dataclasses import replace
+    if resolved.unreachable:
+        report = result.report
+        result.report = replace(report, success=False, message="; ".join(resolved.unreachable + (report.message,)),
+                                stats={**report.stats, "target_outside_bounds": True})
+        result.table.report = result.report
+    return result
 
 
 __all__ = ["track", "TrackingProblem", "Target", "TrackingResult", "load_problem", "read_target", "minimum_jerk",

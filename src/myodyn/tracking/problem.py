@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import validate
 from ..errors import InputError
 
 SCHEMES = ("hermite-simpson", "trapezoidal")
@@ -379,7 +380,10 @@ class TrackingProblem:
             rate = RATE_WEIGHT_KINKED if kinked else 0.0
         else:
             rate = float(self.rate_weight)
-        return Resolved(self, model, (t0, t1), tracked, w, lo, hi, x0_fixed, final, caps, p, rate)
+        unreachable = _unreachable_targets(self.target, model, (t0, t1), tracked, lo, hi)
+        for note in unreachable:
+            validate.warn(f"{self.target.source}: {note}")
+        return Resolved(self, model, (t0, t1), tracked, w, lo, hi, x0_fixed, final, caps, p, rate, unreachable)
 
 
 @dataclass(frozen=True)
@@ -400,6 +404,7 @@ class Resolved:
     caps: dict
     p: np.ndarray
     rate_weight: float = 0.0
+    unreachable: tuple = ()
 
     def q_hat(self, t) -> np.ndarray:
         """Target at times t (n,): (n, n_c) rad."""
@@ -420,6 +425,30 @@ def _state_index(model, name, where):
         return model.states.index(name, "state")
     except InputError as e:
         raise InputError(f"{where}: {e}") from None
+
+
+#: target samples checked against the coordinates' bounds, besides the target's own sample times
+TARGET_CHECK_POINTS = 501
+
+
+def _unreachable_targets(target, model, span, tracked, lo, hi) -> tuple:
+    """One note per tracked coordinate whose target leaves its bounds ``lo``/``hi`` (the coordinate's
+    range, or the problem's state_bounds) within ``span``: the solver cannot follow it there, so
+    its solution is not a tracking of the target (the report is flagged failed)."""
+    t = np.linspace(span[0], span[1], TARGET_CHECK_POINTS)
+    if target.function is None:
+        t = np.union1d(t, target.times[(target.times >= span[0]) & (target.times <= span[1])])
+    q = target(t)
+    notes = []
+    for i, j in enumerate(tracked):
+        out = (q[:, i] < lo[j] - 1e-12) | (q[:, i] > hi[j] + 1e-12)
+        if out.any():
+            k = np.nonzero(out)[0]
+            notes.append(f"the target of {model.coordinate_names[j]} leaves its bounds "
+                         f"[{math.degrees(lo[j]):.4g}, {math.degrees(hi[j]):.4g}] deg over {t[k[0]]:.4g}..{t[k[-1]]:.4g} s "
+                         f"(reaching {math.degrees(q[k, i][np.argmax(np.abs(q[k, i] - 0.5 * (lo[j] + hi[j])))]):.4g} deg): "
+                         f"it cannot be tracked there")
+    return tuple(notes)
 
 
 def _default_state_bounds(model, e_lo, e_hi):
