@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from . import progress as _progress
+from . import validate
 from .cache import remember, system_cache
 from .compiled import (compiled_rosenbrock, compiled_rosenbrock_if_built, evaluate_outputs, input_function,
                        rosenbrock_built)
@@ -471,8 +472,12 @@ def simulate_batch(model, excitations=None, t_end=1.0, initial=None, output_dt=0
         P = np.array([model.parameter_vector(d) for d in parameters]).reshape(-1, len(model.parameters))
     else:
         P = np.atleast_2d(np.asarray(parameters, dtype=float))
-    if P.shape[1] != len(model.parameters):
+    if P.ndim != 2 or P.shape[1] != len(model.parameters):
         raise InputError(f"parameters: expected (n_case, {len(model.parameters)}) values, got {P.shape}")
+    for j, name in enumerate(model.parameters.names):     # each column by its quantity's rule (myodyn.validate)
+        bad = np.nonzero(~validate.rule(name).allows(P[:, j]))[0]
+        if bad.size:
+            model.check_parameter(name, P[bad[0], j], f"parameters[{int(bad[0])}, {j}] ({name})")
     sys = model.system
     schedule, source, _ = input_schedule(model, excitations, external, t_end)
     u0 = schedule(0.0)[: model.n_excitations, 0]
