@@ -320,7 +320,72 @@ def test_study_modifiers(vary, fragment):
     _raises(InputError, fragment, study_from_dict, {"model": "elbow", "task": {"simulate": {"t_end": 0.1}}, "vary": vary})
 
 
+STUDY_TASK = [
+    ({"flexor/activation": -5}, "task.simulate.initial: flexor/activation: activation must be in [0, 1], got -5"),
+    ({"flexor/fiber_length": 0}, "fiber_length must be > 0 m, got 0"),
+    ({"elbow_flexion": "30deg/s"}, "'30deg/s': deg/s is the unit of an angular speed, but this is an angle"),
+    ({"elbow_flexion/speed": "30deg"}, "deg is the unit of an angle, but this is an angular speed"),
+    ({"elbow_flexion": float("nan")}, "must be finite"),
+]
+
+
+@pytest.mark.parametrize("initial, fragment", STUDY_TASK)
+def test_study_task_initial_values(initial, fragment):
+    """Before: a study's initial values were read as numbers with any angle unit, and not checked."""
+    from myodyn.study import study_from_dict
+    _raises(InputError, fragment, study_from_dict, {"model": "elbow", "task": {"simulate": {"t_end": 0.1, "initial": initial}},
+                                                    "vary": {"scenarios": {"a": "flexor.max_isometric_force *= 0.5"}}})
+
+
+def test_study_task_initial_angle_outside_range_warns():
+    from myodyn.study import study_from_dict
+    _warns("task.simulate.initial: elbow_flexion: 400 deg is outside the range of elbow_flexion", study_from_dict,
+           {"model": "elbow", "task": {"simulate": {"t_end": 0.1, "initial": {"elbow_flexion": "400deg"}}},
+            "vary": {"scenarios": {"a": "flexor.max_isometric_force *= 0.5"}}})
+
+
+def test_unreachable_scheduler_is_a_clear_error(tmp_path):
+    pytest.importorskip("distributed")
+    from myodyn.study import run, study_from_dict
+    s = study_from_dict({"model": "elbow", "task": {"simulate": {"t_end": 0.05}},
+                         "vary": {"scenarios": {"a": "flexor.max_isometric_force *= 0.5"}}})
+    with pytest.raises(InputError, match=r"could not connect to the Dask scheduler at tcp://127\.0\.0\.1:9 within"):
+        run(s, tmp_path / "out", scheduler="tcp://127.0.0.1:9", progress=False)
+
+
 # -- tracking problems -----------------------------------------------------------------------------------
+PROBLEMS = [
+    ("tracking: {elbow_flexion: -1}\n", "field 'tracking' weight of elbow_flexion must be a number >= 0, got -1"),
+    ("tracking: {elbow_flexion: .nan}\n", "weight of elbow_flexion must be a number >= 0, got nan"),
+    ("effort: {weight: -0.01}\n", "field 'effort.weight' must be a number >= 0, got -0.01"),
+    ("excitation_bounds: [1, 0]\n", "field 'excitation_bounds' must be [lo, hi] with 0 <= lo < hi <= 1"),
+    ("excitation_bounds: [-0.5, 2]\n", "field 'excitation_bounds' must be [lo, hi] with 0 <= lo < hi <= 1"),
+    ("initial: {coordinates: {elbow_flexion: 400deg}}\n", "the initial /jointset/elbow/elbow_flexion/value = 6.98132 lies outside its bounds"),
+    ("initial: {speeds: 30deg}\n", "field 'initial.speeds': '30deg' has the unit of an angle, but this is an angular speed"),
+    ("final: {elbow_flexion: 30deg/s}\n", "'30deg/s' has the unit of an angular speed, but this is an angle"),
+    ("final: {elbow_flexion: .nan}\n", "field 'final' value of elbow_flexion must be a number (SI), got nan"),
+    ("final: {elbow_flexion: 400deg}\n", "field 'final': elbow_flexion = 6.98132 is outside its bounds"),
+    ("time: [1, 0]\n", "field 'time' must be [t_start, t_end] in s with t_end > t_start"),
+    ("time: [0, .nan]\n", "field 'time' must be [t_start, t_end] in s with t_end > t_start, got [0, nan]"),
+    ("solver: {tol: -1e-6}\n", "field 'solver.tol' must be a number in (0, 1), got -1e-06"),
+    ("path: {max_tendon_force: {flexor: -1}}\n", "cap of flexor must be a force > 0 N, got -1"),
+    ("state_bounds: {flexor/fiber_length: [.nan, 1]}\n", "entry flexor/fiber_length must be [lo, hi] with lo <= hi"),
+    ("parameters: {flexor/max_isometric_force: -5}\n", "field 'parameters': parameters['flexor/max_isometric_force']: "
+                                                      "max_isometric_force must be > 0 N, got -5"),
+    ("parameters: {flexor/max_isometric_force: strong}\n", "expected a number (SI units), got 'strong'"),
+]
+
+
+@pytest.mark.parametrize("text, fragment", PROBLEMS)
+def test_problem_file_values(elbow, tmp_path, text, fragment):
+    from myodyn.tracking import load_problem, minimum_jerk
+    p = tmp_path / "problem.yaml"
+    p.write_text(text)
+    target = minimum_jerk("elbow_flexion", 0.5, 1.0, 0, 0.5)
+    with pytest.raises(InputError, match=re.escape(str(p)) + ".*" + re.escape(fragment)):
+        load_problem(p, target=target).resolve(elbow)
+
+
 def test_tracking_target_outside_range_fails_the_report(elbow):
     """Before: a target beyond the joint's range solved to 28 deg RMS, "ok"."""
     from myodyn.tracking import TrackingProblem, minimum_jerk, track

@@ -535,7 +535,7 @@ def main(argv=None):
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
-            warnings.simplefilter("error" if strict else "always", MyodynWarning)
+            warnings.simplefilter("error" if strict else "default", MyodynWarning)
             with using(_progress(a)):
                 return a.func(a)
     except MyodynWarning as e:

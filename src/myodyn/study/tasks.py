@@ -22,7 +22,9 @@ import numpy as np
 
 from ..errors import InputError, MyodynError
 from ..cache import system_cache
+from ..initial import given_states
 from ..inputs import Schedule, Signal
+from ..quantities import parse, state_kind
 from ..schedule import check_excitation_bounds, input_signals, output_times
 from ..simulate import Rosenbrock, simulate_batch
 from .outcomes import Trajectory
@@ -185,7 +187,10 @@ class SimulateTask:
         self.initial = {}
         for k, v in (spec.get("initial") or {}).items():
             model.states.index(str(k), f"state in {where}.initial")
-            self.initial[str(k)] = quantity(v, f"{where}.initial.{k}")
+            # a number is SI; with a unit, the unit of the state's kind (an angle's is not deg/s)
+            self.initial[str(k)] = (parse(v, state_kind(model, str(k)), f"{where}.initial.{k}") if isinstance(v, str)
+                                    else quantity(v, f"{where}.initial.{k}"))
+        given_states(model, self.initial, f"{where}.initial:")       # each value by its rule, before any work
         exc = spec.get("excitations")
         if exc is None:
             self.signals = {}

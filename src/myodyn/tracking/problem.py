@@ -480,12 +480,17 @@ def _is_num(v):
 _ANGLE = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg|rad|deg/s|rad/s)?\s*")
 
 
-def _value(v, where):
-    """A number, or a string '30deg' / '1.2 rad/s' converted to SI."""
+def _value(v, where, speed=None):
+    """A number, or a string '30deg' / '1.2 rad/s' converted to SI. ``speed``: True for an angular
+    speed (deg/s or rad/s only), False for an angle (deg or rad only), None for either."""
     if isinstance(v, str):
         m = _ANGLE.fullmatch(v)
         if not m:
             raise InputError(f"{where} must be a number, optionally with deg, rad, deg/s or rad/s, got {v!r}")
+        if speed is not None and m.group(2) and m.group(2).endswith("/s") != speed:
+            want = "an angular speed (deg/s or rad/s)" if speed else "an angle (deg or rad)"
+            raise InputError(f"{where}: {v!r} has the unit of {'an angle' if speed else 'an angular speed'}, but this "
+                             f"is {want}")
         x = float(m.group(1))
         return math.radians(x) if m.group(2) in ("deg", "deg/s") else x
     return v
@@ -554,7 +559,7 @@ def _field_value(name, v, src):
     if name in ("effort_weight", "tol") or (name == "rate_weight" and v != "auto"):
         return _float(v)
     if name == "initial_speeds":
-        return v if v == "free" else _value(v, where)
+        return v if v == "free" else _value(v, where, speed=True)
     if name in ("state_bounds", "final", "initial_coordinates"):
         if not isinstance(v, dict):
             if name == "initial_coordinates":
@@ -562,8 +567,9 @@ def _field_value(name, v, src):
             shape = "{state path: [lo, hi]}" if name == "state_bounds" else "{state path: value}"
             raise InputError(f"{where} must be a mapping {shape}, got {v!r}")
         if name == "state_bounds":
-            return {k: [_value(x, entry(k)) for x in b] if isinstance(b, list) else b for k, b in v.items()}
-        return {k: _value(x, entry(k)) for k, x in v.items()}
+            return {k: [_value(x, entry(k), str(k).endswith("speed")) for x in b] if isinstance(b, list) else b
+                    for k, b in v.items()}
+        return {k: _value(x, entry(k), str(k).endswith("speed")) for k, x in v.items()}
     return v
 
 
