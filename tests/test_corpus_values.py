@@ -203,7 +203,6 @@ def _forearm(d, **kw):
 YAML = [
     (lambda d: _forearm(d, mass=-1.5), "bodies.forearm: body forearm: mass must be > 0 kg, got -1.5"),
     (lambda d: _forearm(d, mass=float("nan")), "bodies.forearm.mass: must be finite"),
-    (lambda d: _forearm(d, inertia=[0.1, 0.01, 0.01, 0, 0, 0]), "violates the triangle inequality of a rigid body"),
     (lambda d: _forearm(d, inertia=[0.01, 0.01, 0.01, 0.02, 0, 0]), "is not positive semi-definite"),
     (lambda d: _forearm(d, inertia=[-0.01, 0.01, 0.01, 0, 0, 0]), "principal moments of inertia must be >= 0 kg m^2"),
     (lambda d: _forearm(d, inertia=[float("inf"), 0.01, 0.01, 0, 0, 0]), "bodies.forearm.inertia[0]: must be finite"),
@@ -231,6 +230,25 @@ def test_yaml_model_values(tmp_path, edit, fragment):
     p.write_text(yaml.safe_dump(doc))
     with pytest.raises(ModelError, match=re.escape(str(p)) + ".*" + re.escape(fragment)):
         myodyn.load(p)
+
+
+def test_inertia_triangle_inequality(tmp_path):
+    """Before: an inertia violating I1 + I2 >= I3 loaded and ran without a word. In a 3-D skeleton an
+    error; in a planar one (only Izz enters its dynamics) a warning."""
+    from myodyn.skeleton import Body, Coordinate, PinJoint, Skeleton
+    bad = dict(mass=1.0, mass_center=(0.1, 0, 0), inertia=(0.1, 0.01, 0.01, 0, 0, 0))
+    joint = PinJoint("j", "ground", "b", Coordinate("q", 0.0, (-1.0, 1.0)), axis=(1.0, 0.0, 0.0))
+    _raises(ModelError, "body b: inertia (0.1, 0.01, 0.01, 0.0, 0.0, 0.0) kg m^2 violates the triangle inequality of a "
+            "rigid body: principal moments 0.01, 0.01, 0.1, and 0.01 + 0.01 < 0.1", Skeleton, (Body("b", **bad),), (joint,))
+    doc = _elbow_doc()
+    _forearm(doc, inertia=[0.1, 0.01, 0.01, 0, 0, 0])
+    p = tmp_path / "tri.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    _warns("body forearm: inertia (0.1, 0.01, 0.01, 0.0, 0.0, 0.0) kg m^2 violates the triangle inequality of a rigid "
+           "body: principal moments 0.01, 0.01, 0.1, and 0.01 + 0.01 < 0.1 (this planar model uses only Izz", myodyn.load, p)
+    p = _osim(tmp_path, "<inertia>0.0015 0.014999999999999999 0.014999999999999999 0 0 0</inertia>",
+              "<inertia>0.1 0.01 0.01 0 0 0</inertia>")
+    _warns("violates the triangle inequality of a rigid body", myodyn.load, p)
 
 
 def test_yaml_default_value_outside_range_warns_at_load(tmp_path):
@@ -262,8 +280,6 @@ OSIM = [
     ("<gravity>0 -9.8100000000000005 0</gravity>", "<gravity>0 nan 0</gravity>", "<gravity> must be 3 finite numbers"),
     ("<inertia>0.0015 0.014999999999999999 0.014999999999999999 0 0 0</inertia>", "<inertia>inf 0.015 0.015 0 0 0</inertia>",
      "<inertia> must be 6 finite numbers"),
-    ("<inertia>0.0015 0.014999999999999999 0.014999999999999999 0 0 0</inertia>", "<inertia>0.1 0.01 0.01 0 0 0</inertia>",
-     "violates the triangle inequality of a rigid body"),
     ("<location>-0.28000000000000003 0.02 0</location>", "<location>nan 0.02 0</location>", "<location> must be 3 finite numbers"),
     ("<tendon_slack_length>0.14000000000000001</tendon_slack_length>", "<tendon_slack_length>-0.5</tendon_slack_length>",
      "flexor: tendon_slack_length must be > 0 m, got -0.5"),

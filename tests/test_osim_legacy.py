@@ -112,16 +112,10 @@ def test_disabled_muscle_is_left_out(tmp_path):
 
 
 def test_missing_inertia_entries_take_opensims_defaults(tmp_path):
-    """Body::updateFromXMLNode: inertia_xx/yy/zz default to 1, the products to 0. (All three left out:
-    1 with the file's 0.015 and 0.015 would violate the triangle inequality, refused below.)"""
-    p = _write(tmp_path, lambda s: s.replace("<inertia_xx>0.0015</inertia_xx>", "").replace(
-        "<inertia_yy>0.014999999999999999</inertia_yy>", "").replace(
-        "<inertia_zz>0.014999999999999999</inertia_zz>", ""))
-    body = myodyn.load(p).skeleton.bodies[0]
-    assert tuple(body.inertia) == (1.0, 1.0, 1.0, 0.0, 0.0, 0.0)
+    """Body::updateFromXMLNode: inertia_xx/yy/zz default to 1, the products to 0."""
     p = _write(tmp_path, lambda s: s.replace("<inertia_xx>0.0015</inertia_xx>", ""))
-    with pytest.raises(myodyn.ModelError, match=r"violates the triangle inequality of a rigid body"):
-        myodyn.load(p)
+    body = myodyn.load(p).skeleton.bodies[0]
+    assert tuple(body.inertia) == (1.0, 0.015, 0.015, 0.0, 0.0, 0.0)
 
 
 # -- OpenSim's own old-format arm26 files (opensim-core's test resources) -------------------------

@@ -25,6 +25,7 @@ from . import models  # noqa: E402  (the shipped model files)
 from . import progress  # noqa: E402  (progress=: what long runs print, myodyn.progress.using)
 from . import study   # noqa: E402  (myodyn.study.run, read_study: what-ifs, sweeps, Monte Carlo)
 from .tracking import TrackingProblem, TrackingResult, track
+from .validate import MyodynWarning
 
 __version__ = "0.1.0"
 
@@ -61,6 +62,6 @@ def load(name_or_path, skip_unsupported=False) -> Model:
 
 __all__ = ["load", "builtin_models", "simulate", "initial_state", "Adaptive", "Rosenbrock", "RK4", "Model", "Result",
            "SolverReport", "Constant", "Step", "Ramp", "PulseTrain", "Sine", "PiecewiseLinear",
-           "MyodynError", "ModelError", "InputError", "SolverError",
+           "MyodynError", "ModelError", "InputError", "SolverError", "MyodynWarning",
            "inverse", "InverseResult", "StaticOptimization", "DynamicOptimization", "Motion", "read_motion", "motion_from_function",
            "Butterworth", "SmoothingSpline", "Interpolate", "track", "TrackingProblem", "TrackingResult", "study"]

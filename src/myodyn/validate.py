@@ -125,25 +125,36 @@ def finite_vector(values, where: str, name: str, n: int = 3, unit: str = "m", er
 INERTIA_SLACK = 1e-6
 
 
-def inertia(values, where: str, error=ModelError) -> tuple:
-    """(Ixx, Iyy, Izz, Ixy, Ixz, Iyz) kg m^2 about the centre of mass, checked: finite, the matrix
-    positive semi-definite and its principal moments obeying the triangle inequality
-    I1 + I2 >= I3 (as a rigid body's must; Simbody's Inertia checks the same), within
-    :data:`INERTIA_SLACK` of the largest moment."""
-    v = finite_vector(values, where, "inertia (Ixx, Iyy, Izz, Ixy, Ixz, Iyz)", 6, "kg m^2", error)
+def _principal_moments(v):
     xx, yy, zz, xy, xz, yz = v
+    moments = np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
+    return moments, INERTIA_SLACK * max(float(np.max(np.abs(moments))), 1e-300)
+
+
+def inertia(values, where: str, error=ModelError) -> tuple:
+    """(Ixx, Iyy, Izz, Ixy, Ixz, Iyz) kg m^2 about the centre of mass, checked: finite, the moments
+    >= 0 and the matrix positive semi-definite, within :data:`INERTIA_SLACK` of the largest
+    principal moment. (The triangle inequality: :func:`inertia_triangle`.)"""
+    v = finite_vector(values, where, "inertia (Ixx, Iyy, Izz, Ixy, Ixz, Iyz)", 6, "kg m^2", error)
     if min(v[:3]) < 0:
         raise error(f"{where}: principal moments of inertia must be >= 0 kg m^2, got {v[:3]}")
-    moments = np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
-    slack = INERTIA_SLACK * max(float(np.max(np.abs(moments))), 1e-300)
+    moments, slack = _principal_moments(v)
     if moments[0] < -slack:
         raise error(f"{where}: inertia {v} kg m^2 is not positive semi-definite (principal moments "
                     f"{', '.join(f'{m:.6g}' for m in moments)})")
-    if moments[0] + moments[1] < moments[2] - slack:
-        raise error(f"{where}: inertia {v} kg m^2 violates the triangle inequality of a rigid body: principal "
-                    f"moments {', '.join(f'{m:.6g}' for m in moments)}, and {moments[0]:.6g} + {moments[1]:.6g} "
-                    f"< {moments[2]:.6g}")
     return v
+
+
+def inertia_triangle(values, where: str):
+    """None if the principal moments of inertia ``values`` (6,) obey the triangle inequality
+    I1 + I2 >= I3 that every rigid body's do (Simbody's Inertia checks the same), within
+    :data:`INERTIA_SLACK`; else the message saying how they fail it."""
+    moments, slack = _principal_moments(values)
+    if moments[0] + moments[1] >= moments[2] - slack:
+        return None
+    return (f"{where}: inertia {tuple(values)} kg m^2 violates the triangle inequality of a rigid body: principal "
+            f"moments {', '.join(f'{m:.6g}' for m in moments)}, and {moments[0]:.6g} + {moments[1]:.6g} < "
+            f"{moments[2]:.6g}")
 
 
 def warn(message: str):

@@ -216,6 +216,13 @@ class Skeleton:
             chain[j.child] = (above, i)
         object.__setattr__(self, "_chain", chain)
         object.__setattr__(self, "_memo", [None, None])
+        planar = self.is_planar
+        for b in self.bodies:
+            why = validate.inertia_triangle(b.inertia, f"body {b.name}")
+            if why and not planar:        # the moments about x and y enter a 3-D skeleton's dynamics
+                raise ModelError(why)
+            if why:                       # a planar skeleton's dynamics use Izz only: results are unaffected
+                validate.warn(f"{why} (this planar model uses only Izz, so its motion is unaffected)")
 
     @property
     def coordinates(self) -> tuple:
