@@ -122,8 +122,10 @@ def _held_path(path, skeleton, q):
 
 
 #: poses sampled for :func:`_warn_never_taut`: this many per coordinate over its range, on a full grid
-#: when it has at most POSE_GRID_LIMIT poses, else one coordinate at a time (the others at their defaults)
-POSE_POINTS = 9
+#: when it has at most POSE_GRID_LIMIT poses, else one coordinate at a time (the others at their defaults); with the
+#: range ends in every grid. CPU of the check (5 points): elbow 1 ms, arm2dof 2 ms, arm26 (ellipsoid wraps, 25 poses)
+#: about 80 ms of its 2.3 s System build (9 points: 242 ms)
+POSE_POINTS = 5
 POSE_GRID_LIMIT = 2000
 
 
