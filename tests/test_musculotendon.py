@@ -88,9 +88,9 @@ def test_muscle_works_on_casadi_symbols():
 
 
 @pytest.mark.parametrize("field,value,match", [
-    ("max_isometric_force", -1.0, "max_isometric_force must be > 0, got -1.0"),
+    ("max_isometric_force", -1.0, "max_isometric_force must be > 0 N, got -1.0"),
     ("optimal_fiber_length", 0.0, "optimal_fiber_length must be > 0"),
-    ("tendon_slack_length", -0.1, "tendon_slack_length must be > 0, got -0.1"),
+    ("tendon_slack_length", -0.1, "tendon_slack_length must be > 0 m, got -0.1"),
     ("pennation_angle_at_optimal", 2.0, "pennation_angle_at_optimal must be in"),
 ])
 def test_bad_muscle_parameters_are_rejected(field, value, match):

@@ -22,6 +22,8 @@
 
 Progress (``myodyn.progress``): lines on stderr by default (a model compiling, each solver stage),
 ``--verbose`` adds the solvers' own output (stdout), ``--quiet`` leaves only the results' summary.
+Doubtful values (:class:`myodyn.validate.MyodynWarning`) print ``myodyn: warning: ...``; ``--strict``
+(anywhere on the line) makes them errors. Outputs are checked before any work (:mod:`myodyn.outputs`).
 """
 from __future__ import annotations
 
