@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import validate
 from ..continuation import auto_rate_weight
 from ..errors import InputError
 
@@ -377,7 +378,10 @@ class TrackingProblem:
             rate = auto_rate_weight(model)
         else:
             rate = float(self.rate_weight)
-        return Resolved(self, model, (t0, t1), tracked, w, lo, hi, x0_fixed, final, caps, p, rate)
+        unreachable = _unreachable_targets(self.target, model, (t0, t1), tracked, lo, hi)
+        for note in unreachable:
+            validate.warn(f"{self.target.source}: {note}")
+        return Resolved(self, model, (t0, t1), tracked, w, lo, hi, x0_fixed, final, caps, p, rate, unreachable)
 
 
 @dataclass(frozen=True)
@@ -398,6 +402,7 @@ class Resolved:
     caps: dict
     p: np.ndarray
     rate_weight: float = 0.0
+    unreachable: tuple = ()
 
     def q_hat(self, t) -> np.ndarray:
         """Target at times t (n,): (n, n_c) rad."""
@@ -418,6 +423,30 @@ def _state_index(model, name, where):
         return model.states.index(name, "state")
     except InputError as e:
         raise InputError(f"{where}: {e}") from None
+
+
+#: target samples checked against the coordinates' bounds, besides the target's own sample times
+TARGET_CHECK_POINTS = 501
+
+
+def _unreachable_targets(target, model, span, tracked, lo, hi) -> tuple:
+    """One note per tracked coordinate whose target leaves its bounds ``lo``/``hi`` (the coordinate's
+    range, or the problem's state_bounds) within ``span``: the solver cannot follow it there, so
+    its solution is not a tracking of the target (the report is flagged failed)."""
+    t = np.linspace(span[0], span[1], TARGET_CHECK_POINTS)
+    if target.function is None:
+        t = np.union1d(t, target.times[(target.times >= span[0]) & (target.times <= span[1])])
+    q = target(t)
+    notes = []
+    for i, j in enumerate(tracked):
+        out = (q[:, i] < lo[j] - 1e-12) | (q[:, i] > hi[j] + 1e-12)
+        if out.any():
+            k = np.nonzero(out)[0]
+            notes.append(f"the target of {model.coordinate_names[j]} leaves its bounds "
+                         f"[{math.degrees(lo[j]):.4g}, {math.degrees(hi[j]):.4g}] deg over {t[k[0]]:.4g}..{t[k[-1]]:.4g} s "
+                         f"(reaching {math.degrees(q[k, i][np.argmax(np.abs(q[k, i] - 0.5 * (lo[j] + hi[j])))]):.4g} deg): "
+                         f"it cannot be tracked there")
+    return tuple(notes)
 
 
 def _default_state_bounds(model, e_lo, e_hi):
@@ -449,12 +478,17 @@ def _is_num(v):
 _ANGLE = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(deg|rad|deg/s|rad/s)?\s*")
 
 
-def _value(v, where):
-    """A number, or a string '30deg' / '1.2 rad/s' converted to SI."""
+def _value(v, where, speed=None):
+    """A number, or a string '30deg' / '1.2 rad/s' converted to SI. ``speed``: True for an angular
+    speed (deg/s or rad/s only), False for an angle (deg or rad only), None for either."""
     if isinstance(v, str):
         m = _ANGLE.fullmatch(v)
         if not m:
             raise InputError(f"{where} must be a number, optionally with deg, rad, deg/s or rad/s, got {v!r}")
+        if speed is not None and m.group(2) and m.group(2).endswith("/s") != speed:
+            want = "an angular speed (deg/s or rad/s)" if speed else "an angle (deg or rad)"
+            raise InputError(f"{where}: {v!r} has the unit of {'an angle' if speed else 'an angular speed'}, but this "
+                             f"is {want}")
         x = float(m.group(1))
         return math.radians(x) if m.group(2) in ("deg", "deg/s") else x
     return v
@@ -523,7 +557,7 @@ def _field_value(name, v, src):
     if name in ("effort_weight", "tol") or (name == "rate_weight" and v != "auto"):
         return _float(v)
     if name == "initial_speeds":
-        return v if v == "free" else _value(v, where)
+        return v if v == "free" else _value(v, where, speed=True)
     if name in ("state_bounds", "final", "initial_coordinates"):
         if not isinstance(v, dict):
             if name == "initial_coordinates":
@@ -531,8 +565,9 @@ def _field_value(name, v, src):
             shape = "{state path: [lo, hi]}" if name == "state_bounds" else "{state path: value}"
             raise InputError(f"{where} must be a mapping {shape}, got {v!r}")
         if name == "state_bounds":
-            return {k: [_value(x, entry(k)) for x in b] if isinstance(b, list) else b for k, b in v.items()}
-        return {k: _value(x, entry(k)) for k, x in v.items()}
+            return {k: [_value(x, entry(k), str(k).endswith("speed")) for x in b] if isinstance(b, list) else b
+                    for k, b in v.items()}
+        return {k: _value(x, entry(k), str(k).endswith("speed")) for k, x in v.items()}
     return v
 
 
