@@ -11,7 +11,7 @@ Jacobian (model_f1, which also returns f), the driver's own instructions per acc
 tendon models the SIMM splines are CasADi functions of their own, so only the total covers them.
 Results in benchmarks/results/instructions.txt.
 
-    python benchmarks/instructions.py [MODEL ...]
+    python benchmarks/instructions.py [MODEL ...] [--method rosenbrock|dopri5|auto]
 
 Needs valgrind and a C compiler.
 """
@@ -33,7 +33,7 @@ HARNESS = r"""
 #include <stdio.h>
 #include <stdlib.h>
 #include <dlfcn.h>
-typedef int (*integrate_t)(int, int, const double*, const double*, int, const double*, const double*, int,
+typedef int (*integrate_t)(int, int, int, const double*, const double*, int, const double*, const double*, int,
                            const double*, int, const double*, double*, double, double, double, double, long, double*);
 int main(int argc, char** argv) {
     void* lib = dlopen(argv[1], RTLD_NOW);
@@ -48,10 +48,10 @@ int main(int argc, char** argv) {
     double *x0 = d + 11, *p = x0 + n, *seg_t = p + np, *seg_c = seg_t + nseg + 1, *stops = seg_c + (size_t)nseg * nc,
            *tout = stops + nstop;
     double* xout = malloc(sizeof(double) * n * nout);
-    double stats[5];
-    int status = integrate(n, nc, x0, p, nseg, seg_t, seg_c, nstop, stops, nout, tout, xout, d[6], d[7], d[8], d[9],
+    double stats[7];
+    int status = integrate(atoi(argv[3]), n, nc, x0, p, nseg, seg_t, seg_c, nstop, stops, nout, tout, xout, d[6], d[7], d[8], d[9],
                            (long)d[10], stats);
-    printf("%d %.0f %.0f %.0f %.0f\n", status, stats[0], stats[1], stats[2], stats[3]);
+    printf("%d %.0f %.0f %.0f %.0f %.0f\n", status, stats[0], stats[1], stats[2], stats[3], stats[5]);
     return status;
 }
 """
@@ -83,21 +83,24 @@ def inputs(name, folder):
     return native.path, path
 
 
-def count(harness, lib, args, out):
-    """(stats: status, steps, rejected, f evaluations, Jacobians), {function: instructions}."""
+def count(harness, lib, args, out, method):
+    """(stats: status, steps, rejected, f evaluations, Jacobians, explicit steps), {function: instructions}."""
+    from myodyn.native import METHODS
     run = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", str(harness), str(lib),
-                          str(args)], capture_output=True, text=True)
+                          str(args), str(METHODS[method])], capture_output=True, text=True)
     stats = [int(v) for v in run.stdout.split()]
     text = subprocess.run(["callgrind_annotate", "--inclusive=no", str(out)], capture_output=True, text=True).stdout
     found = {}
     for line in text.splitlines():
         m = re.match(r"\s*([\d,]+) .*?(PROGRAM TOTALS|model_f0|model_f1|myodyn_integrate|solve)\b", line)
+        if m is None:        # the drivers are static functions of myodyn_integrate, inlined or not
+            m = re.match(r"\s*([\d,]+) .*?(ros4_run|dopri5_run)\b", line)
         if m and m.group(2) not in found:
             found[m.group(2)] = int(m.group(1).replace(",", ""))
     return stats, found
 
 
-def main(names):
+def main(names, method="rosenbrock"):
     folder = Path(tempfile.mkdtemp(prefix="myodyn-instructions-"))
     (folder / "harness.c").write_text(HARNESS)
     harness = folder / "harness"
@@ -105,11 +108,12 @@ def main(names):
     lines = []
     for name in names:
         lib, args = inputs(name, folder)
-        (status, steps, rejected, nf, nj), ir = count(harness, lib, args, folder / f"{name}.out")
+        (status, steps, rejected, nf, nj, explicit), ir = count(harness, lib, args, folder / f"{name}.out", method)
         n_rhs = nf - nj
-        driver = ir.get("myodyn_integrate", 0) + ir.get("solve", 0)
-        line = (f"{name:40s} {steps:5d} steps ({rejected} rejected), {n_rhs:5d} rhs, {nj:5d} Jacobians: "
-                f"rhs {ir.get('model_f0', 0) / n_rhs / 1e3:6.2f}k, Jacobian {ir.get('model_f1', 0) / nj / 1e3:6.2f}k, "
+        driver = sum(ir.get(f, 0) for f in ("myodyn_integrate", "solve", "ros4_run", "dopri5_run"))
+        jac = f"{ir.get('model_f1', 0) / nj / 1e3:6.2f}k" if nj else "     -"
+        line = (f"{name:40s} {method:10s} {steps:5d} steps ({rejected} rejected, {explicit} explicit), {n_rhs:5d} rhs, "
+                f"{nj:5d} Jacobians: rhs {ir.get('model_f0', 0) / n_rhs / 1e3:6.2f}k, Jacobian {jac}, "
                 f"driver {driver / steps / 1e3:5.2f}k per step, whole integration {ir['PROGRAM TOTALS'] / 1e6:6.1f}M")
         print(line, flush=True)
         lines.append(line)
@@ -117,7 +121,12 @@ def main(names):
 
 
 if __name__ == "__main__":
-    lines = main(sys.argv[1:] or MODELS)
+    args = sys.argv[1:]
+    method = "rosenbrock"
+    if "--method" in args:
+        i = args.index("--method")
+        method, args = args[i + 1], args[:i] + args[i + 2:]
+    lines = main(args or MODELS, method)
     out = Path(__file__).parent / "results" / "instructions.txt"
     out.write_text("\n".join(lines) + "\n(instructions counted by callgrind; 2 s at the default tolerances, "
                    "sines.csv / arm_sines.csv)\n")

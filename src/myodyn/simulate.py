@@ -23,7 +23,7 @@ from .compiled import (compiled_rosenbrock, compiled_rosenbrock_if_built, evalua
 from .errors import InputError, SolverError
 from .initial import initial_state, initial_states
 from .io.states import InitialStates, provenance, read_initial_states
-from .native import STATUS_MESSAGES, compiler
+from .native import METHODS, STATS_LEN, STATUS_MESSAGES, compiler, method_ran
 from .results import Result, SolverReport
 from .schedule import check_times, input_schedule, output_times, segments
 from .tolerances import DEFAULT_ATOL, DEFAULT_RTOL
@@ -106,10 +106,13 @@ class Rosenbrock:
     initial_step: float = 1e-4       # s
     max_steps: int = 10_000_000
     build: str = "wait"
+    method: str = "auto"
 
     def __post_init__(self):
         if not (0 < self.rtol < 1 and self.atol > 0):
             raise InputError(f"Rosenbrock: need 0 < rtol < 1 and atol > 0, got rtol={self.rtol}, atol={self.atol}")
+        if self.method not in METHODS:
+            raise InputError(f"Rosenbrock: method must be one of {', '.join(map(repr, METHODS))}, got {self.method!r}")
         if not self.max_step > 0:
             raise InputError(f"Rosenbrock: max_step must be > 0 s, got {self.max_step}")
         if self.build not in BUILDS:
@@ -187,7 +190,8 @@ def _rosenbrock(sys, strategy, t_end, times, schedule, x0, p):
     seg_t, seg_c = segments(schedule, t_end)
     stops = np.append(schedule.jumps(), t_end)
     return native.integrate(x0, p, seg_t, seg_c, stops, times, strategy.rtol, strategy.atol,
-                            h0=strategy.initial_step, max_step=strategy.max_step, max_steps=strategy.max_steps)
+                            h0=strategy.initial_step, max_step=strategy.max_step, max_steps=strategy.max_steps,
+                            method=strategy.method)
 
 
 def _rk4(sys, strategy, t_end, schedule, x0, p):
@@ -366,7 +370,7 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
     messages = [f"no excitation given for {', '.join(missing)}: held at 0"] if missing else []
     if not ok:
         messages.append("non-finite values in the solution")
-    report = SolverReport(success=ok, method=integrator.name, wall_time=wall,
+    report = SolverReport(success=ok, method=stats.get("integrator", integrator.name), wall_time=wall,
                           message="; ".join(messages) or "integrated to t_end",
                           stats={k: v for k, v in dict(stats).items() if isinstance(v, (int, float, bool, str))})
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
@@ -383,8 +387,9 @@ class BatchResult:
     """States of many simulations on one time grid.
 
     ``time`` (n_t,) s; ``states`` (n_case, n_t, n_x) in ``names`` order (the model's states);
-    ``status`` (n_case,) "ok" or the reason the case failed; ``stats`` (n_case, 5): steps,
-    rejected steps, f evaluations, jacobians, the last time reached (s); ``wall_time`` s.
+    ``status`` (n_case,) "ok" or the reason the case failed; ``stats`` (n_case, 7): steps,
+    rejected steps, f evaluations, jacobians, the last time reached (s), explicit (Dormand-Prince) steps,
+    the time the Rosenbrock method took over (s; -1: never); ``wall_time`` s.
     """
 
     time: np.ndarray
@@ -432,14 +437,14 @@ def simulate_batch(model, excitations=None, t_end=1.0, initial=None, output_dt=0
     stops = np.append(schedule.jumps(), t_end)
     good = np.array([c not in errors for c in range(P.shape[0])], dtype=bool)
     states = np.full((P.shape[0], times.size, sys.n_x), np.nan)
-    stats = np.zeros((P.shape[0], 5))
+    stats = np.zeros((P.shape[0], STATS_LEN))
     code = np.zeros(P.shape[0], dtype=int)
     wall0 = _time.perf_counter()
     if good.any():
         Xg, code_g, stats_g = native.integrate_batch(X0[good], P[good], seg_t, seg_c, stops, times, integrator.rtol,
                                                      integrator.atol, h0=integrator.initial_step,
                                                      max_step=integrator.max_step, max_steps=integrator.max_steps,
-                                                     threads=threads)
+                                                     threads=threads, method=integrator.method)
         states[good], code[good], stats[good] = Xg, code_g, stats_g
     wall = _time.perf_counter() - wall0
     status = []
@@ -447,7 +452,7 @@ def simulate_batch(model, excitations=None, t_end=1.0, initial=None, output_dt=0
         if c in errors:
             status.append(errors[c])
         elif code[c]:
-            status.append(f"Rosenbrock integration stopped at t = {stats[c, 4]:.6g} s: "
+            status.append(f"{method_ran(stats[c])} integration stopped at t = {stats[c, 4]:.6g} s: "
                           f"{STATUS_MESSAGES.get(int(code[c]), int(code[c]))}")
         elif not np.all(np.isfinite(states[c])):
             status.append("non-finite values in the solution")

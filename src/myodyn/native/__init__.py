@@ -115,11 +115,33 @@ def compiled_functions(functions: dict) -> dict:
 
 #: reasons for a nonzero status of the C integrators
 STATUS_MESSAGES = {1: "too many steps", 2: "step size fell below 1e-14 s", 3: "singular iteration matrix",
-                   4: "non-finite state", 5: "the library was built for another number of states"}
+                   4: "non-finite state", 5: "the library was built for another number of states",
+                   6: "the problem is stiff (the explicit method's steps are limited by its stability)",
+                   7: "unknown method"}
+#: the C driver's methods (its ``method`` argument): the Rosenbrock method throughout, Dormand-Prince 5(4) only,
+#: or Dormand-Prince 5(4) handing over to the Rosenbrock method where it detects stiffness
+METHODS = {"rosenbrock": 0, "dopri5": 1, "auto": 2}
+#: the length of the driver's stats: steps, rejected, f evaluations, Jacobians, last t (s), explicit steps,
+#: the time (s) the Rosenbrock method took over (-1: never)
+STATS_LEN = 7
+
+
+def method_ran(stats) -> str:
+    """Which method(s) an integration ran, from the driver's stats: "dopri5", "rosenbrock4" or
+    "dopri5+rosenbrock4" (explicit steps first, then the Rosenbrock method from stats[6] s on)."""
+    explicit, switched = stats[5] > 0, stats[6] >= 0
+    return "dopri5+rosenbrock4" if explicit and switched else ("dopri5" if explicit else "rosenbrock4")
+
+
+def _method(name: str) -> int:
+    if name not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(map(repr, METHODS))}, got {name!r}")
+    return METHODS[name]
 
 
 class CompiledRosenbrock:
-    """Compiled drivers bound to one system: ``integrate`` (adaptive Rosenbrock) and ``rk4``."""
+    """Compiled drivers bound to one system: ``integrate`` (adaptive Rosenbrock or Dormand-Prince, see
+    :data:`METHODS`) and ``rk4``."""
 
     def __init__(self, rhs: ca.Function, n_x: int, n_c: int, held=None, functions=None, once=None,
                  library: Library | None = None):
@@ -137,7 +159,7 @@ class CompiledRosenbrock:
         self.lib = ctypes.CDLL(str(lib))
         fn = self.lib.myodyn_integrate
         dp = ctypes.POINTER(ctypes.c_double)
-        fn.argtypes = [ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp, ctypes.c_int, dp, ctypes.c_int, dp, dp,
+        fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp, ctypes.c_int, dp, ctypes.c_int, dp, dp,
                        ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_long, dp]
         fn.restype = ctypes.c_int
         rk = self.lib.myodyn_rk4
@@ -145,7 +167,7 @@ class CompiledRosenbrock:
                        ctypes.c_double, dp]
         rk.restype = ctypes.c_int
         bt = self.lib.myodyn_integrate_batch
-        bt.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp,
+        bt.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_int, dp, dp,
                        ctypes.c_int, dp, ctypes.c_int, dp, dp, ctypes.c_double, ctypes.c_double, ctypes.c_double,
                        ctypes.c_double, ctypes.c_long, dp, ctypes.POINTER(ctypes.c_int)]
         bt.restype = ctypes.c_int
@@ -155,9 +177,12 @@ class CompiledRosenbrock:
                           for k, f in {**library.functions, **library.once}.items()}
         self.outputs = self.functions.get("outputs")
 
-    def integrate(self, x0, p, seg_t, seg_c, stops, tout, rtol, atol, h0=1e-4, max_step=np.inf, max_steps=10_000_000):
+    def integrate(self, x0, p, seg_t, seg_c, stops, tout, rtol, atol, h0=1e-4, max_step=np.inf, max_steps=10_000_000,
+                  method="rosenbrock"):
         """States at ``tout`` (n_x, n_out) and stats. Segments: boundaries (n_seg + 1,) and
-        coefficients (n_seg, n_c); ``stops``: increasing times where a step must end (jumps, the end)."""
+        coefficients (n_seg, n_c); ``stops``: increasing times where a step must end (jumps, the end);
+        ``method``: a key of :data:`METHODS`. The stats say which method ran (``integrator``, see
+        :func:`method_ran`), its explicit steps and when the Rosenbrock method took over (``switched_at``, s)."""
         def ptr(a):
             return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         x0 = np.ascontiguousarray(x0, dtype=float)
@@ -167,21 +192,24 @@ class CompiledRosenbrock:
         tout = np.ascontiguousarray(tout, dtype=float)
         stops = np.ascontiguousarray(stops, dtype=float)
         xout = np.full((tout.size, self.n_x), np.nan)
-        stats = np.zeros(5)
-        status = self._fn(self.n_x, self.n_c, ptr(x0), ptr(p), seg_t.size - 1, ptr(seg_t), ptr(seg_c), stops.size,
+        stats = np.zeros(STATS_LEN)
+        status = self._fn(_method(method), self.n_x, self.n_c, ptr(x0), ptr(p), seg_t.size - 1, ptr(seg_t), ptr(seg_c), stops.size,
                           ptr(stops), tout.size, ptr(tout), ptr(xout), rtol, atol, min(h0, max_step), max_step,
                           max_steps, ptr(stats))
-        info = {"steps": int(stats[0]), "rejected": int(stats[1]), "nfevals": int(stats[2]), "njacs": int(stats[3])}
+        info = {"steps": int(stats[0]), "rejected": int(stats[1]), "nfevals": int(stats[2]), "njacs": int(stats[3]),
+                "explicit_steps": int(stats[5]), "integrator": method_ran(stats)}
+        if stats[6] >= 0 and stats[5] > 0:
+            info["switched_at"] = float(stats[6])
         if status:
-            raise SolverError(f"Rosenbrock integration stopped at t = {stats[4]:.6g} s: {STATUS_MESSAGES.get(status, status)}")
+            raise SolverError(f"{info['integrator']} integration stopped at t = {stats[4]:.6g} s: {STATUS_MESSAGES.get(status, status)}")
         return xout.T, info
 
     def integrate_batch(self, X0, P, seg_t, seg_c, stops, tout, rtol, atol, h0=1e-4, max_step=np.inf,
-                        max_steps=10_000_000, threads=1):
+                        max_steps=10_000_000, threads=1, method="rosenbrock"):
         """Many cases of :meth:`integrate` in one C call: X0 (n_case, n_x), P (n_case, n_p), shared
         inputs, stops and output times. Returns states (n_case, n_out, n_x), status (n_case,) int
-        (0 ok, else the reason in :data:`STATUS_MESSAGES`) and stats (n_case, 5): steps, rejected,
-        f evaluations, jacobians, last t (s). ``threads`` > 1 splits the cases over that many threads
+        (0 ok, else the reason in :data:`STATUS_MESSAGES`) and stats (n_case, :data:`STATS_LEN`): steps, rejected,
+        f evaluations, jacobians, last t (s), explicit steps, when the Rosenbrock method took over (s, -1 never). ``threads`` > 1 splits the cases over that many threads
         (ctypes releases the GIL during the call, and the C loop keeps its work arrays per case)."""
         def ptr(a):
             return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
@@ -196,13 +224,14 @@ class CompiledRosenbrock:
         stops = np.ascontiguousarray(stops, dtype=float)
         n_case, n_p = P.shape
         xout = np.full((n_case, tout.size, self.n_x), np.nan)
-        stats = np.zeros((n_case, 5))
+        stats = np.zeros((n_case, STATS_LEN))
         status = np.zeros(n_case, dtype=np.intc)
+        code = _method(method)
 
         def run(a, b):
             if b <= a:
                 return
-            self._batch(b - a, self.n_x, self.n_c, n_p, ptr(X0[a:]), ptr(P[a:]), seg_t.size - 1, ptr(seg_t),
+            self._batch(code, b - a, self.n_x, self.n_c, n_p, ptr(X0[a:]), ptr(P[a:]), seg_t.size - 1, ptr(seg_t),
                         ptr(seg_c), stops.size, ptr(stops), tout.size, ptr(tout), ptr(xout[a:]), rtol, atol,
                         min(h0, max_step), max_step, max_steps, ptr(stats[a:]),
                         status[a:].ctypes.data_as(ctypes.POINTER(ctypes.c_int)))

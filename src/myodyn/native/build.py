@@ -45,8 +45,10 @@ from ..errors import SolverError
 from . import codegen
 
 DRIVER = "rosenbrock.c"
+#: the explicit method's driver, included into DRIVER where it says ``#include "explicit.c"`` (:func:`driver_source`)
+EXPLICIT = "explicit.c"
 #: the files whose text decides a library's code (part of its cache key)
-GENERATOR = ("__init__.py", "codegen.py", "build.py", DRIVER)
+GENERATOR = ("__init__.py", "codegen.py", "build.py", DRIVER, EXPLICIT)
 #: the library's file name in its cache folder
 LIBRARY = "model.so"
 #: a background builder's scheduling priority (``os.nice`` increment): the call that waits runs first
@@ -96,6 +98,13 @@ def generator_hash() -> str:
     for name in GENERATOR:
         h.update(name.encode() + b"\0" + (resources.files("myodyn.native") / name).read_bytes() + b"\0")
     return h.hexdigest()
+
+
+def driver_source() -> str:
+    """The driver's C text: :data:`DRIVER` with :data:`EXPLICIT` in place of its ``#include`` (one translation
+    unit: the explicit method shares the driver's static helpers)."""
+    files = resources.files("myodyn.native")
+    return (files / DRIVER).read_text().replace(f'#include "{EXPLICIT}"', (files / EXPLICIT).read_text(), 1)
 
 
 def key(blobs: dict, n_x: int, n_c: int, cc: str) -> str:
@@ -272,7 +281,7 @@ class Library:
         t0 = time.perf_counter()
         hot, cold, single, _ = codegen.generate(self.rhs, self.n_x, self.n_c, self.held, self.functions, self.once)
         flags = codegen.flags_for(hot)
-        driver = (resources.files("myodyn.native") / DRIVER).read_text()
+        driver = driver_source()
         # the generated functions in parallel translation units (compile time grows faster than the size), the
         # integrator's (hot) and the others (cold) apart, the driver in a unit of its own
         n = _units()

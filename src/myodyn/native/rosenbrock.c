@@ -144,32 +144,29 @@ static void solve(int n_arg, const double* a, const int* piv, double* b) {
     for (int i = n - 1; i >= 0; i--) { double s = b[i]; for (int k = i + 1; k < n; k++) s -= a[i + k * n] * b[k]; b[i] = s / a[i + i * n]; }
 }
 
-/* Returns 0 on success, 1 too many steps, 2 step size underflow, 3 singular matrix, 4 non-finite state,
- * 5 n is not the MYODYN_NX the library was built for.
- * stops: increasing times > seg_t[0] at which a step must end (input jumps, the end time).
- * stats: [steps accepted, steps rejected, f evaluations, jacobians, last t] */
-int myodyn_integrate(int n, int nc, const double* x0, const double* p,
-                     int nseg, const double* seg_t, const double* seg_c, int nstop, const double* stops,
-                     int nout, const double* tout, double* xout,
-                     double rtol, double atol, double h0, double hmax, long max_steps, double* stats) {
-#ifdef MYODYN_NX
-    if (n != MYODYN_NX) return 5;
-#endif
-    ctx_t k;
-    ctx_open(&k, nc, p, nseg, seg_t, seg_c);
-    double *x = malloc(sizeof(double) * n * 12), *J = malloc(sizeof(double) * n * n * 2);
+/* Where an integration stands, shared by the methods (a run may go on with another method from here):
+ * time t, state x (n), the next output j_out, the step size h (s) to try next, and the counts */
+typedef struct {
+    double t, h;
+    double* x;
+    int j_out;
+    long accepted, rejected, nf, nj, explicit_steps;
+} run_t;
+
+/* Rosenbrock steps from r->t (state r->x) through stops[0..nstop-1] (increasing, > r->t), writing the
+ * outputs tout[j] (j >= r->j_out, tout[j] <= the last stop) into xout. Returns 0 or the status of
+ * myodyn_integrate. */
+static int ros4_run(ctx_t* k, int n, run_t* r, int nstop, const double* stops, int nout, const double* tout,
+                    double* xout, double rtol, double atol, double hmax, long max_steps) {
+    double *J = malloc(sizeof(double) * n * n * 2), *w = malloc(sizeof(double) * n * 11);
     int* piv = malloc(sizeof(int) * n);
-    double *f0 = x + n, *dfdt = x + 2 * n, *g1 = x + 3 * n, *g2 = x + 4 * n, *g3 = x + 5 * n, *g4 = x + 6 * n,
-           *y = x + 7 * n, *f = x + 8 * n, *err = x + 9 * n, *xnew = x + 10 * n, *f1 = x + 11 * n;
+    double *x = r->x, *f0 = w, *dfdt = w + n, *g1 = w + 2 * n, *g2 = w + 3 * n, *g3 = w + 4 * n, *g4 = w + 5 * n,
+           *y = w + 6 * n, *f = w + 7 * n, *err = w + 8 * n, *xnew = w + 9 * n, *f1 = w + 10 * n;
     double* A = J + n * n;
-    memcpy(x, x0, sizeof(double) * n);
-    long accepted = 0, rejected = 0, nf = 0, nj = 0;
-    int status = 0, j_out = 0, ready = 0;
-    double t = seg_t[0], h = h0 > 0 ? h0 : 1e-4, ready_t = 0.0;
+    long accepted = r->accepted, rejected = r->rejected, nf = r->nf, nj = r->nj;
+    int status = 0, j_out = r->j_out, ready = 0;
+    double t = r->t, h = r->h, ready_t = 0.0;
     const double* ready_c = NULL;
-    while (j_out < nout && tout[j_out] <= t + 1e-12 * (1.0 + fabs(t))) {       /* outputs at the start */
-        memcpy(xout + (size_t)j_out * n, x, sizeof(double) * n); j_out++;
-    }
     for (int s = 0; s < nstop && status == 0; s++) {
         double stop = stops[s];
         while (t < stop - 1e-13 * (1.0 + fabs(stop)) && status == 0) {
@@ -177,27 +174,27 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
             if (h > hmax) h = hmax;
             double h_natural = h;
             if (t + h >= stop - 1e-13 * (1.0 + fabs(stop))) { h = stop - t; last = 1; }
-            pick_segment(&k, t, 0);
+            pick_segment(k, t, 0);
             /* (the Jacobian at this point is there already when the last step's output needed f here) */
-            if (!(ready && ready_t == t && ready_c == k.c)) { jac(&k, t, x, J, dfdt, f0); nj++; nf++; }
+            if (!(ready && ready_t == t && ready_c == k->c)) { jac(k, t, x, J, dfdt, f0); nj++; nf++; }
             ready = 0;
             for (;;) {
                 if (accepted + rejected >= max_steps) { status = 1; break; }
                 if (h < 1e-14 * (1.0 + fabs(t))) { status = 2; break; }
-                pick_segment(&k, t, 0);
+                pick_segment(k, t, 0);
                 for (int i = 0; i < n * n; i++) A[i] = -J[i];
                 for (int i = 0; i < n; i++) A[i + i * n] += 1.0 / (GAM * h);
                 if (!lu(n, A, piv)) { status = 3; break; }
                 for (int i = 0; i < n; i++) g1[i] = f0[i] + h * C1X * dfdt[i];
                 solve(n, A, piv, g1);
                 for (int i = 0; i < n; i++) y[i] = x[i] + A21 * g1[i];
-                pick_segment(&k, t + A2X * h, 1);
-                rhs(&k, t + A2X * h, y, f); nf++;
+                pick_segment(k, t + A2X * h, 1);
+                rhs(k, t + A2X * h, y, f); nf++;
                 for (int i = 0; i < n; i++) g2[i] = f[i] + h * C2X * dfdt[i] + C21 * g1[i] / h;
                 solve(n, A, piv, g2);
                 for (int i = 0; i < n; i++) y[i] = x[i] + A31 * g1[i] + A32 * g2[i];
-                pick_segment(&k, t + A3X * h, 1);
-                rhs(&k, t + A3X * h, y, f); nf++;
+                pick_segment(k, t + A3X * h, 1);
+                rhs(k, t + A3X * h, y, f); nf++;
                 for (int i = 0; i < n; i++) g3[i] = f[i] + h * C3X * dfdt[i] + (C31 * g1[i] + C32 * g2[i]) / h;
                 solve(n, A, piv, g3);
                 for (int i = 0; i < n; i++) g4[i] = f[i] + h * C4X * dfdt[i] + (C41 * g1[i] + C42 * g2[i] + C43 * g3[i]) / h;
@@ -217,17 +214,17 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
                     double t1 = last ? stop : t + h;
                     /* outputs inside (t, t1]: Hermite interpolation with the left-limit slope at t1 */
                     if (j_out < nout && tout[j_out] <= t1 + 1e-12 * (1.0 + fabs(t1))) {
-                        pick_segment(&k, t1, 1);
-                        const double* c_left = k.c;
-                        pick_segment(&k, t1, 0);
-                        if (!last && k.c == c_left) {
+                        pick_segment(k, t1, 1);
+                        const double* c_left = k->c;
+                        pick_segment(k, t1, 0);
+                        if (!last && k->c == c_left) {
                             /* the inputs are the same on both sides of t1: f there is the next step's f0, so
                              * the next step's Jacobian evaluation gives it (one evaluation fewer per output) */
-                            jac(&k, t1, xnew, J, dfdt, f1); nj++; nf++;
-                            ready = 1; ready_t = t1; ready_c = k.c;
+                            jac(k, t1, xnew, J, dfdt, f1); nj++; nf++;
+                            ready = 1; ready_t = t1; ready_c = k->c;
                         } else {
-                            pick_segment(&k, t1, 1);
-                            rhs(&k, t1, xnew, f1); nf++;
+                            pick_segment(k, t1, 1);
+                            rhs(k, t1, xnew, f1); nf++;
                         }
                         double hs = t1 - t;
                         while (j_out < nout && tout[j_out] <= t1 + 1e-12 * (1.0 + fabs(t1))) {
@@ -259,8 +256,56 @@ int myodyn_integrate(int n, int nc, const double* x0, const double* p,
             }
         }
     }
-    stats[0] = (double)accepted; stats[1] = (double)rejected; stats[2] = (double)nf; stats[3] = (double)nj; stats[4] = t;
-    ctx_close(&k); free(x); free(J); free(piv);
+    r->t = t; r->h = h; r->j_out = j_out;
+    r->accepted = accepted; r->rejected = rejected; r->nf = nf; r->nj = nj;
+    free(J); free(w); free(piv);
+    return status;
+}
+
+#include "explicit.c"
+
+/* method: 0 the Rosenbrock method, 1 Dormand-Prince 5(4) only (explicit.c; status 6 where it finds the
+ * problem stiff), 2 Dormand-Prince 5(4) that hands over to the Rosenbrock method for the rest of the
+ * integration where it finds the problem stiff.
+ * Returns 0 on success, 1 too many steps, 2 step size underflow, 3 singular matrix, 4 non-finite state,
+ * 5 n is not the MYODYN_NX the library was built for, 6 stiff (method 1), 7 unknown method.
+ * stops: increasing times > seg_t[0] at which a step must end (input jumps, the end time).
+ * stats (STATS_LEN): [steps accepted, steps rejected, f evaluations, jacobians, last t, accepted explicit
+ * steps, the time the Rosenbrock method took over (-1: never; seg_t[0]: from the start)] */
+#define STATS_LEN 7
+int myodyn_integrate(int method, int n, int nc, const double* x0, const double* p,
+                     int nseg, const double* seg_t, const double* seg_c, int nstop, const double* stops,
+                     int nout, const double* tout, double* xout,
+                     double rtol, double atol, double h0, double hmax, long max_steps, double* stats) {
+#ifdef MYODYN_NX
+    if (n != MYODYN_NX) return 5;
+#endif
+    if (method < 0 || method > 2) return 7;
+    ctx_t k;
+    ctx_open(&k, nc, p, nseg, seg_t, seg_c);
+    run_t r = {seg_t[0], h0 > 0 ? h0 : 1e-4, malloc(sizeof(double) * n), 0, 0, 0, 0, 0, 0};
+    memcpy(r.x, x0, sizeof(double) * n);
+    int status = 0;
+    double switched = -1.0;
+    while (r.j_out < nout && tout[r.j_out] <= r.t + 1e-12 * (1.0 + fabs(r.t))) {       /* outputs at the start */
+        memcpy(xout + (size_t)r.j_out * n, r.x, sizeof(double) * n); r.j_out++;
+    }
+    if (method == 0) switched = r.t;
+    else {
+        status = dopri5_run(&k, n, &r, nstop, stops, nout, tout, xout, rtol, atol, hmax, max_steps);
+        if (status == 6 && method == 2) {
+            switched = r.t;
+            status = 0;
+        }
+    }
+    if (switched >= 0.0 && status == 0) {
+        int s = 0;                 /* the stops still ahead */
+        while (s < nstop && stops[s] <= r.t + 1e-13 * (1.0 + fabs(stops[s]))) s++;
+        status = ros4_run(&k, n, &r, nstop - s, stops + s, nout, tout, xout, rtol, atol, hmax, max_steps);
+    }
+    stats[0] = (double)r.accepted; stats[1] = (double)r.rejected; stats[2] = (double)r.nf; stats[3] = (double)r.nj;
+    stats[4] = r.t; stats[5] = (double)r.explicit_steps; stats[6] = switched;
+    ctx_close(&k); free(r.x);
     return status;
 }
 
@@ -299,20 +344,20 @@ int myodyn_rk4(int n, int nc, const double* x0, const double* p, int nseg, const
 
 /* Many integrations of the same system in one call: case i starts from X0[i*n..] with parameters
  * P[i*np..] and shares the inputs, stops and output times; its outputs go to XOUT[i*nout*n..]
- * (row-major (nout, n) per case), its stats to STATS[5*i..] and its status (as myodyn_integrate)
+ * (row-major (nout, n) per case), its stats to STATS[STATS_LEN*i..] and its status (as myodyn_integrate)
  * to STATUS[i]. A failed case does not stop the others. Returns the number of failed cases.
  * Thread-safe: every case has its own work arrays, so callers may run disjoint ranges of cases
  * in parallel threads. */
-int myodyn_integrate_batch(int ncase, int n, int nc, int np, const double* X0, const double* P,
+int myodyn_integrate_batch(int method, int ncase, int n, int nc, int np, const double* X0, const double* P,
                            int nseg, const double* seg_t, const double* seg_c, int nstop, const double* stops,
                            int nout, const double* tout, double* XOUT,
                            double rtol, double atol, double h0, double hmax, long max_steps,
                            double* STATS, int* STATUS) {
     int failed = 0;
     for (int i = 0; i < ncase; i++) {
-        STATUS[i] = myodyn_integrate(n, nc, X0 + (size_t)i * n, P + (size_t)i * np, nseg, seg_t, seg_c, nstop, stops,
+        STATUS[i] = myodyn_integrate(method, n, nc, X0 + (size_t)i * n, P + (size_t)i * np, nseg, seg_t, seg_c, nstop, stops,
                                      nout, tout, XOUT + (size_t)i * nout * n, rtol, atol, h0, hmax, max_steps,
-                                     STATS + (size_t)i * 5);
+                                     STATS + (size_t)i * STATS_LEN);
         failed += STATUS[i] != 0;
     }
     return failed;
