@@ -31,7 +31,7 @@ def test_error_is_proportional_to_the_tolerance():
     ref = myodyn.simulate(model, exc, integrator=myodyn.Rosenbrock(rtol=1e-13, atol=1e-13), **kw)
     errors = []
     for tol in (1e-5, 1e-7, 1e-9):
-        r = myodyn.simulate(model, exc, integrator=myodyn.Rosenbrock(rtol=tol, atol=tol), **kw)
+        r = myodyn.simulate(model, exc, integrator=myodyn.Rosenbrock(rtol=tol, atol=tol, method="rosenbrock"), **kw)
         assert r.success and r.report.method == "rosenbrock4"
         errors.append(np.max(np.abs(r["elbow_flexion"] - ref["elbow_flexion"])))
     assert errors[0] > 10 * errors[1] > 100 * errors[2], errors
@@ -53,7 +53,7 @@ def test_matches_cvodes_on_the_elbow(elbow):
 def test_pendulum_energy_and_fourth_order_steps():
     """Energy conserved; with the step held fixed by a tight output grid the error falls as h^4."""
     r = myodyn.simulate(pendulum(), t_end=2.0, initial={"elbow_flexion": 0.3}, output_dt=0.01,
-                        integrator=myodyn.Rosenbrock(rtol=1e-10, atol=1e-12))
+                        integrator=myodyn.Rosenbrock(rtol=1e-10, atol=1e-12, method="rosenbrock"))
     q, w = r["elbow_flexion"], r["elbow_flexion/speed"]
     E = 0.5 * (0.015 + 1.5 * 0.16 ** 2) * w ** 2 + 1.5 * 9.81 * 0.16 * np.sin(q)
     assert np.ptp(E) < 1e-7
@@ -61,7 +61,8 @@ def test_pendulum_energy_and_fourth_order_steps():
     errors, steps = [], [0.025, 0.0125, 0.00625]
     for h in steps:   # loose tolerance and max_step = h: every step has size h, ending on the outputs
         r = myodyn.simulate(pendulum(), t_end=0.5, initial={"elbow_flexion": 0.4}, output_dt=h,
-                            integrator=myodyn.Rosenbrock(rtol=0.5, atol=0.5, max_step=h, initial_step=h))
+                            integrator=myodyn.Rosenbrock(rtol=0.5, atol=0.5, max_step=h, initial_step=h,
+                                                         method="rosenbrock"))
         assert r.report.stats["steps"] == round(0.5 / h)
         errors.append(np.max(np.abs(r["elbow_flexion"][:: int(round(0.05 / h))] - ref["elbow_flexion"])))
     order = np.polyfit(np.log(steps), np.log(errors), 1)[0]
@@ -94,8 +95,9 @@ def test_stiff_tendon_force_model():
 def test_bad_tolerances_and_failure_report(elbow):
     with pytest.raises(InputError, match="Rosenbrock: need 0 < rtol < 1"):
         myodyn.Rosenbrock(rtol=0.0)
-    with pytest.raises(SolverError, match="Rosenbrock integration stopped at t = .* too many steps"):
-        myodyn.simulate(elbow, {"flexor": 0.3}, t_end=1.0, integrator=myodyn.Rosenbrock(max_steps=10))
+    for method in ("rosenbrock", "dopri5", "auto"):
+        with pytest.raises(SolverError, match="(rosenbrock4|dopri5) integration stopped at t = .* too many steps"):
+            myodyn.simulate(elbow, {"flexor": 0.3}, t_end=1.0, integrator=myodyn.Rosenbrock(max_steps=10, method=method))
 
 
 def test_default_falls_back_to_cvodes_when_the_model_cannot_be_compiled(elbow, monkeypatch):

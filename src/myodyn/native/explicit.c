@@ -11,7 +11,18 @@
  * the step, no further evaluation of f.
  * Inputs and stops follow the Rosenbrock method's conventions (a stage time inside or at the end of a step
  * takes the left segment; steps end exactly on the stops; f at the start of a step after a stop is
- * evaluated anew, the inputs may jump there).
+ * evaluated anew, the inputs may jump there). Unlike the Rosenbrock method, steps also end on every segment
+ * boundary (the inputs' kinks: a sampled excitation's samples): across a kink the embedded error estimate
+ * misses most of the error (measured on the rigid-tendon models with excitation files sampled every 5 ms, at
+ * rtol 1e-6: joint angles 0.3-3.8x OpenSim's accuracy-1e-5 error when steps crossed the samples; ending
+ * the steps there, within the Rosenbrock method's error).
+ * Tolerances: the method runs at DP_TOLERANCE times the rtol and atol it is given. Its embedded estimate
+ * (weights that differ by 1e-2..5e-2 from the solution's) sees little of the low-order error a kink of f in
+ * the state makes inside a step (Thelen's and Millard's curves, the joint limits): at the same tolerances its
+ * joint angles were 1-3x further from a tight reference than the Rosenbrock method's (2 s, the six excitation
+ * files, the elbow1dof models and arm2dof_RigidTendonMuscle, default tolerances; the largest error over each
+ * model's six cases); at 0.3 times them 0.2-2.5x (0.2-1.5x but for the Millard elbow's ramps), the whole
+ * simulate call still in 53-95 % of its CPU time with the Rosenbrock method.
  * Stiffness detection (Hairer, Norsett & Wanner I, IV.2 and their DOPRI5): after an accepted step,
  * h |lambda| ~ h ||k7 - k6|| / ||x_new - y6|| (two evaluations at the step's end, at points y6 and x_new);
  * above 3.25 (the stability boundary is near 3.3 on the negative real axis) the step was limited by
@@ -57,6 +68,7 @@
 #define DP_D5 (701980252875.0 / 199316789632.0)
 #define DP_D6 (-1453857185.0 / 822651844.0)
 #define DP_D7 (69997945.0 / 29380423.0)
+#define DP_TOLERANCE 0.3
 #define DP_BETA 0.04
 #define DP_SAFETY 0.9
 #define DP_GROW 10.0
@@ -64,6 +76,15 @@
 #define DP_STIFF_HLAMBDA 3.25
 #define DP_STIFF_STEPS 15
 #define DP_NONSTIFF_STEPS 6
+
+/* the first segment boundary after t (inside the table, not its ends), +inf if none */
+static double next_break(ctx_t* k, double t) {
+    int j = k->cursor;
+    double tol = 1e-13 * (1.0 + fabs(t));
+    while (j > 1 && k->seg_t[j - 1] > t + tol) j--;
+    while (j < k->nseg && k->seg_t[j] <= t + tol) j++;
+    return (j >= 1 && j < k->nseg) ? k->seg_t[j] : INFINITY;
+}
 
 /* Dormand-Prince steps from r->t (state r->x) through stops[0..nstop-1], outputs as ros4_run. Returns 0,
  * a status of myodyn_integrate (1, 2), or 6: stiff, r at the last accepted step. */
@@ -76,18 +97,21 @@ static int dopri5_run(ctx_t* k, int n, run_t* r, int nstop, const double* stops,
     long accepted = r->accepted, rejected = r->rejected, nf = r->nf, explicit_steps = r->explicit_steps;
     int status = 0, j_out = r->j_out, have_k1 = 0, after_reject = 0, stiff_steps = 0, calm_steps = 0;
     double t = r->t, h = r->h, facold = 1e-4;
+    rtol *= DP_TOLERANCE; atol *= DP_TOLERANCE;
     for (int s = 0; s < nstop && status == 0; s++) {
         double stop = stops[s];
         while (t < stop - 1e-13 * (1.0 + fabs(stop)) && status == 0) {
             int last = 0;
             if (h > hmax) h = hmax;
-            double h_natural = h;
-            if (t + h >= stop - 1e-13 * (1.0 + fabs(stop))) { h = stop - t; last = 1; }
+            double h_natural = h, end = stop;
+            double kink = next_break(k, t);
+            if (kink < stop) end = kink;
+            if (t + h >= end - 1e-13 * (1.0 + fabs(end))) { h = end - t; last = end == stop ? 1 : 2; }
             if (!have_k1) { pick_segment(k, t, 0); rhs(k, t, x, k1); nf++; have_k1 = 1; }
             for (;;) {
                 if (accepted + rejected >= max_steps) { status = 1; break; }
                 if (h < 1e-14 * (1.0 + fabs(t))) { status = 2; break; }
-                double t1 = last ? stop : t + h;
+                double t1 = last ? end : t + h;
                 for (int i = 0; i < n; i++) y[i] = x[i] + h * DP_A21 * k1[i];
                 pick_segment(k, t + DP_C2 * h, 1); rhs(k, t + DP_C2 * h, y, k2);
                 for (int i = 0; i < n; i++) y[i] = x[i] + h * (DP_A31 * k1[i] + DP_A32 * k2[i]);
@@ -146,7 +170,7 @@ static int dopri5_run(ctx_t* k, int n, run_t* r, int nstop, const double* stops,
                     }
                     memcpy(x, xnew, sizeof(double) * n);
                     { double* tmp = k1; k1 = k7; k7 = tmp; }     /* FSAL: f at the new point */
-                    have_k1 = !last;                             /* after a stop the inputs may jump */
+                    have_k1 = last != 1;                         /* after a stop the inputs may jump */
                     t = t1;
                     double fac = fmax(1.0 / DP_GROW, fmin(1.0 / DP_SHRINK, fac11 / pow(facold, DP_BETA) / DP_SAFETY));
                     double hn = h / fac;
