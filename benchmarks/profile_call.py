@@ -74,7 +74,7 @@ def profile(name, repeat=21):
 
     def integrate():
         native.integrate(x0, p, seg_t, seg_c, stops, times, rb.rtol, rb.atol, h0=rb.initial_step,
-                         max_step=rb.max_step, max_steps=rb.max_steps)
+                         max_step=rb.max_step, max_steps=rb.max_steps, method=rb.method)
 
     # the call with its integration replaced by the states it computes: the call's overhead, measured
     # without the integration's own spread

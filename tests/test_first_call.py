@@ -24,6 +24,8 @@ pytestmark = pytest.mark.skipif(compiler() is None, reason="the compiled Rosenbr
 
 SRC = str(Path(myodyn.__file__).resolve().parents[1])
 MODEL = "elbow1dof_DeGrooteFregly2016Muscle"      # the smallest library: ~1 s of compiling
+#: what the compiled library's report says it ran (Rosenbrock(method="auto"): see myodyn.native.method_ran)
+COMPILED = ("dopri5", "rosenbrock4", "dopri5+rosenbrock4")
 EXC = {"flexor": myodyn.Step(0.2, 0.02, 0.6), "extensor": myodyn.Sine(0.2, 0.1, 2.0)}
 BUILD_TIMEOUT = 300                               # s: a loaded machine; the build takes ~1-3 s
 
@@ -65,7 +67,7 @@ def test_first_call_runs_cvodes_while_the_library_builds_then_the_library(cold):
     assert stats["compiler_peak_kb"] > 1000 and stats["units"] >= 1 and stats["compile_s"] > 0
     lines.clear()
     second = myodyn.simulate(model, EXC, t_end=1.0, progress=lines.append)
-    assert second.report.method == "rosenbrock4"
+    assert second.report.method in COMPILED
     assert "CVODES" not in second.report.message
     assert any(s.startswith("using the compiled library built in the background") for s in lines), lines
     # the two integrators agree within their tolerances: 9.7e-7 rad measured here (CVODES at 1e-8, 1e-10 is
@@ -100,7 +102,7 @@ def test_a_later_process_uses_the_library_and_an_early_exit_leaves_the_build_run
         time.sleep(0.05)
     assert library.ready(), library.error()
     out, err = _child(code, cold)
-    assert out.split() == ["rosenbrock4"]
+    assert len(out.split()) == 1 and out.split()[0] in COMPILED
     assert "compil" not in err                       # nothing built, nothing said
 
 
@@ -197,6 +199,6 @@ def test_a_model_slow_in_the_virtual_machine_compiles_first(cold, monkeypatch):
     model = myodyn.load(MODEL)
     lines = []
     r = myodyn.simulate(model, EXC, t_end=0.2, progress=lines.append)
-    assert r.report.method == "rosenbrock4" and "CVODES" not in r.report.message
+    assert r.report.method in COMPILED and "CVODES" not in r.report.message
     assert any("CVODES would take longer than the compiler, which runs now" in s for s in lines), lines
     assert build.running_build(rosenbrock_library(model.system)) is None

@@ -2,7 +2,7 @@
 
     myodyn simulate MODEL --excitations EXC.csv|EXC.sto|CONTROLS.xml --t-end T [--init elbow_flexion=30deg]...
                     [--initial-states STATES.sto]
-                    [--dt 0.001] [--rtol R] [--atol A] [--integrator auto|rosenbrock|bdf|adams|rk4] [--step H]
+                    [--dt 0.001] [--rtol R] [--atol A] [--integrator auto|rosenbrock|dopri5|bdf|adams|rk4] [--step H]
                     [--out OUT.csv|OUT.sto] [--plot OUT.png] [--verbose|--quiet]
     myodyn inverse MODEL --motion MOTION.mot|.sto|.csv [--method static|dynamic|id] [--in-degrees]
                    [--filter butterworth|spline|none] [--cutoff 6] [--exponent 2] [--reserves N_m]
@@ -65,8 +65,8 @@ def _cmd_simulate(a):
         integrator = default_integrator(a.rtol, a.atol)
     elif a.integrator == "rk4":
         integrator = myodyn.RK4(step=a.step)
-    elif a.integrator == "rosenbrock":
-        integrator = myodyn.Rosenbrock(rtol=a.rtol, atol=a.atol)
+    elif a.integrator in ("rosenbrock", "dopri5"):         # the compiled library's methods, one of them throughout
+        integrator = myodyn.Rosenbrock(rtol=a.rtol, atol=a.atol, method=a.integrator)
     else:
         integrator = myodyn.Adaptive(rtol=a.rtol, atol=a.atol, method=a.integrator, jit=a.jit)
     result = myodyn.simulate(model, exc, t_end=a.t_end, initial=initial, output_dt=a.dt, integrator=integrator,
@@ -341,9 +341,11 @@ def build_parser():
                    help="relative tolerance, dimensionless (adaptive integrators; default %(default)s)")
     s.add_argument("--atol", type=float, default=DEFAULT_ATOL,
                    help="absolute tolerance, in each state's SI unit (adaptive integrators; default %(default)s)")
-    s.add_argument("--integrator", choices=["auto", "rosenbrock", "bdf", "adams", "rk4"], default="auto",
-                   help="auto (default): the compiled 4th-order Rosenbrock if a C compiler is found, else "
-                        "CVODES BDF; rosenbrock; bdf or adams (CVODES); rk4 (fixed step)")
+    s.add_argument("--integrator", choices=["auto", "rosenbrock", "dopri5", "bdf", "adams", "rk4"], default="auto",
+                   help="auto (default): the compiled library if a C compiler is found (Dormand-Prince 5(4), handing "
+                        "over to its 4th-order Rosenbrock method where the problem is stiff), else CVODES BDF; "
+                        "rosenbrock or dopri5 (one of the compiled methods throughout); bdf or adams (CVODES); "
+                        "rk4 (fixed step)")
     s.add_argument("--step", type=_q("time", "--step"), default=1e-4, help="RK4 step, s (default %(default)s)")
     s.add_argument("--jit", action="store_true", help="with bdf/adams: compile the CVODES functions to machine code (needs gcc or cc)")
     s.add_argument("--out", help="output table, .csv or .sto (default MODEL_simulation.csv)")

@@ -87,11 +87,23 @@ STAND_IN_RHS_LIMIT = 3e-3
 
 @dataclass(frozen=True)
 class Rosenbrock:
-    """Adaptive fourth-order Rosenbrock method (Shampine 1982 coefficients, embedded order 3),
+    """The compiled integrators. Adaptive fourth-order Rosenbrock method (Shampine 1982 coefficients, embedded order 3),
     L-stable enough for the stiff tendon dynamics, run entirely in C: the model is generated as
     C code and compiled once with the system's C compiler (cached on disk). Error control on
     max_i |err_i| / (atol + rtol |x_i|). Steps end on input jumps; kinks are left to the error
     control; outputs between steps are cubic Hermite interpolants (error of the method's order).
+
+    ``method``: ``"auto"`` (default): the explicit Dormand-Prince 5(4) method in the same library
+    (:mod:`myodyn.native`, ``explicit.c``: six evaluations of f per step, no Jacobian, no LU; steps also end
+    on the inputs' segment boundaries; 0.3 times the tolerances, its error estimate seeing less of a kink),
+    handing over to the Rosenbrock method for the rest of the integration where it finds the problem stiff
+    (its steps held by its stability: Hairer's test); ``"rosenbrock"``: the Rosenbrock method throughout;
+    ``"dopri5"``: the explicit method only (a SolverError where it finds the problem stiff). The report's
+    ``method`` says which ran: ``dopri5``, ``rosenbrock4`` or ``dopri5+rosenbrock4`` (stats
+    ``switched_at``, s). Measured at the default tolerances (2 s, the excitation files of
+    benchmarks/vs_opensim.py): the rigid-tendon models and the elbow1dof models stay explicit (the rigid
+    tendons' integration 2-4x cheaper), the arm2dof models with muscle states hand over within the first
+    tens of ms.
 
     ``build``: what a call does when the model's library is not compiled yet: ``"wait"`` (compile it
     now, the call waits) or ``"background"`` (compile it in a background process and integrate this
