@@ -186,3 +186,21 @@ def test_initial_state_does_not_build_the_library(elbow):
     x0 = myodyn.initial_state(m, {"elbow_flexion": 0.5}, [0.2, 0.1])
     assert "_integrators" not in m.system.__dict__ or "rosenbrock" not in m.system.__dict__["_integrators"]
     assert np.all(np.isfinite(x0))
+
+
+def test_compiled_outputs_written_into_a_wider_table(elbow):
+    """MappedFunction(out=...) writes every column of a table's slice in place (rows of any stride) the same
+    numbers it returns otherwise; a view with non-contiguous rows or the wrong shape is refused."""
+    from myodyn.compiled import compiled_rosenbrock
+    native = compiled_rosenbrock(elbow.system)
+    r = myodyn.simulate(elbow, {"flexor": myodyn.Sine(0.3, 0.2, 1.0), "extensor": 0.1}, t_end=0.2)
+    n_x, n_u = elbow.system.n_x, elbow.system.n_u
+    X, U = r.values[:, :n_x].T, r.values[:, n_x:n_x + n_u].T
+    fresh = native.outputs(r.time, X, U, elbow.parameter_values)[0]
+    table = np.full((r.time.size, 3 + fresh.shape[0] + 2), -1.0)
+    view = native.outputs(r.time, X, U, elbow.parameter_values, out=[table[:, 3:-2]])[0]
+    assert np.array_equal(view, fresh) and np.array_equal(table[:, 3:-2], fresh.T)
+    assert np.all(table[:, :3] == -1.0) and np.all(table[:, -2:] == -1.0)
+    np.testing.assert_array_equal(r.values[:, n_x + n_u:], fresh.T)
+    with pytest.raises(ValueError, match="contiguous rows"):
+        native.outputs(r.time, X, U, elbow.parameter_values, out=[np.zeros((fresh.shape[0], r.time.size)).T])

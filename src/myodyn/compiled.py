@@ -100,14 +100,20 @@ def compiled_rosenbrock_if_built(sys):
     return None, "CVODES while the compiled library builds in the background" + later
 
 
-def evaluate_outputs(sys, times, X, U, p):
+def evaluate_outputs(sys, times, X, U, p, out=None):
     """The system's outputs y (n_y, n_t) at times (n_t,) s, states X (n_x, n_t), inputs U (n_u, n_t) and
     parameters p (n_p,): one call of the compiled library when it is built (``compiled_rosenbrock``),
-    else CasADi's map over the samples (its virtual machine, ~20 us per sample, cached per n_t)."""
+    else CasADi's map over the samples (its virtual machine, ~20 us per sample, cached per n_t). ``out``: an
+    (n_t, n_y) float view with contiguous rows (e.g. columns of a result's table) to write them into; the
+    return value is then its transpose."""
     native = system_cache(sys).get("rosenbrock")
     if native is not None:
-        return native.functions["outputs"](times, X, U, p)[0]
+        return native.functions["outputs"](times, X, U, p, out=None if out is None else [out])[0]
     key = ("outputs", times.size)
     cache = system_cache(sys)
     mapped = cache.get(key) or remember(cache, key, sys.outputs.map(times.size))
-    return mapped(times, X, U, p).full()
+    y = mapped(times, X, U, p).full()
+    if out is not None:
+        out[...] = y.T
+        return out.T
+    return y

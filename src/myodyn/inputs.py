@@ -24,8 +24,10 @@ def segment_value(coef, dt):
     """u = c0 + c1 dt + A sin(w dt + phi). ``coef``: (..., 5) or a sequence of 5 (numbers or symbols)."""
     c0, c1, A, w, phi = (coef[..., i] for i in range(N_COEF)) if isinstance(coef, np.ndarray) else coef
     import casadi as ca
-    sin = ca.sin if isinstance(dt, (ca.SX, ca.MX)) or isinstance(c0, (ca.SX, ca.MX)) else np.sin
-    return c0 + c1 * dt + A * sin(w * dt + phi)
+    symbolic = isinstance(dt, (ca.SX, ca.MX)) or isinstance(c0, (ca.SX, ca.MX))
+    if not symbolic and isinstance(A, np.ndarray) and not A.any():
+        return c0 + c1 * dt           # no sine term anywhere (sampled signals): the same values, no sin pass
+    return c0 + c1 * dt + A * (ca.sin if symbolic else np.sin)(w * dt + phi)
 
 
 class Signal:

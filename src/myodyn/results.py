@@ -35,8 +35,9 @@ class Result:
         """``values``: (n_t, n_columns) array, or a callable returning it, evaluated on first use
         (derived outputs cost more than the integration; a caller that needs only a few columns
         through a solver pays for them once, when it first reads any column). With ``derived``, a
-        callable returning (n_t, n_derived), ``values`` holds the first n_columns - n_derived columns
-        and the last ones are evaluated when one of them (or ``values``) is first read."""
+        callable given ``out``, the (n_t, n_derived) view of the table's last columns, to fill in place
+        (rows contiguous), ``values`` holds the first n_columns - n_derived columns and the last ones are
+        evaluated when one of them (or ``values``) is first read."""
         self.time = np.asarray(time, dtype=float)
         self.names = list(names)
         self._values = values if callable(values) else np.asarray(values, dtype=float)
@@ -59,9 +60,11 @@ class Result:
         if callable(self._values) or self._derived is not None:
             values = np.asarray(self._values() if callable(self._values) else self._values, dtype=float)
             if self._derived is not None:
-                values = np.hstack([values.reshape(self.time.size, -1),
-                                    np.asarray(self._derived(), dtype=float).reshape(self.time.size, -1)])
-                self._derived = None
+                given = values.reshape(self.time.size, -1)
+                table = np.empty((self.time.size, len(self.names)))
+                table[:, :given.shape[1]] = given
+                self._derived(table[:, given.shape[1]:])
+                values, self._derived = table, None
             if values.shape != (self.time.size, len(self.names)):
                 raise ValueError(f"values must be (n_t, n_columns) = ({self.time.size}, {len(self.names)}), "
                                  f"got {values.shape}")

@@ -234,10 +234,13 @@ def _rk4(sys, strategy, t_end, schedule, x0, p):
     return np.hstack([x0[:, None], X]), {"steps": n}
 
 
-def _derived(sys, times, X, schedule, p):
-    """The inputs and outputs columns (n_t, n_u + n_y) of a result: the schedule's values and the outputs."""
+def _derived(sys, times, X, schedule, p, out):
+    """The inputs and outputs columns of a result, the schedule's values and the outputs, written into ``out``
+    (n_t, n_u + n_y), a view of the result's table (no intermediate copies: for 2001 samples of arm2dof's
+    112 columns, the stacking and transposing took twice as long as the compiled outputs themselves)."""
     U = schedule(times)
-    return np.vstack([U, evaluate_outputs(sys, times, X, U, p)]).T
+    out[:, :sys.n_u] = U.T
+    evaluate_outputs(sys, times, X, U, p, out=out[:, sys.n_u:])
 
 
 def default_integrator(rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
@@ -387,7 +390,7 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
                           stats={k: v for k, v in dict(stats).items() if isinstance(v, (int, float, bool, str))})
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
     # the inputs and outputs are evaluated when first read (reading a state does not evaluate them)
-    result = Result(times, names, X.T, report, model=model, source=source, derived=lambda: _derived(sys, times, X, schedule, p))
+    result = Result(times, names, X.T, report, model=model, source=source, derived=lambda out: _derived(sys, times, X, schedule, p, out))
     for note in (stand_in_note, states_note):
         if note:
             result = _with_note(result, note)

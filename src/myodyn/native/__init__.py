@@ -67,7 +67,10 @@ class MappedFunction:
         self.rows_in = [f.numel_in(k) for k in range(f.n_in())]
         self.rows_out = [f.numel_out(k) for k in range(f.n_out())]
 
-    def __call__(self, *inputs):
+    def __call__(self, *inputs, out=None):
+        """The outputs (rows_k, n_col) per output k; ``out``: [one (n_col, rows_k) float array view per output,
+        its rows contiguous (any row stride, e.g. columns of a wider table)] to write into instead: then the
+        returned arrays are their transposes (views of them)."""
         if len(inputs) != len(self.rows_in):
             raise ValueError(f"{self.name}: expected {len(self.rows_in)} inputs, got {len(inputs)}")
         arrays, ncol = [], 1
@@ -81,13 +84,21 @@ class MappedFunction:
                 raise ValueError(f"{self.name}: input {k} must have {rows} rows, got {a.shape}")
             arrays.append(np.ascontiguousarray(a.T))      # column j is contiguous
             ncol = max(ncol, a.shape[1])
-        outs = [np.zeros((ncol, rows)) for rows in self.rows_out]
+        if out is None:
+            outs = [np.zeros((ncol, rows)) for rows in self.rows_out]
+        else:
+            outs = list(out)
+            for k, (o, rows) in enumerate(zip(outs, self.rows_out)):
+                if (len(outs) != len(self.rows_out) or o.dtype != np.float64 or o.shape != (ncol, rows)
+                        or (rows > 1 and o.strides[1] != 8) or o.strides[0] % 8):
+                    raise ValueError(f"{self.name}: out[{k}] must be a float64 ({ncol}, {rows}) view with contiguous "
+                                     f"rows, got {o.dtype} {o.shape} strides {o.strides}")
         dpp = ctypes.POINTER(ctypes.c_double)
         in_ptr = (dpp * len(arrays))(*[a.ctypes.data_as(dpp) for a in arrays])
         stride = (ctypes.c_longlong * len(arrays))(*[rows if a.shape[0] > 1 else 0
                                                      for a, rows in zip(arrays, self.rows_in)])
         out_ptr = (dpp * max(1, len(outs)))(*[o.ctypes.data_as(dpp) for o in outs])
-        ostride = (ctypes.c_longlong * max(1, len(outs)))(*self.rows_out)
+        ostride = (ctypes.c_longlong * max(1, len(outs)))(*[o.strides[0] // 8 for o in outs])
         for a in arrays:
             if a.shape[0] not in (1, ncol):
                 raise ValueError(f"{self.name}: inputs have {a.shape[0]} and {ncol} columns")
