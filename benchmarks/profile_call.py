@@ -53,6 +53,7 @@ def profile(name, repeat=21):
     import myodyn
     from myodyn.compiled import compiled_rosenbrock
     from myodyn.initial import initial_state
+    from myodyn.simulate import compiled_method
     from myodyn.io import read_excitations
     from myodyn.schedule import input_schedule, output_times, segments
 
@@ -74,7 +75,7 @@ def profile(name, repeat=21):
 
     def integrate():
         native.integrate(x0, p, seg_t, seg_c, stops, times, rb.rtol, rb.atol, h0=rb.initial_step,
-                         max_step=rb.max_step, max_steps=rb.max_steps, method=rb.method)
+                         max_step=rb.max_step, max_steps=rb.max_steps, method=compiled_method(model.system, rb))
 
     # the call with its integration replaced by the states it computes: the call's overhead, measured
     # without the integration's own spread

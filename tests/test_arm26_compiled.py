@@ -44,7 +44,8 @@ def test_arm26_six_muscles_in_the_compiled_rosenbrock_match_opensim(case):
     assert model.muscle_names == ["TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA"]
     ref = pd.read_csv(REF / f"arm26_six__{case}.csv")
     r = myodyn.simulate(model, read_excitations(REF / f"exc_{case}.csv"), t_end=1.0, initial=INIT, output_dt=0.01)
-    assert r.report.success and r.report.method.startswith("rosenbrock"), r.report
+    # its paths wrap: the default runs the Rosenbrock method throughout (myodyn.simulate.compiled_method)
+    assert r.report.success and r.report.method == "rosenbrock4", r.report
     assert "CVODES" not in r.report.message
     got = r.to_dataframe()
     assert np.allclose(got["time"], ref["time"])

@@ -108,3 +108,17 @@ def test_same_trajectory_as_the_rosenbrock_method(name):
     n_x = model.system.n_x
     scale = np.maximum(1.0, np.abs(ros.values[:, :n_x]).max(axis=0))
     np.testing.assert_allclose(auto.values[:, :n_x] / scale, ros.values[:, :n_x] / scale, rtol=0, atol=1e-7)
+
+
+def test_auto_is_the_rosenbrock_method_where_paths_wrap():
+    """A model with a wrapping path (its length jumps at some poses, which the explicit method's estimate
+    misses: arm26 measured 1.56 deg off with it) runs the Rosenbrock method throughout under "auto"; an
+    explicit choice stays as given."""
+    from types import SimpleNamespace
+    from myodyn.simulate import compiled_method
+    wrapped, plain = SimpleNamespace(wrapped=True), SimpleNamespace(wrapped=False)
+    assert compiled_method(wrapped, myodyn.Rosenbrock()) == "rosenbrock"
+    assert compiled_method(plain, myodyn.Rosenbrock()) == "auto"
+    assert compiled_method(wrapped, myodyn.Rosenbrock(method="dopri5")) == "dopri5"
+    assert myodyn.load(myodyn.models.DIR / "arm26.osim").system.wrapped
+    assert not myodyn.load(myodyn.models.path("arm2dof_RigidTendonMuscle")).system.wrapped

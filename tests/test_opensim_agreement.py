@@ -294,7 +294,8 @@ def test_stored_pose_grids_are_what_opensim_computes(tmp_path):
 def test_defaults_within_opensims_own_error(family, cls):
     """At its default tolerances, from the excitation file as a user gives it, myodyn's joint angles are at
     least as close to OpenSim's accuracy-1e-8 reference as OpenSim's own default (accuracy 1e-5) is, case by
-    case (tests/reference/make_opensim_accuracy.py measured those; the closest case is at 0.55 of OpenSim's)."""
+    case (tests/reference/make_opensim_accuracy.py measured those; the closest case is at 0.37 of OpenSim's with
+    the default Rosenbrock(method="auto"), at 0.55 with the Rosenbrock method throughout)."""
     accuracy = pd.read_csv(REF / "opensim" / "accuracy_1e-5.csv").groupby(["model", "case"]).max_error_deg.max()
     name = f"{family}_{cls}"
     model = _models.get((family, cls)) or _models.setdefault((family, cls), myodyn.load(MODELS / f"{name}.osim"))

@@ -102,8 +102,9 @@ class Rosenbrock:
     ``method`` says which ran: ``dopri5``, ``rosenbrock4`` or ``dopri5+rosenbrock4`` (stats
     ``switched_at``, s). Measured at the default tolerances (2 s, the excitation files of
     benchmarks/vs_opensim.py): the rigid-tendon models and the elbow1dof models stay explicit (the rigid
-    tendons' integration 2-4x cheaper), the arm2dof models with muscle states hand over within the first
-    tens of ms.
+    tendons' integration 2-4x cheaper), the arm2dof models with muscle states mostly hand over within the
+    first 0.5 s. On a model whose muscle paths wrap, ``"auto"`` is the Rosenbrock method throughout
+    (:func:`compiled_method`).
 
     ``build``: what a call does when the model's library is not compiled yet: ``"wait"`` (compile it
     now, the call waits) or ``"background"`` (compile it in a background process and integrate this
@@ -197,13 +198,25 @@ def _cvodes_piece(sys, strategy, grid, schedule, x0, p):
     return X, F.stats()
 
 
+def compiled_method(sys, strategy) -> str:
+    """The compiled driver's method (:data:`myodyn.native.METHODS`) for the :class:`Rosenbrock` ``strategy`` on
+    ``sys``: its ``method``, except that ``"auto"`` is the Rosenbrock method throughout on a system whose muscle
+    paths wrap (``sys.wrapped``): there the explicit method's error estimate misses the jumps of the wrapped
+    lengths (measured on arm26 at the default tolerances, 1 s: 1.56 deg from OpenSim's accuracy-1e-8 answer
+    in the co-contraction case and 0.088 deg in the steps case, against 2.4e-4 and 3.2e-4 deg with the
+    Rosenbrock method)."""
+    if strategy.method == "auto" and getattr(sys, "wrapped", False):
+        return "rosenbrock"
+    return strategy.method
+
+
 def _rosenbrock(sys, strategy, t_end, times, schedule, x0, p):
     native = compiled_rosenbrock(sys)
     seg_t, seg_c = segments(schedule, t_end)
     stops = np.append(schedule.jumps(), t_end)
     return native.integrate(x0, p, seg_t, seg_c, stops, times, strategy.rtol, strategy.atol,
                             h0=strategy.initial_step, max_step=strategy.max_step, max_steps=strategy.max_steps,
-                            method=strategy.method)
+                            method=compiled_method(sys, strategy))
 
 
 def _rk4(sys, strategy, t_end, schedule, x0, p):
@@ -459,7 +472,7 @@ def simulate_batch(model, excitations=None, t_end=1.0, initial=None, output_dt=0
         Xg, code_g, stats_g = native.integrate_batch(X0[good], P[good], seg_t, seg_c, stops, times, integrator.rtol,
                                                      integrator.atol, h0=integrator.initial_step,
                                                      max_step=integrator.max_step, max_steps=integrator.max_steps,
-                                                     threads=threads, method=integrator.method)
+                                                     threads=threads, method=compiled_method(sys, integrator))
         states[good], code[good], stats[good] = Xg, code_g, stats_g
     wall = _time.perf_counter() - wall0
     status = []

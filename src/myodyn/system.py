@@ -256,6 +256,10 @@ class System:
         xdot = ca.vertcat(qd_dot, qdd, *xdot_muscles)
         outputs = ca.vertcat(*outputs)
         self.held = None
+        #: whether a muscle path wraps over an object: its length is then only piecewise smooth in q (tangent
+        #: points appear and vanish) and jumps at some poses (arm26's TRIlong, see myodyn.tolerances), which an
+        #: explicit method's error estimate misses (myodyn.simulate.compiled_method)
+        self.wrapped = any(getattr(m.path, "wraps", ()) for m in model.muscles)
         if geometry_symbols:
             open_xdot = xdot
             xdot, outputs = ca.substitute([xdot, outputs], geometry_symbols, geometry_values)
