@@ -92,8 +92,9 @@ def test_unknown_method():
 @pytest.mark.parametrize("name", ["elbow1dof_RigidTendonMuscle", "elbow1dof_Millard2012EquilibriumMuscle",
                                   "elbow1dof_Thelen2003Muscle", "arm2dof_RigidTendonMuscle"])
 def test_same_trajectory_as_the_rosenbrock_method(name):
-    """The shipped models under excitation files with kinks every 5 ms and steps: the automatic choice
-    runs the explicit method throughout there, and every state (scaled by its largest magnitude, at least 1)
+    """The shipped models under excitation files with kinks every 5 ms and steps: at the defaults the
+    automatic choice runs the explicit method throughout there (and below rtol 1e-7 the Rosenbrock method),
+    and every state of the explicit method (scaled by its largest magnitude, at least 1)
     is the Rosenbrock method's at rtol = atol = 1e-10: measured within 1e-8 but for the Thelen elbow, 3.7e-8
     (kinks of f in the state: the explicit method's error estimate sees less of them); at the defaults
     test_opensim_agreement::test_defaults_within_opensims_own_error holds both."""
@@ -102,9 +103,11 @@ def test_same_trajectory_as_the_rosenbrock_method(name):
            / ("steps.csv" if name.startswith("elbow") else "arm_steps.csv"))
     kw = dict(t_end=1.0, output_dt=0.01, progress=False)
     tight = dict(rtol=1e-10, atol=1e-10)
-    auto = myodyn.simulate(model, exc, integrator=myodyn.Rosenbrock(**tight), **kw)
-    ros = myodyn.simulate(model, exc, integrator=myodyn.Rosenbrock(**tight, method="rosenbrock"), **kw)
+    auto = myodyn.simulate(model, exc, integrator=myodyn.Rosenbrock(**tight, method="dopri5"), **kw)
+    ros = myodyn.simulate(model, exc, integrator=myodyn.Rosenbrock(**tight), **kw)      # auto: below EXPLICIT_MIN_RTOL
     assert auto.report.method == "dopri5" and auto.report.stats["njacs"] == 0
+    assert ros.report.method == "rosenbrock4"
+    assert myodyn.simulate(model, exc, **kw).report.method.startswith("dopri5")     # the defaults: explicit first
     n_x = model.system.n_x
     scale = np.maximum(1.0, np.abs(ros.values[:, :n_x]).max(axis=0))
     np.testing.assert_allclose(auto.values[:, :n_x] / scale, ros.values[:, :n_x] / scale, rtol=0, atol=1e-7)
@@ -119,6 +122,7 @@ def test_auto_is_the_rosenbrock_method_where_paths_wrap():
     wrapped, plain = SimpleNamespace(wrapped=True), SimpleNamespace(wrapped=False)
     assert compiled_method(wrapped, myodyn.Rosenbrock()) == "rosenbrock"
     assert compiled_method(plain, myodyn.Rosenbrock()) == "auto"
+    assert compiled_method(plain, myodyn.Rosenbrock(rtol=1e-8)) == "rosenbrock"
     assert compiled_method(wrapped, myodyn.Rosenbrock(method="dopri5")) == "dopri5"
     assert myodyn.load(myodyn.models.DIR / "arm26.osim").system.wrapped
     assert not myodyn.load(myodyn.models.path("arm2dof_RigidTendonMuscle")).system.wrapped

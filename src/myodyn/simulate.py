@@ -103,8 +103,8 @@ class Rosenbrock:
     ``switched_at``, s). Measured at the default tolerances (2 s, the excitation files of
     benchmarks/vs_opensim.py): the rigid-tendon models and the elbow1dof models stay explicit (the rigid
     tendons' integration 2-4x cheaper), the arm2dof models with muscle states mostly hand over within the
-    first 0.5 s. On a model whose muscle paths wrap, ``"auto"`` is the Rosenbrock method throughout
-    (:func:`compiled_method`).
+    first 0.5 s. Below rtol :data:`EXPLICIT_MIN_RTOL` and on a model whose muscle paths wrap, ``"auto"`` is
+    the Rosenbrock method throughout (:func:`compiled_method`).
 
     ``build``: what a call does when the model's library is not compiled yet: ``"wait"`` (compile it
     now, the call waits) or ``"background"`` (compile it in a background process and integrate this
@@ -198,14 +198,21 @@ def _cvodes_piece(sys, strategy, grid, schedule, x0, p):
     return X, F.stats()
 
 
+#: Rosenbrock(method="auto") runs the explicit method from this rtol up (the defaults and up to 10x tighter); below,
+#: the Rosenbrock method throughout, whose error follows the tolerance more closely where f has kinks in the state:
+#: at rtol = atol = 1e-10 on the Thelen elbow (1 s, steps.csv) 1.4e-9 from a tight reference, the explicit
+#: method (at its 0.3 x the tolerances) 3.7e-8
+EXPLICIT_MIN_RTOL = 1e-7
+
+
 def compiled_method(sys, strategy) -> str:
     """The compiled driver's method (:data:`myodyn.native.METHODS`) for the :class:`Rosenbrock` ``strategy`` on
-    ``sys``: its ``method``, except that ``"auto"`` is the Rosenbrock method throughout on a system whose muscle
-    paths wrap (``sys.wrapped``): there the explicit method's error estimate misses the jumps of the wrapped
-    lengths (measured on arm26 at the default tolerances, 1 s: 1.56 deg from OpenSim's accuracy-1e-8 answer
-    in the co-contraction case and 0.088 deg in the steps case, against 2.4e-4 and 3.2e-4 deg with the
-    Rosenbrock method)."""
-    if strategy.method == "auto" and getattr(sys, "wrapped", False):
+    ``sys``: its ``method``, except that ``"auto"`` is the Rosenbrock method throughout below
+    :data:`EXPLICIT_MIN_RTOL` and on a system whose muscle paths wrap (``sys.wrapped``): there the explicit
+    method's error estimate misses the jumps of the wrapped lengths (measured on arm26 at the default
+    tolerances, 1 s: 1.56 deg from OpenSim's accuracy-1e-8 answer in the co-contraction case and 0.088 deg in
+    the steps case, against 2.4e-4 and 3.2e-4 deg with the Rosenbrock method)."""
+    if strategy.method == "auto" and (getattr(sys, "wrapped", False) or strategy.rtol < EXPLICIT_MIN_RTOL):
         return "rosenbrock"
     return strategy.method
 
