@@ -24,7 +24,7 @@ from .compiled import (compiled_rosenbrock, compiled_rosenbrock_if_built, evalua
 from .errors import InputError, SolverError
 from .initial import check_start, initial_state, initial_states
 from .io.states import InitialStates, provenance, read_initial_states
-from .native import STATUS_MESSAGES, compiler
+from .native import METHODS, STATS_LEN, STATUS_MESSAGES, compiler, method_ran
 from .results import Result, SolverReport
 from .schedule import check_times, input_schedule, output_times, segments
 from .tolerances import DEFAULT_ATOL, DEFAULT_RTOL
@@ -88,11 +88,24 @@ STAND_IN_RHS_LIMIT = 3e-3
 
 @dataclass(frozen=True)
 class Rosenbrock:
-    """Adaptive fourth-order Rosenbrock method (Shampine 1982 coefficients, embedded order 3),
+    """The compiled integrators. Adaptive fourth-order Rosenbrock method (Shampine 1982 coefficients, embedded order 3),
     L-stable enough for the stiff tendon dynamics, run entirely in C: the model is generated as
     C code and compiled once with the system's C compiler (cached on disk). Error control on
     max_i |err_i| / (atol + rtol |x_i|). Steps end on input jumps; kinks are left to the error
     control; outputs between steps are cubic Hermite interpolants (error of the method's order).
+
+    ``method``: ``"auto"`` (default): the explicit Dormand-Prince 5(4) method in the same library
+    (:mod:`myodyn.native`, ``explicit.c``: six evaluations of f per step, no Jacobian, no LU; steps also end
+    on the inputs' segment boundaries; 0.3 times the tolerances, its error estimate seeing less of a kink),
+    handing over to the Rosenbrock method for the rest of the integration where it finds the problem stiff
+    (its steps held by its stability: Hairer's test); ``"rosenbrock"``: the Rosenbrock method throughout;
+    ``"dopri5"``: the explicit method only (a SolverError where it finds the problem stiff). The report's
+    ``method`` says which ran: ``dopri5``, ``rosenbrock4`` or ``dopri5+rosenbrock4`` (stats
+    ``switched_at``, s). Measured at the default tolerances (2 s, the excitation files of
+    benchmarks/vs_opensim.py): the rigid-tendon models and the elbow1dof models stay explicit (the rigid
+    tendons' integration 2-4x cheaper), the arm2dof models with muscle states mostly hand over within the
+    first 0.5 s. Below rtol :data:`EXPLICIT_MIN_RTOL` and on a model whose muscle paths wrap, ``"auto"`` is
+    the Rosenbrock method throughout (:func:`compiled_method`).
 
     ``build``: what a call does when the model's library is not compiled yet: ``"wait"`` (compile it
     now, the call waits) or ``"background"`` (compile it in a background process and integrate this
@@ -107,10 +120,13 @@ class Rosenbrock:
     initial_step: float = 1e-4       # s
     max_steps: int = 10_000_000
     build: str = "wait"
+    method: str = "auto"
 
     def __post_init__(self):
         if not (0 < self.rtol < 1 and self.atol > 0):
             raise InputError(f"Rosenbrock: need 0 < rtol < 1 and atol > 0, got rtol={self.rtol}, atol={self.atol}")
+        if self.method not in METHODS:
+            raise InputError(f"Rosenbrock: method must be one of {', '.join(map(repr, METHODS))}, got {self.method!r}")
         if not self.max_step > 0:
             raise InputError(f"Rosenbrock: max_step must be > 0 s, got {self.max_step}")
         if self.build not in BUILDS:
@@ -183,12 +199,32 @@ def _cvodes_piece(sys, strategy, grid, schedule, x0, p):
     return X, F.stats()
 
 
+#: Rosenbrock(method="auto") runs the explicit method from this rtol up (the defaults and up to 10x tighter); below,
+#: the Rosenbrock method throughout, whose error follows the tolerance more closely where f has kinks in the state:
+#: at rtol = atol = 1e-10 on the Thelen elbow (1 s, steps.csv) 1.4e-9 from a tight reference, the explicit
+#: method (at its 0.3 x the tolerances) 3.7e-8
+EXPLICIT_MIN_RTOL = 1e-7
+
+
+def compiled_method(sys, strategy) -> str:
+    """The compiled driver's method (:data:`myodyn.native.METHODS`) for the :class:`Rosenbrock` ``strategy`` on
+    ``sys``: its ``method``, except that ``"auto"`` is the Rosenbrock method throughout below
+    :data:`EXPLICIT_MIN_RTOL` and on a system whose muscle paths wrap (``sys.wrapped``): there the explicit
+    method's error estimate misses the jumps of the wrapped lengths (measured on arm26 at the default
+    tolerances, 1 s: 1.56 deg from OpenSim's accuracy-1e-8 answer in the co-contraction case and 0.088 deg in
+    the steps case, against 2.4e-4 and 3.2e-4 deg with the Rosenbrock method)."""
+    if strategy.method == "auto" and (getattr(sys, "wrapped", False) or strategy.rtol < EXPLICIT_MIN_RTOL):
+        return "rosenbrock"
+    return strategy.method
+
+
 def _rosenbrock(sys, strategy, t_end, times, schedule, x0, p):
     native = compiled_rosenbrock(sys)
     seg_t, seg_c = segments(schedule, t_end)
     stops = np.append(schedule.jumps(), t_end)
     return native.integrate(x0, p, seg_t, seg_c, stops, times, strategy.rtol, strategy.atol,
-                            h0=strategy.initial_step, max_step=strategy.max_step, max_steps=strategy.max_steps)
+                            h0=strategy.initial_step, max_step=strategy.max_step, max_steps=strategy.max_steps,
+                            method=compiled_method(sys, strategy))
 
 
 def _rk4(sys, strategy, t_end, schedule, x0, p):
@@ -267,10 +303,13 @@ def state_violations(model, times, X) -> list[str]:
     return out + ["the result is not to be trusted"] if out else []
 
 
-def _derived(sys, times, X, schedule, p):
-    """The inputs and outputs columns (n_t, n_u + n_y) of a result: the schedule's values and the outputs."""
+def _derived(sys, times, X, schedule, p, out):
+    """The inputs and outputs columns of a result, the schedule's values and the outputs, written into ``out``
+    (n_t, n_u + n_y), a view of the result's table (no intermediate copies: for 2001 samples of arm2dof's
+    112 columns, the stacking and transposing took twice as long as the compiled outputs themselves)."""
     U = schedule(times)
-    return np.vstack([U, evaluate_outputs(sys, times, X, U, p)]).T
+    out[:, :sys.n_u] = U.T
+    evaluate_outputs(sys, times, X, U, p, out=out[:, sys.n_u:])
 
 
 def default_integrator(rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
@@ -418,12 +457,12 @@ def _simulate(model, excitations, t_end, initial, output_dt, integrator, rtol, a
     if violations and isinstance(integrator, RK4):
         violations[-1] += f" (RK4 step {integrator.step:g} s: try a smaller step, or an adaptive integrator)"
     messages += violations
-    report = SolverReport(success=ok, method=integrator.name, wall_time=wall,
+    report = SolverReport(success=ok, method=stats.get("integrator", integrator.name), wall_time=wall,
                           message="; ".join(messages) or "integrated to t_end",
                           stats={k: v for k, v in dict(stats).items() if isinstance(v, (int, float, bool, str))})
     names = list(model.states.names) + list(model.inputs.names) + list(sys.output_names)
     # the inputs and outputs are evaluated when first read (reading a state does not evaluate them)
-    result = Result(times, names, X.T, report, model=model, source=source, derived=lambda: _derived(sys, times, X, schedule, p))
+    result = Result(times, names, X.T, report, model=model, source=source, derived=lambda out: _derived(sys, times, X, schedule, p, out))
     for note in (stand_in_note, states_note):
         if note:
             result = _with_note(result, note)
@@ -435,8 +474,9 @@ class BatchResult:
     """States of many simulations on one time grid.
 
     ``time`` (n_t,) s; ``states`` (n_case, n_t, n_x) in ``names`` order (the model's states);
-    ``status`` (n_case,) "ok" or the reason the case failed; ``stats`` (n_case, 5): steps,
-    rejected steps, f evaluations, jacobians, the last time reached (s); ``wall_time`` s.
+    ``status`` (n_case,) "ok" or the reason the case failed; ``stats`` (n_case, 7): steps,
+    rejected steps, f evaluations, jacobians, the last time reached (s), explicit (Dormand-Prince) steps,
+    the time the Rosenbrock method took over (s; -1: never); ``wall_time`` s.
     """
 
     time: np.ndarray
@@ -489,14 +529,14 @@ def simulate_batch(model, excitations=None, t_end=1.0, initial=None, output_dt=0
     stops = np.append(schedule.jumps(), t_end)
     good = np.array([c not in errors for c in range(P.shape[0])], dtype=bool)
     states = np.full((P.shape[0], times.size, sys.n_x), np.nan)
-    stats = np.zeros((P.shape[0], 5))
+    stats = np.zeros((P.shape[0], STATS_LEN))
     code = np.zeros(P.shape[0], dtype=int)
     wall0 = _time.perf_counter()
     if good.any():
         Xg, code_g, stats_g = native.integrate_batch(X0[good], P[good], seg_t, seg_c, stops, times, integrator.rtol,
                                                      integrator.atol, h0=integrator.initial_step,
                                                      max_step=integrator.max_step, max_steps=integrator.max_steps,
-                                                     threads=threads)
+                                                     threads=threads, method=compiled_method(sys, integrator))
         states[good], code[good], stats[good] = Xg, code_g, stats_g
     wall = _time.perf_counter() - wall0
     status = []
@@ -504,7 +544,7 @@ def simulate_batch(model, excitations=None, t_end=1.0, initial=None, output_dt=0
         if c in errors:
             status.append(errors[c])
         elif code[c]:
-            status.append(f"Rosenbrock integration stopped at t = {stats[c, 4]:.6g} s: "
+            status.append(f"{method_ran(stats[c])} integration stopped at t = {stats[c, 4]:.6g} s: "
                           f"{STATUS_MESSAGES.get(int(code[c]), int(code[c]))}")
         else:
             status.append("; ".join(state_violations(model, times, states[c].T)) or "ok")
