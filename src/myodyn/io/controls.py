@@ -20,7 +20,6 @@ bounds myodyn checks ([0, 1]) apply as for any excitation file.
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +28,7 @@ import numpy as np
 from ..errors import InputError
 from ..inputs import SampledSignal, _set_samples
 from .excitations import ExcitationFile
+from .safe_read import MAX_TABLE_BYTES, parse_xml
 
 CONTROLS = ("ControlLinear", "ControlConstant")
 
@@ -121,12 +121,7 @@ def _number(el, tag, where):
 def read_control_signals(path) -> dict:
     """{control name: Signal} of an OpenSim ControlSet file (names as written)."""
     path = Path(path)
-    try:
-        root = ET.parse(path).getroot()
-    except OSError as e:
-        raise InputError(f"{path}: cannot read ({e.strerror})") from None
-    except ET.ParseError as e:
-        raise InputError(f"{path}: not valid XML: {e}") from None
+    root = parse_xml(path, "ControlSet file", InputError, MAX_TABLE_BYTES)
     cs = root if root.tag == "ControlSet" else root.find("ControlSet")
     if cs is None:
         raise InputError(f"{path}: not an OpenSim ControlSet file (no <ControlSet>)")

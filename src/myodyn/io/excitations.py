@@ -30,10 +30,8 @@ def _read_table(path: Path):
         from .sto import read_sto
         _, names, data = read_sto(path)
         return names, data
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise InputError(f"{path}: cannot read excitation file ({e.strerror})") from None
+    from .safe_read import read_text
+    text = read_text(path, "excitation file", InputError)
     return parse_csv_text(path, text, "excitation file", "time,<muscle>,...")
 
 

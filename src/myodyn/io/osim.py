@@ -17,7 +17,6 @@ Units: OpenSim's SI; CoordinateLimitForce's per-degree properties are converted 
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -49,25 +48,10 @@ IGNORED_SETS = {"MarkerSet", "ProbeSet", "ContactGeometrySet", "credits", "publi
 
 
 def _parse(path):
-    """The element tree and a map id(element) -> source line."""
-    import xml.parsers.expat
-
-    builder, lines = ET.TreeBuilder(), {}
-    parser = xml.parsers.expat.ParserCreate()
-
-    def start(tag, attrs):
-        lines[id(builder.start(tag, attrs))] = parser.CurrentLineNumber
-
-    parser.StartElementHandler = start
-    parser.EndElementHandler = builder.end
-    parser.CharacterDataHandler = builder.data
-    try:
-        parser.Parse(Path(path).read_bytes(), True)
-        return builder.close(), lines
-    except OSError as e:
-        raise ModelError(f"{path}: cannot read ({e.strerror})") from None
-    except xml.parsers.expat.ExpatError as e:
-        raise ModelError(f"{path}: not valid XML: {e}") from None
+    """The element tree and a map id(element) -> source line (:func:`myodyn.io.safe_read.parse_xml`:
+    no DOCTYPE or entities, at most ``MAX_MODEL_BYTES``)."""
+    from .safe_read import MAX_MODEL_BYTES, parse_xml
+    return parse_xml(path, "model file", ModelError, MAX_MODEL_BYTES, lines=True)
 
 
 _I3 = np.eye(3)

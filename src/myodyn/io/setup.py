@@ -13,7 +13,6 @@ myodyn's computation are accepted and listed in ``ToolSetup.notes`` (e.g. a mini
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -235,10 +234,8 @@ def read_setup(path) -> ToolSetup:
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: setup file not found")
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as e:
-        raise InputError(f"{path}: not a well-formed XML file ({e})") from None
+    from .safe_read import MAX_SETUP_BYTES, parse_xml
+    root = parse_xml(path, "setup file", InputError, MAX_SETUP_BYTES)
     tools = [c for c in _children(root) if c.tag in TOOLS] if root.tag == "OpenSimDocument" else \
         ([root] if root.tag in TOOLS else [])
     if len(tools) != 1:

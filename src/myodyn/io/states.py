@@ -76,13 +76,14 @@ def _component(label: str) -> str:
 def disabled_forces(source) -> set:
     """Names of the forces an .osim file switches off (``appliesForce`` false, ``isDisabled`` true):
     myodyn leaves them out of the model, OpenSim keeps their states. Empty for other sources."""
-    import xml.etree.ElementTree as ET
+    from ..errors import MyodynError
+    from .safe_read import MAX_MODEL_BYTES, parse_xml
     path = Path(str(source))
     if path.suffix.lower() != ".osim" or not path.exists():
         return set()
     try:
-        forces = ET.parse(path).getroot().find("Model/ForceSet/objects")
-    except ET.ParseError:
+        forces = parse_xml(path, "model file", InputError, MAX_MODEL_BYTES).find("Model/ForceSet/objects")
+    except MyodynError:
         return set()
     off = set()
     for f in ([] if forces is None else forces):

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .safe_read import MAX_TABLE_BYTES, read_text
 
 
 def _header(name, n_rows, n_labels, in_degrees):
@@ -73,10 +74,7 @@ def write_storage(path, name, labels, time, values, precision=8, in_degrees=Fals
 def read_sto(path):
     """Read a .sto/.mot file: returns (header dict, column names, data (n_rows, n_columns))."""
     path = Path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as e:
-        raise InputError(f"{path}: cannot read ({e.strerror})") from None
+    lines = read_text(path, "table", InputError, MAX_TABLE_BYTES).splitlines()
     header = {}
     for i, line in enumerate(lines):
         if line.strip().lower() == "endheader":

@@ -1,18 +1,11 @@
 """Reading a YAML document (model, study and tracking-problem files) with errors that name the file."""
 from __future__ import annotations
 
-from pathlib import Path
+from .safe_read import MAX_MODEL_BYTES, MAX_YAML_BYTES, read_yaml_file
 
 
 def read_yaml(path, what, error):
     """The parsed document of YAML file ``path`` (``what``: "model file", "study file", ...); an
-    unreadable file or invalid YAML raises ``error`` (an exception class) naming the file."""
-    import yaml
-
-    path = Path(path)
-    try:
-        return yaml.safe_load(path.read_text())
-    except OSError as e:
-        raise error(f"{path}: cannot read the {what} ({e.strerror})") from None
-    except yaml.YAMLError as e:
-        raise error(f"{path}: not valid YAML: {e}") from None
+    unreadable, oversized or non-UTF-8 file, invalid YAML, a key given twice in one mapping or an
+    alias bomb raises ``error`` (an exception class) naming the file (see :mod:`myodyn.io.safe_read`)."""
+    return read_yaml_file(path, what, error, MAX_MODEL_BYTES if what == "model file" else MAX_YAML_BYTES)

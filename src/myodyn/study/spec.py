@@ -478,7 +478,7 @@ def load_model(ref, text=None):
         import tempfile
         folder = Path(tempfile.mkdtemp(prefix="myodyn-study-"))
         path = folder / Path(ref).name
-        path.write_text(text)
+        path.write_bytes(text.encode("utf-8", "surrogateescape"))     # the bytes as read
         ref = str(path)
     return myodyn.load(ref)
 
@@ -520,7 +520,9 @@ def study_from_dict(doc, source="<study>", base_dir=".") -> Study:
             raise InputError(f"{source}: model: '{ref}' is neither a built-in model ({', '.join(myodyn.builtin_models())}) "
                              f"nor a file (looked for {p})")
         ref = str(p.resolve())
-        text = p.read_text()
+        from ..io.safe_read import MAX_MODEL_BYTES, read_bytes
+        # the file's bytes, kept exactly (any encoding the reader accepts) for a remote worker to write back
+        text = read_bytes(p, "model file", InputError, MAX_MODEL_BYTES).decode("utf-8", "surrogateescape")
     try:
         model = load_model(ref)
     except myodyn.MyodynError as e:

@@ -363,7 +363,9 @@ class InverseTask:
         spec, where = study.task_spec, f"{study.source}: task.inverse"
         _check_fields(spec, self.FIELDS, where, required=("motion",))
         self.motion_path = str(_file(study, spec["motion"], f"{where}.motion"))
-        self.motion_text = Path(self.motion_path).read_text()
+        from ..io.safe_read import MAX_TABLE_BYTES, read_bytes
+        self.motion_text = read_bytes(self.motion_path, "motion file", InputError, MAX_TABLE_BYTES).decode(
+            "utf-8", "surrogateescape")        # the bytes as read, written back as they were on a remote worker
         self.method = spec.get("method", "static")
         if self.method not in ("static", "dynamic", "id"):
             raise InputError(f"{where}.method: one of static, dynamic, id; got {self.method!r}")
@@ -390,7 +392,7 @@ class InverseTask:
             if not path.exists():            # a remote worker: the text was shipped with the task
                 import tempfile
                 path = Path(tempfile.mkdtemp(prefix="myodyn-study-")) / path.name
-                path.write_text(self.motion_text)
+                path.write_bytes(self.motion_text.encode("utf-8", "surrogateescape"))
             self._motion = myodyn.read_motion(path, model, in_degrees=self.in_degrees)
         return self._motion
 
