@@ -19,7 +19,7 @@ def write_csv(path, time, names, values) -> Path:
     csv.writer(head, lineterminator="\n").writerow(["time", *names])
     cells = np.char.mod("%.10g", data) if data.size else np.empty(data.shape, dtype=str)
     cells[np.isnan(data)] = ""
-    with open(path, "w", newline="") as f:
+    with open(path, "w", newline="", encoding="utf-8") as f:
         f.write(head.getvalue())
         f.write("".join(",".join(row) + "\n" for row in cells.tolist()))
     return path

@@ -18,6 +18,7 @@ from ..muscle.activation import ACTIVATION_MODELS
 from ..muscle.curves import CURVE_SETS
 from ..muscle.musculotendon import FORMULATIONS, Muscle
 from ..skeleton import Body, Coordinate, PinJoint, Skeleton
+from ..names import name_problem
 from .yaml_doc import read_yaml
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
@@ -69,6 +70,13 @@ class _Reader:
             self.fail(where, f"must be finite, got {value!r}")
         return v
 
+    def name(self, value, where):
+        """``value`` checked as a component's name (:func:`myodyn.names.name_problem`)."""
+        problem = name_problem(value)
+        if problem:
+            self.fail(where, problem)
+        return value
+
     def vector(self, value, where, n=3):
         if not isinstance(value, (list, tuple)) or len(value) != n:
             self.fail(where, f"expected a list of {n} numbers, got {value!r}")
@@ -84,6 +92,7 @@ class _Reader:
 
 def _muscle(r, name, spec, defaults, bodies):
     where = f"muscles.{name}"
+    r.name(name, where)
     fields = {"max_isometric_force", "optimal_fiber_length", "tendon_slack_length", "max_contraction_velocity",
               "pennation_angle_at_optimal", "path", "curves", "formulation", "activation"}
     spec = {**defaults, **r.mapping(spec, where, fields, ("max_isometric_force", "optimal_fiber_length",
@@ -97,7 +106,7 @@ def _muscle(r, name, spec, defaults, bodies):
         pt = r.mapping(pt, w, {"name", "body", "location"}, ("body", "location"))
         if pt["body"] not in bodies:
             r.fail(f"{w}.body", f"unknown body '{pt['body']}'; bodies are {sorted(bodies)}")
-        pts.append(PathPoint(pt.get("name", f"{name}-P{i + 1}"), pt["body"], r.vector(pt["location"], f"{w}.location")))
+        pts.append(PathPoint(r.name(pt.get("name", f"{name}-P{i + 1}"), f"{w}.name"), pt["body"], r.vector(pt["location"], f"{w}.location")))
 
     curves = spec.get("curves", "thelen2003")
     curves = {"set": curves} if isinstance(curves, str) else dict(r.mapping(curves, f"{where}.curves"))
@@ -135,6 +144,7 @@ def _muscle(r, name, spec, defaults, bodies):
 
 def _passive(r, name, spec):
     where = f"passive_forces.{name}"
+    r.name(name, where)
     spec = r.mapping(spec, where)
     kind = spec.get("type")
     if kind == "coordinate_limit":
@@ -165,6 +175,7 @@ def load_model_file(path):
     bodies = []
     for name, spec in r.mapping(doc["bodies"], "bodies").items():
         w = f"bodies.{name}"
+        r.name(name, w)
         spec = r.mapping(spec, w, {"mass", "mass_center", "inertia"}, ("mass",))
         bodies.append(r.build(w, Body, name=name, mass=r.number(spec["mass"], f"{w}.mass"),
                               mass_center=r.vector(spec.get("mass_center", [0, 0, 0]), f"{w}.mass_center"),
@@ -172,6 +183,7 @@ def load_model_file(path):
     joints = []
     for name, spec in r.mapping(doc["joints"], "joints").items():
         w = f"joints.{name}"
+        r.name(name, w)
         spec = r.mapping(spec, w, {"type", "parent", "child", "coordinate", "location_in_parent", "location_in_child",
                                    "orientation_in_parent", "orientation_in_child"}, ("parent", "child", "coordinate"))
         if spec.get("type", "pin") != "pin":
@@ -180,7 +192,7 @@ def load_model_file(path):
         rng = c.get("range", ["-180 deg", "180 deg"])
         if not isinstance(rng, list) or len(rng) != 2:
             r.fail(f"{w}.coordinate.range", f"expected [min, max], got {rng!r}")
-        coord = r.build(f"{w}.coordinate", Coordinate, name=c["name"],
+        coord = r.build(f"{w}.coordinate", Coordinate, name=r.name(c["name"], f"{w}.coordinate.name"),
                         default_value=r.number(c.get("default_value", 0.0), f"{w}.coordinate.default_value", "angle"),
                         range=tuple(r.number(v, f"{w}.coordinate.range[{i}]", "angle") for i, v in enumerate(rng)))
         joints.append(r.build(w, PinJoint, name=name, parent=spec["parent"], child=spec["child"], coordinate=coord,
@@ -197,5 +209,5 @@ def load_model_file(path):
                          {"curves", "formulation", "activation", "max_contraction_velocity", "pennation_angle_at_optimal"})
     muscles = [_muscle(r, name, spec, defaults, body_names) for name, spec in r.mapping(doc["muscles"], "muscles").items()]
     passive = [_passive(r, name, spec) for name, spec in r.mapping(doc.get("passive_forces", {}) or {}, "passive_forces").items()]
-    return r.build("model", Model, name=str(doc.get("name", path.stem)), skeleton=skeleton, muscles=tuple(muscles),
+    return r.build("model", Model, name=r.name(str(doc.get("name", path.stem)), "name"), skeleton=skeleton, muscles=tuple(muscles),
                    passive_forces=tuple(passive), source=r.source)

@@ -30,6 +30,7 @@ from ..rotation import body_fixed_xyz, rotation_matrix
 from ..muscle.activation import FirstOrderActivation, NoActivationDynamics, SmoothActivation
 from ..muscle.curves import DeGroote2016Curves, Thelen2003Curves
 from ..muscle.musculotendon import FiberLength, Muscle, RigidTendon, TendonForce
+from ..names import name_problem
 from ..skeleton import Body, Coordinate, PinJoint, Skeleton
 
 WRAP_OBJECTS = ("WrapCylinder", "WrapEllipsoid", "WrapSphere", "WrapTorus", "WrapDoubleCylinderObst",
@@ -75,6 +76,14 @@ class _Importer:
 
     def fail(self, el, message):
         raise ModelError(f"{self.where(el)}: {message}")
+
+    def name(self, el, default=None):
+        """The ``name`` attribute of ``el``, checked as a component's name (:func:`myodyn.names.name_problem`)."""
+        name = el.get("name") or default
+        problem = name_problem(name) if name is not None else "missing name attribute"
+        if problem:
+            self.fail(el, problem)
+        return name
 
     def text(self, el, tag, default=None):
         child = el.find(tag)
@@ -193,7 +202,7 @@ class _Importer:
         bodies = []
         for name in moving:
             b = self.body_els[name]
-            bodies.append(self.build(b, Body, name=name, mass=self.number(b, "mass"),
+            bodies.append(self.build(b, Body, name=self.name(b), mass=self.number(b, "mass"),
                                      mass_center=self.numbers(b, "mass_center", 3, (0, 0, 0)),
                                      inertia=self.numbers(b, "inertia", 6, (0, 0, 0, 0, 0, 0))))
         unattached = set(self.body_els) - set(moving) - set(self.ground_fixed)
@@ -226,7 +235,7 @@ class _Importer:
                                                for name, why in unsupported.items())
                 + f"\nthe other muscles ({', '.join(m.name for m in muscles) or 'none'}) are supported; load with "
                   f"myodyn.load(path, skip_unsupported=True) (command line: --skip-unsupported) to leave these out")
-        return self.build(model_el, Model, name=model_el.get("name") or self.path.stem, skeleton=skeleton,
+        return self.build(model_el, Model, name=self.name(model_el, self.path.stem), skeleton=skeleton,
                           muscles=tuple(muscles), passive_forces=tuple(passive), source=self.source,
                           omitted=unsupported)
 
@@ -269,7 +278,7 @@ class _Importer:
                     continue
                 coord, axis = self.pin_coordinate(j)
                 placed.add(child)
-                joints.append(self.build(j, PinJoint, name=j.get("name"), parent=pf[0], child=child,
+                joints.append(self.build(j, PinJoint, name=self.name(j), parent=pf[0], child=child,
                                          coordinate=coord, location_in_parent=pf[1], location_in_child=cf[1],
                                          orientation_in_parent=body_fixed_xyz(pf[2]),
                                          orientation_in_child=body_fixed_xyz(cf[2]), axis=axis))
@@ -282,8 +291,16 @@ class _Importer:
         self.fail(j, "joint does not connect to ground through the other joints (a loop or a missing parent)")
 
     def _frame_body(self, frames, ref, j):
-        if ref in frames:
-            return self._frame_body(frames, frames[ref][1], j)
+        """The body (or "ground") a joint's frame reference ``ref`` is fixed to, following the joint's own
+        frames (``frames``: name -> (element, socket_parent)); a chain of them that comes back on itself
+        is an error naming the frames."""
+        chain = []
+        while ref in frames:
+            if ref in chain:
+                self.fail(j, f"joint frames refer to each other in a loop: {' -> '.join(chain + [ref])} (each "
+                             f"frame's <socket_parent> must lead to a body or ground)")
+            chain.append(ref)
+            ref = frames[ref][1]
         parts = [p for p in ref.split("/") if p]
         if parts and parts[0] == "ground":
             return "ground"
@@ -316,7 +333,7 @@ class _Importer:
         if mt != "rotational":
             self.fail(c, f"motion_type {mt} not supported (rotational only)")
         # OpenSim 4.6 Coordinate defaults: range [-10, 10], clamped false
-        coord = self.build(c, Coordinate, name=c.get("name"), default_value=self.number(c, "default_value", 0.0),
+        coord = self.build(c, Coordinate, name=self.name(c), default_value=self.number(c, "default_value", 0.0),
                            range=self.numbers(c, "range", 2, (-10.0, 10.0)),
                            clamped=self.flag(c, "clamped", False), locked=self.flag(c, "locked", False))
         return coord, axis
@@ -396,7 +413,7 @@ class _Importer:
         body, t, rot = self.placed(w, frame)
         if not self.flag(w, "active", True):
             return _INACTIVE
-        return self.build(w, WrapEllipsoid, name=w.get("name"), body=body, translation=t, rotation=rot,
+        return self.build(w, WrapEllipsoid, name=self.name(w), body=body, translation=t, rotation=rot,
                           dimensions=self.numbers(w, "dimensions", 3, (0.05, 0.05, 0.05)),
                           quadrant=self.text(w, "quadrant", "Unassigned"))
 
@@ -405,7 +422,7 @@ class _Importer:
         body, t, rot = self.placed(w, frame)
         if not self.flag(w, "active", True):
             return _INACTIVE
-        return self.build(w, WrapCylinder, name=w.get("name"), body=body, translation=t, rotation=rot,
+        return self.build(w, WrapCylinder, name=self.name(w), body=body, translation=t, rotation=rot,
                           radius=self.number(w, "radius", 1.0), length=self.number(w, "length", 1.0),
                           quadrant=self.text(w, "quadrant", "Unassigned"))
 
@@ -518,7 +535,7 @@ class _Importer:
 
     def limit_force(self, el):
         deg = math.pi / 180.0     # CoordinateLimitForce takes degrees for rotational coordinates
-        return self.build(el, CoordinateLimitForce, name=el.get("name"), coordinate=self.coordinate_of(el),
+        return self.build(el, CoordinateLimitForce, name=self.name(el), coordinate=self.coordinate_of(el),
                           upper_stiffness=self.number(el, "upper_stiffness", 1.0) / deg,
                           upper_limit=self.number(el, "upper_limit", 0.0) * deg,
                           lower_stiffness=self.number(el, "lower_stiffness", 1.0) / deg,
@@ -527,7 +544,7 @@ class _Importer:
                           transition=self.number(el, "transition", 0.1) * deg)
 
     def spring(self, el):
-        return self.build(el, SpringGeneralizedForce, name=el.get("name"), coordinate=self.coordinate_of(el),
+        return self.build(el, SpringGeneralizedForce, name=self.name(el), coordinate=self.coordinate_of(el),
                           stiffness=self.number(el, "stiffness", 0.0), rest_length=self.number(el, "rest_length", 0.0),
                           viscosity=self.number(el, "viscosity", 0.0))
 
@@ -587,7 +604,7 @@ class _Importer:
             activation, formulation = NoActivationDynamics(), RigidTendon(path_speed_as_fiber_velocity=True)
         elif kind == "Millard2012EquilibriumMuscle":
             return self.millard(el, params)
-        return self.build(el, Muscle, name=el.get("name"), path=self.muscle_path(el), curves=curves,
+        return self.build(el, Muscle, name=self.name(el), path=self.muscle_path(el), curves=curves,
                           formulation=formulation, activation=activation, **params)
 
     def millard(self, el, params):
@@ -649,7 +666,7 @@ class _Importer:
                                     limit_initial=True)
         formulation = self.build(el, FiberLength, fiber_damping=damping if damped else 0.0,
                                  minimum_normalized_fiber_length=l_min)
-        return self.build(el, Muscle, name=el.get("name"), path=self.muscle_path(el), curves=curves,
+        return self.build(el, Muscle, name=self.name(el), path=self.muscle_path(el), curves=curves,
                           formulation=formulation, activation=activation, **params)
 
 

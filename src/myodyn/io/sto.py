@@ -24,7 +24,7 @@ def write_sto(path, time, names, values, name="myodyn", in_degrees=False):
     """Write a table in OpenSim's STO format (version 1), values as given."""
     path = Path(path)
     values = np.asarray(values, dtype=float)
-    with open(path, "w") as f:
+    with open(path, "w", encoding="utf-8") as f:
         f.write(_header(name, len(time), len(names), in_degrees) + "endheader\n")
         f.write("time\t" + "\t".join(names) + "\n")
         for t, row in zip(time, values):
@@ -57,7 +57,7 @@ def write_storage(path, name, labels, time, values, precision=8, in_degrees=Fals
     path = Path(path)
     values = np.asarray(values, dtype=float).reshape(len(time), len(labels))
     width = precision + 8
-    with open(path, "w") as f:
+    with open(path, "w", encoding="utf-8") as f:
         f.write(_header(name, len(time), len(labels), in_degrees))
         if description:
             f.write(description)
