@@ -31,6 +31,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from .names import casadi_name
+
 #: Per-muscle outputs, as ``/forceset/NAME|KEY`` (units in the comment)
 MUSCLE_OUTPUTS = (
     "tendon_force",                # N
@@ -206,23 +208,23 @@ class System:
             xp, a_s, l_s, v_s = ca.SX.sym("x_proj"), ca.SX.sym("a"), ca.SX.sym("l_MT"), ca.SX.sym("v_MT")
             has_state = bool(m.formulation.states)
             r_expr = equilibrium_residual(m, a_s, l_s, v_s, xp) if has_state else ca.SX(0.0)
-            residual = ca.Function(f"{m.name}_residual", [xp, a_s, l_s, v_s, p], [r_expr])
-            step = ca.Function(f"{m.name}_newton_step", [xp, a_s, l_s, v_s, p],
+            residual = ca.Function(casadi_name(f"{m.name}_residual"), [xp, a_s, l_s, v_s, p], [r_expr])
+            step = ca.Function(casadi_name(f"{m.name}_newton_step"), [xp, a_s, l_s, v_s, p],
                                [xp - r_expr / ca.jacobian(r_expr, xp) if has_state else xp])
             xn = xp
             for _ in range(NEWTON_STEPS):
                 xn = step(xn, a_s, l_s, v_s, p)
-            newton = ca.Function(f"{m.name}_newton", [xp, a_s, l_s, v_s, p], [xn, residual(xn, a_s, l_s, v_s, p)])
+            newton = ca.Function(casadi_name(f"{m.name}_newton"), [xp, a_s, l_s, v_s, p], [xn, residual(xn, a_s, l_s, v_s, p)])
             self.muscle_functions[m.name] = MuscleFunctions(
-                length=ca.Function(f"{m.name}_length", [q, p], [l_geom]),
-                moment_arms=ca.Function(f"{m.name}_moment_arms", [q, p], [-dl_geom.T]),
-                speed=ca.Function(f"{m.name}_speed", [q, qd, p], [ca.mtimes(dl_geom, qd)]),
+                length=ca.Function(casadi_name(f"{m.name}_length"), [q, p], [l_geom]),
+                moment_arms=ca.Function(casadi_name(f"{m.name}_moment_arms"), [q, p], [-dl_geom.T]),
+                speed=ca.Function(casadi_name(f"{m.name}_speed"), [q, qd, p], [ca.mtimes(dl_geom, qd)]),
                 residual=residual,
                 residual_grid=residual.map(EQUILIBRIUM_GRID),
                 newton=newton,
                 newton_step=step,
                 state_from_projection=ca.Function(
-                    f"{m.name}_state", [xp, l_s, p],
+                    casadi_name(f"{m.name}_state"), [xp, l_s, p],
                     [ca.vertcat(*m.formulation.state_from_projection(m, l_s, xp)) if has_state else ca.SX(0, 1)]),
             )
 

@@ -47,6 +47,7 @@ import functools
 import casadi as ca
 
 from .. import _ops as op
+from ..names import casadi_name
 from .wrap import MANDATORY, WRAPPED, CylinderWrap, WrapCylinder
 from .wrap_ellipsoid import EllipsoidWrap
 
@@ -264,7 +265,7 @@ def _segment_function(obj, single_wrap):
     frame = (tuple(e[6:9]), (tuple(e[9:12]), tuple(e[12:15]), tuple(e[15:18])))
     w, inside = _wrap_segment_direct(obj, frame, tuple(e[0:3]), tuple(e[3:6]), single_wrap)
     out = [w.length, w.straight, w.wrapped, w.status, *w.r1, *w.r2, w.theta, w.arc, inside]
-    return ca.Function(f"wrap_segment_{obj.name}", [v], [ca.vertcat(*[x * 1.0 for x in out])], {"never_inline": True})
+    return ca.Function(casadi_name(f"wrap_segment_{obj.name}"), [v], [ca.vertcat(*[x * 1.0 for x in out])], {"never_inline": True})
 
 
 def _wrap_segment_direct(obj, frame, a, b, single_wrap):
