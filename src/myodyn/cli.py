@@ -223,7 +223,11 @@ def _cmd_inspect(a):
     import numpy as np
 
     import myodyn
+    from .limits import MAX_INSPECT_POINTS, check_count
 
+    if a.points < 1:                   # checked before the model is built
+        raise InputError(f"inspect --points: at least 1 pose per coordinate, got {a.points}")
+    check_count("poses per coordinate", a.points, MAX_INSPECT_POINTS, "inspect --points")
     model = _load(a)
     sk, sys_, p = model.skeleton, model.system, model.parameter_values
     print(f"{model!r}\nsource: {model.source}\ngravity: {' '.join(f'{g:g}' for g in sk.gravity)} m/s^2")

@@ -56,6 +56,8 @@ def check_times(t_end, output_dt):
         raise InputError(f"t_end must be a positive number of seconds, got {t_end!r}")
     if not (isinstance(output_dt, (int, float)) and 0 < output_dt <= t_end):
         raise InputError(f"output_dt must be in (0, t_end = {t_end}] s, got {output_dt!r}")
+    from .limits import check_output_rows
+    check_output_rows(t_end, output_dt)
 
 
 def input_schedule(model, excitations, external, t_end):

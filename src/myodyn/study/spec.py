@@ -58,6 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..limits import MAX_CASES, check_count
 
 DELAY = "excitation_delay"
 #: the fields of a study file's ``options``
@@ -312,6 +313,22 @@ def _scenario_items(spec, where):
     return out
 
 
+def _count(value, where) -> int:
+    """A number of samples: an integer >= 1, also written 1e4 or 1.0e+4 (YAML reads those as a text and a
+    float)."""
+    v = value
+    if isinstance(v, str):
+        try:
+            v = float(v.replace("_", ""))
+        except ValueError:
+            pass
+    if isinstance(v, float) and math.isfinite(v) and v == int(v):
+        v = int(v)
+    if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+        raise InputError(f"{where}: the number of samples must be an integer >= 1, got {value!r}")
+    return v
+
+
 @dataclass
 class Variations:
     """The study's cases, built and checked against a :class:`ParameterSpace`."""
@@ -340,7 +357,11 @@ class Variations:
             space.check(path, v, w)
             return v
 
-        for name, spec in (vary.get("scenarios") or {}).items():
+        scenarios = vary.get("scenarios") or {}
+        if not isinstance(scenarios, dict):
+            raise InputError(f"{where}.scenarios: expected a mapping {{name: changes}}, got {type(scenarios).__name__}")
+        check_count("cases (scenarios)", 1 + len(scenarios), MAX_CASES, f"{where}.scenarios")
+        for name, spec in scenarios.items():
             w = f"{where}.scenarios.{name}"
             if not re.fullmatch(r"[A-Za-z0-9_\-.]+", str(name)) or name == "baseline":
                 raise InputError(f"{w}: a scenario name is letters, digits, _ - . and not 'baseline', got {name!r}")
@@ -352,6 +373,8 @@ class Variations:
             cases.append(Case(str(name), "scenario", vals))
 
         grid = vary.get("grid") or {}
+        if not isinstance(grid, dict):
+            raise InputError(f"{where}.grid: expected a mapping {{path: values}}, got {type(grid).__name__}")
         if grid:
             axes = []
             for key, spec in grid.items():
@@ -360,8 +383,12 @@ class Variations:
                 op, raw = _split_modifier(spec, w)
                 if not isinstance(raw, (list, tuple)) or not raw:
                     raise InputError(f"{w}: a grid axis needs a list of values, e.g. {{scale: [0.5, 1.0]}}, got {raw!r}")
+                check_count("values on one grid axis", len(raw), MAX_CASES, w)
                 axes.append((path, [value(path, op, r, f"{w}[{i}]") for i, r in enumerate(raw)]))
                 note(path)
+            size = math.prod(len(v) for _, v in axes)          # checked before the product is formed
+            check_count(f"cases ({len(cases)} + a grid of {' x '.join(str(len(v)) for _, v in axes)})",
+                        len(cases) + size, MAX_CASES, f"{where}.grid", "a coarser grid, or a sample")
             for i, combo in enumerate(itertools.product(*(v for _, v in axes))):
                 cases.append(Case(f"grid-{i:04d}", "grid", {p: v for (p, _), v in zip(axes, combo)}))
 
@@ -371,9 +398,8 @@ class Variations:
             w = f"{where}.sample"
             if not isinstance(sample, dict) or set(sample) - {"n", "seed", "params"} or "params" not in sample:
                 raise InputError(f"{w}: fields are n, seed and params {{path: {{scale|set|add: distribution}}}}")
-            n = sample.get("n", 100)
-            if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-                raise InputError(f"{w}.n: the number of samples must be an integer >= 1, got {n!r}")
+            n = _count(sample.get("n", 100), f"{w}.n")
+            check_count(f"cases ({len(cases)} + {n:,} samples)", len(cases) + n, MAX_CASES, f"{w}.n")
             seed = sample.get("seed", 0)
             if not isinstance(seed, int) or isinstance(seed, bool):
                 raise InputError(f"{w}.seed: must be an integer, got {seed!r}")

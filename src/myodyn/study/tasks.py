@@ -178,6 +178,8 @@ class SimulateTask:
         self.output_dt = quantity(spec.get("output_dt", 0.01), f"{where}.output_dt")
         if not 0 < self.output_dt <= self.t_end:
             raise InputError(f"{where}.output_dt: must be in (0, t_end] s, got {spec.get('output_dt')!r}")
+        from ..limits import check_output_rows
+        check_output_rows(self.t_end, self.output_dt, f"{where}.output_dt")
         self.rtol = quantity(spec.get("rtol", Rosenbrock.rtol), f"{where}.rtol")      # one default for both
         self.atol = quantity(spec.get("atol", Rosenbrock.atol), f"{where}.atol")
         if not (0 < self.rtol < 1 and self.atol > 0):
