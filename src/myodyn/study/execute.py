@@ -176,6 +176,29 @@ def _worker_pid():
     return os.getpid()
 
 
+#: how often a local worker process checks that the study that started it is still running (s)
+PARENT_CHECK_INTERVAL = 0.25
+
+
+def _watch_parent(parent_pid: int):
+    """Initializer of local worker processes: a daemon thread ends the worker (``os._exit``, even in
+    the middle of a case) once its parent, the study, is gone (killed by SIGKILL or SIGTERM, or crashed):
+    the parent's death makes the worker a child of another process, which ``os.getppid`` shows.
+    Portable (no ``prctl``), and it sees the death within ``PARENT_CHECK_INTERVAL``. The journal holds
+    every finished case, so running the study again resumes it."""
+    import threading
+    import time
+
+    def watch():
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_CHECK_INTERVAL)
+        os._exit(70)
+
+    if os.getppid() != parent_pid:        # the parent died while this worker started
+        os._exit(70)
+    threading.Thread(target=watch, name="myodyn-parent-watch", daemon=True).start()
+
+
 # -- journal ---------------------------------------------------------------------------------------
 class Journal:
     """Append-only record of finished cases, ``DIR/journal.jsonl``."""
@@ -333,7 +356,8 @@ def _run_local(study, chunks, keep, baseline, workers, on_records):
     attempts = {}
     restarts = 0
     while pending:
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_watch_parent,
+                                    initargs=(os.getpid(),)) as pool:
             futures = {pool.submit(_worker_run, study, ch, [c.id for c in ch if c.id in keep], baseline): ch
                        for ch in pending}
             pending = []
