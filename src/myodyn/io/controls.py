@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import InputError
 from ..inputs import SampledSignal, _set_samples
 from .excitations import ExcitationFile
-from .safe_read import MAX_TABLE_BYTES, parse_xml
+from . import safe_read
 
 CONTROLS = ("ControlLinear", "ControlConstant")
 
@@ -121,7 +121,7 @@ def _number(el, tag, where):
 def read_control_signals(path) -> dict:
     """{control name: Signal} of an OpenSim ControlSet file (names as written)."""
     path = Path(path)
-    root = parse_xml(path, "ControlSet file", InputError, MAX_TABLE_BYTES)
+    root = safe_read.parse_xml(path, "ControlSet file", InputError, safe_read.MAX_TABLE_BYTES)
     cs = root if root.tag == "ControlSet" else root.find("ControlSet")
     if cs is None:
         raise InputError(f"{path}: not an OpenSim ControlSet file (no <ControlSet>)")

@@ -30,8 +30,8 @@ def _read_table(path: Path):
         from .sto import read_sto
         _, names, data = read_sto(path)
         return names, data
-    from .safe_read import read_text
-    text = read_text(path, "excitation file", InputError)
+    from . import safe_read
+    text = safe_read.read_text(path, "excitation file", InputError, safe_read.MAX_TABLE_BYTES)
     return parse_csv_text(path, text, "excitation file", "time,<muscle>,...")
 
 

@@ -186,7 +186,7 @@ class _Importer:
                     self.fail(o, f"{child.tag} entries are not supported (myodyn takes excitations as inputs)")
         gravity = self.numbers(model_el, "gravity", 3, (0, -9.80665, 0))
 
-        self.body_els = {b.get("name"): b for b in self.objects(model_el.find("BodySet"))}
+        self.body_els = {self.name(b): b for b in self.objects(model_el.find("BodySet"))}
         for b in self.body_els.values():
             if b.tag != "Body":
                 self.fail(b, "only Body is supported in the BodySet")

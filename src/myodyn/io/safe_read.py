@@ -59,6 +59,8 @@ def read_bytes(path, what: str, error, limit: int) -> bytes:
     FIFO or ``/dev/zero`` stops there too); a missing or unreadable file raises ``error`` with the reason."""
     path = Path(path)
     try:
+        if path.exists() and not path.is_file():        # a folder, a FIFO (open would wait), a device
+            raise error(f"{path}: the {what} is not a regular file")
         with open(path, "rb") as f:
             data = f.read(limit + 1)
             if len(data) > limit:
@@ -209,8 +211,13 @@ def parse_xml(path, what: str, error, limit: int, lines: bool = False):
     import xml.parsers.expat
 
     data = read_bytes(path, what, error, limit)
+    encoding = None                # the document's own (declaration, else UTF-8)
+    if data.startswith(tuple(bom for bom, _ in _BOMS)):
+        # expat reads UTF-16 but not UTF-32, nor a declaration that names the byte order ("UTF-16BE"):
+        # decoded here by the mark, given to expat as UTF-8, whatever the declaration says
+        data, encoding = decode(data, path, what, error).encode("utf-8"), "UTF-8"
     builder, where = ET.TreeBuilder(), {}
-    parser = xml.parsers.expat.ParserCreate()
+    parser = xml.parsers.expat.ParserCreate(encoding)
 
     def start(tag, attrs):
         el = builder.start(tag, attrs)
@@ -244,6 +251,8 @@ def parse_xml(path, what: str, error, limit: int, lines: bool = False):
                 hint = ("; the file is not UTF-8 and has no XML declaration naming its encoding "
                         "(add <?xml version=\"1.0\" encoding=\"ISO-8859-1\"?> or save it as UTF-8)")
         raise error(f"{path}: not valid XML: {e}{hint}") from None
+    except ValueError as e:             # an encoding expat does not read ("multi-byte encodings are not supported")
+        raise error(f"{path}: the {what}'s encoding cannot be read ({e}); save it as UTF-8") from None
     except (RecursionError, MemoryError):
         raise error(f"{path}: the {what} is nested too deeply to read") from None
     return (root, where) if lines else root

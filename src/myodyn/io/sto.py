@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .safe_read import MAX_TABLE_BYTES, read_text
+from . import safe_read
 
 
 def _header(name, n_rows, n_labels, in_degrees):
@@ -74,7 +74,7 @@ def write_storage(path, name, labels, time, values, precision=8, in_degrees=Fals
 def read_sto(path):
     """Read a .sto/.mot file: returns (header dict, column names, data (n_rows, n_columns))."""
     path = Path(path)
-    lines = read_text(path, "table", InputError, MAX_TABLE_BYTES).splitlines()
+    lines = safe_read.read_text(path, "table", InputError, safe_read.MAX_TABLE_BYTES).splitlines()
     header = {}
     for i, line in enumerate(lines):
         if line.strip().lower() == "endheader":
