@@ -77,6 +77,12 @@ class _Reader:
             self.fail(where, problem)
         return value
 
+    def word(self, value, where, allowed):
+        """``value`` as one of ``allowed`` (names of bodies, curve sets, formulations ...): a text."""
+        if not isinstance(value, str) or value not in allowed:
+            self.fail(where, f"unknown {where.rsplit('.', 1)[-1]} {value!r}; allowed: {sorted(allowed)}")
+        return value
+
     def vector(self, value, where, n=3):
         if not isinstance(value, (list, tuple)) or len(value) != n:
             self.fail(where, f"expected a list of {n} numbers, got {value!r}")
@@ -104,29 +110,22 @@ def _muscle(r, name, spec, defaults, bodies):
     for i, pt in enumerate(points):
         w = f"{where}.path[{i}]"
         pt = r.mapping(pt, w, {"name", "body", "location"}, ("body", "location"))
-        if pt["body"] not in bodies:
-            r.fail(f"{w}.body", f"unknown body '{pt['body']}'; bodies are {sorted(bodies)}")
+        r.word(pt["body"], f"{w}.body", bodies)
         pts.append(PathPoint(r.name(pt.get("name", f"{name}-P{i + 1}"), f"{w}.name"), pt["body"], r.vector(pt["location"], f"{w}.location")))
 
     curves = spec.get("curves", "thelen2003")
     curves = {"set": curves} if isinstance(curves, str) else dict(r.mapping(curves, f"{where}.curves"))
-    set_name = curves.pop("set", "thelen2003")
-    if set_name not in CURVE_SETS:
-        r.fail(f"{where}.curves.set", f"unknown curve set '{set_name}'; allowed: {sorted(CURVE_SETS)}")
+    set_name = r.word(curves.pop("set", "thelen2003"), f"{where}.curves.set", CURVE_SETS)
     cls = CURVE_SETS[set_name]
     allowed = set(cls.__dataclass_fields__)
     r.mapping(curves, f"{where}.curves", allowed)
     curve_set = r.build(f"{where}.curves", cls, **{k: r.number(v, f"{where}.curves.{k}") for k, v in curves.items()})
 
-    form = spec.get("formulation", "fiber_length")
-    if form not in FORMULATIONS:
-        r.fail(f"{where}.formulation", f"unknown formulation '{form}'; allowed: {sorted(FORMULATIONS)}")
+    form = r.word(spec.get("formulation", "fiber_length"), f"{where}.formulation", FORMULATIONS)
 
     act = spec.get("activation", {"model": "first_order"})
     act = {"model": act} if isinstance(act, str) else dict(r.mapping(act, f"{where}.activation"))
-    model_name = act.pop("model", "first_order")
-    if model_name not in ACTIVATION_MODELS:
-        r.fail(f"{where}.activation.model", f"unknown activation model '{model_name}'; allowed: {sorted(ACTIVATION_MODELS)}")
+    model_name = r.word(act.pop("model", "first_order"), f"{where}.activation.model", ACTIVATION_MODELS)
     acls = ACTIVATION_MODELS[model_name]
     r.mapping(act, f"{where}.activation", set(acls.__dataclass_fields__))
     activation = r.build(f"{where}.activation", acls, **{k: r.number(v, f"{where}.activation.{k}") for k, v in act.items()})
@@ -153,12 +152,12 @@ def _passive(r, name, spec):
                   ("coordinate", "upper_stiffness", "upper_limit", "lower_stiffness", "lower_limit", "damping", "transition"))
         kinds = dict(upper_stiffness="per_angle", lower_stiffness="per_angle", damping="per_angle",
                      upper_limit="angle", lower_limit="angle", transition="angle")
-        return r.build(where, CoordinateLimitForce, name=name, coordinate=spec["coordinate"],
+        return r.build(where, CoordinateLimitForce, name=name, coordinate=r.name(spec["coordinate"], f"{where}.coordinate"),
                        **{k: r.number(spec[k], f"{where}.{k}", kd) for k, kd in kinds.items()})
     if kind == "spring":
         r.mapping(spec, where, {"type", "coordinate", "stiffness", "rest_length", "viscosity"}, ("coordinate",))
         kinds = dict(stiffness="per_angle", rest_length="angle", viscosity="per_angle")
-        return r.build(where, SpringGeneralizedForce, name=name, coordinate=spec["coordinate"],
+        return r.build(where, SpringGeneralizedForce, name=name, coordinate=r.name(spec["coordinate"], f"{where}.coordinate"),
                        **{k: r.number(spec[k], f"{where}.{k}", kd) for k, kd in kinds.items() if k in spec})
     r.fail(f"{where}.type", f"unknown passive force type {kind!r}; allowed: ['coordinate_limit', 'spring']")
 
@@ -195,7 +194,8 @@ def load_model_file(path):
         coord = r.build(f"{w}.coordinate", Coordinate, name=r.name(c["name"], f"{w}.coordinate.name"),
                         default_value=r.number(c.get("default_value", 0.0), f"{w}.coordinate.default_value", "angle"),
                         range=tuple(r.number(v, f"{w}.coordinate.range[{i}]", "angle") for i, v in enumerate(rng)))
-        joints.append(r.build(w, PinJoint, name=name, parent=spec["parent"], child=spec["child"], coordinate=coord,
+        joints.append(r.build(w, PinJoint, name=name, parent=r.name(spec["parent"], f"{w}.parent"),
+                              child=r.name(spec["child"], f"{w}.child"), coordinate=coord,
                               location_in_parent=r.vector(spec.get("location_in_parent", [0, 0, 0]), f"{w}.location_in_parent"),
                               location_in_child=r.vector(spec.get("location_in_child", [0, 0, 0]), f"{w}.location_in_child"),
                               orientation_in_parent=r.number(spec.get("orientation_in_parent", 0.0),

@@ -183,8 +183,9 @@ def load_yaml(text: str, source, what: str, error):
     global _LOADER
     if _LOADER is None:
         _LOADER = _loader_class()
-    loader = _LOADER(text)
+    loader = None
     try:
+        loader = _LOADER(text)            # the reader refuses control characters here already
         return loader.get_single_data()
     except _Refused as e:
         raise error(f"{source}: {what}: {e}") from None
@@ -193,7 +194,8 @@ def load_yaml(text: str, source, what: str, error):
     except RecursionError:                 # a deep structure the composer's bound did not see (flow keys)
         raise error(f"{source}: {what}: nested too deeply to read") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def read_yaml_file(path, what: str, error, limit: int = MAX_YAML_BYTES):
@@ -251,7 +253,8 @@ def parse_xml(path, what: str, error, limit: int, lines: bool = False):
                 hint = ("; the file is not UTF-8 and has no XML declaration naming its encoding "
                         "(add <?xml version=\"1.0\" encoding=\"ISO-8859-1\"?> or save it as UTF-8)")
         raise error(f"{path}: not valid XML: {e}{hint}") from None
-    except ValueError as e:             # an encoding expat does not read ("multi-byte encodings are not supported")
+    except (ValueError, LookupError) as e:     # an encoding expat does not read: "multi-byte encodings are not
+        # supported" (UTF-32 declared without its mark), "unknown encoding: TF-8"
         raise error(f"{path}: the {what}'s encoding cannot be read ({e}); save it as UTF-8") from None
     except (RecursionError, MemoryError):
         raise error(f"{path}: the {what} is nested too deeply to read") from None
