@@ -7,7 +7,7 @@ byte-order marks, invalid UTF-8), and for YAML models and CSV tables structural 
 field replaced by any YAML value; random headers and cells). Hypothesis runs derandomized (a fixed
 seed: the same inputs on every run, so CI is reproducible), with no example database; each call
 has a wall-clock alarm (``HANG_SECONDS``) so a hang fails instead of stopping the suite. The whole
-file runs in about 40 s (``MAX_EXAMPLES`` per kind).
+file runs in about 35 s (``MAX_EXAMPLES`` = 150 per kind; ``MYODYN_FUZZ_EXAMPLES=N`` for more).
 
 ``MYODYN_FUZZ_TALLY=FILE`` writes the tally (per kind: clear error, correct, traceback, hang,
 silently wrong) as JSON when the module ends; ``-s`` prints it.
@@ -37,7 +37,7 @@ from myodyn.tracking.problem import load_problem
 from test_corpus_files import CONTROLS, ELBOW_OSIM, ELBOW_YAML, EXCITATIONS, SETUP, STO, STUDY
 
 HANG_SECONDS = 10.0
-MAX_EXAMPLES = int(os.environ.get("MYODYN_FUZZ_EXAMPLES", "120"))
+MAX_EXAMPLES = int(os.environ.get("MYODYN_FUZZ_EXAMPLES", "150"))
 FUZZ = settings(derandomize=True, database=None, deadline=None, max_examples=MAX_EXAMPLES, print_blob=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 TALLY = defaultdict(Counter)
@@ -78,9 +78,10 @@ def _alarm(*_):
     raise _Hang()
 
 
-def classify(kind, path, fn, check=None):
+def classify(kind, path, fn, check=None, valid=None):
     """Run ``fn()`` on the file ``path`` and record how it ended; anything but a MyodynError naming the
-    file or a result passing ``check`` fails the example (and hypothesis shrinks it)."""
+    file or a result passing ``check`` fails the example (and hypothesis shrinks it). ``valid`` True: the
+    input is known to be right, so an error is wrong too."""
     old = signal.signal(signal.SIGALRM, _alarm)
     signal.setitimer(signal.ITIMER_REAL, HANG_SECONDS)
     try:
@@ -90,6 +91,9 @@ def classify(kind, path, fn, check=None):
         if path.name not in str(e):
             TALLY[kind]["unclear error"] += 1
             raise AssertionError(f"the error does not name the file {path.name}: {e}") from None
+        if valid:
+            TALLY[kind]["valid input refused"] += 1
+            raise AssertionError(f"a valid input was refused: {e}") from None
         TALLY[kind]["clear error"] += 1
         return
     except _Hang:
@@ -256,6 +260,35 @@ def test_csv_tables(folder, elbow, header, rows, sep, newline):
     text = newline.join(sep.join(map(str, r)) for r in [header, *rows]) + newline
     p = _write(folder, "table.csv", text.encode("utf-8", "surrogatepass"))
     classify("CSV excitations (tables)", p, lambda: read_excitations(p, elbow), excitations_ok)
+
+
+@FUZZ
+@given(columns=st.lists(st.sampled_from(["flexor", "extensor", "/forceset/flexor", "/forceset/extensor"]),
+                        min_size=1, max_size=2, unique_by=lambda c: c.rsplit("/", 1)[-1]),
+       times=st.lists(st.floats(-1e3, 1e3, allow_subnormal=False), min_size=1, max_size=8),
+       values=st.lists(st.floats(-0.5, 1.5) | st.sampled_from([0.0, 1.0, math.nan, math.inf]), min_size=16, max_size=16),
+       sort=st.booleans(), fmt=st.sampled_from(["{!r}", "{:.3g}", "{:.6e}", " {!r} "]))
+def test_csv_numbers(folder, elbow, columns, times, values, sort, fmt):
+    """Numeric tables, right or wrong: the reader's verdict against one worked out here. A table read
+    without an error must give back exactly the numbers written."""
+    t = sorted(set(times)) if sort else times
+    cells = [[fmt.format(x) for x in [ti, *values[i * 2:i * 2 + len(columns)]]] for i, ti in enumerate(t)]
+    written = np.array([[float(c) for c in row] for row in cells])
+    p = _write(folder, "numbers.csv", ("time," + ",".join(columns) + "\n"
+                                       + "".join(",".join(r) + "\n" for r in cells)).encode())
+    v = written[:, 1:]
+    valid = bool(np.all(np.diff(written[:, 0]) > 0) and np.all((v >= 0) & (v <= 1)))
+
+    def check(exc):
+        if not valid:
+            return "an invalid table was read"
+        for j, c in enumerate(columns):
+            s = exc.signals[c.rsplit("/", 1)[-1]]
+            if not (np.array_equal(s.times, written[:, 0]) and np.array_equal(s.values, v[:, j])):
+                return f"column {c}: read {s.values}, written {v[:, j]}"
+        return None
+
+    classify("CSV excitations (numbers)", p, lambda: read_excitations(p, elbow), check, valid)
 
 
 @FUZZ
