@@ -200,6 +200,22 @@ def test_hostile_file(case, tmp_path):
     assert time.process_time() - t0 < 5.0             # fails fast (the alias bomb took 50 s and 3 GB)
 
 
+# CSV motions and tracking targets are read in inverse/ and tracking/ with Path.read_text(): a Latin-1 file is a
+# UnicodeDecodeError there until they read through myodyn.io.safe_read.read_text (strict: the fix flips these)
+_NOT_YET = pytest.mark.xfail(strict=True, raises=UnicodeDecodeError,
+                             reason="inverse/motion.py:219 and tracking/problem.py:179 read with Path.read_text()")
+
+
+@_NOT_YET
+@pytest.mark.parametrize("reader", ["motion", "target"])
+def test_latin1_motion_and_target_csv(reader, tmp_path):
+    from myodyn.tracking.problem import read_target
+    p = tmp_path / "m.csv"
+    p.write_bytes("# señal\ntime,elbow_flexion\n0,0.1\n1,0.2\n".encode("latin-1"))
+    with pytest.raises(InputError, match="not UTF-8 text"):
+        myodyn.read_motion(p, _elbow()) if reader == "motion" else read_target(p)
+
+
 @pytest.mark.parametrize("codec", ["utf-8-sig", "utf-16", "utf-16-be", "utf-32"])
 def test_byte_order_marks_read_as_utf8(codec, tmp_path):
     """A model file, an excitation CSV, a .sto and an .osim saved with a byte-order mark read exactly as
