@@ -568,6 +568,12 @@ def study_from_dict(doc, source="<study>", base_dir=".") -> Study:
     unknown = set(options) - set(OPTIONS)
     if unknown:
         raise InputError(f"{source}: options: unknown field(s) {sorted(unknown)}; allowed: {', '.join(OPTIONS)}")
+    size = options.get("chunk_size")
+    if size is not None and (not isinstance(size, int) or isinstance(size, bool) or size < 1):
+        raise InputError(f"{source}: options.chunk_size: cases per worker call, an integer >= 1; got {size!r}")
+    for flag in ("local_sensitivity", "processes"):
+        if flag in options and not isinstance(options[flag], bool):
+            raise InputError(f"{source}: options.{flag}: true or false, got {options[flag]!r}")
     study = Study(source, str(doc.get("name") or Path(source).stem), ref, text, kind, spec, outcomes, variations,
                   str(base_dir.resolve()), options, model)
     if DELAY in study.varied and kind != "simulate":
