@@ -138,6 +138,11 @@ CORPUS = [
      "Thelen2003Muscle 'flex or': name 'flex or' holds ' '"),
     ("osim-body-name-slash", "m.osim", ELBOW_OSIM.replace('<Body name="forearm">', '<Body name="fore/arm">'), load,
      ModelError, "name 'fore/arm' holds '/'"),
+    ("osim-nan-inertia", "m.osim", ELBOW_OSIM.replace("<inertia>", "<inertia>nan ", 1).replace(
+        "<inertia>nan 0.0015", "<inertia>nan"), load, ModelError, "Body 'forearm': <inertia> must be 6 finite numbers"),
+    ("osim-inf-gravity", "m.osim", ELBOW_OSIM.replace("<gravity>0 -9.8100000000000005 0</gravity>",
+                                                     "<gravity>0 -inf 0</gravity>"), load, ModelError,
+     "<gravity> must be 3 finite numbers, got '0 -inf 0'"),
     ("osim-truncated", "m.osim", ELBOW_OSIM[:len(ELBOW_OSIM) // 2], load, ModelError, "not valid XML"),
     ("osim-binary", "m.osim", bytes(range(256)) * 4, load, ModelError, "not valid XML"),
     ("osim-empty", "m.osim", "", load, ModelError, "not valid XML: no element found"),

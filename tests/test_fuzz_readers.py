@@ -162,6 +162,16 @@ def model_ok(m):
     p = np.asarray(m.parameter_values, dtype=float)
     if not np.all(np.isfinite(p)):
         return f"parameters not finite: {p}"
+    numbers = [*m.skeleton.gravity]
+    for b in m.skeleton.bodies:
+        numbers += [b.mass, *b.mass_center, *b.inertia]
+    for j in m.skeleton.joints:
+        numbers += [*j.location_in_parent, *j.location_in_child, *j.coordinate.range, j.coordinate.default_value]
+    for mu in m.muscles:
+        for pt in mu.path.points:
+            numbers += [float(x) for x in getattr(pt, "location", ())]
+    if not all(math.isfinite(float(x)) for x in numbers):
+        return f"a number read is not finite: {numbers}"
     return None
 
 

@@ -111,6 +111,8 @@ class _Importer:
             self.fail(el, f"<{tag}> must be {n} numbers, got {raw!r}")
         if len(v) != n:
             self.fail(el, f"<{tag}> must be {n} numbers, got {raw!r}")
+        if not all(math.isfinite(x) for x in v):
+            self.fail(el, f"<{tag}> must be {n} finite numbers, got {raw!r}")
         return tuple(v)
 
     def flag(self, el, tag, default=False):
