@@ -347,25 +347,3 @@ def test_million_case_study_is_read_in_seconds(tmp_path):
     assert time.process_time() - t0 < 15.0
     assert not math.isnan(s.cases[-1].values["/forceset/flexor/max_isometric_force"])
 
-
-@pytest.mark.parametrize("args, fragment", [
-    (["--workers", "0"], "study --workers: the number of local worker processes, an integer >= 1; got 0"),
-    (["--workers", "-2"], "got -2"),
-    (["--scheduler", "nonsense"], "--scheduler 'nonsense': expected a Dask scheduler address such as tcp://HOST:8786"),
-    (["--scheduler", "tcp://:::"], "--scheduler tcp://:::: cannot connect to a Dask scheduler there"),
-    (["--scheduler", "tcp://127.0.0.1:1"], "--scheduler tcp://127.0.0.1:1: cannot connect to a Dask scheduler there "
-                                           "within 1 s"),
-], ids=["workers-0", "workers-negative", "scheduler-not-an-address", "scheduler-bad-address", "scheduler-no-answer"])
-def test_study_arguments_refused_before_work(args, fragment, tmp_path, monkeypatch, capsys):
-    """--workers 0 / -2 were silently serial; a bad --scheduler a traceback after the study was set up.
-    Now each is an error before any case runs (the output folder stays empty)."""
-    pytest.importorskip("distributed")
-    from myodyn.cli import main
-    from myodyn.study import execute
-    monkeypatch.setattr(execute, "SCHEDULER_TIMEOUT", 1)
-    (tmp_path / "s.yaml").write_text(STUDY)
-    (tmp_path / "exc.csv").write_text(EXCITATIONS)
-    out = tmp_path / "out"
-    assert main(["study", str(tmp_path / "s.yaml"), "--out", str(out), "--quiet", *args]) != 0
-    assert fragment in capsys.readouterr().err
-    assert not out.exists()

@@ -267,8 +267,6 @@ def _cmd_inspect(a):
 
 def _cmd_study(a):
     from .study import read_study, run
-    if a.workers is not None and a.workers < 1:           # before the study file is read
-        raise InputError(f"study --workers: the number of local worker processes, an integer >= 1; got {a.workers}")
     study = read_study(a.study)
     table = run(study, a.out, workers=a.workers, scheduler=a.scheduler, trajectories=a.trajectories,
                 progress=_progress(a) is not False, report=not a.no_report)

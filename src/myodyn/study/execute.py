@@ -388,45 +388,29 @@ def _run_local(study, chunks, keep, baseline, workers, on_records):
             pending = retry
 
 
-#: seconds to wait for a Dask scheduler to answer before the study gives up (before any case runs)
-SCHEDULER_TIMEOUT = 10
-
-
-def connect(scheduler):
-    """A ``distributed.Client`` for ``scheduler`` (an address ``tcp://host:port`` or a Client, returned
-    as it is); an address that is malformed or does not answer within ``SCHEDULER_TIMEOUT`` s is an
-    InputError naming it, raised before any case runs."""
-    if hasattr(scheduler, "submit"):
-        return scheduler
+def _run_dask(study, chunks, keep, baseline, scheduler, on_records):
     try:
-        from distributed import Client
+        from distributed import Client, as_completed
     except ImportError:
         raise InputError("--scheduler needs dask and distributed: pip install 'myodyn[dask]'") from None
-    if not isinstance(scheduler, str) or "://" not in scheduler:
-        raise InputError(f"--scheduler {scheduler!r}: expected a Dask scheduler address such as tcp://HOST:8786")
+    client = scheduler if hasattr(scheduler, "submit") else Client(scheduler)
     try:
-        return Client(scheduler, timeout=SCHEDULER_TIMEOUT)
-    except Exception as e:                  # OSError, TimeoutError, ValueError (a bad address) from distributed
-        raise InputError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler there within "
-                         f"{SCHEDULER_TIMEOUT} s ({type(e).__name__}: {e})") from None
-
-
-def _run_dask(study, chunks, keep, baseline, client, on_records):
-    """The chunks on the Dask cluster of ``client`` (a ``distributed.Client``, see :func:`connect`)."""
-    from distributed import as_completed
-    study = client.scatter(study, broadcast=True)
-    futures = [client.submit(_worker_run, study, ch, [c.id for c in ch if c.id in keep], baseline, pure=False)
-               for ch in chunks]
-    index = {f.key: ch for f, ch in zip(futures, chunks)}
-    for fut in as_completed(futures):
-        ch = index[fut.key]
-        try:
-            recs = fut.result()
-        except Exception as e:              # a lost worker or an error: record, go on
-            recs = [{"case": c.id, "status": f"dask worker error: {type(e).__name__}: {e}", "outcomes": {},
-                     "wall": 0.0, "trajectory": None} for c in ch]
-        on_records(recs)
-        fut.release()
+        study = client.scatter(study, broadcast=True)
+        futures = [client.submit(_worker_run, study, ch, [c.id for c in ch if c.id in keep], baseline, pure=False)
+                   for ch in chunks]
+        index = {f.key: ch for f, ch in zip(futures, chunks)}
+        for fut in as_completed(futures):
+            ch = index[fut.key]
+            try:
+                recs = fut.result()
+            except Exception as e:              # a lost worker or an error: record, go on
+                recs = [{"case": c.id, "status": f"dask worker error: {type(e).__name__}: {e}", "outcomes": {},
+                         "wall": 0.0, "trajectory": None} for c in ch]
+            on_records(recs)
+            fut.release()
+    finally:
+        if client is not scheduler:
+            client.close()
 
 
 def check_pyarrow():
@@ -446,18 +430,9 @@ def run_study(study, out, workers=None, scheduler=None, trajectories=False, prog
     instead of local processes; ``trajectories``: keep every case's trajectory (the baseline's
     and the named scenarios' are always kept, for the report)."""
     check_pyarrow()
-    import numbers
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1):
-        raise InputError(f"workers: the number of local worker processes, an integer >= 1; got {workers!r}")
-    client = connect(scheduler) if scheduler is not None else None     # before any work: a bad address fails here
     out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        journal = Journal(out, study.fingerprint)
-    except BaseException:
-        if client is not None and client is not scheduler:
-            client.close()
-        raise
+    out.mkdir(parents=True, exist_ok=True)
+    journal = Journal(out, study.fingerprint)
     try:
         keep = {c.id for c in study.cases if trajectories or c.group in ("baseline", "scenario")}
         todo = [c for c in study.cases if c.id not in journal.records]
@@ -483,7 +458,7 @@ def run_study(study, out, workers=None, scheduler=None, trajectories=False, prog
         chunks = _chunks(study, todo, 1 if scheduler is not None else workers, threaded)
         shipped = study.light()          # what workers receive: no case list, no compiled model
         if scheduler is not None:
-            _run_dask(shipped, chunks, keep, baseline, client, on_records)
+            _run_dask(shipped, chunks, keep, baseline, scheduler, on_records)
         elif threaded:
             for ch in chunks:
                 on_records(run_cases(study, ch, keep, baseline, threads=workers))
@@ -492,8 +467,6 @@ def run_study(study, out, workers=None, scheduler=None, trajectories=False, prog
         bar.close()
     finally:
         journal.close()
-        if client is not None and client is not scheduler:
-            client.close()
     table = results_table(study, journal.records)
     write_table(table, out)
     return table
