@@ -31,8 +31,6 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .names import casadi_name
-
 #: Per-muscle outputs, as ``/forceset/NAME|KEY`` (units in the comment)
 MUSCLE_OUTPUTS = (
     "tendon_force",                # N
@@ -204,7 +202,8 @@ class System:
                 outputs.append(r)
                 names.append(f"/forceset/{m.name}|moment_arm_{c}")
 
-            # initialisation helpers
+            # initialisation helpers (CasADi's spelling of the muscle's name: myodyn.names)
+            from .names import casadi_name
             xp, a_s, l_s, v_s = ca.SX.sym("x_proj"), ca.SX.sym("a"), ca.SX.sym("l_MT"), ca.SX.sym("v_MT")
             has_state = bool(m.formulation.states)
             r_expr = equilibrium_residual(m, a_s, l_s, v_s, xp) if has_state else ca.SX(0.0)
