@@ -77,10 +77,10 @@ class _Reader:
             self.fail(where, problem)
         return value
 
-    def word(self, value, where, allowed):
-        """``value`` as one of ``allowed`` (names of bodies, curve sets, formulations ...): a text."""
+    def word(self, value, where, allowed, what):
+        """``value`` as one of ``allowed`` (``what``: "body", "curve set" ...): a text."""
         if not isinstance(value, str) or value not in allowed:
-            self.fail(where, f"unknown {where.rsplit('.', 1)[-1]} {value!r}; allowed: {sorted(allowed)}")
+            self.fail(where, f"unknown {what} {value!r}; allowed: {sorted(allowed)}")
         return value
 
     def vector(self, value, where, n=3):
@@ -110,22 +110,23 @@ def _muscle(r, name, spec, defaults, bodies):
     for i, pt in enumerate(points):
         w = f"{where}.path[{i}]"
         pt = r.mapping(pt, w, {"name", "body", "location"}, ("body", "location"))
-        r.word(pt["body"], f"{w}.body", bodies)
+        r.word(pt["body"], f"{w}.body", bodies, "body")
         pts.append(PathPoint(r.name(pt.get("name", f"{name}-P{i + 1}"), f"{w}.name"), pt["body"], r.vector(pt["location"], f"{w}.location")))
 
     curves = spec.get("curves", "thelen2003")
     curves = {"set": curves} if isinstance(curves, str) else dict(r.mapping(curves, f"{where}.curves"))
-    set_name = r.word(curves.pop("set", "thelen2003"), f"{where}.curves.set", CURVE_SETS)
+    set_name = r.word(curves.pop("set", "thelen2003"), f"{where}.curves.set", CURVE_SETS, "curve set")
     cls = CURVE_SETS[set_name]
     allowed = set(cls.__dataclass_fields__)
     r.mapping(curves, f"{where}.curves", allowed)
     curve_set = r.build(f"{where}.curves", cls, **{k: r.number(v, f"{where}.curves.{k}") for k, v in curves.items()})
 
-    form = r.word(spec.get("formulation", "fiber_length"), f"{where}.formulation", FORMULATIONS)
+    form = r.word(spec.get("formulation", "fiber_length"), f"{where}.formulation", FORMULATIONS, "formulation")
 
     act = spec.get("activation", {"model": "first_order"})
     act = {"model": act} if isinstance(act, str) else dict(r.mapping(act, f"{where}.activation"))
-    model_name = r.word(act.pop("model", "first_order"), f"{where}.activation.model", ACTIVATION_MODELS)
+    model_name = r.word(act.pop("model", "first_order"), f"{where}.activation.model", ACTIVATION_MODELS,
+                        "activation model")
     acls = ACTIVATION_MODELS[model_name]
     r.mapping(act, f"{where}.activation", set(acls.__dataclass_fields__))
     activation = r.build(f"{where}.activation", acls, **{k: r.number(v, f"{where}.activation.{k}") for k, v in act.items()})
