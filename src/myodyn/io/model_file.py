@@ -18,6 +18,7 @@ from ..muscle.activation import ACTIVATION_MODELS
 from ..muscle.curves import CURVE_SETS
 from ..muscle.musculotendon import FORMULATIONS, Muscle
 from ..skeleton import Body, Coordinate, PinJoint, Skeleton
+from ..names import name_problem
 from .yaml_doc import read_yaml
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
@@ -69,6 +70,19 @@ class _Reader:
             self.fail(where, f"must be finite, got {value!r}")
         return v
 
+    def name(self, value, where):
+        """``value`` checked as a component's name (:func:`myodyn.names.name_problem`)."""
+        problem = name_problem(value)
+        if problem:
+            self.fail(where, problem)
+        return value
+
+    def word(self, value, where, allowed, what):
+        """``value`` as one of ``allowed`` (``what``: "body", "curve set" ...): a text."""
+        if not isinstance(value, str) or value not in allowed:
+            self.fail(where, f"unknown {what} {value!r}; allowed: {sorted(allowed)}")
+        return value
+
     def vector(self, value, where, n=3):
         if not isinstance(value, (list, tuple)) or len(value) != n:
             self.fail(where, f"expected a list of {n} numbers, got {value!r}")
@@ -84,6 +98,7 @@ class _Reader:
 
 def _muscle(r, name, spec, defaults, bodies):
     where = f"muscles.{name}"
+    r.name(name, where)
     fields = {"max_isometric_force", "optimal_fiber_length", "tendon_slack_length", "max_contraction_velocity",
               "pennation_angle_at_optimal", "path", "curves", "formulation", "activation"}
     spec = {**defaults, **r.mapping(spec, where, fields, ("max_isometric_force", "optimal_fiber_length",
@@ -95,29 +110,23 @@ def _muscle(r, name, spec, defaults, bodies):
     for i, pt in enumerate(points):
         w = f"{where}.path[{i}]"
         pt = r.mapping(pt, w, {"name", "body", "location"}, ("body", "location"))
-        if pt["body"] not in bodies:
-            r.fail(f"{w}.body", f"unknown body '{pt['body']}'; bodies are {sorted(bodies)}")
-        pts.append(PathPoint(pt.get("name", f"{name}-P{i + 1}"), pt["body"], r.vector(pt["location"], f"{w}.location")))
+        r.word(pt["body"], f"{w}.body", bodies, "body")
+        pts.append(PathPoint(r.name(pt.get("name", f"{name}-P{i + 1}"), f"{w}.name"), pt["body"], r.vector(pt["location"], f"{w}.location")))
 
     curves = spec.get("curves", "thelen2003")
     curves = {"set": curves} if isinstance(curves, str) else dict(r.mapping(curves, f"{where}.curves"))
-    set_name = curves.pop("set", "thelen2003")
-    if set_name not in CURVE_SETS:
-        r.fail(f"{where}.curves.set", f"unknown curve set '{set_name}'; allowed: {sorted(CURVE_SETS)}")
+    set_name = r.word(curves.pop("set", "thelen2003"), f"{where}.curves.set", CURVE_SETS, "curve set")
     cls = CURVE_SETS[set_name]
     allowed = set(cls.__dataclass_fields__)
     r.mapping(curves, f"{where}.curves", allowed)
     curve_set = r.build(f"{where}.curves", cls, **{k: r.number(v, f"{where}.curves.{k}") for k, v in curves.items()})
 
-    form = spec.get("formulation", "fiber_length")
-    if form not in FORMULATIONS:
-        r.fail(f"{where}.formulation", f"unknown formulation '{form}'; allowed: {sorted(FORMULATIONS)}")
+    form = r.word(spec.get("formulation", "fiber_length"), f"{where}.formulation", FORMULATIONS, "formulation")
 
     act = spec.get("activation", {"model": "first_order"})
     act = {"model": act} if isinstance(act, str) else dict(r.mapping(act, f"{where}.activation"))
-    model_name = act.pop("model", "first_order")
-    if model_name not in ACTIVATION_MODELS:
-        r.fail(f"{where}.activation.model", f"unknown activation model '{model_name}'; allowed: {sorted(ACTIVATION_MODELS)}")
+    model_name = r.word(act.pop("model", "first_order"), f"{where}.activation.model", ACTIVATION_MODELS,
+                        "activation model")
     acls = ACTIVATION_MODELS[model_name]
     r.mapping(act, f"{where}.activation", set(acls.__dataclass_fields__))
     activation = r.build(f"{where}.activation", acls, **{k: r.number(v, f"{where}.activation.{k}") for k, v in act.items()})
@@ -135,6 +144,7 @@ def _muscle(r, name, spec, defaults, bodies):
 
 def _passive(r, name, spec):
     where = f"passive_forces.{name}"
+    r.name(name, where)
     spec = r.mapping(spec, where)
     kind = spec.get("type")
     if kind == "coordinate_limit":
@@ -143,12 +153,12 @@ def _passive(r, name, spec):
                   ("coordinate", "upper_stiffness", "upper_limit", "lower_stiffness", "lower_limit", "damping", "transition"))
         kinds = dict(upper_stiffness="per_angle", lower_stiffness="per_angle", damping="per_angle",
                      upper_limit="angle", lower_limit="angle", transition="angle")
-        return r.build(where, CoordinateLimitForce, name=name, coordinate=spec["coordinate"],
+        return r.build(where, CoordinateLimitForce, name=name, coordinate=r.name(spec["coordinate"], f"{where}.coordinate"),
                        **{k: r.number(spec[k], f"{where}.{k}", kd) for k, kd in kinds.items()})
     if kind == "spring":
         r.mapping(spec, where, {"type", "coordinate", "stiffness", "rest_length", "viscosity"}, ("coordinate",))
         kinds = dict(stiffness="per_angle", rest_length="angle", viscosity="per_angle")
-        return r.build(where, SpringGeneralizedForce, name=name, coordinate=spec["coordinate"],
+        return r.build(where, SpringGeneralizedForce, name=name, coordinate=r.name(spec["coordinate"], f"{where}.coordinate"),
                        **{k: r.number(spec[k], f"{where}.{k}", kd) for k, kd in kinds.items() if k in spec})
     r.fail(f"{where}.type", f"unknown passive force type {kind!r}; allowed: ['coordinate_limit', 'spring']")
 
@@ -165,6 +175,7 @@ def load_model_file(path):
     bodies = []
     for name, spec in r.mapping(doc["bodies"], "bodies").items():
         w = f"bodies.{name}"
+        r.name(name, w)
         spec = r.mapping(spec, w, {"mass", "mass_center", "inertia"}, ("mass",))
         bodies.append(r.build(w, Body, name=name, mass=r.number(spec["mass"], f"{w}.mass"),
                               mass_center=r.vector(spec.get("mass_center", [0, 0, 0]), f"{w}.mass_center"),
@@ -172,6 +183,7 @@ def load_model_file(path):
     joints = []
     for name, spec in r.mapping(doc["joints"], "joints").items():
         w = f"joints.{name}"
+        r.name(name, w)
         spec = r.mapping(spec, w, {"type", "parent", "child", "coordinate", "location_in_parent", "location_in_child",
                                    "orientation_in_parent", "orientation_in_child"}, ("parent", "child", "coordinate"))
         if spec.get("type", "pin") != "pin":
@@ -180,10 +192,11 @@ def load_model_file(path):
         rng = c.get("range", ["-180 deg", "180 deg"])
         if not isinstance(rng, list) or len(rng) != 2:
             r.fail(f"{w}.coordinate.range", f"expected [min, max], got {rng!r}")
-        coord = r.build(f"{w}.coordinate", Coordinate, name=c["name"],
+        coord = r.build(f"{w}.coordinate", Coordinate, name=r.name(c["name"], f"{w}.coordinate.name"),
                         default_value=r.number(c.get("default_value", 0.0), f"{w}.coordinate.default_value", "angle"),
                         range=tuple(r.number(v, f"{w}.coordinate.range[{i}]", "angle") for i, v in enumerate(rng)))
-        joints.append(r.build(w, PinJoint, name=name, parent=spec["parent"], child=spec["child"], coordinate=coord,
+        joints.append(r.build(w, PinJoint, name=name, parent=r.name(spec["parent"], f"{w}.parent"),
+                              child=r.name(spec["child"], f"{w}.child"), coordinate=coord,
                               location_in_parent=r.vector(spec.get("location_in_parent", [0, 0, 0]), f"{w}.location_in_parent"),
                               location_in_child=r.vector(spec.get("location_in_child", [0, 0, 0]), f"{w}.location_in_child"),
                               orientation_in_parent=r.number(spec.get("orientation_in_parent", 0.0),
@@ -197,5 +210,5 @@ def load_model_file(path):
                          {"curves", "formulation", "activation", "max_contraction_velocity", "pennation_angle_at_optimal"})
     muscles = [_muscle(r, name, spec, defaults, body_names) for name, spec in r.mapping(doc["muscles"], "muscles").items()]
     passive = [_passive(r, name, spec) for name, spec in r.mapping(doc.get("passive_forces", {}) or {}, "passive_forces").items()]
-    return r.build("model", Model, name=str(doc.get("name", path.stem)), skeleton=skeleton, muscles=tuple(muscles),
+    return r.build("model", Model, name=r.name(str(doc.get("name", path.stem)), "name"), skeleton=skeleton, muscles=tuple(muscles),
                    passive_forces=tuple(passive), source=r.source)

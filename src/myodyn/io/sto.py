@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from . import safe_read
 
 
 def _header(name, n_rows, n_labels, in_degrees):
@@ -23,7 +24,7 @@ def write_sto(path, time, names, values, name="myodyn", in_degrees=False):
     """Write a table in OpenSim's STO format (version 1), values as given."""
     path = Path(path)
     values = np.asarray(values, dtype=float)
-    with open(path, "w") as f:
+    with open(path, "w", encoding="utf-8") as f:
         f.write(_header(name, len(time), len(names), in_degrees) + "endheader\n")
         f.write("time\t" + "\t".join(names) + "\n")
         for t, row in zip(time, values):
@@ -56,7 +57,7 @@ def write_storage(path, name, labels, time, values, precision=8, in_degrees=Fals
     path = Path(path)
     values = np.asarray(values, dtype=float).reshape(len(time), len(labels))
     width = precision + 8
-    with open(path, "w") as f:
+    with open(path, "w", encoding="utf-8") as f:
         f.write(_header(name, len(time), len(labels), in_degrees))
         if description:
             f.write(description)
@@ -73,10 +74,7 @@ def write_storage(path, name, labels, time, values, precision=8, in_degrees=Fals
 def read_sto(path):
     """Read a .sto/.mot file: returns (header dict, column names, data (n_rows, n_columns))."""
     path = Path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as e:
-        raise InputError(f"{path}: cannot read ({e.strerror})") from None
+    lines = safe_read.read_text(path, "table", InputError, safe_read.MAX_TABLE_BYTES).splitlines()
     header = {}
     for i, line in enumerate(lines):
         if line.strip().lower() == "endheader":

@@ -59,6 +59,7 @@ import numpy as np
 
 from .. import validate
 from ..errors import InputError
+from ..limits import MAX_CASES, check_count
 
 DELAY = "excitation_delay"
 #: the fields of a study file's ``options``
@@ -304,6 +305,22 @@ def _scenario_items(spec, where):
     return out
 
 
+def _count(value, where) -> int:
+    """A number of samples: an integer >= 1, also written 1e4 or 1.0e+4 (YAML reads those as a text and a
+    float)."""
+    v = value
+    if isinstance(v, str):
+        try:
+            v = float(v.replace("_", ""))
+        except ValueError:
+            pass
+    if isinstance(v, float) and math.isfinite(v) and v == int(v):
+        v = int(v)
+    if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+        raise InputError(f"{where}: the number of samples must be an integer >= 1, got {value!r}")
+    return v
+
+
 @dataclass
 class Variations:
     """The study's cases, built and checked against a :class:`ParameterSpace`."""
@@ -332,7 +349,11 @@ class Variations:
             space.check(path, v, w)
             return v
 
-        for name, spec in (vary.get("scenarios") or {}).items():
+        scenarios = vary.get("scenarios") or {}
+        if not isinstance(scenarios, dict):
+            raise InputError(f"{where}.scenarios: expected a mapping {{name: changes}}, got {type(scenarios).__name__}")
+        check_count("cases (scenarios)", 1 + len(scenarios), MAX_CASES, f"{where}.scenarios")
+        for name, spec in scenarios.items():
             w = f"{where}.scenarios.{name}"
             if not re.fullmatch(r"[A-Za-z0-9_\-.]+", str(name)) or name == "baseline":
                 raise InputError(f"{w}: a scenario name is letters, digits, _ - . and not 'baseline', got {name!r}")
@@ -344,6 +365,8 @@ class Variations:
             cases.append(Case(str(name), "scenario", vals))
 
         grid = vary.get("grid") or {}
+        if not isinstance(grid, dict):
+            raise InputError(f"{where}.grid: expected a mapping {{path: values}}, got {type(grid).__name__}")
         if grid:
             axes = []
             for key, spec in grid.items():
@@ -352,8 +375,12 @@ class Variations:
                 op, raw = _split_modifier(spec, w)
                 if not isinstance(raw, (list, tuple)) or not raw:
                     raise InputError(f"{w}: a grid axis needs a list of values, e.g. {{scale: [0.5, 1.0]}}, got {raw!r}")
+                check_count("values on one grid axis", len(raw), MAX_CASES, w)
                 axes.append((path, [value(path, op, r, f"{w}[{i}]") for i, r in enumerate(raw)]))
                 note(path)
+            size = math.prod(len(v) for _, v in axes)          # checked before the product is formed
+            check_count(f"cases ({len(cases)} + a grid of {' x '.join(str(len(v)) for _, v in axes)})",
+                        len(cases) + size, MAX_CASES, f"{where}.grid", "a coarser grid, or a sample")
             for i, combo in enumerate(itertools.product(*(v for _, v in axes))):
                 cases.append(Case(f"grid-{i:04d}", "grid", {p: v for (p, _), v in zip(axes, combo)}))
 
@@ -363,9 +390,8 @@ class Variations:
             w = f"{where}.sample"
             if not isinstance(sample, dict) or set(sample) - {"n", "seed", "params"} or "params" not in sample:
                 raise InputError(f"{w}: fields are n, seed and params {{path: {{scale|set|add: distribution}}}}")
-            n = sample.get("n", 100)
-            if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-                raise InputError(f"{w}.n: the number of samples must be an integer >= 1, got {n!r}")
+            n = _count(sample.get("n", 100), f"{w}.n")
+            check_count(f"cases ({len(cases)} + {n:,} samples)", len(cases) + n, MAX_CASES, f"{w}.n")
             seed = sample.get("seed", 0)
             if not isinstance(seed, int) or isinstance(seed, bool):
                 raise InputError(f"{w}.seed: must be an integer, got {seed!r}")
@@ -470,7 +496,7 @@ def load_model(ref, text=None):
         import tempfile
         folder = Path(tempfile.mkdtemp(prefix="myodyn-study-"))
         path = folder / Path(ref).name
-        path.write_text(text)
+        path.write_bytes(text.encode("utf-8", "surrogateescape"))     # the bytes as read
         ref = str(path)
     return myodyn.load(ref)
 
@@ -512,7 +538,9 @@ def study_from_dict(doc, source="<study>", base_dir=".") -> Study:
             raise InputError(f"{source}: model: '{ref}' is neither a built-in model ({', '.join(myodyn.builtin_models())}) "
                              f"nor a file (looked for {p})")
         ref = str(p.resolve())
-        text = p.read_text()
+        from ..io.safe_read import MAX_MODEL_BYTES, read_bytes
+        # the file's bytes, kept exactly (any encoding the reader accepts) for a remote worker to write back
+        text = read_bytes(p, "model file", InputError, MAX_MODEL_BYTES).decode("utf-8", "surrogateescape")
     try:
         model = load_model(ref)
     except myodyn.MyodynError as e:
@@ -532,6 +560,12 @@ def study_from_dict(doc, source="<study>", base_dir=".") -> Study:
     unknown = set(options) - set(OPTIONS)
     if unknown:
         raise InputError(f"{source}: options: unknown field(s) {sorted(unknown)}; allowed: {', '.join(OPTIONS)}")
+    size = options.get("chunk_size")
+    if size is not None and (not isinstance(size, int) or isinstance(size, bool) or size < 1):
+        raise InputError(f"{source}: options.chunk_size: cases per worker call, an integer >= 1; got {size!r}")
+    for flag in ("local_sensitivity", "processes"):
+        if flag in options and not isinstance(options[flag], bool):
+            raise InputError(f"{source}: options.{flag}: true or false, got {options[flag]!r}")
     study = Study(source, str(doc.get("name") or Path(source).stem), ref, text, kind, spec, outcomes, variations,
                   str(base_dir.resolve()), options, model)
     if DELAY in study.varied and kind != "simulate":
