@@ -2,7 +2,7 @@
 
     python benchmarks/inverse_vs_moco.py [--models elbow1dof_DeGrooteFregly2016Muscle,...] [--rate 1000]
         [--filter none|6] [--timeout 600] [--moco-timeout 600] [--moco-tol 1e-3] [--mesh-interval 0.02]
-        [--no-cli] [--option NAME=VALUE ...] [--label TEXT] [--out benchmarks/results/inverse_vs_moco.txt]
+        [--moco-activations] [--no-cli] [--no-moco] [--option NAME=VALUE ...] [--label TEXT] [--out benchmarks/results/inverse_vs_moco.txt]
 
 Motions (tests/reference/motions.py, written as OpenSim .mot files in degrees at RATE Hz, times to 6
 decimals): elbow1dof models ``elbow_flexion`` (minimum-jerk 30 -> 90 deg over [0, 1] s, hold to 1.5 s);
@@ -21,19 +21,21 @@ Per model:
   skipped when the API call timed out or failed;
 * Moco: benchmarks/_moco_inverse.py (MocoInverse, its set-up in that file's docstring: mesh interval
   ``--mesh-interval``, tolerance ``--moco-tol``, no reserves, minimize_sum_squared_activations off so that its
-  objective is myodyn's, the sum of squared excitations); for Thelen2003 and Millard2012 files once on the
+  objective is myodyn's, the sum of squared excitations; ``--moco-activations`` turns it on); for Thelen2003 and Millard2012 files once on the
   file's own muscles and once with ModOpReplaceMusclesWithDeGrooteFregly2016.
 Reported: wall time and status of each; myodyn's ``replay_max_error_deg`` (its report: replay from the
 solution's own initial state); "user replay": ``myodyn.simulate`` of the excitations (linear between
 samples) from the motion's first pose and speed, activation = excitation(0) and muscle equilibrium (the
 natural start a user's replay has), max |q - motion| (deg) over the motion's samples; the same user
-replay of Moco's excitations (not for the replaced-muscle runs: other muscles); max |e_moco - e_myodyn|
+replay of Moco's excitations (clipped to [0, 1]: IPOPT leaves bound violations of ~1e-10; not for the
+replaced-muscle runs: other muscles); max |e_moco - e_myodyn|
 over Moco's time points (myodyn's excitations interpolated linearly), where both succeed.
 """
 import argparse
 import json
 import math
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -136,6 +138,8 @@ def run_moco(model_file, mot, work, a, replace_dgf):
            str(a.mesh_interval), "--cutoff", a.filter, "--tol", str(a.moco_tol), "--out", str(sol)]
     if replace_dgf:
         cmd.append("--replace-dgf")
+    if a.moco_activations:
+        cmd.append("--activations")
     rc, out, err, wall = run_limited(cmd, a.moco_timeout, cwd=work)
     if rc is None:
         return {"status": f"timeout ({a.moco_timeout:g} s)", "success": False, "wall_s": wall}, None
@@ -195,6 +199,8 @@ def main(argv=None):
     ap.add_argument("--moco-timeout", type=float, default=600.0, help="time limit of each Moco run, s")
     ap.add_argument("--moco-tol", type=float, default=1e-3, help="MocoInverse convergence and constraint tolerance")
     ap.add_argument("--mesh-interval", type=float, default=0.02, help="MocoInverse mesh interval, s")
+    ap.add_argument("--moco-activations", action="store_true",
+                    help="MocoInverse's set_minimize_sum_squared_activations(True) (its objective then differs from myodyn's)")
     ap.add_argument("--no-cli", action="store_true", help="skip the myodyn command-line runs")
     ap.add_argument("--no-moco", action="store_true", help="skip MocoInverse")
     ap.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
@@ -206,7 +212,7 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "inverse_vs_moco.txt"))
     a = ap.parse_args(argv)
     names = ALL_MODELS if a.models == "all" else tuple(a.models.split(","))
-    cmd = "python benchmarks/inverse_vs_moco.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    cmd = "python benchmarks/inverse_vs_moco.py " + shlex.join(argv if argv is not None else sys.argv[1:])
     git = subprocess.run(["git", "-C", str(ROOT), "log", "-1", "--format=%h %s"], capture_output=True, text=True)
     lines = [f"myodyn {myodyn.__version__} dynamic inverse vs OpenSim 4.6 MocoInverse: issue 15's motions at "
              f"{a.rate} Hz, filter {a.filter}; {load_note()}",
@@ -214,9 +220,11 @@ def main(argv=None):
              f"reproduce: {cmd.strip()}",
              f"myodyn: one call each, time limit {a.timeout:g} s, options {a.option or 'none'}; Moco: MocoInverse, "
              f"mesh interval {a.mesh_interval:g} s, tolerance {a.moco_tol:g}, no reserves, no filter"
+             + (", + sum of squared activations" if a.moco_activations else "")
              if a.filter == "none" else
              f"myodyn: one call each, time limit {a.timeout:g} s, options {a.option or 'none'}; Moco: MocoInverse, "
-             f"mesh interval {a.mesh_interval:g} s, tolerance {a.moco_tol:g}, no reserves, TabOpLowPassFilter({a.filter})",
+             f"mesh interval {a.mesh_interval:g} s, tolerance {a.moco_tol:g}, no reserves, TabOpLowPassFilter({a.filter})"
+             + (", + sum of squared activations" if a.moco_activations else ""),
              ""]
     table = []
     details = []
@@ -285,6 +293,8 @@ def main(argv=None):
                 mexc = excitations(model, mn, md)
                 if mexc is None:
                     continue
+                for m in model.muscle_names:       # IPOPT's bounds hold to ~1e-9 (-2.7e-10 seen): back into [0, 1]
+                    mexc[m] = np.clip(mexc[m], 0.0, 1.0)
                 if my_exc is not None and minfo.get("success") and info.get("success"):
                     diff = max(float(np.max(np.abs(mexc[m] - np.interp(mexc["time"], my_exc["time"], my_exc[m]))))
                                for m in model.muscle_names)
