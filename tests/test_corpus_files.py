@@ -209,13 +209,7 @@ def test_hostile_file(case, tmp_path):
     assert time.process_time() - t0 < 5.0             # fails fast (the alias bomb took 50 s and 3 GB)
 
 
-# CSV motions and tracking targets are read in inverse/ and tracking/ with Path.read_text(): a Latin-1 file is a
-# UnicodeDecodeError there until they read through myodyn.io.safe_read.read_text (strict: the fix flips these)
-_NOT_YET = pytest.mark.xfail(strict=True, raises=UnicodeDecodeError,
-                             reason="inverse/motion.py:219 and tracking/problem.py:179 read with Path.read_text()")
-
-
-@_NOT_YET
+# CSV motions and tracking targets read through myodyn.io.safe_read.read_text as every other reader
 @pytest.mark.parametrize("reader", ["motion", "target"])
 def test_latin1_motion_and_target_csv(reader, tmp_path):
     from myodyn.tracking.problem import read_target

@@ -169,6 +169,9 @@ def _continuation(model):
     exact problem, 3400 iterations; through the blend it converges in ~400). Not for Thelen 2003's curves:
     the exact problem converges (984 iterations on the test motion) and through the blend it took
     5000-10000 (with or without its force-velocity kink blended, scaled or not; measured)."""
+    import os
+    if os.environ.get("MYODYN_KINKS"):
+        return has_kinks(model)
     return has_kinks(model) and not any(hasattr(m.curves, "fv_smoothing") for m in model.muscles)
 
 

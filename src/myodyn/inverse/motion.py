@@ -266,10 +266,8 @@ def _smoothing(smoothing):
 
 
 def _read_csv(path):
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise InputError(f"{path}: cannot read motion file ({e.strerror})") from None
+    from ..io.safe_read import read_text
+    text = read_text(path, "motion file", InputError)
     in_degrees = None
     lines = []
     for ln in text.splitlines():

@@ -176,7 +176,9 @@ def read_target(path) -> Target:
         in_degrees = header.get("inDegrees", "no").strip().lower() == "yes"
     else:
         from ..io.excitations import parse_csv_text
-        names, data = parse_csv_text(path, path.read_text(), "target file", "time,/jointset/J/C/value,...")
+        from ..io.safe_read import read_text
+        names, data = parse_csv_text(path, read_text(path, "target file", InputError), "target file",
+                                     "time,/jointset/J/C/value,...")
     if "time" not in names:
         raise InputError(f"{path}: no 'time' column; columns are {names}")
     cols = [j for j, n in enumerate(names) if n != "time" and not n.endswith("/speed")]
