@@ -169,9 +169,6 @@ def _continuation(model):
     exact problem, 3400 iterations; through the blend it converges in ~400). Not for Thelen 2003's curves:
     the exact problem converges (984 iterations on the test motion) and through the blend it took
     5000-10000 (with or without its force-velocity kink blended, scaled or not; measured)."""
-    import os
-    if os.environ.get("MYODYN_KINKS"):
-        return has_kinks(model)
     return has_kinks(model) and not any(hasattr(m.curves, "fv_smoothing") for m in model.muscles)
 
 
@@ -255,18 +252,19 @@ def _guess(model, motion, p, static_cols, tau, L, W):
 
     def equilibrium(Ek):
         """The states in static equilibrium at every node (the fiber taking the path's speed) by one mapped
-        call of the compiled rule of :func:`myodyn.initial.initial_state`; that function itself where the
-        scan found no bracket."""
+        call of the compiled rule of :func:`myodyn.initial.initial_state`; that function itself where it
+        was not clean."""
         X = np.zeros((sys_.n_x, n_t))
         X[:nq], X[nq:2 * nq] = motion.q.T, motion.qd.T
         for i, k in act_rows:
             X[i] = Ek[k]
         if equilibria is not None:
-            X_eq, _, scan = (np.array(v) for v in equilibria.map(n_t)(X, Ek, p, L, W))
+            X_eq, ok, _ = (np.array(v) for v in equilibria.map(n_t)(X, Ek, p, L, W))
             X = X_eq
-            # a guess: the compiled Newton result wherever the scan found a bracket (its 1e-12 test fails
-            # near Thelen's force-velocity kink at the motion's speeds, 790 of 804 nodes)
-            redo = np.nonzero(~(np.all(scan[0::5] > 0.5, axis=0) & np.all(np.isfinite(X), axis=0)))[0]
+            # where the compiled Newton steps did not converge (near Thelen's force-velocity kink at the motion's
+            # speeds: most nodes), the exact rule: a guess from Newton's unconverged iterate took IPOPT 3000+
+            # iterations where the exact equilibria took 67-150 (Thelen elbow, 10-20 ms meshes)
+            redo = np.nonzero(~np.all(ok > 0.5, axis=0))[0]
         else:
             redo = np.arange(0)
         for k in redo:
@@ -354,6 +352,7 @@ def _motion_and_moments(model, motion, p, parts, times):
 
 
 def solve_dynamic(strategy, model, motion, p, parts):
+    """The dynamic distribution (module docstring): columns, report, extras (reserve use, replay error)."""
     from .static import StaticOptimization, solve_static
 
     sys_ = model.system
