@@ -497,3 +497,16 @@ def test_degroote_at_zero_excitation_is_a_clear_error():
     r = myodyn.simulate(m, {"flexor": 0.0, "extensor": 0.2}, t_end=0.05,
                         initial={"flexor/activation": 0.01})
     assert r.report.success
+
+
+def test_tool_setup_results_directory_checked_before_work(tmp_path):
+    """A ForwardTool setup whose results_directory is a file: a clear error before the model loads."""
+    from myodyn.tools import run_setup
+    (tmp_path / "blocked").write_text("a file, not a folder")
+    setup = tmp_path / "fwd.xml"
+    model = myodyn.models.DIR / "elbow1dof_Thelen2003Muscle.osim"
+    setup.write_text(f'<OpenSimDocument Version="40000"><ForwardTool name="f"><model_file>{model}</model_file>'
+                     '<results_directory>blocked</results_directory><initial_time>0</initial_time>'
+                     '<final_time>0.1</final_time></ForwardTool></OpenSimDocument>')
+    with pytest.raises(myodyn.InputError, match=r"<results_directory> .*blocked: is a file, not a folder \(nothing was run\)"):
+        run_setup(setup)

@@ -85,6 +85,8 @@ def run_setup(path, skip_unsupported=False, output_dt=0.001) -> ToolRun:
     myodyn every ``output_dt``, the integrator's error control is the same either way).
     """
     setup = read_setup(path)
+    from .outputs import check_folder
+    check_folder(setup.results_directory, f"{path}: <results_directory>")       # before any work
     model = _load(setup, skip_unsupported)
     notes = list(setup.notes)
     if model.omitted:
