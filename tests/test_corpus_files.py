@@ -341,3 +341,12 @@ def test_million_case_study_is_read_in_seconds(tmp_path):
     assert time.process_time() - t0 < 15.0
     assert not math.isnan(s.cases[-1].values["/forceset/flexor/max_isometric_force"])
 
+
+
+def test_names_of_a_model_built_in_python_are_checked():
+    """The readers' name rule holds for a model assembled through the Python API too."""
+    import dataclasses
+    elbow = _elbow()
+    bad = dataclasses.replace(elbow.muscles[0], name="flex/or")
+    with pytest.raises(ModelError, match=r"muscle 'flex/or': name 'flex/or' holds '/'"):
+        dataclasses.replace(elbow, muscles=(bad,) + tuple(elbow.muscles[1:]))

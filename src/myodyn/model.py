@@ -57,6 +57,13 @@ class Model:
     def __post_init__(self):
         object.__setattr__(self, "muscles", tuple(self.muscles))
         object.__setattr__(self, "passive_forces", tuple(self.passive_forces))
+        from .names import name_problem                  # the readers' rule, for models built in Python too
+        for kind, items in (("body", self.skeleton.bodies), ("coordinate", self.skeleton.coordinates),
+                            ("muscle", self.muscles), ("passive force", self.passive_forces)):
+            for item in items:
+                problem = name_problem(item.name)
+                if problem:
+                    raise ModelError(f"{self.source}: {kind} {item.name!r}: {problem}")
         names = [m.name for m in self.muscles]
         dup = {n for n in names if names.count(n) > 1}
         if dup:
