@@ -187,12 +187,8 @@ def _node_functions(model, kinks=False):
     ys, es, vs, ls, ws = [], [], [], [], []
     ydot, res, force = [], [], []
     a_syms, e_syms, rates, act_rows = [], [], [], []
-    i_p = 0
-    for m0 in model.muscles:
-        keys = m0.parameters + tuple(getattr(m0.activation, "parameters", ()))
-        m = m0.with_values(**{key: p[i_p + j] for j, key in enumerate(keys)})
+    for m in model.system._symbolic_muscles(p):
         m = smoothed(m, b) if kinks else m
-        i_p += len(keys)
         e, l_MT, v_MT = ca.SX.sym(f"e_{m.name}"), ca.SX.sym(f"l_{m.name}"), ca.SX.sym(f"w_{m.name}")
         es.append(e), ls.append(l_MT), ws.append(v_MT)
         if m.activation.states:
@@ -309,11 +305,7 @@ def _initial_function(model):
     n_p = len(model.parameters)
     p = ca.SX.sym("p", n_p)
     ys, es, xs, ls, ws, res = [], [], [], [], [], []
-    i_p = 0
-    for m0 in model.muscles:
-        keys = m0.parameters + tuple(getattr(m0.activation, "parameters", ()))
-        m = m0.with_values(**{key: p[i_p + j] for j, key in enumerate(keys)})
-        i_p += len(keys)
+    for m in model.system._symbolic_muscles(p):
         e, l_MT, v_MT = ca.SX.sym(f"e_{m.name}"), ca.SX.sym(f"l_{m.name}"), ca.SX.sym(f"w_{m.name}")
         es.append(e), ls.append(l_MT), ws.append(v_MT)
         if m.activation.states:
