@@ -1,6 +1,8 @@
 """The compiled driver's explicit method (Dormand-Prince 5(4), src/myodyn/native/explicit.c): its order and
 its dense output's, its stiffness detection and the hand-over to the Rosenbrock method, and the same
 trajectories as the Rosenbrock method on the shipped models."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -99,7 +101,7 @@ def test_same_trajectory_as_the_rosenbrock_method(name):
     (kinks of f in the state: the explicit method's error estimate sees less of them); at the defaults
     test_opensim_agreement::test_defaults_within_opensims_own_error holds both."""
     model = myodyn.load(myodyn.models.path(name))
-    exc = (myodyn.models.DIR.parent.parent.parent / "tests" / "reference" / "excitations"
+    exc = (Path(__file__).resolve().parent / "reference" / "excitations"
            / ("steps.csv" if name.startswith("elbow") else "arm_steps.csv"))
     kw = dict(t_end=1.0, output_dt=0.01, progress=False)
     tight = dict(rtol=1e-10, atol=1e-10)
