@@ -17,7 +17,7 @@ task:
   simulate: {excitations: exc.csv, t_end: 2.0}
 vary:
   sample:
-    n: 200
+    n: 2000
     seed: 1
     params:
       /forceset/flexor/max_isometric_force: {scale: {uniform: [0.5, 1.0]}}
@@ -87,14 +87,14 @@ def test_killed_study_leaves_no_worker_and_resumes(sig, tmp_path):
             except ProcessLookupError:
                 pass
     done = _journal_lines(out) - 1
-    assert 0 < done < 201
+    assert 0 < done < 2001
     rerun = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr
-    assert "201 cases (0 failed)" in rerun.stdout
+    assert "2001 cases (0 failed)" in rerun.stdout
     ids = []
     for line in (out / "journal.jsonl").read_text().splitlines()[1:]:
         try:
             ids.append(json.loads(line)["case"])
         except (ValueError, KeyError):
             pass                                     # a line torn by SIGKILL
-    assert len(ids) == len(set(ids)) == 201          # each case once: the first run's were not run again
+    assert len(ids) == len(set(ids)) == 2001          # each case once: the first run's were not run again

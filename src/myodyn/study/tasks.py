@@ -198,8 +198,9 @@ class SimulateTask:
             self.signals = {}
         elif isinstance(exc, str):
             from ..io.excitations import read_excitations
+            path = _file(study, exc, f"{where}.excitations")       # its error names the field already
             try:
-                self.signals = dict(read_excitations(_file(study, exc, f"{where}.excitations"), model).signals)
+                self.signals = dict(read_excitations(path, model).signals)
             except MyodynError as e:
                 raise InputError(f"{where}.excitations: {e}") from None
         elif _is_table(exc):              # a DataFrame or {time: [...], muscle: [...]}
