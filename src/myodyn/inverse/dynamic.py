@@ -14,9 +14,20 @@ Groote et al. 2016), on every interval [t_k, t_k+1] of length h_k with midpoint 
     s_m = (s_k + s_k+1) / 2 + h_k / 8 (f_k - f_k+1),    s_k+1 - s_k = h_k / 6 (f_k + 4 f_m + f_k+1),
 
 the force imbalance of the implicit fiber dynamics at nodes and midpoints, the muscles' moment
-sum_i r_i(q) F_i (+ reserve) equal to the inverse-dynamics moment at nodes and midpoints, bounds
-a_min <= e, a <= 1 and physiological bounds on the fiber states. Reserves r_j are optional ideal
-actuators (optimal force N m) on the free coordinates.
+matched to the inverse-dynamics moment tau over each interval by the same Simpson rule,
+
+    h_k / 6 (d_k + 4 d_m + d_k+1) = 0,    d = sum_i r_i(q) F_i (+ reserve) - tau,
+
+bounds a_min <= e, a <= 1 and physiological bounds on the fiber states. Reserves r_j are optional
+ideal actuators (optimal force N m) on the free coordinates. The moment rule is the skeleton's own
+Hermite-Simpson velocity defect with the motion's speeds (for one coordinate, I (q'_k+1 - q'_k) =
+Simpson's integral of the moments): a replay's speed error over an interval is then of the order of
+Simpson's rule, not of the moment error between matched points. It is one equation per interval and
+coordinate, so the muscles keep their choice (matching at nodes and midpoints would give two muscles on
+one coordinate two equations for their two excitations per interval). Measured on the 1 kHz elbow
+motions of tests/reference/motions.py, De Groote: flexion replays to 0.012 deg (moments matched at the
+nodes: 0.25 deg), the open-loop unstable 30 -> 100 -> 50 deg reversal to 0.005 deg (was 2.7; at 120 Hz
+0.13, was 7.4); matching node 0 as well over-determines the natural initial state (IPOPT: infeasible).
 
 The initial state is natural by default: activation = excitation at the first time and the muscles
 in static equilibrium there (the fiber taking the whole path velocity), the same equations as
@@ -396,8 +407,7 @@ def solve_dynamic(strategy, model, motion, p, parts):
     # variables: the muscle states, excitations and reserves at the nodes, fiber velocities at nodes and
     # midpoints, the initial fiber projections (natural initial state); the midpoint states are the
     # collocation's cubic there (compressed Hermite-Simpson: no variables, no bounds of their own). The moments
-    # are matched at the nodes only: at the midpoints too would leave no choice between the muscles (two
-    # muscles on one coordinate: two excitations per interval against two moments)
+    # by Simpson's rule over each interval (module docstring)
     shapes = ((n_s, N + 1), (n_m, N + 1), (n_v, n_a), (n_r, N + 1))
     sizes = np.cumsum([0] + [n * c for n, c in shapes] + [n_x0])
     n_z = int(sizes[-1])
@@ -421,17 +431,21 @@ def solve_dynamic(strategy, model, motion, p, parts):
     Dk, Res_k, F_k = derivatives(Sk, E, V[:, on_nodes], on_nodes, N + 1)
     H = ca.repmat(ca.DM(h).T, n_s, 1)
     Sm = (Sk[:, :-1] + Sk[:, 1:]) / 2 + H / 8 * (Dk[:, :-1] - Dk[:, 1:])
-    Dm, Res_m, _ = derivatives(Sm, Em, V[:, on_mids], on_mids, N)
+    Dm, Res_m, F_m = derivatives(Sm, Em, V[:, on_mids], on_mids, N)
     inv_scale = ca.repmat(ca.DM(1.0 / s_scale), 1, N)
     g_parts = [ca.vec((Sk[:, 1:] - Sk[:, :-1] - H / 6 * (Dk[:, :-1] + 4 * Dm + Dk[:, 1:])) * inv_scale),
                ca.vec(Res_k), ca.vec(Res_m)]
     moments = []
-    for j in free:                                                  # sum_i r_ij F_i + reserve = tau_j
-        row = ca.sum1(ca.DM(R[j][:, on_nodes]) * F_k)
-        if model.coordinate_names[j] in solve_reserves:
-            k = list(solve_reserves).index(model.coordinate_names[j])
-            row = row + solve_reserves[model.coordinate_names[j]] * Rr[k, :]
-        moments.append(row - ca.DM(tau[j][on_nodes]).T)
+    for j in free:        # Simpson's rule of sum_i r_ij F_i + reserve - tau_j over each interval = 0
+        coord = model.coordinate_names[j]
+        row_k = ca.sum1(ca.DM(R[j][:, on_nodes]) * F_k) - ca.DM(tau[j][on_nodes]).T
+        row_m = ca.sum1(ca.DM(R[j][:, on_mids]) * F_m) - ca.DM(tau[j][on_mids]).T
+        if coord in solve_reserves:
+            k = list(solve_reserves).index(coord)
+            row_k = row_k + solve_reserves[coord] * Rr[k, :]
+            row_m = row_m + solve_reserves[coord] * (Rr[k, :-1] + Rr[k, 1:]) / 2
+        row = (row_k[:, :-1] + 4 * row_m + row_k[:, 1:]) / 6
+        moments.append(row)
     scale = max(1.0, float(np.max(np.abs(tau[free]))) if tau.size else 1.0)
     g_parts += [ca.vec(mm) / scale for mm in moments]
     if natural:
@@ -623,8 +637,8 @@ def solve_dynamic(strategy, model, motion, p, parts):
             growth, t_g = open_loop_growth(model, motion, p, S_T, E_T, ext)
             msg.append(f"the replay misses the motion by more than the replay tolerance {strategy.replay_tolerance:g} deg"
                        + (f"; the motion is open-loop unstable (growth rate up to {growth:.3g} 1/s, at t = {t_g:g} s: "
-                          f"errors grow e-fold every {1e3 / growth:.3g} ms), so an open-loop replay drifts; a finer "
-                          f"mesh_interval reduces the drift, and myodyn track with this motion as its target finds "
+                          f"errors grow e-fold every {1e3 / growth:.3g} ms), so an open-loop replay drifts; "
+                          f"myodyn track with this motion as its target finds "
                           f"excitations for the whole forward model (a closed-loop check)"
                           if growth > 0 else "; the linearised motion is open-loop stable: the excitations are not "
                           "accurate enough (a finer mesh_interval may help)"))
