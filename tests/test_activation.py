@@ -278,3 +278,16 @@ def test_initial_activation_limited_as_opensim_stores_it():
         model = myodyn.load(myodyn.models.path(f"elbow1dof_{cls}"))
         x0 = myodyn.initial_state(model, {"elbow_flexion": math.radians(30)}, [0.004, 0.3])
         assert x0[model.states.index("flexor/activation", "state")] == expect
+
+
+def test_first_order_excitation_inverts_the_exact_rate():
+    """The excitation that gives a wanted da/dt (used to turn a blended-switch solution into the exact
+    model's excitations): the exact rate at it is that da/dt, on both sides of the switch and below a_min."""
+    from myodyn.muscle.activation import FirstOrderActivation, first_order_activation_rate
+    act = FirstOrderActivation(activation_time_constant=0.010, deactivation_time_constant=0.040, minimum_activation=0.01)
+    a = np.array([0.005, 0.01, 0.2, 0.5, 0.9, 0.3, 0.7])
+    adot = np.array([0.5, -0.1, 12.0, -3.0, 1e-6, 0.0, -9.0])
+    u = act.excitation(a, adot)
+    back = first_order_activation_rate(a, u, 0.010, 0.040, 0.01)
+    np.testing.assert_allclose(back, adot, rtol=1e-12, atol=1e-14)
+    assert np.all((u > np.maximum(a, 0.01)) == (adot > 0))          # the switch side follows the sign of da/dt

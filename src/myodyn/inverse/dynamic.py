@@ -14,20 +14,15 @@ Groote et al. 2016), on every interval [t_k, t_k+1] of length h_k with midpoint 
     s_m = (s_k + s_k+1) / 2 + h_k / 8 (f_k - f_k+1),    s_k+1 - s_k = h_k / 6 (f_k + 4 f_m + f_k+1),
 
 the force imbalance of the implicit fiber dynamics at nodes and midpoints, the muscles' moment
-matched to the inverse-dynamics moment tau over each interval by the same Simpson rule,
-
-    h_k / 6 (d_k + 4 d_m + d_k+1) = 0,    d = sum_i r_i(q) F_i (+ reserve) - tau,
-
-bounds a_min <= e, a <= 1 and physiological bounds on the fiber states. Reserves r_j are optional
-ideal actuators (optimal force N m) on the free coordinates. The moment rule is the skeleton's own
-Hermite-Simpson velocity defect with the motion's speeds (for one coordinate, I (q'_k+1 - q'_k) =
-Simpson's integral of the moments): a replay's speed error over an interval is then of the order of
-Simpson's rule, not of the moment error between matched points. It is one equation per interval and
-coordinate, so the muscles keep their choice (matching at nodes and midpoints would give two muscles on
-one coordinate two equations for their two excitations per interval). Measured on the 1 kHz elbow
-motions of tests/reference/motions.py, De Groote: flexion replays to 0.012 deg (moments matched at the
-nodes: 0.25 deg), the open-loop unstable 30 -> 100 -> 50 deg reversal to 0.005 deg (was 2.7; at 120 Hz
-0.13, was 7.4); matching node 0 as well over-determines the natural initial state (IPOPT: infeasible).
+sum_i r_i(q) F_i (+ reserve) equal to the inverse-dynamics moment at the nodes, bounds a_min <= e,
+a <= 1 and physiological bounds on the fiber states. Reserves r_j are optional ideal actuators
+(optimal force N m) on the free coordinates. Matching at the midpoints too would leave two muscles on
+one coordinate no choice (two excitations per interval against two moments). Tried and not kept
+(2026-12-25): the moments by Simpson's rule over each interval, h_k/6 (d_k + 4 d_m + d_k+1) = 0 with d
+the moment mismatch (the skeleton's own Hermite-Simpson velocity defect): De Groote's open-loop unstable
+reversal then replays to 0.005 deg instead of 2.7, but the mismatch between matched points alternates
+from node to node (0.013 N m; 0.08 N m at a free last node) and IPOPT turned infeasible or stalled on
+three round trips the node rule solves (tests/test_inverse_dynamic.py, tests/test_progress.py).
 
 The initial state is natural by default: activation = excitation at the first time and the muscles
 in static equilibrium there (the fiber taking the whole path velocity), the same equations as
@@ -51,7 +46,7 @@ from __future__ import annotations
 
 import math
 import time as _time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -407,7 +402,7 @@ def solve_dynamic(strategy, model, motion, p, parts):
     # variables: the muscle states, excitations and reserves at the nodes, fiber velocities at nodes and
     # midpoints, the initial fiber projections (natural initial state); the midpoint states are the
     # collocation's cubic there (compressed Hermite-Simpson: no variables, no bounds of their own). The moments
-    # by Simpson's rule over each interval (module docstring)
+    # are matched at the nodes (module docstring)
     shapes = ((n_s, N + 1), (n_m, N + 1), (n_v, n_a), (n_r, N + 1))
     sizes = np.cumsum([0] + [n * c for n, c in shapes] + [n_x0])
     n_z = int(sizes[-1])
@@ -431,21 +426,17 @@ def solve_dynamic(strategy, model, motion, p, parts):
     Dk, Res_k, F_k = derivatives(Sk, E, V[:, on_nodes], on_nodes, N + 1)
     H = ca.repmat(ca.DM(h).T, n_s, 1)
     Sm = (Sk[:, :-1] + Sk[:, 1:]) / 2 + H / 8 * (Dk[:, :-1] - Dk[:, 1:])
-    Dm, Res_m, F_m = derivatives(Sm, Em, V[:, on_mids], on_mids, N)
+    Dm, Res_m, _ = derivatives(Sm, Em, V[:, on_mids], on_mids, N)
     inv_scale = ca.repmat(ca.DM(1.0 / s_scale), 1, N)
     g_parts = [ca.vec((Sk[:, 1:] - Sk[:, :-1] - H / 6 * (Dk[:, :-1] + 4 * Dm + Dk[:, 1:])) * inv_scale),
                ca.vec(Res_k), ca.vec(Res_m)]
     moments = []
-    for j in free:        # Simpson's rule of sum_i r_ij F_i + reserve - tau_j over each interval = 0
-        coord = model.coordinate_names[j]
-        row_k = ca.sum1(ca.DM(R[j][:, on_nodes]) * F_k) - ca.DM(tau[j][on_nodes]).T
-        row_m = ca.sum1(ca.DM(R[j][:, on_mids]) * F_m) - ca.DM(tau[j][on_mids]).T
-        if coord in solve_reserves:
-            k = list(solve_reserves).index(coord)
-            row_k = row_k + solve_reserves[coord] * Rr[k, :]
-            row_m = row_m + solve_reserves[coord] * (Rr[k, :-1] + Rr[k, 1:]) / 2
-        row = (row_k[:, :-1] + 4 * row_m + row_k[:, 1:]) / 6
-        moments.append(row)
+    for j in free:                                                  # sum_i r_ij F_i + reserve = tau_j
+        row = ca.sum1(ca.DM(R[j][:, on_nodes]) * F_k)
+        if model.coordinate_names[j] in solve_reserves:
+            k = list(solve_reserves).index(model.coordinate_names[j])
+            row = row + solve_reserves[model.coordinate_names[j]] * Rr[k, :]
+        moments.append(row - ca.DM(tau[j][on_nodes]).T)
     scale = max(1.0, float(np.max(np.abs(tau[free]))) if tau.size else 1.0)
     g_parts += [ca.vec(mm) / scale for mm in moments]
     if natural:
@@ -556,8 +547,11 @@ def solve_dynamic(strategy, model, motion, p, parts):
     if act:
         D_opt[act_rows] = np.array(rate.map(N + 1)(S_opt[act_rows], E_opt[act], p, stages[-1]))
     from scipy.interpolate import CubicHermiteSpline
-    S_T = CubicHermiteSpline(t_n, S_opt, D_opt, axis=1)(T) if n_s else np.zeros((0, T.size))
+    spline = CubicHermiteSpline(t_n, S_opt, D_opt, axis=1) if n_s else None
+    S_T = spline(T) if n_s else np.zeros((0, T.size))
     E_T = np.vstack([np.interp(T, t_n, E_opt[i]) for i in range(n_m)])
+    if kinks:
+        E_T, polish = _exact_excitations(model, p, E_T, S_T, spline(T, 1), act, act_rows)
     V_T = np.array([np.interp(T, t_all, V_opt[i]) for i in range(n_v)]).reshape(n_v, T.size)
     R_T = np.array([np.interp(T, t_n, R_opt[i]) for i in range(n_r)]).reshape(n_r, T.size)
     funcs_T = [(np.array(f.length.map(T.size)(motion.q.T, p)), np.array(f.speed.map(T.size)(motion.q.T, motion.qd.T, p)),
@@ -610,7 +604,8 @@ def solve_dynamic(strategy, model, motion, p, parts):
            f"max constraint violation {violation:.3g}", init_msg]
     if kinks:
         msg.insert(2, "continuation through blended muscle kinks (" + "; ".join(stage_notes) + "), replayed on the "
-                      "exact model")
+                      "exact model; excitations of first-order activation from the exact activation dynamics along "
+                      f"the solution's activations (the blend had them off by up to {polish:.2g})")
     extra = {"reserve_use": reserve_use, "failed_times": ()}
     stats_out = {"iterations": iterations, "rate_weight": w_rate, "objective": float(sol["f"]), "mesh_nodes": int(nodes.size),
                  "mesh_interval": float(np.max(h)), "max_constraint_violation": violation,
@@ -647,6 +642,28 @@ def solve_dynamic(strategy, model, motion, p, parts):
     report = SolverReport(success=success, message="; ".join(msg), method="dynamic-optimization (collocation, ipopt)",
                           wall_time=solve_wall, stats=stats_out)
     return cols, report, extra
+
+
+def _exact_excitations(model, p, E, S, S_dot, act, act_rows):
+    """Excitations (n_m, n_t) and the largest change (excitation units): for each muscle with the
+    exact first-order switch, the excitation whose exact activation dynamics give the solution's own
+    activation rate at each time point (:meth:`FirstOrderActivation.excitation` of the collocation's
+    cubic a and a'), within the bounds. The continuation solves with the switch blended at b = 1e4:
+    its excitations sit ~1/b off inside the blend, which an open-loop unstable replay on the exact
+    model amplifies (measured: Millard elbow flexion, activations 3e-5..8e-5 off, replay 1.28 deg;
+    from these excitations 0.0006 deg). ``S``, ``S_dot`` (n_s, n_t): states and their rates."""
+    E = E.copy()
+    change = 0.0
+    for k, row in zip(act, act_rows):
+        m = model.muscles[k]
+        if not hasattr(m.activation, "switch_smoothing"):
+            continue
+        tau = {n: p[model.parameters.index(f"/forceset/{m.name}/{n}")] for n in m.activation.parameters}
+        exact = replace(m.activation, switch_smoothing=0.0, **tau).excitation(S[row], S_dot[row])
+        exact = np.clip(exact, least_excitation(m), 1.0)
+        change = max(change, float(np.max(np.abs(exact - E[k]))))
+        E[k] = exact
+    return E, change
 
 
 def _projections(model, p, s0, l_MT):

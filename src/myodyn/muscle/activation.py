@@ -34,6 +34,16 @@ def first_order_activation_rate(a, u, activation_time_constant, deactivation_tim
     return (u - a_c) / tau
 
 
+def first_order_excitation(a, adot, activation_time_constant, deactivation_time_constant, minimum_activation):
+    """The excitation u for which :func:`first_order_activation_rate` (exact switch) gives da/dt = adot
+    (1/s) at activation a: the rate is increasing in u and has the sign of u - a, so
+    u = a + adot tau_act (0.5 + 1.5 a) if adot > 0, else a + adot tau_deact / (0.5 + 1.5 a), with a
+    limited to [a_min, 1] as there. Time constants in s."""
+    a_c = op.fmin(op.fmax(a, minimum_activation), 1.0)
+    c = 0.5 + 1.5 * a_c
+    return a_c + adot * op.where(adot > 0, activation_time_constant * c, deactivation_time_constant / c)
+
+
 def smooth_activation_rate(a, u, activation_time_constant, deactivation_time_constant, smoothing):
     """De Groote et al. (2016) eq. 1-2: the two time constants blended by a tanh switch.
 
@@ -82,6 +92,12 @@ class FirstOrderActivation:
     def rate(self, a, u):
         return first_order_activation_rate(a, u, self.activation_time_constant, self.deactivation_time_constant,
                                            self.minimum_activation, self.switch_smoothing)
+
+    def excitation(self, a, adot):
+        """The excitation that gives da/dt = ``adot`` (1/s) at activation ``a`` under the exact switch:
+        :func:`first_order_excitation`."""
+        return first_order_excitation(a, adot, self.activation_time_constant, self.deactivation_time_constant,
+                                      self.minimum_activation)
 
     def effective(self, a):
         """The activation the muscle uses (OpenSim limits it to [a_min, 1])."""
