@@ -207,3 +207,39 @@ def test_a_failed_solve_is_reported_and_not_written_as_a_success(files, tmp_path
     assert code == 1
     assert not out.exists() and (tmp_path / "dyn.failed.csv").exists()
     assert "FAILED" in capsys.readouterr().out
+
+
+def test_an_unstable_replay_offers_a_closed_loop_check_that_holds(files, tmp_path, capsys):
+    """Where the open-loop replay drifts (De Groote reversal at 120 Hz: 7.4 deg), the CLI prints the closed-loop
+    check: tracking the motion from the found excitations (``myodyn track --guess``). Measured: 12 IPOPT
+    iterations (14 from tracking's own guess), tracking error max 0.31 deg, its replay 0.04 deg from it."""
+    import json
+    import shlex
+
+    model_file = str(myodyn.models.DIR / "elbow1dof_DeGrooteFregly2016Muscle.osim")
+    out = tmp_path / "dyn.csv"
+    code = main(["inverse", model_file, "--motion", str(files[("elbow_reversal", 120)]), "--method", "dynamic",
+                 "--out", str(out), "--quiet"])
+    assert code == 1
+    line = [s for s in capsys.readouterr().out.splitlines() if s.startswith("closed-loop check")]
+    assert len(line) == 1
+    args = shlex.split(line[0].split(": myodyn ", 1)[1])
+    assert args[:2] == ["track", model_file] and f"--guess {tmp_path / 'dyn.failed.csv'}" in line[0]
+    report = tmp_path / "track.json"
+    assert main(args + ["--out", str(tmp_path / "track.csv"), "--report", str(report), "--quiet"]) == 0
+    stats = json.loads(report.read_text())
+    flat = {**stats, **stats.get("stats", {})}
+    assert flat["max_error_deg"] < 1.0 and flat["replay_max_error_deg"] < 0.2
+
+
+def test_a_guess_table_without_the_states_is_refused(files, tmp_path):
+    from myodyn.errors import InputError
+    from myodyn.tracking import TrackingProblem, read_target
+
+    model = _elbow("DeGrooteFregly2016Muscle")
+    bad = tmp_path / "exc.csv"
+    bad.write_text("time,flexor,extensor\n0,0.1,0.1\n1.5,0.2,0.1\n")
+    problem = TrackingProblem(target=read_target(files[("elbow_flexion", 60)]), mesh=20)
+    with pytest.raises(InputError, match=r"exc\.csv: a guess table needs every state and excitation column .*missing "
+                                         r"/jointset/elbow/elbow_flexion/value"):
+        myodyn.track(model, problem, guess=str(bad), progress=False)

@@ -195,6 +195,11 @@ def _cmd_inverse(a):
         print(f"replay: myodyn simulate {a.model} --excitations {out} --initial-states {out} --t-end "
               f"{result.time[-1] - result.time[0]:g}" + (f" (the motion starts at t = {result.time[0]:g} s; simulate "
                                                          "starts at 0)" if result.time[0] != 0 else ""))
+    if a.method == "dynamic" and "open_loop_growth_rate" in result.report.stats:
+        out = Path(a.out or f"{model.name}_inverse.csv")
+        out = out.with_name(f"{out.stem}.failed{out.suffix}") if code else out
+        print(f"closed-loop check (tracking the motion from these excitations): myodyn track {a.model} --target "
+              f"{a.motion} --guess {out} --mesh {max(10, round((result.time[-1] - result.time[0]) / 0.01))}")
     return code
 
 
@@ -220,6 +225,10 @@ def _cmd_track(a):
         raise InputError(f"--max-iter {a.max_iter}: the iteration cap must be an integer >= 1, e.g. 1000")
     problem = replace(problem, **changes) if changes else problem
     options = {"solver": a.solver} if a.method == "shooting" and a.solver else {}
+    if a.guess:
+        if a.method != "collocation":
+            raise InputError(f"--guess {a.guess}: an initial guess from a table is for --method collocation")
+        options["guess"] = a.guess
     r = track(model, problem, method=a.method, **options)
     if a.method in ("collocation", "shooting"):
         origin = {k: "command line" if k in changes else ("problem file" if a.problem else "default")
@@ -506,6 +515,9 @@ def build_parser():
                                              "ftol = tol/1000); overrides the problem file's solver.tol (default 1e-6)")
     k.add_argument("--max-iter", type=int, help="solver iteration cap; overrides the problem file's solver.max_iter "
                                                 "(default 1000)")
+    k.add_argument("--guess", help="collocation: initial guess from a myodyn result table with every state and "
+                                   "excitation column (e.g. myodyn inverse --method dynamic's solution: the "
+                                   "closed-loop check of its excitations)")
     k.add_argument("--out", help="solution table, .csv or .sto (default MODEL_tracking.csv)")
     k.add_argument("--report", help="report as JSON (converged, iterations, objective, errors, wall time; default: "
                                     "none, the report is printed)")

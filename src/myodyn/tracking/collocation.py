@@ -45,6 +45,7 @@ are solved by continuation through blended kinks (:func:`solve_collocation`, SMO
 from __future__ import annotations
 
 import time as _time
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -172,6 +173,42 @@ def _guess(resolved, times, E0=0.1):
     return X, E, np.clip(V, -1.0, 1.0), A
 
 
+def guess_from_table(resolved, path, times):
+    """(X, E, V, A) on the points from a myodyn result table ``path`` (.csv or .sto with every state
+    column and the excitations ``/forceset/M``, e.g. a dynamic inverse's solution): each column linear
+    in time between its rows (held beyond them), V the explicit model's fiber velocities there, A the
+    finite-difference accelerations of the speeds. The closed-loop check of an open-loop unstable
+    inverse solution: tracking its motion from its excitations."""
+    from ..io.excitations import _read_table
+
+    model = resolved.model
+    sys_ = model.system
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: guess table not found")
+    names, data = _read_table(path)
+    if not names or names[0].lower() != "time" or data.shape[0] < 2:
+        raise InputError(f"{path}: a guess table needs a first column 'time' and at least 2 rows (a myodyn result)")
+    col = {n: j for j, n in enumerate(names)}
+    wanted = list(model.states.names) + [f"/forceset/{m}" for m in model.muscle_names]
+    missing = [n for n in wanted if n not in col]
+    if missing:
+        raise InputError(f"{path}: a guess table needs every state and excitation column of model {model.name}; "
+                         f"missing {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}")
+    t = data[:, 0]
+    at = lambda n: np.interp(times, t, data[:, col[n]])       # noqa: E731
+    X = np.array([at(n) for n in model.states.names])
+    lo_e, hi_e = resolved.problem.excitation_bounds
+    E = np.clip(np.array([at(f"/forceset/{m}") for m in model.muscle_names]).reshape(-1, times.size), lo_e, hi_e)
+    nq, n_t = sys_.n_q, times.size
+    A = np.gradient(X[nq:2 * nq], times, axis=1)
+    U = np.vstack([E, np.zeros((nq, n_t))])
+    Y = np.array(sys_.outputs.map(n_t)(times[None, :], X, U, resolved.p))
+    V = np.array([Y[sys_.output_names.index(f"/forceset/{m.name}|normalized_fiber_velocity")]
+                  for m in model.muscles if m.formulation.states]).reshape(-1, n_t)
+    return X, E, np.clip(V, -1.0, 1.0), A
+
+
 def solve_collocation(resolved, progress=None, replay=True, guess=None, ipopt_options=None):
     """Solve by direct collocation; returns a :class:`TrackingResult` (see the module docstring).
 
@@ -192,11 +229,14 @@ def solve_collocation(resolved, progress=None, replay=True, guess=None, ipopt_op
             _load_compiled(resolved.model)
         kinks = has_kinks(resolved.model)
         nlp = _NLP(resolved, kinks, ipopt_options)
+        table = isinstance(guess, (str, Path))            # a result table: every stage, from it
+        if table:
+            guess = guess_from_table(resolved, guess, nlp.times)
         if not kinks:
             sol = nlp.solve(guess)
             report(_stage_line(1, 1, sol))
             return nlp.result(sol, replay, wall0)
-        stages_b = SMOOTHING_STAGES if guess is None else SMOOTHING_STAGES[-1:]
+        stages_b = SMOOTHING_STAGES if guess is None or table else SMOOTHING_STAGES[-1:]
         iterations, stages, warm = 0, [], None
         for k, b in enumerate(stages_b):
             sol = nlp.solve(guess, b, warm)
