@@ -633,8 +633,8 @@ def solve_dynamic(strategy, model, motion, p, parts):
             msg.append(f"the replay misses the motion by more than the replay tolerance {strategy.replay_tolerance:g} deg"
                        + (f"; the motion is open-loop unstable (growth rate up to {growth:.3g} 1/s, at t = {t_g:g} s: "
                           f"errors grow e-fold every {1e3 / growth:.3g} ms), so an open-loop replay drifts; "
-                          f"myodyn track with this motion as its target finds "
-                          f"excitations for the whole forward model (a closed-loop check)"
+                          f"myodyn track with this motion as its target and this solution as its --guess "
+                          f"finds excitations for the whole forward model (a closed-loop check)"
                           if growth > 0 else "; the linearised motion is open-loop stable: the excitations are not "
                           "accurate enough (a finer mesh_interval may help)"))
             stats_out["open_loop_growth_rate"] = growth
