@@ -517,7 +517,8 @@ def build_parser():
                                                 "(default 1000)")
     k.add_argument("--guess", help="collocation: initial guess from a myodyn result table with every state and "
                                    "excitation column (e.g. myodyn inverse --method dynamic's solution: the "
-                                   "closed-loop check of its excitations)")
+                                   "closed-loop check of its excitations); default: the target's pose, "
+                                   "excitations 0.1, muscles in equilibrium")
     k.add_argument("--out", help="solution table, .csv or .sto (default MODEL_tracking.csv)")
     k.add_argument("--report", help="report as JSON (converged, iterations, objective, errors, wall time; default: "
                                     "none, the report is printed)")
