@@ -87,13 +87,17 @@ def _cmd_simulate(a):
     return _finish(a, result, f"{model.name}_simulation.csv", f"{model.name}: simulated {a.t_end:g} s")
 
 
+def _result_path(a, default_out, success):
+    """Where :func:`_finish` writes a result: --out (else ``default_out``), as NAME.failed.EXT if it failed."""
+    out = Path(a.out) if a.out else Path(default_out)
+    return out if success else out.with_name(f"{out.stem}.failed{out.suffix}")
+
+
 def _finish(a, result, default_out, summary):
     """Write the result (--out, else ``default_out``) and its figure (--plot); 0 if it succeeded. A failed
     result is kept, but not under the name asked for: beside it as NAME.failed.EXT (exit status 1)."""
     from .outputs import write_or_keep
-    out = Path(a.out) if a.out else Path(default_out)
-    if not result.success:
-        out = out.with_name(f"{out.stem}.failed{out.suffix}")
+    out = _result_path(a, default_out, result.success)
     print(f"{summary}; {result.report}")
     write_or_keep(result.write, out, "result table")
     print(f"wrote {out} ({len(result.time)} rows, {len(result.names) + 1} columns)")
@@ -196,8 +200,7 @@ def _cmd_inverse(a):
               f"{result.time[-1] - result.time[0]:g}" + (f" (the motion starts at t = {result.time[0]:g} s; simulate "
                                                          "starts at 0)" if result.time[0] != 0 else ""))
     if a.method == "dynamic" and "open_loop_growth_rate" in result.report.stats:
-        out = Path(a.out or f"{model.name}_inverse.csv")
-        out = out.with_name(f"{out.stem}.failed{out.suffix}") if code else out
+        out = _result_path(a, f"{model.name}_inverse.csv", result.success)
         print(f"closed-loop check (tracking the motion from these excitations): myodyn track {a.model} --target "
               f"{a.motion} --guess {out} --mesh {max(10, round((result.time[-1] - result.time[0]) / 0.01))}")
     return code

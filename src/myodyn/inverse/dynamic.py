@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 import time as _time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -654,13 +654,12 @@ def _exact_excitations(model, p, E, S, S_dot, act, act_rows):
     from these excitations 0.0006 deg). ``S``, ``S_dot`` (n_s, n_t): states and their rates."""
     E = E.copy()
     change = 0.0
+    muscles = model.system._symbolic_muscles(p)                   # with the parameters p (numbers)
     for k, row in zip(act, act_rows):
-        m = model.muscles[k]
-        if not hasattr(m.activation, "switch_smoothing"):
+        m = muscles[k]
+        if not hasattr(m.activation, "excitation"):               # De Groote's smooth activation: exact already
             continue
-        tau = {n: p[model.parameters.index(f"/forceset/{m.name}/{n}")] for n in m.activation.parameters}
-        exact = replace(m.activation, switch_smoothing=0.0, **tau).excitation(S[row], S_dot[row])
-        exact = np.clip(exact, least_excitation(m), 1.0)
+        exact = np.clip(m.activation.excitation(S[row], S_dot[row]), least_excitation(m), 1.0)
         change = max(change, float(np.max(np.abs(exact - E[k]))))
         E[k] = exact
     return E, change

@@ -145,6 +145,18 @@ def scales(resolved):
     return model.system.state_scales(p), np.maximum(moment[free], 1.0)
 
 
+def _fiber_velocities(resolved, times, X, E):
+    """The explicit model's normalised fiber velocities (n_v, n_t), within [-1, 1], at states X and
+    excitations E on the points ``times``: the guess of the implicit model's velocity controls."""
+    sys_ = resolved.model.system
+    n_t = times.size
+    U = np.vstack([E, np.zeros((sys_.n_q, n_t))])
+    Y = np.array(sys_.outputs.map(n_t)(times[None, :], X, U, resolved.p))
+    V = np.array([Y[sys_.output_names.index(f"/forceset/{m.name}|normalized_fiber_velocity")]
+                  for m in resolved.model.muscles if m.formulation.states]).reshape(-1, n_t)
+    return np.clip(V, -1.0, 1.0)
+
+
 def _guess(resolved, times, E0=0.1):
     """(X, E, V, A) on the points: the target's coordinates and their finite-difference speeds and
     accelerations, excitation = activation = E0, muscles in static equilibrium, v~ of the explicit model."""
@@ -166,11 +178,7 @@ def _guess(resolved, times, E0=0.1):
         init = {names[j]: Q[j, k] for j in range(nq)}
         init.update({names[nq + j]: QD[j, k] for j in range(nq)})
         X[:, k] = initial_state(model, init, excitation0=E[:, k], parameters=resolved.p)
-    U = np.vstack([E, np.zeros((nq, n_t))])
-    Y = np.array(sys_.outputs.map(n_t)(times[None, :], X, U, resolved.p))
-    V = np.array([Y[sys_.output_names.index(f"/forceset/{m.name}|normalized_fiber_velocity")]
-                  for m in model.muscles if m.formulation.states]).reshape(-1, n_t)
-    return X, E, np.clip(V, -1.0, 1.0), A
+    return X, E, _fiber_velocities(resolved, times, X, E), A
 
 
 def guess_from_table(resolved, path, times):
@@ -200,13 +208,9 @@ def guess_from_table(resolved, path, times):
     X = np.array([at(n) for n in model.states.names])
     lo_e, hi_e = resolved.problem.excitation_bounds
     E = np.clip(np.array([at(f"/forceset/{m}") for m in model.muscle_names]).reshape(-1, times.size), lo_e, hi_e)
-    nq, n_t = sys_.n_q, times.size
+    nq = sys_.n_q
     A = np.gradient(X[nq:2 * nq], times, axis=1)
-    U = np.vstack([E, np.zeros((nq, n_t))])
-    Y = np.array(sys_.outputs.map(n_t)(times[None, :], X, U, resolved.p))
-    V = np.array([Y[sys_.output_names.index(f"/forceset/{m.name}|normalized_fiber_velocity")]
-                  for m in model.muscles if m.formulation.states]).reshape(-1, n_t)
-    return X, E, np.clip(V, -1.0, 1.0), A
+    return X, E, _fiber_velocities(resolved, times, X, E), A
 
 
 def solve_collocation(resolved, progress=None, replay=True, guess=None, ipopt_options=None):
